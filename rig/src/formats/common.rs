@@ -1,0 +1,179 @@
+//! What all Prophesee stream decoders share: the decoder interface, the time policy and the
+//! counters of everything a decoder skipped or repaired.
+use std::fmt;
+use std::str::FromStr;
+
+use crate::events::{EventBuffer, TriggerEvent};
+
+/// The event stream encodings this crate reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EventFormat {
+    Evt2,
+    Evt21 { legacy: bool },
+    Evt3,
+    Dat,
+    Csv,
+}
+
+impl EventFormat {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Evt2 => "evt2",
+            Self::Evt21 { legacy: true } => "evt21-legacy",
+            Self::Evt21 { legacy: false } => "evt21",
+            Self::Evt3 => "evt3",
+            Self::Dat => "dat",
+            Self::Csv => "csv",
+        }
+    }
+}
+
+impl fmt::Display for EventFormat {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown format name given by a user.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("unknown event format {0:?} (known: evt2, evt21, evt21-legacy, evt3, dat, csv)")]
+pub struct UnknownFormat(pub String);
+
+impl FromStr for EventFormat {
+    type Err = UnknownFormat;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "evt2" | "evt2.0" | "evt20" => Ok(Self::Evt2),
+            "evt21" | "evt2.1" | "evt21-little" => Ok(Self::Evt21 { legacy: false }),
+            "evt21-legacy" | "evt2.1-legacy" => Ok(Self::Evt21 { legacy: true }),
+            "evt3" | "evt3.0" | "evt30" => Ok(Self::Evt3),
+            "dat" => Ok(Self::Dat),
+            "csv" => Ok(Self::Csv),
+            _ => Err(UnknownFormat(s.to_string())),
+        }
+    }
+}
+
+/// What a decoder does when the sensor time steps backwards by a few microseconds.
+///
+/// Real EVK3/EVK4 streams contain TIME_LOW words that go back by up to ~11 µs right after a
+/// repeated TIME_HIGH. Such a step is not a 4096 µs wrap. Under [`TimePolicy::Monotonic`] (the
+/// default) the decoder holds the time at its running maximum until the sensor time catches up,
+/// so every decoded stream is sorted and time-range slicing by binary search is valid; each held
+/// word is counted in [`DecodeStats::time_regressions`] with the largest step in
+/// [`DecodeStats::max_time_regression_us`]. [`TimePolicy::Raw`] reports the sensor's times as they
+/// are (the output may then be unsorted); the counters are kept the same way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TimePolicy {
+    #[default]
+    Monotonic,
+    Raw,
+}
+
+/// Counters of everything a decoder skipped, dropped or repaired. Nothing is dropped silently:
+/// every lost or changed event is counted here, and [`DecodeStats::anomalies`] lists the non-zero
+/// counters for a user.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct DecodeStats {
+    /// Complete words (16-bit EVT3, 32-bit EVT2, 64-bit EVT2.1) read.
+    pub words: u64,
+    pub cd_events: u64,
+    pub trigger_events: u64,
+    pub time_high_words: u64,
+    /// Sensor-clock wraps unrolled (EVT3: 2²⁴ µs, EVT2/2.1: 2³⁴ µs).
+    pub time_wraps: u64,
+    /// OTHERS / monitoring words skipped (ERC counters, end-of-frame markers, …).
+    pub others_words: u64,
+    /// CONTINUED words skipped (payloads of OTHERS and IMU).
+    pub continued_words: u64,
+    /// Words of types the format leaves unused (e.g. EVT3 type 0x1, 0xB, 0xC; IMU).
+    pub unused_type_words: u64,
+    /// Words before the first TIME_HIGH: their time is unknown, so like OpenEB we drop them.
+    pub words_before_time: u64,
+    /// CD events dropped because they came before the first TIME_HIGH.
+    pub events_before_time: u64,
+    /// EVT3 CD events dropped because no EVT_ADDR_Y had set the row yet.
+    pub events_missing_y: u64,
+    /// EVT3 vector words dropped because no VECT_BASE_X preceded them.
+    pub vectors_missing_base: u64,
+    /// CD events dropped because they lie outside the sensor geometry.
+    pub out_of_bounds_events: u64,
+    /// Time words that stepped backwards (see [`TimePolicy`]).
+    pub time_regressions: u64,
+    pub max_time_regression_us: i64,
+    /// Bytes left over at the end of the stream that do not form a whole word (a truncated file).
+    pub trailing_bytes: u64,
+}
+
+impl DecodeStats {
+    /// Human-readable list of everything unusual (empty for a clean stream).
+    pub fn anomalies(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut add = |n: u64, what: &str| {
+            if n > 0 {
+                out.push(format!("{n} {what}"));
+            }
+        };
+        add(self.words_before_time, "words before the first TIME_HIGH skipped");
+        add(
+            self.events_before_time,
+            "CD events before the first TIME_HIGH dropped (time unknown)",
+        );
+        add(self.events_missing_y, "CD events without a preceding EVT_ADDR_Y dropped");
+        add(self.vectors_missing_base, "vector words without VECT_BASE_X dropped");
+        add(self.out_of_bounds_events, "CD events outside the geometry dropped");
+        add(self.unused_type_words, "words of unused types skipped");
+        add(self.trailing_bytes, "trailing bytes that form no whole word (truncated?)");
+        if self.time_regressions > 0 {
+            out.push(format!(
+                "{} time words stepped backwards (largest step {} µs)",
+                self.time_regressions, self.max_time_regression_us
+            ));
+        }
+        out
+    }
+
+    /// Whether any event was dropped or bytes ignored (time regressions alone do not count).
+    pub fn lost_data(&self) -> bool {
+        self.events_before_time
+            + self.events_missing_y
+            + self.vectors_missing_base
+            + self.out_of_bounds_events
+            + self.trailing_bytes
+            > 0
+    }
+}
+
+/// A streaming decoder: fed bytes split anywhere, it appends decoded events and triggers.
+///
+/// Decoding never fails: malformed input is skipped and counted in [`DecodeStats`], so a live
+/// stream keeps flowing and a file reader can decide, with file context, what is an error.
+pub trait StreamDecoder: Send {
+    /// Decodes `bytes`, which continue the bytes of the previous call.
+    fn decode(&mut self, bytes: &[u8], events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>);
+
+    /// Marks the end of the stream: bytes of an unfinished word are counted as trailing.
+    fn finish(&mut self);
+
+    fn stats(&self) -> &DecodeStats;
+
+    /// Forgets the y, vector-base and time state, e.g. after a USB overflow marker.
+    fn reset_state(&mut self);
+}
+
+/// Why events cannot be encoded.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum EncodeError {
+    #[error("event {index}: time {t} µs is before the previous time {previous} µs (encoders need time-sorted input)")]
+    Unsorted { index: u64, t: i64, previous: i64 },
+    #[error("event {index}: negative time {t} µs cannot be encoded")]
+    NegativeTime { index: u64, t: i64 },
+    #[error("event {index}: {field} = {value} does not fit the {format} format (max {max})")]
+    FieldTooLarge {
+        index: u64,
+        field: &'static str,
+        value: u64,
+        max: u64,
+        format: &'static str,
+    },
+}

@@ -1,0 +1,237 @@
+use super::word;
+use super::{TIME_LOOP_US, WRAP_THRESHOLD_HIGH};
+use crate::events::{EventBuffer, Geometry, TriggerEvent};
+use crate::formats::carry::WordCarry;
+use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
+
+/// Streaming EVT 3.0 decoder.
+///
+/// Time follows OpenEB: nothing is emitted before the first TIME_HIGH; a TIME_HIGH that steps
+/// back by ≥ 2048 units is a wrap of the 24-bit clock (`loop += 1`); a change of TIME_HIGH resets
+/// TIME_LOW to 0; repeated identical TIME_HIGH words only set the time. Small backward steps are
+/// handled by the [`TimePolicy`]. Vectors (VECT_BASE_X + VECT_12/VECT_8) expand to one event per
+/// set bit; OTHERS and CONTINUED words are skipped and counted. Events outside the geometry (if
+/// one is given) are dropped and counted.
+pub struct Evt3Decoder {
+    policy: TimePolicy,
+    width: u32,
+    height: u32,
+    stats: DecodeStats,
+    carry: WordCarry<2>,
+    /// A TIME_HIGH has been seen since the start or the last reset: times are known.
+    started: bool,
+    /// A TIME_HIGH has ever been seen (wraps are detected against it).
+    seen_high: bool,
+    high: u32,
+    low: u32,
+    loops: i64,
+    /// Time given to events now (after the policy).
+    t: i64,
+    /// Largest sensor time seen so far.
+    t_max: i64,
+    y: u16,
+    have_y: bool,
+    base_x: u32,
+    vector_on: bool,
+    have_base: bool,
+}
+
+impl Evt3Decoder {
+    /// `geometry`: the sensor size, if known; events outside it are dropped and counted.
+    pub fn new(geometry: Option<Geometry>, policy: TimePolicy) -> Self {
+        let (width, height) = geometry.map_or((2048, 2048), |g| (g.width as u32, g.height as u32));
+        Self {
+            policy,
+            width,
+            height,
+            stats: DecodeStats::default(),
+            carry: WordCarry::default(),
+            started: false,
+            seen_high: false,
+            high: 0,
+            low: 0,
+            loops: 0,
+            t: 0,
+            t_max: i64::MIN,
+            y: 0,
+            have_y: false,
+            base_x: 0,
+            vector_on: false,
+            have_base: false,
+        }
+    }
+
+    #[inline]
+    fn update_time(&mut self) {
+        let raw = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
+        if raw < self.t_max {
+            self.stats.time_regressions += 1;
+            self.stats.max_time_regression_us = self.stats.max_time_regression_us.max(self.t_max - raw);
+            self.t = match self.policy {
+                TimePolicy::Monotonic => self.t_max,
+                TimePolicy::Raw => raw,
+            };
+        } else {
+            self.t = raw;
+            self.t_max = raw;
+        }
+    }
+
+    /// Emits the pixels of a vector mask at `base_x + i`.
+    #[inline(always)]
+    fn emit_vector(&mut self, mask: u32, span: u32, events: &mut EventBuffer) {
+        let n = mask.count_ones() as usize;
+        if n == 0 {
+            return;
+        }
+        if !self.have_y {
+            self.stats.events_missing_y += n as u64;
+            return;
+        }
+        if self.y as u32 >= self.height {
+            self.stats.out_of_bounds_events += n as u64;
+            return;
+        }
+        let base = self.base_x;
+        let mut m = mask;
+        if base + span > self.width {
+            // Near the right edge: keep only the in-bounds bits.
+            let room = self.width.saturating_sub(base);
+            let keep = if room >= 32 { u32::MAX } else { (1u32 << room) - 1 };
+            m &= keep;
+            self.stats.out_of_bounds_events += (n - m.count_ones() as usize) as u64;
+        }
+        let n = m.count_ones() as usize;
+        let len = events.t.len();
+        events.t.resize(len + n, self.t);
+        events.y.resize(len + n, self.y);
+        events.on.resize(len + n, self.vector_on);
+        events.x.reserve(n);
+        while m != 0 {
+            events.x.push((base + m.trailing_zeros()) as u16);
+            m &= m - 1;
+        }
+        self.stats.cd_events += n as u64;
+    }
+
+    #[inline(always)]
+    fn word(&mut self, w: u16, events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>) {
+        let kind = w >> 12;
+        if !self.started && kind != word::TIME_HIGH {
+            self.stats.words_before_time += 1;
+            match kind {
+                word::ADDR_X => self.stats.events_before_time += 1,
+                word::VECT_12 => self.stats.events_before_time += (w & 0xFFF).count_ones() as u64,
+                word::VECT_8 => self.stats.events_before_time += (w & 0xFF).count_ones() as u64,
+                _ => {}
+            }
+            return;
+        }
+        match kind {
+            word::ADDR_X => {
+                let x = (w & 0x7FF) as u32;
+                if !self.have_y {
+                    self.stats.events_missing_y += 1;
+                } else if x >= self.width || self.y as u32 >= self.height {
+                    self.stats.out_of_bounds_events += 1;
+                } else {
+                    events.push(x as u16, self.y, self.t, w & 0x800 != 0);
+                    self.stats.cd_events += 1;
+                }
+            }
+            word::ADDR_Y => {
+                self.y = w & 0x7FF;
+                self.have_y = true;
+            }
+            word::VECT_12 | word::VECT_8 => {
+                let (mask, span) = if kind == word::VECT_12 {
+                    ((w & 0xFFF) as u32, 12)
+                } else {
+                    ((w & 0xFF) as u32, 8)
+                };
+                if !self.have_base {
+                    self.stats.vectors_missing_base += 1;
+                    return;
+                }
+                self.emit_vector(mask, span, events);
+                self.base_x += span;
+            }
+            word::VECT_BASE_X => {
+                self.base_x = (w & 0x7FF) as u32;
+                self.vector_on = w & 0x800 != 0;
+                self.have_base = true;
+            }
+            word::TIME_LOW => {
+                self.low = (w & 0xFFF) as u32;
+                self.update_time();
+            }
+            word::TIME_HIGH => {
+                let new_high = (w & 0xFFF) as u32;
+                self.stats.time_high_words += 1;
+                if !self.started {
+                    // First TIME_HIGH, or the first after a reset: a wrap is still detected
+                    // against the high seen before the reset.
+                    if self.seen_high && self.high >= new_high + WRAP_THRESHOLD_HIGH {
+                        self.loops += 1;
+                        self.stats.time_wraps += 1;
+                    }
+                    self.started = true;
+                    self.seen_high = true;
+                    self.high = new_high;
+                    self.low = 0;
+                } else if new_high != self.high {
+                    if self.high >= new_high + WRAP_THRESHOLD_HIGH {
+                        self.loops += 1;
+                        self.stats.time_wraps += 1;
+                    }
+                    self.high = new_high;
+                    self.low = 0;
+                }
+                self.update_time();
+            }
+            word::EXT_TRIGGER => {
+                triggers.push(TriggerEvent {
+                    t: self.t,
+                    channel: ((w >> 8) & 0xF) as u8,
+                    rising: w & 1 != 0,
+                });
+                self.stats.trigger_events += 1;
+            }
+            word::OTHERS => self.stats.others_words += 1,
+            word::CONTINUED_4 | word::CONTINUED_12 => self.stats.continued_words += 1,
+            _ => self.stats.unused_type_words += 1,
+        }
+    }
+}
+
+impl StreamDecoder for Evt3Decoder {
+    fn decode(&mut self, bytes: &[u8], events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>) {
+        let (first, rest) = self.carry.complete(bytes);
+        if let Some(b) = first {
+            self.stats.words += 1;
+            self.word(u16::from_le_bytes(b), events, triggers);
+        }
+        let whole = self.carry.split_tail(rest);
+        self.stats.words += (whole.len() / 2) as u64;
+        events.reserve(whole.len() / 2);
+        for pair in whole.chunks_exact(2) {
+            self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
+        }
+    }
+
+    fn finish(&mut self) {
+        self.stats.trailing_bytes += self.carry.pending() as u64;
+        self.carry.clear();
+    }
+
+    fn stats(&self) -> &DecodeStats {
+        &self.stats
+    }
+
+    fn reset_state(&mut self) {
+        self.have_y = false;
+        self.have_base = false;
+        self.started = false;
+        self.carry.clear();
+    }
+}

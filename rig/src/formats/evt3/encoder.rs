@@ -1,0 +1,185 @@
+use super::word;
+use crate::events::{EventSlice, TriggerEvent};
+use crate::formats::common::EncodeError;
+
+/// Largest forward TIME_HIGH step the encoder takes in one word. Any decoder (OpenEB's wrap rule,
+/// neuromorphic-drivers' "forward jump < 2048" rule) follows steps this small.
+const MAX_HIGH_STEP: i64 = 2047;
+/// Vectors are considered for runs whose x span stays below this many pixels.
+const MAX_VECTOR_SPAN: u32 = 96;
+
+/// Streaming EVT 3.0 encoder.
+///
+/// Input must be sorted by time (events and triggers together, across calls). The encoder writes
+/// TIME_HIGH/TIME_LOW only when the time changes, EVT_ADDR_Y only when the row changes, and uses
+/// VECT_BASE_X + VECT_12/VECT_8 for runs of same-time, same-row, same-polarity events with
+/// increasing x whenever that takes fewer words than one EVT_ADDR_X per event. Stream order is
+/// kept exactly, so decode(encode(events)) == events.
+///
+/// Gaps longer than 2047 × 4096 µs are bridged with intermediate TIME_HIGH words, and a stream
+/// that starts after the first 2²⁴ µs starts with TIME_HIGH 0 and steps up to its first time, so
+/// the decoder counts every wrap of the 24-bit clock: absolute times survive (3 words per 16.8 s
+/// of offset).
+#[derive(Debug, Default)]
+pub struct Evt3Encoder {
+    started: bool,
+    /// Absolute `t >> 12` the decoder currently holds.
+    high: i64,
+    /// Absolute time the decoder currently holds.
+    t: i64,
+    y: Option<u16>,
+    events_written: u64,
+}
+
+impl Evt3Encoder {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Encodes events and triggers, merged by time (a trigger goes before CD events of the same
+    /// time), appending to `out`.
+    pub fn encode(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+        out: &mut Vec<u8>,
+    ) -> Result<(), EncodeError> {
+        out.reserve(events.len() * 2 + triggers.len() * 4 + 16);
+        let mut k = 0;
+        let mut i = 0;
+        let n = events.len();
+        while i < n || k < triggers.len() {
+            if k < triggers.len() && (i == n || triggers[k].t <= events.t[i]) {
+                let trig = triggers[k];
+                if trig.channel > 15 {
+                    return Err(EncodeError::FieldTooLarge {
+                        index: k as u64,
+                        field: "trigger channel",
+                        value: trig.channel as u64,
+                        max: 15,
+                        format: "EVT 3.0",
+                    });
+                }
+                self.set_time(trig.t, k as u64, out)?;
+                push(out, word::EXT_TRIGGER << 12 | (trig.channel as u16) << 8 | trig.rising as u16);
+                k += 1;
+                continue;
+            }
+            i = self.encode_run(events, i, out)?;
+        }
+        self.events_written += n as u64;
+        Ok(())
+    }
+
+    /// Encodes the event at `i` and, if a vector pays off, the run that follows it. Returns the
+    /// index of the next event to encode.
+    fn encode_run(&mut self, ev: EventSlice<'_>, i: usize, out: &mut Vec<u8>) -> Result<usize, EncodeError> {
+        let index = self.events_written + i as u64;
+        let (t, x, y, on) = (ev.t[i], ev.x[i], ev.y[i], ev.on[i]);
+        check_coordinate(index, "x", x)?;
+        check_coordinate(index, "y", y)?;
+        self.set_time(t, index, out)?;
+        if self.y != Some(y) {
+            push(out, word::ADDR_Y << 12 | y);
+            self.y = Some(y);
+        }
+        let mut j = i + 1;
+        while j < ev.len()
+            && ev.t[j] == t
+            && ev.y[j] == y
+            && ev.on[j] == on
+            && ev.x[j] > ev.x[j - 1]
+            && ((ev.x[j] - x) as u32) < MAX_VECTOR_SPAN
+        {
+            j += 1;
+        }
+        let count = j - i;
+        let span = (ev.x[j - 1] - x) as u32 + 1;
+        let vector_words = 1 + span.div_ceil(12) as usize;
+        if count < 2 || vector_words >= count {
+            push(out, word::ADDR_X << 12 | (on as u16) << 11 | x);
+            return Ok(i + 1);
+        }
+        push(out, word::VECT_BASE_X << 12 | (on as u16) << 11 | x);
+        let mut mask: u128 = 0;
+        for &xi in &ev.x[i..j] {
+            mask |= 1u128 << (xi - x);
+        }
+        let mut offset = 0;
+        while offset < span {
+            if span - offset <= 8 {
+                push(out, word::VECT_8 << 12 | ((mask >> offset) & 0xFF) as u16);
+                offset += 8;
+            } else {
+                push(out, word::VECT_12 << 12 | ((mask >> offset) & 0xFFF) as u16);
+                offset += 12;
+            }
+        }
+        Ok(j)
+    }
+
+    fn set_time(&mut self, t: i64, index: u64, out: &mut Vec<u8>) -> Result<(), EncodeError> {
+        if t < 0 {
+            return Err(EncodeError::NegativeTime { index, t });
+        }
+        let high = t >> 12;
+        if !self.started {
+            self.started = true;
+            if high < 4096 {
+                self.emit_high(high, out);
+                self.emit_low(t, out);
+                return Ok(());
+            }
+            // Start from 0 so the decoder counts the wraps up to the first time.
+            self.emit_high(0, out);
+            self.t = 0;
+        } else if t < self.t {
+            return Err(EncodeError::Unsorted {
+                index,
+                t,
+                previous: self.t,
+            });
+        }
+        if high != self.high {
+            while high - self.high > MAX_HIGH_STEP {
+                let next = self.high + MAX_HIGH_STEP;
+                self.emit_high(next, out);
+            }
+            self.emit_high(high, out);
+            // Always follow a TIME_HIGH with TIME_LOW: not every reader resets TIME_LOW itself.
+            self.emit_low(t, out);
+        } else if t != self.t {
+            self.emit_low(t, out);
+        }
+        Ok(())
+    }
+
+    fn emit_high(&mut self, high: i64, out: &mut Vec<u8>) {
+        push(out, word::TIME_HIGH << 12 | (high & 0xFFF) as u16);
+        self.high = high;
+        self.t = high << 12;
+    }
+
+    fn emit_low(&mut self, t: i64, out: &mut Vec<u8>) {
+        push(out, word::TIME_LOW << 12 | (t & 0xFFF) as u16);
+        self.t = t;
+    }
+}
+
+fn check_coordinate(index: u64, field: &'static str, value: u16) -> Result<(), EncodeError> {
+    if value > 2047 {
+        return Err(EncodeError::FieldTooLarge {
+            index,
+            field,
+            value: value as u64,
+            max: 2047,
+            format: "EVT 3.0",
+        });
+    }
+    Ok(())
+}
+
+#[inline]
+fn push(out: &mut Vec<u8>, w: u16) {
+    out.extend_from_slice(&w.to_le_bytes());
+}

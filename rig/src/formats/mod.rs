@@ -1,0 +1,17 @@
+//! Event file formats and streaming codecs. Each format is a folder with the same shape
+//! (`decoder.rs`/`encoder.rs` for streams, `reader.rs`/`writer.rs` for record files), so learning
+//! one teaches all.
+mod carry;
+pub mod common;
+pub mod csv;
+pub mod dat;
+pub mod error;
+pub mod evt2;
+pub mod evt21;
+pub mod evt3;
+pub mod raw_header;
+
+pub use common::{
+    DecodeStats, EncodeError, EventFormat, StreamDecoder, TimePolicy, UnknownFormat,
+};
+pub use error::FormatError;

@@ -1,0 +1,13 @@
+//! `evshutter-rig`: everything that touches sensor data before any algorithm sees it.
+//!
+//! - [`events`]: the columnar event buffer, external-trigger events, sensor geometry and the
+//!   per-field digests used to prove that two files hold the same events.
+//! - [`formats`]: streaming Prophesee codecs (EVT 2.0, EVT 2.1, EVT 3.0), the `.raw` header,
+//!   `.dat` and CSV files, and one entry point that opens any of them.
+//!
+//! Timestamps are integer microseconds (`i64`) everywhere in this crate. This crate depends on no
+//! other evshutter crate.
+pub mod events;
+pub mod formats;
+
+pub use events::{EventBuffer, Geometry, TriggerEvent};
