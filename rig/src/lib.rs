@@ -9,5 +9,6 @@
 //! other evshutter crate.
 pub mod events;
 pub mod formats;
+pub mod sync;
 
 pub use events::{EventBuffer, Geometry, TriggerEvent};
