@@ -1,7 +1,56 @@
-//! `evshutter-calibration`: geometric and temporal calibration between the event sensor and the
-//! global-shutter frame camera of a beamsplitter rig.
+//! `evshutter-calibration`: geometric calibration between the event sensor and the
+//! global-shutter frame camera of a beamsplitter rig, and of either camera on its own.
 //!
-//! Planned contents (issue 8): chessboard corners in frames and in event-derived images,
-//! the event→frame homography (normalised DLT, RANSAC, Levenberg–Marquardt), intrinsics and
-//! distortion (Zhang), and the time offset and drift between the two clocks. The crate depends on
-//! no other evshutter crate so it can be used on its own.
+//! The two sensors share one optical axis, so a single homography maps event pixels into the
+//! frame; this crate finds the chessboard corners that fix it, estimates it robustly, and
+//! calibrates a camera's intrinsics and lens distortion. It depends on no other evshutter crate
+//! so it can be used on its own.
+//!
+//! - [`chessboard`]: chessboard corners with sub-pixel positions in a board-fixed order, from
+//!   `u8`/`f32` buffers or PNG/JPEG files, validated (full grid, monotone lattice, homography
+//!   residuals) — ChESS corners and grid labels come from the pinned `calib-targets` crate.
+//! - [`homography`], [`ransac`], [`homography_fit`]: the Hartley-normalised DLT, seeded RANSAC,
+//!   Levenberg–Marquardt on the transfer error, residual reports, mapping both ways.
+//! - [`board_pair`]: the homography between two views of one board (event → frame, left →
+//!   right).
+//! - [`zhang`], [`intrinsics`], [`camera`], [`distortion`]: Zhang's closed-form intrinsics and the
+//!   joint LM refinement of K (optionally `fx = fy`), OpenCV's k1, k2, p1, p2, k3 distortion and
+//!   every view's pose; the reprojection error reported is OpenCV's (rms over all corners).
+//! - [`lm`]: the small dense Levenberg–Marquardt solver both fits use.
+//!
+//! Not here yet: the time offset and drift between the two clocks.
+//!
+//! Every fallible function returns [`CalibError`], which names the image or view at fault; no
+//! function returns NaN in place of an error.
+
+pub mod board_pair;
+pub mod camera;
+pub mod chessboard;
+pub mod distortion;
+pub mod error;
+pub mod gray;
+pub mod homography;
+pub mod homography_fit;
+pub mod intrinsics;
+pub mod lm;
+pub mod ransac;
+pub mod residual;
+pub mod subpixel;
+pub mod zhang;
+
+pub use board_pair::board_pair_homography;
+pub use camera::{Camera, CameraMatrix, Pose};
+pub use chessboard::{
+    detect_chessboard, detect_chessboard_f32, detect_chessboard_file, detect_chessboard_u8,
+    BoardDetection, BoardSpec, DetectorOptions, OrderSource,
+};
+pub use distortion::Distortion;
+pub use error::{CalibError, Result};
+pub use gray::GrayImage;
+pub use homography::{fit_dlt, Homography};
+pub use homography_fit::{
+    estimate_homography, refine_homography, HomographyEstimate, HomographyOptions,
+};
+pub use intrinsics::{calibrate_camera, CalibrationOptions, CameraCalibration, PlanarView};
+pub use ransac::{ransac_homography, RansacOptions, RansacResult};
+pub use residual::ResidualReport;

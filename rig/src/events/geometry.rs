@@ -51,12 +51,17 @@ impl FromStr for Geometry {
             .split_once(['x', 'X'])
             .ok_or_else(|| err("missing 'x'"))?;
         let width: u16 = w.trim().parse().map_err(|_| err("width is not a number"))?;
-        let height: u16 = h.trim().parse().map_err(|_| err("height is not a number"))?;
+        let height: u16 = h
+            .trim()
+            .parse()
+            .map_err(|_| err("height is not a number"))?;
         if width == 0 || height == 0 {
             return Err(err("width and height must be positive"));
         }
         if width > 2048 || height > 2048 {
-            return Err(err("Prophesee formats address at most 2048 pixels per axis"));
+            return Err(err(
+                "Prophesee formats address at most 2048 pixels per axis",
+            ));
         }
         Ok(Self { width, height })
     }

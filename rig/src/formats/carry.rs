@@ -39,6 +39,11 @@ impl<const N: usize> WordCarry<N> {
     /// Splits `input` into its whole words and keeps the tail for the next call.
     #[inline]
     pub fn split_tail<'a>(&mut self, input: &'a [u8]) -> &'a [u8] {
+        if input.is_empty() {
+            // `complete` consumed everything into a still-partial word: keep it.
+            return input;
+        }
+        debug_assert_eq!(self.len, 0, "complete() must run first");
         let whole = input.len() - input.len() % N;
         let (words, tail) = input.split_at(whole);
         self.bytes[..tail.len()].copy_from_slice(tail);

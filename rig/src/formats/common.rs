@@ -114,16 +114,31 @@ impl DecodeStats {
                 out.push(format!("{n} {what}"));
             }
         };
-        add(self.words_before_time, "words before the first TIME_HIGH skipped");
+        add(
+            self.words_before_time,
+            "words before the first TIME_HIGH skipped",
+        );
         add(
             self.events_before_time,
             "CD events before the first TIME_HIGH dropped (time unknown)",
         );
-        add(self.events_missing_y, "CD events without a preceding EVT_ADDR_Y dropped");
-        add(self.vectors_missing_base, "vector words without VECT_BASE_X dropped");
-        add(self.out_of_bounds_events, "CD events outside the geometry dropped");
+        add(
+            self.events_missing_y,
+            "CD events without a preceding EVT_ADDR_Y dropped",
+        );
+        add(
+            self.vectors_missing_base,
+            "vector words without VECT_BASE_X dropped",
+        );
+        add(
+            self.out_of_bounds_events,
+            "CD events outside the geometry dropped",
+        );
         add(self.unused_type_words, "words of unused types skipped");
-        add(self.trailing_bytes, "trailing bytes that form no whole word (truncated?)");
+        add(
+            self.trailing_bytes,
+            "trailing bytes that form no whole word (truncated?)",
+        );
         if self.time_regressions > 0 {
             out.push(format!(
                 "{} time words stepped backwards (largest step {} µs)",

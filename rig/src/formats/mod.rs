@@ -5,13 +5,13 @@ mod carry;
 pub mod common;
 pub mod csv;
 pub mod dat;
+pub mod date;
 pub mod error;
 pub mod evt2;
 pub mod evt21;
 pub mod evt3;
+pub mod file;
 pub mod raw_header;
 
-pub use common::{
-    DecodeStats, EncodeError, EventFormat, StreamDecoder, TimePolicy, UnknownFormat,
-};
+pub use common::{DecodeStats, EncodeError, EventFormat, StreamDecoder, TimePolicy, UnknownFormat};
 pub use error::FormatError;

@@ -13,27 +13,27 @@ use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
 /// set bit; OTHERS and CONTINUED words are skipped and counted. Events outside the geometry (if
 /// one is given) are dropped and counted.
 pub struct Evt3Decoder {
-    policy: TimePolicy,
-    width: u32,
-    height: u32,
-    stats: DecodeStats,
-    carry: WordCarry<2>,
+    pub(super) policy: TimePolicy,
+    pub(super) width: u32,
+    pub(super) height: u32,
+    pub(super) stats: DecodeStats,
+    pub(super) carry: WordCarry<2>,
     /// A TIME_HIGH has been seen since the start or the last reset: times are known.
-    started: bool,
+    pub(super) started: bool,
     /// A TIME_HIGH has ever been seen (wraps are detected against it).
-    seen_high: bool,
-    high: u32,
-    low: u32,
-    loops: i64,
+    pub(super) seen_high: bool,
+    pub(super) high: u32,
+    pub(super) low: u32,
+    pub(super) loops: i64,
     /// Time given to events now (after the policy).
-    t: i64,
+    pub(super) t: i64,
     /// Largest sensor time seen so far.
-    t_max: i64,
-    y: u16,
-    have_y: bool,
-    base_x: u32,
-    vector_on: bool,
-    have_base: bool,
+    pub(super) t_max: i64,
+    pub(super) y: u16,
+    pub(super) have_y: bool,
+    pub(super) base_x: u32,
+    pub(super) vector_on: bool,
+    pub(super) have_base: bool,
 }
 
 impl Evt3Decoder {
@@ -66,7 +66,8 @@ impl Evt3Decoder {
         let raw = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
         if raw < self.t_max {
             self.stats.time_regressions += 1;
-            self.stats.max_time_regression_us = self.stats.max_time_regression_us.max(self.t_max - raw);
+            self.stats.max_time_regression_us =
+                self.stats.max_time_regression_us.max(self.t_max - raw);
             self.t = match self.policy {
                 TimePolicy::Monotonic => self.t_max,
                 TimePolicy::Raw => raw,
@@ -97,7 +98,11 @@ impl Evt3Decoder {
         if base + span > self.width {
             // Near the right edge: keep only the in-bounds bits.
             let room = self.width.saturating_sub(base);
-            let keep = if room >= 32 { u32::MAX } else { (1u32 << room) - 1 };
+            let keep = if room >= 32 {
+                u32::MAX
+            } else {
+                (1u32 << room) - 1
+            };
             m &= keep;
             self.stats.out_of_bounds_events += (n - m.count_ones() as usize) as u64;
         }
@@ -115,7 +120,12 @@ impl Evt3Decoder {
     }
 
     #[inline(always)]
-    fn word(&mut self, w: u16, events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>) {
+    pub(super) fn word(
+        &mut self,
+        w: u16,
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) {
         let kind = w >> 12;
         if !self.started && kind != word::TIME_HIGH {
             self.stats.words_before_time += 1;

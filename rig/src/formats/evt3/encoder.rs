@@ -61,7 +61,10 @@ impl Evt3Encoder {
                     });
                 }
                 self.set_time(trig.t, k as u64, out)?;
-                push(out, word::EXT_TRIGGER << 12 | (trig.channel as u16) << 8 | trig.rising as u16);
+                push(
+                    out,
+                    word::EXT_TRIGGER << 12 | (trig.channel as u16) << 8 | trig.rising as u16,
+                );
                 k += 1;
                 continue;
             }
@@ -73,7 +76,12 @@ impl Evt3Encoder {
 
     /// Encodes the event at `i` and, if a vector pays off, the run that follows it. Returns the
     /// index of the next event to encode.
-    fn encode_run(&mut self, ev: EventSlice<'_>, i: usize, out: &mut Vec<u8>) -> Result<usize, EncodeError> {
+    fn encode_run(
+        &mut self,
+        ev: EventSlice<'_>,
+        i: usize,
+        out: &mut Vec<u8>,
+    ) -> Result<usize, EncodeError> {
         let index = self.events_written + i as u64;
         let (t, x, y, on) = (ev.t[i], ev.x[i], ev.y[i], ev.on[i]);
         check_coordinate(index, "x", x)?;

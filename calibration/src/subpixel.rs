@@ -1,0 +1,175 @@
+//! Gradient-orthogonality sub-pixel refinement of chessboard corners.
+//!
+//! At a true X-junction `q`, every image gradient `g(p)` in a small window is orthogonal to the
+//! vector `p − q` (gradients sit on the edges that run through `q`). Solving
+//! `Σ w·g·gᵀ·(q − p) = 0` for `q` and iterating is the classic refinement behind OpenCV's
+//! `cornerSubPix`, which gave the reference result we compare against. ChESS localises by a
+//! response centre of mass, which is biased by blur and perspective; this pass removes that bias.
+//!
+//! The window is chosen per corner from the distance to its nearest grid neighbour, so it never
+//! reaches the next corner on small or foreshortened boards.
+
+use nalgebra::{Matrix2, Point2, Vector2};
+
+use crate::gray::GrayImage;
+
+/// Settings of the refinement.
+#[derive(Clone, Debug)]
+pub struct SubpixelOptions {
+    /// Largest half window in pixels (OpenCV's samples use 5, an 11×11 window).
+    pub max_half_window: usize,
+    /// Smallest half window; a corner whose neighbours are closer than this is left as it is.
+    pub min_half_window: usize,
+    /// Most iterations per corner.
+    pub max_iterations: usize,
+    /// Stop when an update moves the corner less than this many pixels.
+    pub epsilon: f64,
+}
+
+impl Default for SubpixelOptions {
+    fn default() -> Self {
+        Self {
+            max_half_window: 5,
+            min_half_window: 2,
+            max_iterations: 30,
+            epsilon: 1e-4,
+        }
+    }
+}
+
+/// Refines one corner with half window `hw`. Returns `None` when the system is singular, the
+/// result leaves the window, or leaves the image.
+pub(crate) fn refine_corner(
+    img: &GrayImage,
+    start: Point2<f64>,
+    hw: usize,
+    options: &SubpixelOptions,
+) -> Option<Point2<f64>> {
+    let (w, h) = (img.width(), img.height());
+    let radius = hw as f64;
+    let inv = 1.0 / radius;
+    let mut q = start;
+    for _ in 0..options.max_iterations {
+        // Integer pixels whose centre lies within the square window around q; gradients by
+        // central differences on the pixel grid itself (interpolating first would blur the
+        // edges unevenly and bias the answer by the corner's sub-pixel phase).
+        let x_lo = (q.x - radius).ceil().max(1.0) as usize;
+        let y_lo = (q.y - radius).ceil().max(1.0) as usize;
+        let x_hi = ((q.x + radius).floor() as usize).min(w.saturating_sub(2));
+        let y_hi = ((q.y + radius).floor() as usize).min(h.saturating_sub(2));
+        if x_lo > x_hi || y_lo > y_hi {
+            return None;
+        }
+        let mut a = Matrix2::<f64>::zeros();
+        let mut b = Vector2::<f64>::zeros();
+        for y in y_lo..=y_hi {
+            for x in x_lo..=x_hi {
+                let gx = 0.5 * (f64::from(img.at(x + 1, y)) - f64::from(img.at(x - 1, y)));
+                let gy = 0.5 * (f64::from(img.at(x, y + 1)) - f64::from(img.at(x, y - 1)));
+                let (dx, dy) = (x as f64 - q.x, y as f64 - q.y);
+                let weight = (-(dx * dx + dy * dy) * inv * inv).exp();
+                let (gxx, gxy, gyy) = (gx * gx * weight, gx * gy * weight, gy * gy * weight);
+                a[(0, 0)] += gxx;
+                a[(0, 1)] += gxy;
+                a[(1, 1)] += gyy;
+                b.x += gxx * dx + gxy * dy;
+                b.y += gxy * dx + gyy * dy;
+            }
+        }
+        a[(1, 0)] = a[(0, 1)];
+        let det = a.determinant();
+        if !(det.abs() > 1e-9 * (a[(0, 0)] + a[(1, 1)]).powi(2)) {
+            return None;
+        }
+        let delta = a.try_inverse()? * b;
+        q += delta;
+        if (q - start).norm() > radius
+            || !(q.x >= 0.0 && q.y >= 0.0 && q.x < w as f64 && q.y < h as f64)
+        {
+            return None;
+        }
+        if delta.norm() < options.epsilon {
+            break;
+        }
+    }
+    Some(q)
+}
+
+/// Refines every corner of a `cols × rows` row-major grid in place. Corners whose refinement
+/// fails keep their input position. Returns, per corner, whether it was refined.
+pub fn refine_grid(
+    img: &GrayImage,
+    corners: &mut [Point2<f64>],
+    cols: usize,
+    rows: usize,
+    options: &SubpixelOptions,
+) -> Vec<bool> {
+    let original = corners.to_vec();
+    let at = |r: usize, c: usize| original[r * cols + c];
+    let mut refined = vec![false; corners.len()];
+    for r in 0..rows {
+        for c in 0..cols {
+            let p = at(r, c);
+            let mut nearest = f64::INFINITY;
+            let neighbours = [
+                (r.wrapping_sub(1), c),
+                (r + 1, c),
+                (r, c.wrapping_sub(1)),
+                (r, c + 1),
+            ];
+            for (nr, nc) in neighbours {
+                if nr < rows && nc < cols {
+                    nearest = nearest.min((at(nr, nc) - p).norm());
+                }
+            }
+            // Keep the window inside the square: at most ~40 % of the corner spacing.
+            let hw = ((0.4 * nearest).floor() as usize).min(options.max_half_window);
+            if hw < options.min_half_window {
+                continue;
+            }
+            if let Some(q) = refine_corner(img, p, hw, options) {
+                corners[r * cols + c] = q;
+                refined[r * cols + c] = true;
+            }
+        }
+    }
+    refined
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Renders an X-junction at `(cx, cy)` blurred by a smooth edge profile. The profile
+    /// `tanh(1.2·d)` is symmetric, so the true corner is the only consistent answer; sharp,
+    /// aliased edges would bias any gradient-based refiner (OpenCV's included).
+    fn junction(cx: f64, cy: f64, size: usize) -> GrayImage {
+        let mut data = vec![0u8; size * size];
+        for y in 0..size {
+            for x in 0..size {
+                let sx = (1.2 * (x as f64 - cx)).tanh();
+                let sy = (1.2 * (y as f64 - cy)).tanh();
+                data[y * size + x] = (125.0 + 95.0 * sx * sy).round() as u8;
+            }
+        }
+        GrayImage::from_u8(size, size, &data, "junction").unwrap()
+    }
+
+    #[test]
+    fn converges_to_true_corner() {
+        let truth = Point2::new(15.37, 16.81);
+        let img = junction(truth.x, truth.y, 32);
+        let start = Point2::new(16.2, 16.0);
+        for hw in [3, 5] {
+            let q = refine_corner(&img, start, hw, &SubpixelOptions::default()).unwrap();
+            assert!((q - truth).norm() < 0.03, "half window {hw}: {q:?}");
+        }
+    }
+
+    #[test]
+    fn flat_patch_is_not_refined() {
+        let img = GrayImage::from_u8(20, 20, &[90; 400], "flat").unwrap();
+        assert!(refine_corner(&img, Point2::new(10.0, 10.0), 4, &SubpixelOptions::default())
+            .is_none());
+    }
+}

@@ -1,0 +1,92 @@
+use super::to_bytes;
+use crate::events::{EventSlice, TriggerEvent};
+use crate::formats::common::EncodeError;
+use crate::formats::evt2::{word, Evt2TimeEncoder};
+
+/// Streaming EVT 2.1 encoder. Consecutive events with the same time, row and polarity and
+/// increasing x within 32 pixels share one vector word; stream order is kept exactly.
+#[derive(Debug, Default)]
+pub struct Evt21Encoder {
+    legacy: bool,
+    time: Evt2TimeEncoder,
+    events_written: u64,
+}
+
+impl Evt21Encoder {
+    pub fn new(legacy: bool) -> Self {
+        Self {
+            legacy,
+            ..Self::default()
+        }
+    }
+
+    pub fn encode(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+        out: &mut Vec<u8>,
+    ) -> Result<(), EncodeError> {
+        let legacy = self.legacy;
+        let mut push = |head: u32, mask: u32| out.extend_from_slice(&to_bytes(head, mask, legacy));
+        let mut k = 0;
+        let mut i = 0;
+        while i < events.len() || k < triggers.len() {
+            if k < triggers.len() && (i == events.len() || triggers[k].t <= events.t[i]) {
+                let trig = triggers[k];
+                if trig.channel > 31 {
+                    return Err(EncodeError::FieldTooLarge {
+                        index: k as u64,
+                        field: "trigger channel",
+                        value: trig.channel as u64,
+                        max: 31,
+                        format: "EVT 2.1",
+                    });
+                }
+                self.time
+                    .advance(trig.t, k as u64, |th| push(word::TIME_HIGH << 28 | th, 0))?;
+                let head = word::EXT_TRIGGER << 28
+                    | ((trig.t & 0x3F) as u32) << 22
+                    | (trig.channel as u32) << 8
+                    | trig.rising as u32;
+                push(head, 0);
+                k += 1;
+                continue;
+            }
+            let index = self.events_written + i as u64;
+            let (t, x, y, on) = (events.t[i], events.x[i], events.y[i], events.on[i]);
+            for (field, value) in [("x", x), ("y", y)] {
+                if value > 2047 {
+                    return Err(EncodeError::FieldTooLarge {
+                        index,
+                        field,
+                        value: value as u64,
+                        max: 2047,
+                        format: "EVT 2.1",
+                    });
+                }
+            }
+            self.time
+                .advance(t, index, |th| push(word::TIME_HIGH << 28 | th, 0))?;
+            let mut mask = 1u32;
+            let mut j = i + 1;
+            while j < events.len()
+                && events.t[j] == t
+                && events.y[j] == y
+                && events.on[j] == on
+                && events.x[j] > events.x[j - 1]
+                && events.x[j] - x < 32
+            {
+                mask |= 1 << (events.x[j] - x);
+                j += 1;
+            }
+            let kind = if on { word::CD_ON } else { word::CD_OFF };
+            push(
+                kind << 28 | ((t & 0x3F) as u32) << 22 | (x as u32) << 11 | y as u32,
+                mask,
+            );
+            i = j;
+        }
+        self.events_written += events.len() as u64;
+        Ok(())
+    }
+}

@@ -1,0 +1,107 @@
+//! `evshutter bench`: decode throughput on one core, on real files and on a dense synthetic
+//! EVT 3.0 stream. Decoding runs on bytes already in memory (disk speed is not the decoder's)
+//! into a reused buffer, repeated; best and median are reported.
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use evshutter_rig::formats::evt2::{Evt2Decoder, Evt2Encoder};
+use evshutter_rig::formats::evt21::Evt21Decoder;
+use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
+use evshutter_rig::formats::file::{detect, OpenOptions};
+use evshutter_rig::formats::{EventFormat, StreamDecoder, TimePolicy};
+use evshutter_rig::{EventBuffer, Geometry};
+use serde::Serialize;
+
+use crate::synthetic::dense_stream;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DecodeBench {
+    pub name: String,
+    pub format: String,
+    pub bytes: usize,
+    pub events: usize,
+    pub repeats: usize,
+    pub best_ms: f64,
+    pub median_ms: f64,
+    /// CD events per second (millions) at the best time.
+    pub mev_per_s: f64,
+    pub mev_per_s_median: f64,
+    pub mb_per_s: f64,
+}
+
+fn decoder_for(format: EventFormat, geometry: Option<Geometry>) -> Result<Box<dyn StreamDecoder>> {
+    let policy = TimePolicy::Monotonic;
+    Ok(match format {
+        EventFormat::Evt3 => Box::new(Evt3Decoder::new(geometry, policy)),
+        EventFormat::Evt2 => Box::new(Evt2Decoder::new(geometry, policy)),
+        EventFormat::Evt21 { legacy } => Box::new(Evt21Decoder::new(geometry, policy, legacy)),
+        other => bail!("decode benchmarks cover EVT streams, not {other}"),
+    })
+}
+
+/// Decodes `stream` `repeats` times and times each run.
+pub fn bench_decode(
+    name: &str,
+    format: EventFormat,
+    geometry: Option<Geometry>,
+    stream: &[u8],
+    repeats: usize,
+) -> Result<DecodeBench> {
+    let mut events = EventBuffer::new();
+    let mut triggers = Vec::new();
+    let mut times = Vec::with_capacity(repeats.max(1));
+    for _ in 0..repeats.max(1) {
+        events.clear();
+        triggers.clear();
+        let mut decoder = decoder_for(format, geometry)?;
+        let start = Instant::now();
+        decoder.decode(stream, &mut events, &mut triggers);
+        decoder.finish();
+        times.push(start.elapsed().as_secs_f64());
+        std::hint::black_box(&events);
+    }
+    times.sort_by(f64::total_cmp);
+    let best = times[0];
+    let median = times[times.len() / 2];
+    let n = events.len();
+    Ok(DecodeBench {
+        name: name.to_string(),
+        format: format.name().to_string(),
+        bytes: stream.len(),
+        events: n,
+        repeats: times.len(),
+        best_ms: best * 1e3,
+        median_ms: median * 1e3,
+        mev_per_s: n as f64 / best / 1e6,
+        mev_per_s_median: n as f64 / median / 1e6,
+        mb_per_s: stream.len() as f64 / best / 1e6,
+    })
+}
+
+/// Benchmarks the EVT stream in `path` (its header skipped).
+pub fn bench_file(path: &Path, options: &OpenOptions, repeats: usize) -> Result<DecodeBench> {
+    let detected = detect(path, options.format, options.geometry)?;
+    let bytes = std::fs::read(path)?;
+    let skip = detected.header.as_ref().map_or(0, |h| h.len);
+    bench_decode(
+        &path.display().to_string(),
+        detected.format,
+        detected.geometry,
+        &bytes[skip..],
+        repeats,
+    )
+}
+
+/// A dense synthetic stream encoded as EVT 3.0 (with vectors), or EVT 2.0.
+pub fn dense_stream_bytes(format: EventFormat, events: usize) -> Result<(Geometry, Vec<u8>)> {
+    let geometry = Geometry::new(1280, 720);
+    let ev = dense_stream(geometry, events, 0.85, 42);
+    let mut bytes = Vec::new();
+    match format {
+        EventFormat::Evt3 => Evt3Encoder::new().encode(ev.as_slice(), &[], &mut bytes)?,
+        EventFormat::Evt2 => Evt2Encoder::new().encode(ev.as_slice(), &[], &mut bytes)?,
+        other => bail!("no dense benchmark stream for {other}"),
+    }
+    Ok((geometry, bytes))
+}

@@ -1,0 +1,54 @@
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use evshutter::bench::{bench_decode, bench_file, dense_stream_bytes, DecodeBench};
+use evshutter::rig::formats::EventFormat;
+
+use super::InputArgs;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// EVT files to decode (headers skipped); none: only the synthetic streams.
+    files: Vec<PathBuf>,
+    /// Runs per input (best and median are reported).
+    #[arg(long, default_value_t = 20)]
+    repeats: usize,
+    /// CD events in the dense synthetic streams.
+    #[arg(long, default_value_t = 20_000_000)]
+    dense_events: usize,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    input: InputArgs,
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let mut results: Vec<DecodeBench> = Vec::new();
+    for file in &args.files {
+        results.push(bench_file(file, &args.input.open_options(), args.repeats)?);
+    }
+    for format in [EventFormat::Evt3, EventFormat::Evt2] {
+        let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
+        let name = format!("dense synthetic {format}");
+        results.push(bench_decode(&name, format, Some(geometry), &bytes, args.repeats)?);
+    }
+    if args.json {
+        for r in &results {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        println!(
+            "{:<56} {:>6} {:>11} {:>9} {:>9} {:>9} {:>8}",
+            "input", "format", "events", "best ms", "Mev/s", "med Mev/s", "MB/s"
+        );
+        for r in &results {
+            println!(
+                "{:<56} {:>6} {:>11} {:>9.2} {:>9.1} {:>9.1} {:>8.0}",
+                r.name, r.format, r.events, r.best_ms, r.mev_per_s, r.mev_per_s_median, r.mb_per_s
+            );
+        }
+    }
+    Ok(())
+}

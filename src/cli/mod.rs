@@ -1,0 +1,100 @@
+//! Argument parsing (clap) and dispatch; each command lives in its own file and calls library
+//! functions, so tests exercise the library directly.
+mod bench;
+mod convert;
+mod demo;
+mod inspect;
+
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use evshutter::rig::formats::file::OpenOptions;
+use evshutter::rig::formats::{EventFormat, TimePolicy};
+use evshutter::rig::Geometry;
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(Parser)]
+#[command(name = "evshutter", version, about = "Event-assisted rolling-shutter correction and rig tooling")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Show what an event file holds: format, geometry, counts, time range, triggers, digests.
+    Inspect(inspect::InspectArgs),
+    /// Convert an event file to another format, losslessly (digests are checked).
+    Convert(convert::ConvertArgs),
+    /// Measure decode throughput (Mev/s on one core) on files and a dense synthetic stream.
+    Bench(bench::BenchArgs),
+    /// Run the main pipeline on built-in synthetic data (no files or hardware needed).
+    Demo(demo::DemoArgs),
+}
+
+/// How to read an input whose header does not say everything.
+#[derive(Args, Clone, Debug)]
+pub struct InputArgs {
+    /// Input format for headerless streams or to override detection: evt2, evt21, evt21-legacy, evt3, dat, csv.
+    #[arg(long)]
+    format: Option<EventFormat>,
+    /// Sensor geometry WIDTHxHEIGHT for files that do not carry it.
+    #[arg(long)]
+    geometry: Option<Geometry>,
+    /// Report the sensor's times as they are, even when they step backwards (default: hold the
+    /// time at its running maximum and count each step).
+    #[arg(long)]
+    raw_time: bool,
+}
+
+impl InputArgs {
+    fn open_options(&self) -> OpenOptions {
+        OpenOptions {
+            format: self.format,
+            geometry: self.geometry,
+            time_policy: if self.raw_time {
+                TimePolicy::Raw
+            } else {
+                TimePolicy::Monotonic
+            },
+        }
+    }
+}
+
+/// A byte-progress bar on stderr; indicatif hides it when stderr is not a terminal.
+fn byte_progress(path: &std::path::Path) -> ProgressBar {
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+    bar
+}
+
+pub fn run() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Inspect(args) => inspect::run(args),
+        Command::Convert(args) => convert::run(args),
+        Command::Bench(args) => bench::run(args),
+        Command::Demo(args) => demo::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+

@@ -1,0 +1,19 @@
+//! evshutter: event-assisted rolling-shutter correction (EvShutter, CVPR 2023) and tooling for
+//! the beamsplitter rigs that record its data.
+//!
+//! This crate holds the algorithms and pipelines; sensor data types, codecs and devices live in
+//! [`evshutter_rig`], calibration in [`evshutter_calibration`], mock devices in
+//! [`evshutter_mock`].
+//!
+//! - [`inspect`]: what an event file holds (counts, time range, triggers, digests).
+//! - [`convert`]: lossless conversion between event formats, verified by digests.
+//! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
+//! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
+pub mod bench;
+pub mod convert;
+pub mod inspect;
+pub mod synthetic;
+
+pub use evshutter_calibration as calibration;
+pub use evshutter_mock as mock;
+pub use evshutter_rig as rig;
