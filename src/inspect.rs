@@ -51,7 +51,10 @@ pub fn inspect_file(
         path: path.display().to_string(),
         format: reader.format(),
         geometry: reader.geometry(),
-        header: reader.header().map(|h| h.entries.clone()).unwrap_or_default(),
+        header: reader
+            .header()
+            .map(|h| h.entries.clone())
+            .unwrap_or_default(),
         file_bytes: reader.progress().1,
         summary,
         decode_stats: reader.decode_stats().cloned(),
@@ -76,7 +79,10 @@ impl InspectReport {
             .channels
             .iter()
             .map(|(ch, (rising, falling))| {
-                (ch.to_string(), json!({"rising": rising, "falling": falling}))
+                (
+                    ch.to_string(),
+                    json!({"rising": rising, "falling": falling}),
+                )
             })
             .collect();
         let mut value = json!({
@@ -126,7 +132,10 @@ impl InspectReport {
         let s = &self.summary;
         let mut out = String::new();
         let mut line = |k: &str, v: String| out.push_str(&format!("{k:<12}{v}\n"));
-        line("file", format!("{} ({} bytes)", self.path, group(self.file_bytes as i128)));
+        line(
+            "file",
+            format!("{} ({} bytes)", self.path, group(self.file_bytes as i128)),
+        );
         let header_format = self
             .header
             .iter()
@@ -141,12 +150,22 @@ impl InspectReport {
         );
         line(
             "CD events",
-            format!("{} ({} on, {} off)", group(s.events as i128), group(s.on as i128), group(s.off as i128)),
+            format!(
+                "{} ({} on, {} off)",
+                group(s.events as i128),
+                group(s.on as i128),
+                group(s.off as i128)
+            ),
         );
         if let (Some(a), Some(b)) = (s.t_first_us, s.t_last_us) {
             line(
                 "time",
-                format!("{} … {} µs ({:.6} s)", group(a as i128), group(b as i128), (b - a) as f64 * 1e-6),
+                format!(
+                    "{} … {} µs ({:.6} s)",
+                    group(a as i128),
+                    group(b as i128),
+                    (b - a) as f64 * 1e-6
+                ),
             );
         }
         if let Some(rate) = s.event_rate_hz() {
@@ -159,10 +178,19 @@ impl InspectReport {
         } else {
             line(
                 "triggers",
-                format!("{} ({} rising, {} falling), Σt {} µs", tr.count, tr.rising, tr.falling, group(tr.sum_t_us)),
+                format!(
+                    "{} ({} rising, {} falling), Σt {} µs",
+                    tr.count,
+                    tr.rising,
+                    tr.falling,
+                    group(tr.sum_t_us)
+                ),
             );
             for (ch, (rising, falling)) in &tr.channels {
-                line("", format!("channel {ch}: {rising} rising, {falling} falling"));
+                line(
+                    "",
+                    format!("channel {ch}: {rising} rising, {falling} falling"),
+                );
             }
         }
         let d = s.digests();

@@ -54,7 +54,12 @@ pub fn dense_stream(geometry: Geometry, events: usize, fill: f64, seed: u64) -> 
 
 /// A moving bright bar over a dark background, seen by an event sensor: ON events at its
 /// leading edge, OFF events at its trailing edge, plus a GS-strobe-like trigger pair per frame.
-pub fn moving_bar(geometry: Geometry, duration_us: i64, speed_px_per_s: f64, seed: u64) -> (EventBuffer, Vec<TriggerEvent>) {
+pub fn moving_bar(
+    geometry: Geometry,
+    duration_us: i64,
+    speed_px_per_s: f64,
+    seed: u64,
+) -> (EventBuffer, Vec<TriggerEvent>) {
     let mut rng = SplitMix64::new(seed);
     let mut events = EventBuffer::new();
     let width = geometry.width as f64;
@@ -81,8 +86,16 @@ pub fn moving_bar(geometry: Geometry, duration_us: i64, speed_px_per_s: f64, see
     let mut triggers = Vec::new();
     let mut t = 0;
     while t + 5_000 < duration_us {
-        triggers.push(TriggerEvent { t, channel: 0, rising: true });
-        triggers.push(TriggerEvent { t: t + 5_000, channel: 0, rising: false });
+        triggers.push(TriggerEvent {
+            t,
+            channel: 0,
+            rising: true,
+        });
+        triggers.push(TriggerEvent {
+            t: t + 5_000,
+            channel: 0,
+            rising: false,
+        });
         t += 1_000_000 / 30;
     }
     (events, triggers)

@@ -30,8 +30,8 @@ fn main() {
         let mut c = base.corners.clone();
         match variant.as_str() {
             "none" => {}
-            "mine5" | "mine7" | "mine3" => { let hw = variant[4..].parse().unwrap(); subpixel::refine_grid(&img, &mut c, 9, 6, &subpixel::SubpixelOptions { max_half_window: hw, ..Default::default() }); }
-            "interp5" | "interp3" | "interp7" => { let hw = variant[6..].parse().unwrap(); for q in c.iter_mut() { if let Some(r) = interp_refine(&img, *q, hw) { *q = r; } } }
+            "mine5" | "mine7" | "mine3" | "mine9" | "mine11" => { let hw = variant[4..].parse().unwrap(); subpixel::refine_grid(&img, &mut c, 9, 6, &subpixel::SubpixelOptions { max_half_window: hw, ..Default::default() }); }
+            "interp5" | "interp3" | "interp7" | "interp9" | "interp11" => { let hw = variant[6..].parse().unwrap(); for q in c.iter_mut() { if let Some(r) = interp_refine(&img, *q, hw) { *q = r; } } }
             _ => panic!(),
         }
         views.push(PlanarView { object: spec.plane_points(), image: c });

@@ -15,10 +15,23 @@ enum Piece {
     /// Time advances by `gap` µs (gaps up to 2^36 cross EVT3 and EVT2 clock wraps).
     Gap(i64),
     /// A single event.
-    Single { x: u16, y: u16, on: bool },
+    Single {
+        x: u16,
+        y: u16,
+        on: bool,
+    },
     /// A run at one time and row with increasing x (what vectors encode), `step` apart.
-    Run { x0: u16, y: u16, on: bool, len: u16, step: u16 },
-    Trigger { channel: u8, rising: bool },
+    Run {
+        x0: u16,
+        y: u16,
+        on: bool,
+        len: u16,
+        step: u16,
+    },
+    Trigger {
+        channel: u8,
+        rising: bool,
+    },
 }
 
 fn piece() -> impl Strategy<Value = Piece> {
@@ -42,7 +55,13 @@ fn build(start: i64, pieces: &[Piece]) -> (EventBuffer, Vec<TriggerEvent>) {
         match *p {
             Piece::Gap(g) => t += g,
             Piece::Single { x, y, on } => events.push(x, y, t, on),
-            Piece::Run { x0, y, on, len, step } => {
+            Piece::Run {
+                x0,
+                y,
+                on,
+                len,
+                step,
+            } => {
                 let mut x = x0;
                 for _ in 0..len {
                     if x >= GEOMETRY.width {
@@ -52,7 +71,9 @@ fn build(start: i64, pieces: &[Piece]) -> (EventBuffer, Vec<TriggerEvent>) {
                     x += step;
                 }
             }
-            Piece::Trigger { channel, rising } => triggers.push(TriggerEvent { t, channel, rising }),
+            Piece::Trigger { channel, rising } => {
+                triggers.push(TriggerEvent { t, channel, rising })
+            }
         }
     }
     (events, triggers)
@@ -103,7 +124,11 @@ fn decode_split(codec: Codec, bytes: &[u8], sizes: &[usize]) -> (EventBuffer, Ve
     }
     d.finish();
     let s = d.stats();
-    assert!(!s.lost_data(), "{codec:?}: decoder reported lost data: {:?}", s.anomalies());
+    assert!(
+        !s.lost_data(),
+        "{codec:?}: decoder reported lost data: {:?}",
+        s.anomalies()
+    );
     assert_eq!(s.time_regressions, 0, "{codec:?}");
     assert_eq!(s.cd_events as usize, events.len());
     (events, triggers)
@@ -156,7 +181,11 @@ fn huge_time_offsets_survive_in_every_format() {
     let base = (1i64 << 40) + 12_345;
     events.push(1, 2, base, true);
     events.push(3, 4, base + (1 << 35), false);
-    let triggers = vec![TriggerEvent { t: base + 5, channel: 3, rising: true }];
+    let triggers = vec![TriggerEvent {
+        t: base + 5,
+        channel: 3,
+        rising: true,
+    }];
     for codec in CODECS {
         let bytes = encode(codec, &events, &triggers);
         let (ev, tr) = decode_split(codec, &bytes, &[16 * 1024]);
@@ -175,19 +204,31 @@ fn encoders_refuse_unsorted_negative_and_oversized_input() {
         let err = match codec {
             Codec::Evt3 => Evt3Encoder::new().encode(events.as_slice(), &[], &mut out),
             Codec::Evt2 => Evt2Encoder::new().encode(events.as_slice(), &[], &mut out),
-            Codec::Evt21 { legacy } => Evt21Encoder::new(legacy).encode(events.as_slice(), &[], &mut out),
+            Codec::Evt21 { legacy } => {
+                Evt21Encoder::new(legacy).encode(events.as_slice(), &[], &mut out)
+            }
         }
         .unwrap_err();
         assert!(err.to_string().contains("event 1"), "{err}");
     }
     let mut neg = EventBuffer::new();
     neg.push(0, 0, -1, false);
-    assert!(Evt3Encoder::new().encode(neg.as_slice(), &[], &mut Vec::new()).is_err());
+    assert!(Evt3Encoder::new()
+        .encode(neg.as_slice(), &[], &mut Vec::new())
+        .is_err());
     let mut wide = EventBuffer::new();
     wide.push(4000, 0, 0, false);
-    let err = Evt2Encoder::new().encode(wide.as_slice(), &[], &mut Vec::new()).unwrap_err();
+    let err = Evt2Encoder::new()
+        .encode(wide.as_slice(), &[], &mut Vec::new())
+        .unwrap_err();
     assert!(err.to_string().contains("x = 4000"), "{err}");
-    let trig = [TriggerEvent { t: 0, channel: 16, rising: true }];
-    let err = Evt3Encoder::new().encode(EventBuffer::new().as_slice(), &trig, &mut Vec::new()).unwrap_err();
+    let trig = [TriggerEvent {
+        t: 0,
+        channel: 16,
+        rising: true,
+    }];
+    let err = Evt3Encoder::new()
+        .encode(EventBuffer::new().as_slice(), &trig, &mut Vec::new())
+        .unwrap_err();
     assert!(err.to_string().contains("trigger channel = 16"), "{err}");
 }

@@ -32,7 +32,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
     for format in [EventFormat::Evt3, EventFormat::Evt2] {
         let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
         let name = format!("dense synthetic {format}");
-        results.push(bench_decode(&name, format, Some(geometry), &bytes, args.repeats)?);
+        results.push(bench_decode(
+            &name,
+            format,
+            Some(geometry),
+            &bytes,
+            args.repeats,
+        )?);
     }
     if args.json {
         for r in &results {

@@ -42,7 +42,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
             ..ConvertOptions::default()
         };
         let r = convert(&raw, &out, &options, None)?;
-        println!("converted to {:<28} {} events, {} triggers, digests match", out.display(), r.events, r.triggers);
+        println!(
+            "converted to {:<28} {} events, {} triggers, digests match",
+            out.display(),
+            r.events,
+            r.triggers
+        );
     }
     Ok(())
 }

@@ -14,7 +14,11 @@ use evshutter::rig::Geometry;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
-#[command(name = "evshutter", version, about = "Event-assisted rolling-shutter correction and rig tooling")]
+#[command(
+    name = "evshutter",
+    version,
+    about = "Event-assisted rolling-shutter correction and rig tooling"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -65,11 +69,17 @@ impl InputArgs {
 fn byte_progress(path: &std::path::Path) -> ProgressBar {
     let bar = ProgressBar::new(0);
     bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
     );
-    bar.set_message(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+    bar.set_message(
+        path.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    );
     bar
 }
 
@@ -97,4 +107,3 @@ pub fn run() -> ExitCode {
         }
     }
 }
-

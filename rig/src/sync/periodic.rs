@@ -70,6 +70,9 @@ pub struct PeriodicFit {
 
 /// Fit `t_k = t0 + k·period` to the `polarity` edges of `channel`.
 ///
+/// The period guess is the median step between consecutive edges, so most consecutive edges must
+/// be one period apart (a few lost pulses, repeats and glitches are fine).
+///
 /// Needs at least two such edges at distinct times; fails on an empty stream, an absent channel
 /// or times that go backwards.
 pub fn fit_periodic(
@@ -145,7 +148,7 @@ pub fn fit_periodic(
         .map(|p| p[1].0 - p[0].0)
         .collect();
     let last_index = kept.last().map_or(0, |k| k.1);
-    let missing = (last_index + 1) as usize - kept.len();
+    let missing = ((last_index + 1) as usize).saturating_sub(kept.len());
     let pulses: Vec<i64> = all
         .windows(2)
         .filter(|p| p[0].rising == wanted && p[1].rising != wanted)
