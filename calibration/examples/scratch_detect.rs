@@ -4,7 +4,8 @@ fn main() {
     let dir = std::path::Path::new("/work/shared/data/calibration/opencv_stereo_chessboard");
     let spec = BoardSpec::new(9, 6, 0.025).unwrap();
     for sub in [false, true] {
-        let opts = DetectorOptions { subpixel: if sub { Some(Default::default()) } else { None }, max_fit_residual_px: 100.0, global_threshold_px: 100.0, ..Default::default() };
+        let _ = sub;
+        let opts = DetectorOptions { subpixel: Some(if sub { SubpixelOptions::default() } else { SubpixelOptions::opencv_compatible() }), ..Default::default() };
         let mut views = Vec::new();
         for i in [1,2,3,4,5,6,7,8,9,11,12,13,14] {
             let p = dir.join(format!("left{i:02}.jpg"));

@@ -114,10 +114,10 @@ pub struct DetectorOptions {
     /// Largest residual (px) a corner may have against the leave-one-out homography of its grid
     /// neighbours, and largest rms against the global board homography's inliers.
     pub max_fit_residual_px: f64,
-    /// Global RANSAC threshold (px) of the ideal-board homography. Loose on purpose: lens
-    /// distortion bends a board by a few pixels at its rim, while a mislabelled corner is off by
-    /// a whole square.
-    pub global_threshold_px: f64,
+    /// Global RANSAC threshold of the ideal-board homography, as a fraction of the median
+    /// corner spacing (never below 2 px). Loose on purpose: lens distortion bends a board by a
+    /// few pixels at its rim, while a mislabelled corner is off by a whole square.
+    pub global_threshold_spacing: f64,
     /// Images whose grey range is below this are refused as flat.
     pub min_contrast: u8,
     /// Sub-pixel refinement (`None` keeps the ChESS positions; then no corner can be filled).
@@ -131,7 +131,7 @@ impl Default for DetectorOptions {
     fn default() -> Self {
         Self {
             max_fit_residual_px: 1.0,
-            global_threshold_px: 8.0,
+            global_threshold_spacing: 0.3,
             min_contrast: 16,
             subpixel: Some(SubpixelOptions::default()),
             max_missing_corners: 2,
@@ -432,8 +432,8 @@ fn fill_missing(
             continue;
         }
         let (r, c) = (i / cols, i % cols);
-        let (r_lo, r_hi) = window(r, rows);
-        let (c_lo, c_hi) = window(c, cols);
+        let (r_lo, r_hi) = window(r, rows, 2);
+        let (c_lo, c_hi) = window(c, cols, 2);
         let mut src = Vec::new();
         let mut dst = Vec::new();
         for rr in r_lo..=r_hi {
@@ -609,9 +609,9 @@ fn check_topology(name: &str, corners: &[Point2<f64>], cols: usize, rows: usize)
     Ok(())
 }
 
-/// Leave-one-out residual of each corner against the homography fitted to its neighbours within
-/// two rows and columns. Over a 5×5 patch lens distortion is nearly projective, so a corner that
-/// is off here is off the lattice.
+/// Leave-one-out residual of each corner against the homography fitted to its 3×3 neighbourhood
+/// (shifted inward at the border). Over so small a patch lens distortion is nearly projective,
+/// so a corner that is off here is off the lattice.
 fn local_residuals(
     name: &str,
     corners: &[Point2<f64>],
@@ -621,8 +621,8 @@ fn local_residuals(
     let mut distances = Vec::with_capacity(corners.len());
     for r in 0..rows {
         for c in 0..cols {
-            let (r_lo, r_hi) = window(r, rows);
-            let (c_lo, c_hi) = window(c, cols);
+            let (r_lo, r_hi) = window(r, rows, 1);
+            let (c_lo, c_hi) = window(c, cols, 1);
             let mut src = Vec::new();
             let mut dst = Vec::new();
             for rr in r_lo..=r_hi {
@@ -644,10 +644,10 @@ fn local_residuals(
     Ok(ResidualReport::from_distances(distances))
 }
 
-/// A window of up to five indices around `i` in `0..n`, shifted inward at the borders.
-fn window(i: usize, n: usize) -> (usize, usize) {
-    let span = 4.min(n - 1);
-    let lo = i.saturating_sub(2).min(n - 1 - span);
+/// A window of up to `2·half + 1` indices around `i` in `0..n`, shifted inward at the borders.
+fn window(i: usize, n: usize, half: usize) -> (usize, usize) {
+    let span = (2 * half).min(n - 1);
+    let lo = i.saturating_sub(half).min(n - 1 - span);
     (lo, lo + span)
 }
 
@@ -658,9 +658,15 @@ fn global_fit(
     spec: &BoardSpec,
     options: &DetectorOptions,
 ) -> Result<ResidualReport> {
+    let mut steps: Vec<f64> = (0..spec.rows)
+        .flat_map(|r| (0..spec.cols - 1).map(move |c| r * spec.cols + c))
+        .map(|i| (corners[i + 1] - corners[i]).norm())
+        .collect();
+    steps.sort_by(f64::total_cmp);
+    let threshold_px = (options.global_threshold_spacing * steps[steps.len() / 2]).max(2.0);
     let opts = HomographyOptions {
         ransac: Some(RansacOptions {
-            threshold_px: options.global_threshold_px,
+            threshold_px,
             min_inliers: corners.len(),
             ..RansacOptions::default()
         }),
@@ -681,7 +687,7 @@ fn global_fit(
             rms_px: est.all_residuals.rms,
             max_px: est.all_residuals.max,
             worst_corner: worst,
-            limit_px: options.global_threshold_px,
+            limit_px: threshold_px,
         });
     }
     Ok(est.all_residuals)
@@ -704,10 +710,12 @@ mod tests {
 
     #[test]
     fn window_stays_inside() {
-        assert_eq!(window(0, 9), (0, 4));
-        assert_eq!(window(8, 9), (4, 8));
-        assert_eq!(window(4, 9), (2, 6));
-        assert_eq!(window(1, 3), (0, 2));
+        assert_eq!(window(0, 9, 2), (0, 4));
+        assert_eq!(window(8, 9, 2), (4, 8));
+        assert_eq!(window(4, 9, 2), (2, 6));
+        assert_eq!(window(1, 3, 2), (0, 2));
+        assert_eq!(window(0, 6, 1), (0, 2));
+        assert_eq!(window(3, 6, 1), (2, 4));
     }
 
     #[test]

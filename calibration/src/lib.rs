@@ -54,3 +54,5 @@ pub use homography_fit::{
 pub use intrinsics::{calibrate_camera, CalibrationOptions, CameraCalibration, PlanarView};
 pub use ransac::{ransac_homography, RansacOptions, RansacResult};
 pub use residual::ResidualReport;
+pub use subpixel::{SubpixelMethod, SubpixelOptions};
+pub use zhang::InitMethod;

@@ -1,0 +1,161 @@
+//! Helpers shared by the integration tests: locating the shared data, a seeded generator, and
+//! a synthetic chessboard renderer.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use evshutter_calibration::{GrayImage, Homography};
+use nalgebra::Point2;
+
+/// `../../shared/data` from this crate, or `None` (with a message) when it is absent, so that
+/// the golden tests skip instead of failing on machines without the data.
+pub fn data_dir(test: &str) -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        println!("SKIP {test}: shared data not found at {}", dir.display());
+        None
+    }
+}
+
+/// SplitMix64 with Box–Muller normals: deterministic noise for tests.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal.
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.unit().max(1e-300);
+        let u2 = self.unit();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// A synthetic board: `cols × rows` inner corners, squares of `square_px` board units, one
+/// extra row/column of squares all round and a white margin; mapped into the image by
+/// `board_to_image` (board units → pixels).
+pub struct BoardScene {
+    pub cols: usize,
+    pub rows: usize,
+    pub board_to_image: Homography,
+    pub width: usize,
+    pub height: usize,
+    pub dark: f64,
+    pub light: f64,
+    pub background: f64,
+    pub blur_sigma: f64,
+    pub noise_sigma: f64,
+}
+
+impl BoardScene {
+    /// Board-unit coordinates of inner corner (r, c), with one board unit per square.
+    pub fn corner(&self, r: usize, c: usize) -> Point2<f64> {
+        Point2::new(c as f64 + 1.0, r as f64 + 1.0)
+    }
+
+    /// True pixel positions of the inner corners, row-major.
+    pub fn true_corners(&self) -> Vec<Point2<f64>> {
+        (0..self.rows)
+            .flat_map(|r| (0..self.cols).map(move |c| (r, c)))
+            .map(|(r, c)| self.board_to_image.map(self.corner(r, c)).unwrap())
+            .collect()
+    }
+
+    /// Grey value of the scene at a board-plane point. Square (0, 0), the outer one at the
+    /// top-left, is dark.
+    fn shade(&self, p: Point2<f64>) -> f64 {
+        let (sq_w, sq_h) = ((self.cols + 1) as f64, (self.rows + 1) as f64);
+        if p.x < 0.0 || p.y < 0.0 || p.x >= sq_w || p.y >= sq_h {
+            let margin = 0.6;
+            if p.x >= -margin && p.y >= -margin && p.x < sq_w + margin && p.y < sq_h + margin {
+                return self.light;
+            }
+            return self.background;
+        }
+        let parity = (p.x.floor() as i64 + p.y.floor() as i64) % 2;
+        if parity == 0 {
+            self.dark
+        } else {
+            self.light
+        }
+    }
+
+    /// Renders with 4×4 supersampling, a Gaussian blur and Gaussian noise.
+    pub fn render(&self, seed: u64) -> GrayImage {
+        let (w, h) = (self.width, self.height);
+        let inv = self.board_to_image.inverse();
+        let mut img = vec![0.0f64; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let px = x as f64 + (sx as f64 + 0.5) / 4.0 - 0.5;
+                        let py = y as f64 + (sy as f64 + 0.5) / 4.0 - 0.5;
+                        acc += match inv.map(Point2::new(px, py)) {
+                            Ok(b) => self.shade(b),
+                            Err(_) => self.background,
+                        };
+                    }
+                }
+                img[y * w + x] = acc / 16.0;
+            }
+        }
+        let img = blur(&img, w, h, self.blur_sigma);
+        let mut rng = Rng::new(seed);
+        let bytes: Vec<u8> = img
+            .iter()
+            .map(|&v| (v + self.noise_sigma * rng.normal()).round().clamp(0.0, 255.0) as u8)
+            .collect();
+        GrayImage::from_u8(w, h, &bytes, format!("synthetic {w}×{h}")).unwrap()
+    }
+}
+
+/// Separable Gaussian blur with clamped borders.
+pub fn blur(img: &[f64], w: usize, h: usize, sigma: f64) -> Vec<f64> {
+    if sigma <= 0.0 {
+        return img.to_vec();
+    }
+    let radius = (3.0 * sigma).ceil() as isize;
+    let kernel: Vec<f64> = (-radius..=radius)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let norm: f64 = kernel.iter().sum();
+    let pass = |src: &[f64], horizontal: bool| {
+        let mut out = vec![0.0; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0;
+                for (k, wk) in kernel.iter().enumerate() {
+                    let o = k as isize - radius;
+                    let (xx, yy) = if horizontal {
+                        ((x as isize + o).clamp(0, w as isize - 1) as usize, y)
+                    } else {
+                        (x, (y as isize + o).clamp(0, h as isize - 1) as usize)
+                    };
+                    acc += wk * src[yy * w + xx];
+                }
+                out[y * w + x] = acc / norm;
+            }
+        }
+        out
+    };
+    pass(&pass(img, true), false)
+}
