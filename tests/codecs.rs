@@ -85,7 +85,9 @@ const EVK4_EXPECTED: Expected = Expected {
 
 #[test]
 fn evt2_gen3_matches_reference() {
-    let Some(path) = shared_file(EVT2_GEN3) else { return };
+    let Some(path) = shared_file(EVT2_GEN3) else {
+        return;
+    };
     let report = inspect(&path, &OpenOptions::default());
     assert_eq!(report.format, EventFormat::Evt2);
     assert_eq!(report.geometry, Some(VGA));
@@ -99,20 +101,27 @@ fn evt2_gen3_matches_reference() {
 
 #[test]
 fn evt3_evk4_matches_reference_across_the_24_bit_wrap() {
-    let Some(path) = shared_file(EVT3_EVK4) else { return };
+    let Some(path) = shared_file(EVT3_EVK4) else {
+        return;
+    };
     let report = inspect(&path, &OpenOptions::default());
     assert_eq!(report.format, EventFormat::Evt3);
     assert_eq!(report.geometry, Some(Geometry::new(1280, 720)));
     check(&report, &EVK4_EXPECTED);
     assert_eq!(report.summary.triggers.count, 0);
     let stats = report.decode_stats.as_ref().unwrap();
-    assert_eq!(stats.time_wraps, 1, "the 2^24 µs wrap lies inside this file");
+    assert_eq!(
+        stats.time_wraps, 1,
+        "the 2^24 µs wrap lies inside this file"
+    );
     assert_eq!(stats.time_regressions, 0);
 }
 
 #[test]
 fn ros_stream_matches_reference_triggers_and_sum() {
-    let Some(path) = shared_file(ROS_EVT3) else { return };
+    let Some(path) = shared_file(ROS_EVT3) else {
+        return;
+    };
     let report = inspect(&path, &ros_options());
     let s = &report.summary;
     assert_eq!((s.events, s.off, s.on), (343_474, 218_291, 125_183));
@@ -173,7 +182,11 @@ fn ros_stream_at_its_usb_packet_boundaries_gives_the_reference() {
         .lines()
         .filter_map(|l| l.split_whitespace().nth(1)?.parse().ok())
         .collect();
-    assert_eq!(sizes.iter().sum::<usize>(), bytes.len(), "chunk sizes cover the stream");
+    assert_eq!(
+        sizes.iter().sum::<usize>(),
+        bytes.len(),
+        "chunk sizes cover the stream"
+    );
     let (events, trig_sum, trig_count) = decode_in_pieces(&bytes, &sizes, VGA);
     let cd_sum: i128 = events.t.iter().map(|&t| t as i128).sum();
     assert_eq!(events.len(), 343_474);
@@ -183,14 +196,25 @@ fn ros_stream_at_its_usb_packet_boundaries_gives_the_reference() {
 
 #[test]
 fn evk4_digests_hold_for_any_split() {
-    let Some(path) = shared_file(EVT3_EVK4) else { return };
+    let Some(path) = shared_file(EVT3_EVK4) else {
+        return;
+    };
     let bytes = std::fs::read(path).unwrap();
     let header = RawHeader::parse(&bytes);
     let data = &bytes[header.len..];
     let hd = Geometry::new(1280, 720);
-    for sizes in [vec![1], vec![3, 1, 7, 2], vec![16 * 1024], vec![4093, 65_537]] {
+    for sizes in [
+        vec![1],
+        vec![3, 1, 7, 2],
+        vec![16 * 1024],
+        vec![4093, 65_537],
+    ] {
         let (events, _, _) = decode_in_pieces(data, &sizes, hd);
-        assert_eq!(digest_of(&events), EVK4_EXPECTED.digests.map(String::from), "split {sizes:?}");
+        assert_eq!(
+            digest_of(&events),
+            EVK4_EXPECTED.digests.map(String::from),
+            "split {sizes:?}"
+        );
     }
 }
 
@@ -205,7 +229,9 @@ fn every_shared_file_survives_every_format_and_back() {
     ];
     let dir = tempfile::tempdir().unwrap();
     for (name, options) in files {
-        let Some(path) = shared_file(name) else { continue };
+        let Some(path) = shared_file(name) else {
+            continue;
+        };
         let original = inspect(&path, &options);
         let targets = [
             ("evt3.raw", EventFormat::Evt3),
@@ -234,8 +260,15 @@ fn every_shared_file_survives_every_format_and_back() {
             };
             convert(&there, &back, &home, None).unwrap();
             let again = inspect(&back, &OpenOptions::default());
-            assert_eq!(again.summary.digests(), original.summary.digests(), "{name} via {file}");
-            assert_eq!(again.summary.triggers, original.summary.triggers, "{name} via {file}");
+            assert_eq!(
+                again.summary.digests(),
+                original.summary.digests(),
+                "{name} via {file}"
+            );
+            assert_eq!(
+                again.summary.triggers, original.summary.triggers,
+                "{name} via {file}"
+            );
             assert_eq!(again.summary.sum_t_us, original.summary.sum_t_us);
         }
     }
@@ -243,13 +276,19 @@ fn every_shared_file_survives_every_format_and_back() {
 
 #[test]
 fn cli_inspect_json_has_the_documented_keys() {
-    let Some(path) = shared_file(ROS_EVT3) else { return };
+    let Some(path) = shared_file(ROS_EVT3) else {
+        return;
+    };
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
         .args(["inspect", "--json", "--geometry", "640x480"])
         .arg(&path)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["format"], "evt3");
     assert_eq!(v["width"], 640);
@@ -266,6 +305,10 @@ fn cli_inspect_json_has_the_documented_keys() {
     assert_eq!(cd + trig, 2_885_601_049_874);
     assert!(v["t_first_us"].is_i64() && v["t_last_us"].is_i64());
     for key in ["t", "x", "y", "on"] {
-        assert_eq!(v["digests"][key].as_str().unwrap().len(), 56, "SHA3-224 hex");
+        assert_eq!(
+            v["digests"][key].as_str().unwrap().len(),
+            56,
+            "SHA3-224 hex"
+        );
     }
 }

@@ -27,7 +27,9 @@ print(hashlib.sha3_224(a["on"].astype("u1").tobytes()).hexdigest())
 #[test]
 fn faery_reads_what_we_write() {
     let Ok(python) = std::env::var("EVSHUTTER_FAERY_PYTHON") else {
-        eprintln!("skipping: set EVSHUTTER_FAERY_PYTHON to a python with faery==0.7.1 (.ci/run does)");
+        eprintln!(
+            "skipping: set EVSHUTTER_FAERY_PYTHON to a python with faery==0.7.1 (.ci/run does)"
+        );
         return;
     };
     let g = Geometry::new(1280, 720);
@@ -56,7 +58,11 @@ fn faery_reads_what_we_write() {
             .arg(&path)
             .output()
             .expect("python runs");
-        assert!(out.status.success(), "faery failed on {name}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "faery failed on {name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = String::from_utf8(out.stdout).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], format!("1280 720 {}", events.len()), "{name}");

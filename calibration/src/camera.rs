@@ -118,7 +118,7 @@ pub(crate) fn project_camera_point(
     d: &Distortion,
     c: &Point3<f64>,
 ) -> Option<Point2<f64>> {
-    if !(c.z > 1e-12) {
+    if c.z.is_nan() || c.z <= 1e-12 {
         return None;
     }
     let n = Point2::new(c.x / c.z, c.y / c.z);

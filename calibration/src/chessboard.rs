@@ -111,8 +111,8 @@ pub enum OrderSource {
 /// Detection settings.
 #[derive(Clone, Debug)]
 pub struct DetectorOptions {
-    /// Largest residual (px) a corner may have against the leave-one-out homography of its grid
-    /// neighbours, and largest rms against the global board homography's inliers.
+    /// Largest residual (px) a corner may have against the leave-one-out homography of its 3×3
+    /// grid neighbourhood (twice this for the four board corners, which are extrapolated).
     pub max_fit_residual_px: f64,
     /// Global RANSAC threshold of the ideal-board homography, as a fraction of the median
     /// corner spacing (never below 2 px). Loose on purpose: lens distortion bends a board by a
@@ -161,6 +161,9 @@ pub struct BoardDetection {
     pub labelled: usize,
     /// Row-major indices of corners the labeller missed and this module filled in.
     pub filled: Vec<usize>,
+    /// Row-major indices of corners whose sub-pixel refinement broke the lattice and which
+    /// keep the ChESS position instead.
+    pub unrefined: Vec<usize>,
 }
 
 /// Detects a chessboard in an 8-bit grey buffer.
@@ -219,11 +222,20 @@ pub fn detect_chessboard(
     } else {
         0
     };
-    let window = order_window(img, &labels, labelled, &spec, max_missing, options.min_contrast)?;
+    let window = order_window(
+        img,
+        &labels,
+        labelled,
+        &spec,
+        max_missing,
+        options.min_contrast,
+    )?;
     let mut corners = window.corners;
     let filled: Vec<usize> = (0..corners.len()).filter(|&i| window.filled[i]).collect();
+    let detected = corners.clone();
+    let mut refined = vec![false; corners.len()];
     if let Some(sub) = &options.subpixel {
-        let refined = refine_grid(img, &mut corners, spec.cols, spec.rows, sub);
+        refined = refine_grid(img, &mut corners, spec.cols, spec.rows, sub);
         if let Some(&i) = filled.iter().find(|&&i| !refined[i]) {
             return Err(CalibError::BadTopology {
                 source_name: name,
@@ -235,14 +247,32 @@ pub fn detect_chessboard(
         }
     }
     check_topology(&name, &corners, spec.cols, spec.rows)?;
-    let local_fit = local_residuals(&name, &corners, spec.cols, spec.rows)?;
-    if local_fit.max > options.max_fit_residual_px {
+    let limit = |i: usize| options.max_fit_residual_px * corner_limit_factor(i, &spec);
+    let mut local_fit = local_residuals(&name, &corners, spec.cols, spec.rows)?;
+    // A refinement can be pulled off by the board's rim (cropped outer squares, the margin):
+    // where a refined corner breaks the lattice, fall back to the detector's own position.
+    let unrefined: Vec<usize> = (0..corners.len())
+        .filter(|&i| refined[i] && !window.filled[i] && local_fit.per_point[i] > limit(i))
+        .collect();
+    if !unrefined.is_empty() {
+        for &i in &unrefined {
+            corners[i] = detected[i];
+        }
+        check_topology(&name, &corners, spec.cols, spec.rows)?;
+        local_fit = local_residuals(&name, &corners, spec.cols, spec.rows)?;
+    }
+    let worst = (0..corners.len())
+        .max_by(|&a, &b| {
+            (local_fit.per_point[a] / limit(a)).total_cmp(&(local_fit.per_point[b] / limit(b)))
+        })
+        .expect("at least four corners");
+    if local_fit.per_point[worst] > limit(worst) {
         return Err(CalibError::BoardResidual {
             source_name: name,
             rms_px: local_fit.rms,
-            max_px: local_fit.max,
-            worst_corner: local_fit.worst,
-            limit_px: options.max_fit_residual_px,
+            max_px: local_fit.per_point[worst],
+            worst_corner: worst,
+            limit_px: limit(worst),
         });
     }
     let board_fit = global_fit(&name, &corners, &spec, options)?;
@@ -255,7 +285,20 @@ pub fn detect_chessboard(
         order: window.order,
         labelled,
         filled,
+        unrefined,
     })
+}
+
+/// The four board corners are predicted by extrapolating in both directions, where lens
+/// distortion's departure from a homography doubles; they get twice the residual allowance.
+fn corner_limit_factor(i: usize, spec: &BoardSpec) -> f64 {
+    let (r, c) = (i / spec.cols, i % spec.cols);
+    let at_end = |k: usize, n: usize| k == 0 || k + 1 == n;
+    if at_end(r, spec.rows) && at_end(c, spec.cols) {
+        2.0
+    } else {
+        1.0
+    }
 }
 
 /// Grid label → sub-pixel position, from `calib-targets`.
@@ -354,7 +397,11 @@ fn order_window(
         &[false, true]
     };
     for &transposed in orientations {
-        let (wu, wv) = if transposed { (rows, cols) } else { (cols, rows) };
+        let (wu, wv) = if transposed {
+            (rows, cols)
+        } else {
+            (cols, rows)
+        };
         for u0 in (u_lo - slack)..=(u_hi - wu as i32 + 1 + slack) {
             for v0 in (v_lo - slack)..=(v_hi - wv as i32 + 1 + slack) {
                 let missing = (0..wu as i32)
@@ -465,8 +512,8 @@ fn fill_missing(
         let Some(m) = means else {
             return Err(missing_error("its squares leave the image".into()));
         };
-        let spread = m.iter().copied().fold(f64::MIN, f64::max)
-            - m.iter().copied().fold(f64::MAX, f64::min);
+        let spread =
+            m.iter().copied().fold(f64::MIN, f64::max) - m.iter().copied().fold(f64::MAX, f64::min);
         let alike = |a: f64, b: f64| (a - b).abs() < 0.25 * spread;
         let x_junction = spread >= min_contrast && alike(m[0], m[3]) && alike(m[1], m[2]);
         if !x_junction {
@@ -535,7 +582,10 @@ fn half_turn(img: &GrayImage, corners: &[Point2<f64>], spec: &BoardSpec) -> (boo
     }
     let n = corners.len();
     let key = |p: &Point2<f64>| p.x + p.y;
-    (key(&corners[n - 1]) < key(&corners[0]), OrderSource::ImagePosition)
+    (
+        key(&corners[n - 1]) < key(&corners[0]),
+        OrderSource::ImagePosition,
+    )
 }
 
 /// Whether the square inward of corner 0 is lighter than the one inward of the last corner;
@@ -566,7 +616,12 @@ fn check_topology(name: &str, corners: &[Point2<f64>], cols: usize, rows: usize)
     let idx = |r: usize, c: usize| r * cols + c;
     let lines: Vec<(String, Vec<usize>)> = (0..rows)
         .map(|r| (format!("row {r}"), (0..cols).map(|c| idx(r, c)).collect()))
-        .chain((0..cols).map(|c| (format!("column {c}"), (0..rows).map(|r| idx(r, c)).collect())))
+        .chain((0..cols).map(|c| {
+            (
+                format!("column {c}"),
+                (0..rows).map(|r| idx(r, c)).collect(),
+            )
+        }))
         .collect();
     for (label, line) in &lines {
         for k in 0..line.len() - 1 {
@@ -635,7 +690,10 @@ fn local_residuals(
             }
             let h = fit_dlt(&src, &dst).map_err(|e| CalibError::BadTopology {
                 source_name: name.to_string(),
-                reason: format!("neighbours of corner {} fit no homography: {e}", r * cols + c),
+                reason: format!(
+                    "neighbours of corner {} fit no homography: {e}",
+                    r * cols + c
+                ),
             })?;
             let predicted = h.map(Point2::new(c as f64, r as f64))?;
             distances.push((predicted - corners[r * cols + c]).norm());

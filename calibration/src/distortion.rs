@@ -141,10 +141,10 @@ mod tests {
         let p = Point2::new(0.31, -0.27);
         let j = d.distort_jacobian(p);
         let h = 1e-7;
-        let dx = (d.distort(p + Vector2::new(h, 0.0)) - d.distort(p - Vector2::new(h, 0.0)))
-            / (2.0 * h);
-        let dy = (d.distort(p + Vector2::new(0.0, h)) - d.distort(p - Vector2::new(0.0, h)))
-            / (2.0 * h);
+        let dx =
+            (d.distort(p + Vector2::new(h, 0.0)) - d.distort(p - Vector2::new(h, 0.0))) / (2.0 * h);
+        let dy =
+            (d.distort(p + Vector2::new(0.0, h)) - d.distort(p - Vector2::new(0.0, h))) / (2.0 * h);
         assert!((j[(0, 0)] - dx.x).abs() < 1e-7 && (j[(1, 0)] - dx.y).abs() < 1e-7);
         assert!((j[(0, 1)] - dy.x).abs() < 1e-7 && (j[(1, 1)] - dy.y).abs() < 1e-7);
     }

@@ -10,7 +10,7 @@
 //! nalgebra's SVD is thin (an 8×9 system yields only eight right singular vectors), so the null
 //! vector is taken as the eigenvector of the smallest eigenvalue of the 9×9 matrix AᵀA.
 
-use nalgebra::{Matrix3, Point2, SymmetricEigen, Vector3, SMatrix};
+use nalgebra::{Matrix3, Point2, SMatrix, SymmetricEigen, Vector3};
 
 use crate::error::{check_finite_points, CalibError, Result};
 use crate::residual::ResidualReport;
@@ -170,7 +170,7 @@ pub(crate) fn singular_ratio(m: &Matrix3<f64>) -> f64 {
 pub(crate) fn apply(m: &Matrix3<f64>, p: Point2<f64>, index: usize) -> Result<Point2<f64>> {
     let v = m * Vector3::new(p.x, p.y, 1.0);
     let scale = m.row(2).abs().sum() * (p.x.abs() + p.y.abs() + 1.0);
-    if !(v.z.abs() > 1e-12 * scale) || !v.x.is_finite() || !v.y.is_finite() {
+    if v.z.is_nan() || v.z.abs() <= 1e-12 * scale || !v.x.is_finite() || !v.y.is_finite() {
         return Err(CalibError::PointAtInfinity {
             index,
             x: p.x,
@@ -227,7 +227,7 @@ impl Normaliser {
             .sum::<f64>()
             / n;
         let magnitude = cx.abs().max(cy.abs()).max(1.0);
-        if !(mean_dist > 1e-12 * magnitude) {
+        if mean_dist.is_nan() || mean_dist <= 1e-12 * magnitude {
             return Err(CalibError::Degenerate {
                 what,
                 reason: format!("all {} points coincide at ({cx}, {cy})", points.len()),
@@ -246,10 +246,7 @@ impl Normaliser {
     /// Applies the similarity to a point.
     pub fn apply(&self, p: &Point2<f64>) -> Point2<f64> {
         let m = &self.matrix;
-        Point2::new(
-            m[(0, 0)] * p.x + m[(0, 2)],
-            m[(1, 1)] * p.y + m[(1, 2)],
-        )
+        Point2::new(m[(0, 0)] * p.x + m[(0, 2)], m[(1, 1)] * p.y + m[(1, 2)])
     }
 
     /// The inverse similarity.
@@ -267,7 +264,11 @@ impl Normaliser {
 }
 
 /// Fails with [`CalibError::Degenerate`] when a (normalised) point set lies on a line.
-pub(crate) fn check_not_collinear(what: &'static str, side: &str, normalised: &[Point2<f64>]) -> Result<()> {
+pub(crate) fn check_not_collinear(
+    what: &'static str,
+    side: &str,
+    normalised: &[Point2<f64>],
+) -> Result<()> {
     let n = normalised.len() as f64;
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
     for p in normalised {
@@ -337,7 +338,7 @@ pub(crate) fn dlt_normalised(s: &[Point2<f64>], d: &[Point2<f64>]) -> Result<Mat
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     let largest = eig.eigenvalues[order[8]];
     let second = eig.eigenvalues[order[1]];
-    if !(second > 1e-13 * largest) {
+    if second.is_nan() || second <= 1e-13 * largest {
         return Err(CalibError::Degenerate {
             what: "homography DLT",
             reason: format!(
@@ -350,7 +351,7 @@ pub(crate) fn dlt_normalised(s: &[Point2<f64>], d: &[Point2<f64>]) -> Result<Mat
     let h = eig.eigenvectors.column(order[0]);
     let m = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     let ratio = singular_ratio(&m);
-    if !(ratio >= NORMALISED_SINGULAR_LIMIT) {
+    if ratio.is_nan() || ratio < NORMALISED_SINGULAR_LIMIT {
         return Err(CalibError::SingularHomography {
             ratio,
             limit: NORMALISED_SINGULAR_LIMIT,
@@ -420,13 +421,27 @@ mod tests {
     fn too_few_points_is_an_error() {
         let src = [Point2::new(0.0, 0.0); 3];
         let err = fit_dlt(&src, &src).unwrap_err();
-        assert!(matches!(err, CalibError::TooFew { got: 3, needed: 4, .. }), "{err}");
+        assert!(
+            matches!(
+                err,
+                CalibError::TooFew {
+                    got: 3,
+                    needed: 4,
+                    ..
+                }
+            ),
+            "{err}"
+        );
     }
 
     #[test]
     fn collinear_points_are_degenerate() {
-        let src: Vec<_> = (0..10).map(|i| Point2::new(i as f64, 2.0 * i as f64 + 1.0)).collect();
-        let dst: Vec<_> = (0..10).map(|i| Point2::new(i as f64, (i * i) as f64)).collect();
+        let src: Vec<_> = (0..10)
+            .map(|i| Point2::new(i as f64, 2.0 * i as f64 + 1.0))
+            .collect();
+        let dst: Vec<_> = (0..10)
+            .map(|i| Point2::new(i as f64, (i * i) as f64))
+            .collect();
         let err = fit_dlt(&src, &dst).unwrap_err();
         assert!(matches!(err, CalibError::Degenerate { .. }), "{err}");
         assert!(err.to_string().contains("collinear"), "{err}");
@@ -455,7 +470,10 @@ mod tests {
         let dst = src.clone();
         src[3].y = f64::NAN;
         let err = fit_dlt(&src, &dst).unwrap_err();
-        assert!(matches!(err, CalibError::NonFinite { index: 3, .. }), "{err}");
+        assert!(
+            matches!(err, CalibError::NonFinite { index: 3, .. }),
+            "{err}"
+        );
     }
 
     #[test]

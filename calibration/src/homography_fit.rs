@@ -199,7 +199,7 @@ pub fn refine_homography(
     let report = minimize(&problem, DVector::from_vec(start), options)?;
     let refined_norm = problem.matrix(&report.params);
     let ratio = singular_ratio(&(refined_norm / refined_norm.norm()));
-    if !(ratio >= NORMALISED_SINGULAR_LIMIT) {
+    if ratio.is_nan() || ratio < NORMALISED_SINGULAR_LIMIT {
         return Err(CalibError::SingularHomography {
             ratio,
             limit: NORMALISED_SINGULAR_LIMIT,

@@ -361,7 +361,10 @@ pub fn calibrate_camera(
     let (k, d) = layout.camera(&report.params);
     if !(k.fx > 0.0 && k.fy > 0.0) {
         return Err(CalibError::Optimisation {
-            reason: format!("focal length became non-positive (fx {}, fy {})", k.fx, k.fy),
+            reason: format!(
+                "focal length became non-positive (fx {}, fy {})",
+                k.fx, k.fy
+            ),
         });
     }
     let camera = Camera {
@@ -441,7 +444,7 @@ mod tests {
         let translations = [
             [-0.075, -0.109, 0.40],
             [-0.059, 0.083, 0.354],
-            [-0.040, -0.100, 0.318],
+            [-0.040, -0.100, 0.3185],
             [-0.098, -0.067, 0.331],
             [0.058, -0.115, 0.317],
             [0.167, -0.066, 0.336],

@@ -89,7 +89,10 @@ fn triangle_flatness(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> f64 {
     let ab = b - a;
     let ac = c - a;
     let bc = c - b;
-    let longest = ab.norm_squared().max(ac.norm_squared()).max(bc.norm_squared());
+    let longest = ab
+        .norm_squared()
+        .max(ac.norm_squared())
+        .max(bc.norm_squared());
     if longest == 0.0 {
         return 0.0;
     }

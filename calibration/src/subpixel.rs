@@ -13,10 +13,16 @@ use nalgebra::{Matrix2, Point2, Vector2};
 
 use crate::gray::GrayImage;
 
+/// Largest half window as a fraction of the distance to the nearest grid neighbour. Beyond
+/// about 0.4 the window reaches the next corner's edges or, at the rim of printed boards whose
+/// outer squares are cropped thin, the board's own border; on the OpenCV stereo images 0.5
+/// already tripled the calibration error.
+const SPACING_FRACTION: f64 = 0.4;
+
 /// Where the gradients of the refinement come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SubpixelMethod {
-    /// Central differences on the pixel grid, window weights centred on the current estimate.
+    /// Sobel gradients on the pixel grid, window weights centred on the current estimate.
     /// No interpolation, hence no bias that depends on the corner's sub-pixel phase.
     PixelGradients,
     /// OpenCV's `cornerSubPix` scheme: a window resampled (bilinearly) around the current
@@ -32,7 +38,7 @@ pub struct SubpixelOptions {
     /// Largest half window in pixels.
     pub max_half_window: usize,
     /// Shrink the half window to 40 % of the distance to the nearest grid neighbour, so that it
-    /// never takes in the next corner's edges. OpenCV does not adapt its window.
+    /// never takes in other edges than the corner's own. OpenCV does not adapt its window.
     pub adapt_to_spacing: bool,
     /// Smallest half window; a corner whose neighbours are closer than this is left as it is.
     pub min_half_window: usize,
@@ -44,8 +50,8 @@ pub struct SubpixelOptions {
 
 impl Default for SubpixelOptions {
     /// Pixel gradients with a window of up to 19×19 adapted to the square size: on the OpenCV
-    /// stereo images this gave the lowest calibration error (0.18 px against 0.20 for an 11×11
-    /// window and 0.41 for OpenCV's own 23×23).
+    /// stereo images this gave the lowest calibration error (0.178 px, against 0.196 for an
+    /// 11×11 interpolated window and 0.41 for the 23×23 one of OpenCV's calibration sample).
     fn default() -> Self {
         Self {
             method: SubpixelMethod::PixelGradients,
@@ -89,8 +95,8 @@ pub(crate) fn refine_corner(
 
 /// Solves the 2×2 system, or `None` when the window has no corner structure.
 fn solve(a: Matrix2<f64>, b: Vector2<f64>) -> Option<Vector2<f64>> {
-    let det = a.determinant();
-    if !(det.abs() > 1e-9 * (a[(0, 0)] + a[(1, 1)]).powi(2)) {
+    let det = a.determinant().abs();
+    if det.is_nan() || det <= 1e-9 * (a[(0, 0)] + a[(1, 1)]).powi(2) {
         return None;
     }
     Some(a.try_inverse()? * b)
@@ -152,6 +158,21 @@ fn refine_interpolated(
     Some(q)
 }
 
+/// Sobel gradient at an interior pixel, scaled to grey levels per pixel. The smoothing across
+/// the derivative direction is symmetric, so it lowers noise without moving edges.
+fn sobel(img: &GrayImage, x: usize, y: usize) -> (f64, f64) {
+    let p = |xx: usize, yy: usize| f64::from(img.at(xx, yy));
+    let gx = p(x + 1, y - 1) + 2.0 * p(x + 1, y) + p(x + 1, y + 1)
+        - p(x - 1, y - 1)
+        - 2.0 * p(x - 1, y)
+        - p(x - 1, y + 1);
+    let gy = p(x - 1, y + 1) + 2.0 * p(x, y + 1) + p(x + 1, y + 1)
+        - p(x - 1, y - 1)
+        - 2.0 * p(x, y - 1)
+        - p(x + 1, y - 1);
+    (gx / 8.0, gy / 8.0)
+}
+
 /// Gradients on the pixel grid, weights centred on the estimate.
 fn refine_pixel_gradients(
     img: &GrayImage,
@@ -164,9 +185,9 @@ fn refine_pixel_gradients(
     let inv = 1.0 / radius;
     let mut q = start;
     for _ in 0..options.max_iterations {
-        // Integer pixels whose centre lies within the square window around q; gradients by
-        // central differences on the pixel grid itself (interpolating first would blur the
-        // edges unevenly and bias the answer by the corner's sub-pixel phase).
+        // Integer pixels whose centre lies within the square window around q; gradients on the
+        // pixel grid itself (interpolating first would blur the edges unevenly and bias the
+        // answer by the corner's sub-pixel phase).
         let x_lo = (q.x - radius).ceil().max(1.0) as usize;
         let y_lo = (q.y - radius).ceil().max(1.0) as usize;
         let x_hi = ((q.x + radius).floor() as usize).min(w.saturating_sub(2));
@@ -178,8 +199,7 @@ fn refine_pixel_gradients(
         let mut b = Vector2::<f64>::zeros();
         for y in y_lo..=y_hi {
             for x in x_lo..=x_hi {
-                let gx = 0.5 * (f64::from(img.at(x + 1, y)) - f64::from(img.at(x - 1, y)));
-                let gy = 0.5 * (f64::from(img.at(x, y + 1)) - f64::from(img.at(x, y - 1)));
+                let (gx, gy) = sobel(img, x, y);
                 let (dx, dy) = (x as f64 - q.x, y as f64 - q.y);
                 let weight = (-(dx * dx + dy * dy) * inv * inv).exp();
                 accumulate(&mut a, &mut b, (gx, gy), (dx, dy), weight);
@@ -226,9 +246,8 @@ pub fn refine_grid(
                     nearest = nearest.min((at(nr, nc) - p).norm());
                 }
             }
-            // Keep the window inside the square: at most ~40 % of the corner spacing.
             let hw = if options.adapt_to_spacing {
-                ((0.4 * nearest).floor() as usize).min(options.max_half_window)
+                ((SPACING_FRACTION * nearest).floor() as usize).min(options.max_half_window)
             } else {
                 options.max_half_window
             };
@@ -280,7 +299,12 @@ mod tests {
     #[test]
     fn flat_patch_is_not_refined() {
         let img = GrayImage::from_u8(20, 20, &[90; 400], "flat").unwrap();
-        assert!(refine_corner(&img, Point2::new(10.0, 10.0), 4, &SubpixelOptions::default())
-            .is_none());
+        assert!(refine_corner(
+            &img,
+            Point2::new(10.0, 10.0),
+            4,
+            &SubpixelOptions::default()
+        )
+        .is_none());
     }
 }

@@ -106,7 +106,7 @@ fn zhang_normalised(hs: &[Matrix3<f64>], fix_aspect: bool) -> Result<CameraMatri
     let cx = -b13 / b11;
     let cy = -b23 / b22;
     let lambda = b33 - b13 * b13 / b11 - b23 * b23 / b22;
-    if !(lambda > 0.0) {
+    if lambda.is_nan() || lambda <= 0.0 {
         return Err(CalibError::IntrinsicsInit {
             reason: format!("scale λ = {lambda:e} is not positive"),
         });
@@ -140,11 +140,12 @@ fn centred_normalised(hs: &[Matrix3<f64>], fix_aspect: bool) -> Result<CameraMat
         let a = atb.x / ata[(0, 0)];
         (a, a)
     } else {
-        let sol = ata.try_inverse().map(|inv| inv * atb).ok_or_else(|| {
-            CalibError::IntrinsicsInit {
-                reason: "focal-length system is singular".into(),
-            }
-        })?;
+        let sol =
+            ata.try_inverse()
+                .map(|inv| inv * atb)
+                .ok_or_else(|| CalibError::IntrinsicsInit {
+                    reason: "focal-length system is singular".into(),
+                })?;
         (sol.x, sol.y)
     };
     if !(a > 0.0 && b > 0.0) {

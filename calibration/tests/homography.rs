@@ -53,7 +53,10 @@ fn exact_correspondences_are_recovered_to_a_tenth_of_a_pixel() {
         est.inlier_residuals.rms
     );
     assert!(err < 0.1, "max mapping error {err}");
-    assert!(err < 1e-6, "noise-free data should be recovered essentially exactly: {err}");
+    assert!(
+        err < 1e-6,
+        "noise-free data should be recovered essentially exactly: {err}"
+    );
     // The inverse maps frame pixels back onto the sensor.
     let back = est.homography.map_points_inverse(&dst).unwrap();
     for (b, s) in back.iter().zip(&src) {
@@ -140,7 +143,14 @@ fn fewer_than_four_points_is_a_clear_error() {
     ] {
         println!("3 points: {err}");
         assert!(
-            matches!(err, CalibError::TooFew { needed: 4, got: 3, .. }),
+            matches!(
+                err,
+                CalibError::TooFew {
+                    needed: 4,
+                    got: 3,
+                    ..
+                }
+            ),
             "{err}"
         );
     }
@@ -171,7 +181,10 @@ fn non_finite_and_mismatched_input_is_refused() {
     let mut dst = truth().map_points(&src).unwrap();
     dst[7].x = f64::INFINITY;
     let err = estimate_homography(&src, &dst, &HomographyOptions::default()).unwrap_err();
-    assert!(matches!(err, CalibError::NonFinite { index: 7, .. }), "{err}");
+    assert!(
+        matches!(err, CalibError::NonFinite { index: 7, .. }),
+        "{err}"
+    );
     let err = fit_dlt(&src, &dst[..10]).unwrap_err();
     assert!(matches!(err, CalibError::LengthMismatch { .. }), "{err}");
 }
@@ -181,7 +194,10 @@ fn singular_or_infinite_maps_give_errors_not_nan() {
     // A rank-2 matrix collapses the plane onto a line.
     let err = Homography::from_matrix(Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
         .unwrap_err();
-    assert!(matches!(err, CalibError::SingularHomography { .. }), "{err}");
+    assert!(
+        matches!(err, CalibError::SingularHomography { .. }),
+        "{err}"
+    );
     let h = Homography::from_matrix(Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.01, 0.0, 1.0))
         .unwrap();
     let err = h.map(Point2::new(-100.0, 4.0)).unwrap_err();

@@ -7,8 +7,10 @@
 //!
 //! Timestamps are integer microseconds (`i64`) everywhere in this crate. This crate depends on no
 //! other evshutter crate.
+pub mod device;
 pub mod events;
 pub mod formats;
+pub mod sequence;
 pub mod sync;
 
 pub use events::{EventBuffer, Geometry, TriggerEvent};

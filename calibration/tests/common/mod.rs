@@ -122,7 +122,11 @@ impl BoardScene {
         let mut rng = Rng::new(seed);
         let bytes: Vec<u8> = img
             .iter()
-            .map(|&v| (v + self.noise_sigma * rng.normal()).round().clamp(0.0, 255.0) as u8)
+            .map(|&v| {
+                (v + self.noise_sigma * rng.normal())
+                    .round()
+                    .clamp(0.0, 255.0) as u8
+            })
             .collect();
         GrayImage::from_u8(w, h, &bytes, format!("synthetic {w}×{h}")).unwrap()
     }

@@ -3,6 +3,7 @@ use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::carry::WordCarry;
 use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
 use crate::formats::evt2::{word, Evt2Clock};
+use crate::formats::vector::append_mask;
 
 /// Streaming EVT 2.1 decoder. Time works as in EVT 2.0 (TIME_HIGH << 6 | ts6, 34-bit wraps);
 /// a CD word fires pixel `x + i` for each set bit `i` of its mask, all with one polarity.
@@ -61,19 +62,15 @@ impl Evt21Decoder {
                     return;
                 }
                 let room = self.width.saturating_sub(x0);
-                let mut m = if room >= 32 {
+                let m = if room >= 32 {
                     mask
                 } else {
                     mask & ((1u32 << room) - 1)
                 };
                 self.stats.out_of_bounds_events += n - m.count_ones() as u64;
                 let t = self.clock.event_time(ts6, &mut self.stats);
-                let on = kind == word::CD_ON;
-                while m != 0 {
-                    events.push((x0 + m.trailing_zeros()) as u16, y as u16, t, on);
-                    self.stats.cd_events += 1;
-                    m &= m - 1;
-                }
+                self.stats.cd_events += m.count_ones() as u64;
+                append_mask::<4>(events, m, x0 as u16, y as u16, t, kind == word::CD_ON);
             }
             word::EXT_TRIGGER => {
                 let t = self.clock.event_time(ts6, &mut self.stats);

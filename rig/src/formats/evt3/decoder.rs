@@ -3,6 +3,7 @@ use super::{TIME_LOOP_US, WRAP_THRESHOLD_HIGH};
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::carry::WordCarry;
 use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
+use crate::formats::vector::append_mask;
 
 /// Streaming EVT 3.0 decoder.
 ///
@@ -34,6 +35,8 @@ pub struct Evt3Decoder {
     pub(super) base_x: u32,
     pub(super) vector_on: bool,
     pub(super) have_base: bool,
+    /// The AVX-512 block decoder can run on this CPU.
+    pub(super) simd: bool,
 }
 
 impl Evt3Decoder {
@@ -58,7 +61,101 @@ impl Evt3Decoder {
             base_x: 0,
             vector_on: false,
             have_base: false,
+            #[cfg(target_arch = "x86_64")]
+            simd: super::simd::available(),
+            #[cfg(not(target_arch = "x86_64"))]
+            simd: false,
         }
+    }
+
+    /// Turns the SIMD block decoder off (it is on where the CPU supports it); for comparisons.
+    pub fn without_simd(mut self) -> Self {
+        self.simd = false;
+        self
+    }
+
+    /// Whether the SIMD block decoder is in use.
+    pub fn uses_simd(&self) -> bool {
+        self.simd
+    }
+
+    /// The block decoder may take over when the time is known and consistent (no held-back
+    /// regression) and a row is set.
+    #[cfg(target_arch = "x86_64")]
+    fn block_ready(&self) -> bool {
+        let raw = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
+        self.started && self.have_y && self.t == raw && self.t_max == raw
+    }
+
+    /// Decodes whole 32-word blocks, each with the SIMD block decoder where it applies and per
+    /// word otherwise. Returns the words left (fewer than a block).
+    #[cfg(target_arch = "x86_64")]
+    fn decode_blocks<'a>(
+        &mut self,
+        mut words: &'a [u8],
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) -> &'a [u8] {
+        use super::simd::{decode_block, BlockState, BLOCK};
+        while words.len() >= 2 * BLOCK {
+            let (block, rest) = words.split_at(2 * BLOCK);
+            words = rest;
+            if self.block_ready() {
+                let spare = [
+                    events.x.capacity() - events.x.len(),
+                    events.y.capacity() - events.y.len(),
+                    events.t.capacity() - events.t.len(),
+                    events.on.capacity() - events.on.len(),
+                ];
+                if spare.into_iter().min().unwrap_or(0) < 2 * BLOCK {
+                    events.reserve(words.len() / 2 + 2 * BLOCK);
+                }
+                let mut state = BlockState {
+                    y: self.y,
+                    high: self.high,
+                    low: self.low,
+                    loops: self.loops,
+                    width: self.width.min(2048) as u16,
+                    height: self.height.min(2048) as u16,
+                };
+                // SAFETY: `simd` is set only where `available()` found the CPU features;
+                // `block` holds 64 bytes; every column has room for 64 more elements.
+                if unsafe { decode_block(block.as_ptr(), &mut state, events, &mut self.stats) } {
+                    self.y = state.y;
+                    self.high = state.high;
+                    self.low = state.low;
+                    self.t =
+                        self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
+                    self.t_max = self.t;
+                    continue;
+                }
+            }
+            for pair in block.chunks_exact(2) {
+                self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
+            }
+        }
+        words
+    }
+
+    /// A decoder that starts reading in the middle of a stream, at a word boundary where a
+    /// decoder that had read everything before would hold the time `t_us` (e.g. an entry of a
+    /// seek index written after [`Evt3Encoder::force_resync`](super::Evt3Encoder::force_resync)).
+    ///
+    /// The row and the vector base are unknown until the stream sets them (CD events before that
+    /// are dropped and counted in [`DecodeStats::events_missing_y`]); the 24-bit clock's wraps
+    /// are counted from `t_us`, so absolute times continue. A negative `t_us` (which no EVT 3.0
+    /// stream can hold) is taken as 0.
+    pub fn resume_at(geometry: Option<Geometry>, policy: TimePolicy, t_us: i64) -> Self {
+        let t = t_us.max(0);
+        let mut decoder = Self::new(geometry, policy);
+        decoder.started = true;
+        decoder.seen_high = true;
+        decoder.loops = t / TIME_LOOP_US;
+        decoder.high = ((t % TIME_LOOP_US) >> 12) as u32;
+        decoder.low = (t & 0xFFF) as u32;
+        decoder.t = t;
+        decoder.t_max = t;
+        decoder
     }
 
     #[inline]
@@ -106,17 +203,12 @@ impl Evt3Decoder {
             m &= keep;
             self.stats.out_of_bounds_events += (n - m.count_ones() as usize) as u64;
         }
-        let n = m.count_ones() as usize;
-        let len = events.t.len();
-        events.t.resize(len + n, self.t);
-        events.y.resize(len + n, self.y);
-        events.on.resize(len + n, self.vector_on);
-        events.x.reserve(n);
-        while m != 0 {
-            events.x.push((base + m.trailing_zeros()) as u16);
-            m &= m - 1;
+        self.stats.cd_events += m.count_ones() as u64;
+        if span == 12 {
+            append_mask::<2>(events, m, base as u16, self.y, self.t, self.vector_on);
+        } else {
+            append_mask::<1>(events, m, base as u16, self.y, self.t, self.vector_on);
         }
-        self.stats.cd_events += n as u64;
     }
 
     #[inline(always)]
@@ -221,9 +313,13 @@ impl StreamDecoder for Evt3Decoder {
             self.stats.words += 1;
             self.word(u16::from_le_bytes(b), events, triggers);
         }
-        let whole = self.carry.split_tail(rest);
+        let mut whole = self.carry.split_tail(rest);
         self.stats.words += (whole.len() / 2) as u64;
         events.reserve(whole.len() / 2);
+        #[cfg(target_arch = "x86_64")]
+        if self.simd {
+            whole = self.decode_blocks(whole, events, triggers);
+        }
         for pair in whole.chunks_exact(2) {
             self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
         }

@@ -29,11 +29,32 @@ pub struct Evt3Encoder {
     t: i64,
     y: Option<u16>,
     events_written: u64,
+    /// The next time set re-emits TIME_HIGH and TIME_LOW even if the time did not change.
+    resync: bool,
 }
 
 impl Evt3Encoder {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Makes the encoder restate its whole state before the next word it writes: TIME_HIGH and
+    /// TIME_LOW before the next event or trigger, EVT_ADDR_Y before the next CD event.
+    ///
+    /// This is legal EVT 3.0 (a repeated TIME_HIGH only sets the time), and it makes the current
+    /// end of the output a resume point: a decoder created with
+    /// [`Evt3Decoder::resume_at`](super::Evt3Decoder::resume_at) at that byte offset, given
+    /// [`Evt3Encoder::time_us`], decodes the rest of the stream exactly as a decoder that read
+    /// everything before it. Seek indexes (the sequence format's `events.idx`) are built on this.
+    pub fn force_resync(&mut self) {
+        self.y = None;
+        self.resync = self.started;
+    }
+
+    /// The time the decoder holds after everything encoded so far, µs (`None` before the first
+    /// event or trigger).
+    pub fn time_us(&self) -> Option<i64> {
+        self.started.then_some(self.t)
     }
 
     /// Encodes events and triggers, merged by time (a trigger goes before CD events of the same
@@ -148,7 +169,8 @@ impl Evt3Encoder {
                 previous: self.t,
             });
         }
-        if high != self.high {
+        if high != self.high || self.resync {
+            self.resync = false;
             while high - self.high > MAX_HIGH_STEP {
                 let next = self.high + MAX_HIGH_STEP;
                 self.emit_high(next, out);

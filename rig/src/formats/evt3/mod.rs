@@ -2,6 +2,7 @@
 //! (`../shared/reference/event-formats.md` §3).
 mod decoder;
 mod encoder;
+mod simd;
 
 pub use decoder::Evt3Decoder;
 pub use encoder::Evt3Encoder;

@@ -1,0 +1,223 @@
+//! AVX-512 fast path of the EVT 3.0 decoder: 32 words per step without a branch per word.
+//!
+//! Sparse real streams (an EVK4 in a quiet scene) are mostly TIME_LOW / EVT_ADDR_Y /
+//! EVT_ADDR_X / TIME_HIGH words in an irregular order, so a per-word `match` mispredicts
+//! constantly. Here a block of 32 words is decoded with lane-parallel prefix scans: each lane
+//! learns the row, TIME_HIGH and TIME_LOW in force after it ("last writer to the left", five
+//! permute/blend steps), and the EVT_ADDR_X lanes are compressed into the output columns.
+//!
+//! The block path handles only what it can do exactly; a block with a vector, trigger,
+//! 24-bit wrap or backward time step returns `false` and the general per-word decoder (which
+//! defines the semantics) takes it. Both paths must agree bit for bit: the golden tests, the
+//! split-invariance fuzz tests and `simd_matches_scalar` check it.
+#![cfg(target_arch = "x86_64")]
+
+use std::arch::x86_64::*;
+
+use super::word;
+use super::WRAP_THRESHOLD_HIGH;
+use crate::events::EventBuffer;
+use crate::formats::common::DecodeStats;
+
+/// Words per block (lanes of a 512-bit register of u16).
+pub(super) const BLOCK: usize = 32;
+
+/// Whether this CPU can run the block decoder (checked once per decoder).
+pub(super) fn available() -> bool {
+    std::env::var_os("EVSHUTTER_NO_SIMD").is_none()
+        && is_x86_feature_detected!("avx512f")
+        && is_x86_feature_detected!("avx512bw")
+        && is_x86_feature_detected!("avx512vl")
+        && is_x86_feature_detected!("avx512vbmi2")
+        && is_x86_feature_detected!("popcnt")
+}
+
+/// The decoder state a block reads and updates.
+pub(super) struct BlockState {
+    pub y: u16,
+    pub high: u32,
+    pub low: u32,
+    pub loops: i64,
+    pub width: u16,
+    pub height: u16,
+}
+
+/// `SHIFT_INDEX[k][i] = i - 2^k` (lanes below 2^k read lane 0; their result is masked away).
+static SHIFT_INDEX: [[i16; 32]; 5] = {
+    let mut table = [[0i16; 32]; 5];
+    let mut k = 0;
+    while k < 5 {
+        let mut i = 0;
+        while i < 32 {
+            let v = i as i16 - (1 << k);
+            table[k][i] = if v < 0 { 0 } else { v };
+            i += 1;
+        }
+        k += 1;
+    }
+    table
+};
+
+/// For each lane: the value of the nearest lane at or left of it whose bit is set in `valid`,
+/// or `carry` if there is none.
+///
+/// Doubling steps (1, 2, 4, 8, 16 lanes) stop early once every lane from the first writer on
+/// has found its writer; in real streams rows and times are rewritten every few words, so two
+/// or three steps usually suffice.
+#[inline(always)]
+unsafe fn last_writer(
+    values: __m512i,
+    valid: __mmask32,
+    carry: u16,
+    shifts: &[__m512i; 5],
+) -> __m512i {
+    let mut v = values;
+    let mut m = valid;
+    // Lanes before the first writer take the carry; all others must be covered.
+    let before_first = valid.wrapping_sub(1) & !valid;
+    for (k, idx) in shifts.iter().enumerate() {
+        if m | before_first == u32::MAX {
+            break;
+        }
+        let shifted = _mm512_permutexvar_epi16(*idx, v);
+        // Lanes that already have a writer keep it; the others look 2^k lanes further left.
+        v = _mm512_mask_blend_epi16(m, shifted, v);
+        m |= m << (1u32 << k);
+    }
+    _mm512_mask_blend_epi16(m, _mm512_set1_epi16(carry as i16), v)
+}
+
+/// Lane 31 of a u16 vector.
+#[inline(always)]
+unsafe fn last_lane_u16(v: __m512i) -> u16 {
+    let top = _mm512_extracti32x4_epi32::<3>(v);
+    _mm_extract_epi16::<7>(top) as u16
+}
+
+/// Decodes one block of exactly 32 words at `words` into `events` (which must have room for
+/// 64 more elements per column) and updates `state` and `stats`. Returns `false`, changing
+/// nothing, if the block needs the general decoder.
+///
+/// # Safety
+/// The CPU must support the features of [`available`]; `words` must point to 64 readable bytes;
+/// every column of `events` must have capacity for `len + 64` elements.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+pub(super) unsafe fn decode_block(
+    words: *const u8,
+    state: &mut BlockState,
+    events: &mut EventBuffer,
+    stats: &mut DecodeStats,
+) -> bool {
+    let w = _mm512_loadu_si512(words.cast());
+    let kind = _mm512_srli_epi16::<12>(w);
+    let is = |k: u16| _mm512_cmpeq_epi16_mask(kind, _mm512_set1_epi16(k as i16));
+    let rare = is(word::VECT_BASE_X) | is(word::VECT_12) | is(word::VECT_8) | is(word::EXT_TRIGGER);
+    if rare != 0 {
+        return false;
+    }
+    let m_y = is(word::ADDR_Y);
+    let m_x = is(word::ADDR_X);
+    let m_low = is(word::TIME_LOW);
+    let m_high = is(word::TIME_HIGH);
+    let payload = _mm512_and_si512(w, _mm512_set1_epi16(0xFFF));
+    let coord = _mm512_and_si512(w, _mm512_set1_epi16(0x7FF));
+    let shifts = SHIFT_INDEX.map(|idx| _mm512_loadu_si512(idx.as_ptr().cast()));
+
+    // TIME_HIGH in force after each lane, and before it (for the wrap and change tests).
+    let high = last_writer(payload, m_high, state.high as u16, &shifts);
+    let high_before =
+        _mm512_mask_permutexvar_epi16(_mm512_set1_epi16(state.high as i16), !1u32, shifts[0], high);
+    let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
+    if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
+        return false; // a 24-bit wrap: the general decoder counts the loop
+    }
+    // TIME_LOW in force: set by TIME_LOW words, reset to 0 by a TIME_HIGH that changes the high.
+    let high_changed = m_high & _mm512_cmpneq_epi16_mask(payload, high_before);
+    let low = last_writer(
+        _mm512_maskz_mov_epi16(m_low, payload),
+        m_low | high_changed,
+        state.low as u16,
+        &shifts,
+    );
+    // 24-bit times per lane as u32, in two halves of 16 lanes.
+    let time24 = |h: __m256i, l: __m256i| {
+        _mm512_or_si512(
+            _mm512_slli_epi32::<12>(_mm512_cvtepu16_epi32(h)),
+            _mm512_cvtepu16_epi32(l),
+        )
+    };
+    let t_lo = time24(_mm512_castsi512_si256(high), _mm512_castsi512_si256(low));
+    let t_hi = time24(
+        _mm512_extracti64x4_epi64::<1>(high),
+        _mm512_extracti64x4_epi64::<1>(low),
+    );
+    let carry_time = ((state.high << 12) | state.low) as i32;
+    let prev_lo = _mm512_alignr_epi32::<15>(t_lo, _mm512_set1_epi32(carry_time));
+    let prev_hi = _mm512_alignr_epi32::<15>(t_hi, t_lo);
+    if _mm512_cmplt_epu32_mask(t_lo, prev_lo) | _mm512_cmplt_epu32_mask(t_hi, prev_hi) != 0 {
+        return false; // time steps back: the general decoder applies the time policy
+    }
+
+    // Rows, bounds, and the events to keep.
+    let y = last_writer(coord, m_y, state.y, &shifts);
+    let x_in = _mm512_cmplt_epu16_mask(coord, _mm512_set1_epi16(state.width as i16));
+    let y_in = _mm512_cmplt_epu16_mask(y, _mm512_set1_epi16(state.height as i16));
+    let keep = m_x & x_in & y_in;
+    let kept = keep.count_ones() as usize;
+
+    let len = events.len();
+    let on16 = _mm512_and_si512(_mm512_srli_epi16::<11>(w), _mm512_set1_epi16(1));
+    _mm512_storeu_si512(
+        events.x.as_mut_ptr().add(len).cast(),
+        _mm512_maskz_compress_epi16(keep, coord),
+    );
+    _mm512_storeu_si512(
+        events.y.as_mut_ptr().add(len).cast(),
+        _mm512_maskz_compress_epi16(keep, y),
+    );
+    let on8 = _mm512_cvtepi16_epi8(on16);
+    // Bytes 0/1 are valid `bool`s.
+    _mm256_storeu_si256(
+        events.on.as_mut_ptr().add(len).cast(),
+        _mm256_maskz_compress_epi8(keep, on8),
+    );
+    // Times: compress the 24-bit times as u32 (two compressions), then widen to i64.
+    let mut times = [0u32; 32];
+    let keep_lo = (keep & 0xFFFF) as __mmask16;
+    let kept_lo = keep_lo.count_ones() as usize;
+    _mm512_storeu_si512(
+        times.as_mut_ptr().cast(),
+        _mm512_maskz_compress_epi32(keep_lo, t_lo),
+    );
+    _mm512_storeu_si512(
+        times.as_mut_ptr().add(kept_lo).cast(),
+        _mm512_maskz_compress_epi32((keep >> 16) as __mmask16, t_hi),
+    );
+    let loop_base = _mm512_set1_epi64(state.loops << 24);
+    let tp = events.t.as_mut_ptr().add(len);
+    let mut done = 0;
+    while done < kept {
+        let t32 = _mm256_loadu_si256(times.as_ptr().add(done).cast());
+        _mm512_storeu_si512(
+            tp.add(done).cast(),
+            _mm512_add_epi64(_mm512_cvtepu32_epi64(t32), loop_base),
+        );
+        done += 8;
+    }
+    events.x.set_len(len + kept);
+    events.y.set_len(len + kept);
+    events.t.set_len(len + kept);
+    events.on.set_len(len + kept);
+
+    state.y = last_lane_u16(y);
+    state.high = last_lane_u16(high) as u32;
+    state.low = last_lane_u16(low) as u32;
+    stats.cd_events += kept as u64;
+    stats.out_of_bounds_events += (m_x & !keep).count_ones() as u64;
+    stats.time_high_words += m_high.count_ones() as u64;
+    stats.others_words += is(word::OTHERS).count_ones() as u64;
+    stats.continued_words += (is(word::CONTINUED_4) | is(word::CONTINUED_12)).count_ones() as u64;
+    stats.unused_type_words +=
+        (is(0x1) | is(0x9) | is(0xB) | is(0xC) | is(0xD)).count_ones() as u64;
+    true
+}

@@ -1,0 +1,121 @@
+//! The AVX-512 block decoder must agree bit for bit with the per-word decoder (which defines the
+//! semantics) on every input: real files, realistic sparse streams and garbage. On CPUs without
+//! AVX-512 both runs take the per-word path and the test still checks determinism.
+use evshutter_rig::formats::evt3::Evt3Decoder;
+use evshutter_rig::formats::raw_header::RawHeader;
+use evshutter_rig::formats::{StreamDecoder, TimePolicy};
+use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+/// A stream shaped like a sparse EVK4 recording (TIME_LOW, ADDR_Y, ADDR_X; repeated TIME_HIGH;
+/// OTHERS + CONTINUED; now and then vectors, triggers, wraps, small backward steps and words
+/// outside the geometry).
+fn sparse_stream(rng: &mut Rng, words: usize) -> Vec<u8> {
+    let mut out = Vec::with_capacity(words * 2);
+    let mut push = |w: u16| out.extend_from_slice(&w.to_le_bytes());
+    let mut high: u16 = rng.below(4096) as u16;
+    let mut low: u16 = 0;
+    push(0x8000 | high);
+    for _ in 0..words {
+        match rng.below(100) {
+            0..=29 => {
+                low = (low + rng.below(40) as u16).min(4095);
+                push(0x6000 | low);
+            }
+            30..=54 => push(rng.below(760) as u16), // ADDR_Y (some outside 720)
+            55..=79 => {
+                push(0x2000 | rng.below(4096) as u16 & 0xFFF | (rng.below(1300) as u16).min(0x7FF))
+            }
+            80..=88 => push(0x8000 | high), // repeated TIME_HIGH
+            89..=91 => {
+                high = (high + 1) & 0xFFF; // advance, wrapping every 4096 highs
+                low = 0;
+                push(0x8000 | high);
+            }
+            92 => push(0x6000 | low.saturating_sub(rng.below(12) as u16)), // small step back
+            93 => {
+                push(0xE014);
+                push(0xF000 | rng.below(4096) as u16);
+                push(0xF000 | rng.below(4096) as u16);
+                push(0x7000 | rng.below(16) as u16);
+            }
+            94 => push(0xE0FF),
+            95 => {
+                push(0x3000 | rng.below(1280) as u16 | (rng.below(2) as u16) << 11);
+                push(0x4000 | rng.below(4096) as u16);
+                push(0x5000 | rng.below(256) as u16);
+            }
+            96 => push(0xA000 | (rng.below(16) as u16) << 8 | rng.below(2) as u16),
+            97 => push(0x8000 | rng.below(4096) as u16), // arbitrary jump (maybe a wrap)
+            98 => push(rng.next() as u16),               // garbage
+            _ => push(0x1000 | rng.below(4096) as u16),  // unused type
+        }
+    }
+    out
+}
+
+fn decode(
+    bytes: &[u8],
+    simd: bool,
+    policy: TimePolicy,
+    chunk: usize,
+) -> (EventBuffer, Vec<TriggerEvent>, String) {
+    let mut d = Evt3Decoder::new(Some(Geometry::new(1280, 720)), policy);
+    if !simd {
+        d = d.without_simd();
+    }
+    let mut events = EventBuffer::new();
+    let mut triggers = Vec::new();
+    for piece in bytes.chunks(chunk) {
+        d.decode(piece, &mut events, &mut triggers);
+    }
+    d.finish();
+    (events, triggers, format!("{:?}", d.stats()))
+}
+
+#[test]
+fn simd_matches_scalar_on_sparse_streams_and_garbage() {
+    let mut rng = Rng(0x5eed_1234_abcd_0001);
+    for case in 0..200 {
+        let bytes = if case % 10 == 9 {
+            (0..4000).map(|_| rng.next() as u8).collect()
+        } else {
+            sparse_stream(&mut rng, 2000 + case * 10)
+        };
+        for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
+            let chunk = 1 + rng.below(5000) as usize;
+            let scalar = decode(&bytes, false, policy, bytes.len().max(1));
+            let fast = decode(&bytes, true, policy, chunk);
+            assert_eq!(fast.0, scalar.0, "case {case} {policy:?} chunk {chunk}");
+            assert_eq!(fast.1, scalar.1, "case {case}");
+            assert_eq!(fast.2, scalar.2, "case {case}");
+        }
+    }
+}
+
+#[test]
+fn simd_matches_scalar_on_the_evk4_file() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/events/evt3_evk4_imx636_hd_10p8s.raw");
+    let Ok(bytes) = std::fs::read(&path) else {
+        eprintln!("skipping: {} is absent", path.display());
+        return;
+    };
+    let data = &bytes[RawHeader::parse(&bytes).len..];
+    let scalar = decode(data, false, TimePolicy::Monotonic, data.len());
+    let fast = decode(data, true, TimePolicy::Monotonic, 16 * 1024);
+    assert_eq!(fast.0.len(), 1_218_618);
+    assert_eq!(fast, scalar);
+}
