@@ -18,7 +18,8 @@ import faery
 def decode_once(path, dimensions):
     kwargs = {}
     if dimensions is not None:
-        kwargs["dimensions_fallback"] = dimensions
+        # A headerless EVT 3.0 stream: name the type, version and size explicitly.
+        kwargs.update(dimensions_fallback=dimensions, file_type="evt", version_fallback="evt3")
     stream = faery.events_stream_from_file(path, **kwargs)
     count = 0
     for chunk in stream:
@@ -29,7 +30,6 @@ def decode_once(path, dimensions):
 def main():
     for path in sys.argv[1:]:
         dimensions = (640, 480) if path.endswith(".evt3") else None
-        # A headerless stream needs its format named explicitly.
         times = []
         count = 0
         for _ in range(7):

@@ -42,15 +42,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     if args.json {
         for r in &results {
-            println!("{}", serde_json::to_string(r)?);
+            outln!("{}", serde_json::to_string(r)?);
         }
     } else {
-        println!(
+        outln!(
             "{:<56} {:>6} {:>11} {:>9} {:>9} {:>9} {:>8}",
             "input", "format", "events", "best ms", "Mev/s", "med Mev/s", "MB/s"
         );
         for r in &results {
-            println!(
+            outln!(
                 "{:<56} {:>6} {:>11} {:>9.2} {:>9.1} {:>9.1} {:>8.0}",
                 r.name, r.format, r.events, r.best_ms, r.mev_per_s, r.mev_per_s_median, r.mb_per_s
             );

@@ -31,7 +31,7 @@ pub fn run(args: ConvertArgs) -> Result<()> {
     };
     let report = convert(&args.input, &args.output, &options, Some(&bar))?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "{} → {} ({} → {}): {} CD events, {} triggers{}",
         args.input.display(),
         args.output.display(),

@@ -29,7 +29,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
     writer.write(events.as_slice(), &triggers)?;
     writer.finish()?;
     let report = inspect_file(&raw, &OpenOptions::default(), None)?;
-    print!("{}", report.to_text());
+    out!("{}", report.to_text());
     for (name, format) in [
         ("moving_bar_evt2.raw", EventFormat::Evt2),
         ("moving_bar_td.dat", EventFormat::Dat),
@@ -42,7 +42,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
             ..ConvertOptions::default()
         };
         let r = convert(&raw, &out, &options, None)?;
-        println!(
+        outln!(
             "converted to {:<28} {} events, {} triggers, digests match",
             out.display(),
             r.events,

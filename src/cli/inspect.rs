@@ -25,9 +25,9 @@ pub fn run(args: InspectArgs) -> Result<()> {
     let report = inspect_file(&args.file, &args.input.open_options(), Some(&bar))?;
     bar.finish_and_clear();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report.to_json())?);
+        outln!("{}", serde_json::to_string_pretty(&report.to_json())?);
     } else {
-        print!("{}", report.to_text());
+        out!("{}", report.to_text());
     }
     let warnings = report.warnings();
     if args.strict && !warnings.is_empty() {

@@ -61,28 +61,27 @@ static SHIFT_INDEX: [[i16; 32]; 5] = {
 /// For each lane: the value of the nearest lane at or left of it whose bit is set in `valid`,
 /// or `carry` if there is none.
 ///
-/// Doubling steps (1, 2, 4, 8, 16 lanes) stop early once every lane from the first writer on
-/// has found its writer; in real streams rows and times are rewritten every few words, so two
-/// or three steps usually suffice.
+/// Doubling steps of 1, 2 and 4 lanes always run (no data-dependent branch); the 8- and 16-lane
+/// steps run only if some lane after the first writer is still uncovered. Rows and TIME_LOW are
+/// rewritten every few words in real streams, so that branch is predictable per field.
 #[inline(always)]
-unsafe fn last_writer(
-    values: __m512i,
-    valid: __mmask32,
-    carry: u16,
-    shifts: &[__m512i; 5],
-) -> __m512i {
+unsafe fn last_writer(values: __m512i, valid: __mmask32, carry: u16, shifts: &[__m512i; 5]) -> __m512i {
     let mut v = values;
     let mut m = valid;
+    let step = |v: &mut __m512i, m: &mut __mmask32, k: usize| {
+        let shifted = _mm512_permutexvar_epi16(shifts[k], *v);
+        // Lanes that already have a writer keep it; the others look 2^k lanes further left.
+        *v = _mm512_mask_blend_epi16(*m, shifted, *v);
+        *m |= *m << (1u32 << k);
+    };
+    step(&mut v, &mut m, 0);
+    step(&mut v, &mut m, 1);
+    step(&mut v, &mut m, 2);
     // Lanes before the first writer take the carry; all others must be covered.
     let before_first = valid.wrapping_sub(1) & !valid;
-    for (k, idx) in shifts.iter().enumerate() {
-        if m | before_first == u32::MAX {
-            break;
-        }
-        let shifted = _mm512_permutexvar_epi16(*idx, v);
-        // Lanes that already have a writer keep it; the others look 2^k lanes further left.
-        v = _mm512_mask_blend_epi16(m, shifted, v);
-        m |= m << (1u32 << k);
+    if m | before_first != u32::MAX {
+        step(&mut v, &mut m, 3);
+        step(&mut v, &mut m, 4);
     }
     _mm512_mask_blend_epi16(m, _mm512_set1_epi16(carry as i16), v)
 }
@@ -111,8 +110,12 @@ pub(super) unsafe fn decode_block(
     let w = _mm512_loadu_si512(words.cast());
     let kind = _mm512_srli_epi16::<12>(w);
     let is = |k: u16| _mm512_cmpeq_epi16_mask(kind, _mm512_set1_epi16(k as i16));
-    let rare = is(word::VECT_BASE_X) | is(word::VECT_12) | is(word::VECT_8) | is(word::EXT_TRIGGER);
-    if rare != 0 {
+    // Vectors (types 3, 4, 5) and triggers (0xA) go to the general decoder.
+    let vector = _mm512_cmplt_epu16_mask(
+        _mm512_sub_epi16(kind, _mm512_set1_epi16(word::VECT_BASE_X as i16)),
+        _mm512_set1_epi16(3),
+    );
+    if vector | is(word::EXT_TRIGGER) != 0 {
         return false;
     }
     let m_y = is(word::ADDR_Y);
