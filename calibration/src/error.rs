@@ -1,9 +1,9 @@
 //! The crate's one error type.
 //!
 //! Every fallible function returns [`CalibError`]. Variants carry the thing at fault (the image
-//! `source`, a view index, a point index, the offending value) so that a failure in a batch of
-//! images or views can be traced without re-running under a debugger. No function of this crate
-//! returns a NaN or an infinity in place of an error.
+//! `source_name`, a view index, a point index, the offending value) so that a failure in a batch
+//! of images or views can be traced without re-running under a debugger. The fits return these
+//! errors where they would otherwise produce a NaN or an infinity.
 
 use std::path::PathBuf;
 
@@ -100,10 +100,29 @@ pub enum CalibError {
         reason: String,
     },
 
-    /// The detected corners do not fit the ideal board under a homography well enough.
+    /// A corner is off the lattice of its neighbours (leave-one-out homography of its 3×3
+    /// neighbourhood): mislocated, or not a board corner at all.
     #[error(
-        "{source_name}: detected corners fit the board with {rms_px:.3} px rms / {max_px:.3} px \
-         max (corner {worst_corner}), limit {limit_px} px"
+        "{source_name}: corner {corner} is {residual_px:.3} px off the lattice of its \
+         neighbours (limit {limit_px} px; rms over the board {rms_px:.3} px)"
+    )]
+    OffLattice {
+        /// Where the image came from.
+        source_name: String,
+        /// Row-major index of the corner.
+        corner: usize,
+        /// Its leave-one-out residual in pixels.
+        residual_px: f64,
+        /// The limit it broke.
+        limit_px: f64,
+        /// RMS leave-one-out residual over all corners.
+        rms_px: f64,
+    },
+
+    /// Not every corner agrees with one homography from the ideal board (RANSAC outliers).
+    #[error(
+        "{source_name}: corners do not fit one board homography: {rms_px:.3} px rms / \
+         {max_px:.3} px max (corner {worst_corner}), inlier threshold {limit_px:.2} px"
     )]
     BoardResidual {
         /// Where the image came from.

@@ -507,5 +507,13 @@ mod tests {
         assert!(matches!(err, CalibError::InView { view: 2, .. }), "{err}");
         let err = calibrate_camera(&[], (640, 480), &CalibrationOptions::default()).unwrap_err();
         assert!(matches!(err, CalibError::TooFew { .. }));
+        // A view whose corners all lie on one line fixes no homography.
+        let mut views = synthetic_views(0.0);
+        for (k, p) in views[4].image.iter_mut().enumerate() {
+            *p = Point2::new(10.0 + k as f64, 20.0 + 2.0 * k as f64);
+        }
+        let err = calibrate_camera(&views, (640, 480), &CalibrationOptions::default()).unwrap_err();
+        assert!(matches!(err, CalibError::InView { view: 4, .. }), "{err}");
+        assert!(err.to_string().contains("collinear"), "{err}");
     }
 }

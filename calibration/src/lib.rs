@@ -6,22 +6,27 @@
 //! calibrates a camera's intrinsics and lens distortion. It depends on no other evshutter crate
 //! so it can be used on its own.
 //!
-//! - [`chessboard`]: chessboard corners with sub-pixel positions in a board-fixed order, from
-//!   `u8`/`f32` buffers or PNG/JPEG files, validated (full grid, monotone lattice, homography
-//!   residuals) — ChESS corners and grid labels come from the pinned `calib-targets` crate.
+//! - [`chessboard`]: chessboard corners with sub-pixel positions in an order fixed to the
+//!   physical board, from `u8`/`f32` buffers or PNG/JPEG files ([`gray`]), validated (full
+//!   grid, monotone lattice, leave-one-out and RANSAC homography residuals). ChESS corners and
+//!   grid labels come from the pinned `calib-targets` crate; window cutting, ordering, filling
+//!   of missed corners, refinement ([`subpixel`]) and validation are this crate's.
 //! - [`homography`], [`ransac`], [`homography_fit`]: the Hartley-normalised DLT, seeded RANSAC,
-//!   Levenberg–Marquardt on the transfer error, residual reports, mapping both ways.
+//!   Levenberg–Marquardt on the transfer error, residual reports ([`residual`]), mapping both
+//!   ways, and typed errors for too few, collinear or non-finite points and singular maps.
 //! - [`board_pair`]: the homography between two views of one board (event → frame, left →
 //!   right).
 //! - [`zhang`], [`intrinsics`], [`camera`], [`distortion`]: Zhang's closed-form intrinsics and the
-//!   joint LM refinement of K (optionally `fx = fy`), OpenCV's k1, k2, p1, p2, k3 distortion and
-//!   every view's pose; the reprojection error reported is OpenCV's (rms over all corners).
+//!   joint LM refinement of K (optionally `fx = fy`, always zero skew), OpenCV's k1, k2, p1, p2,
+//!   k3 distortion and every view's pose. The reprojection error reported is OpenCV's
+//!   `calibrateCamera` value: the RMS of the Euclidean corner residuals over all views.
 //! - [`lm`]: the small dense Levenberg–Marquardt solver both fits use.
 //!
 //! Not here yet: the time offset and drift between the two clocks.
 //!
-//! Every fallible function returns [`CalibError`], which names the image or view at fault; no
-//! function returns NaN in place of an error.
+//! Every fallible function returns [`CalibError`], which names the image, view, point or value
+//! at fault. Fits check their inputs (count, finiteness, degeneracy) and their results
+//! (singularity, finiteness), so finite input never yields a NaN where an error belongs.
 
 pub mod board_pair;
 pub mod camera;

@@ -86,11 +86,13 @@ unsafe fn last_writer(values: __m512i, valid: __mmask32, carry: u16, shifts: &[_
     _mm512_mask_blend_epi16(m, _mm512_set1_epi16(carry as i16), v)
 }
 
-/// Lane 31 of a u16 vector.
+/// Lane 31 of a u16 vector. A store and a scalar load (store-forwarded) keep the shuffle
+/// port, which the scans and compressions saturate, free.
 #[inline(always)]
 unsafe fn last_lane_u16(v: __m512i) -> u16 {
-    let top = _mm512_extracti32x4_epi32::<3>(v);
-    _mm_extract_epi16::<7>(top) as u16
+    let mut lanes = [0u16; 32];
+    _mm512_storeu_si512(lanes.as_mut_ptr().cast(), v);
+    lanes[31]
 }
 
 /// Decodes one block of exactly 32 words at `words` into `events` (which must have room for
