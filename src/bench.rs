@@ -19,6 +19,8 @@ use crate::synthetic::dense_stream;
 pub struct DecodeBench {
     pub name: String,
     pub format: String,
+    /// Input piece size (None: the whole stream at once into one buffer).
+    pub chunk_bytes: Option<usize>,
     pub bytes: usize,
     pub events: usize,
     pub repeats: usize,
@@ -41,32 +43,54 @@ fn decoder_for(format: EventFormat, geometry: Option<Geometry>) -> Result<Box<dy
 }
 
 /// Decodes `stream` `repeats` times and times each run.
+///
+/// `chunk`: `None` decodes the whole stream into one buffer (the output of a dense stream then
+/// far exceeds the caches and the run measures memory bandwidth as much as the decoder);
+/// `Some(n)` feeds `n`-byte pieces and hands each piece's events to a consumer that counts them
+/// and clears the buffer — how `EventReader` and a live camera use the decoder.
 pub fn bench_decode(
     name: &str,
     format: EventFormat,
     geometry: Option<Geometry>,
     stream: &[u8],
     repeats: usize,
+    chunk: Option<usize>,
 ) -> Result<DecodeBench> {
     let mut events = EventBuffer::new();
     let mut triggers = Vec::new();
     let mut times = Vec::with_capacity(repeats.max(1));
+    let mut n = 0;
     for _ in 0..repeats.max(1) {
         events.clear();
         triggers.clear();
         let mut decoder = decoder_for(format, geometry)?;
+        n = 0;
         let start = Instant::now();
-        decoder.decode(stream, &mut events, &mut triggers);
-        decoder.finish();
+        match chunk {
+            None => {
+                decoder.decode(stream, &mut events, &mut triggers);
+                decoder.finish();
+                n = events.len();
+            }
+            Some(size) => {
+                for piece in stream.chunks(size.max(1)) {
+                    decoder.decode(piece, &mut events, &mut triggers);
+                    n += std::hint::black_box(&events).len();
+                    events.clear();
+                    triggers.clear();
+                }
+                decoder.finish();
+            }
+        }
         times.push(start.elapsed().as_secs_f64());
         std::hint::black_box(&events);
     }
     times.sort_by(f64::total_cmp);
     let best = times[0];
     let median = times[times.len() / 2];
-    let n = events.len();
     Ok(DecodeBench {
         name: name.to_string(),
+        chunk_bytes: chunk,
         format: format.name().to_string(),
         bytes: stream.len(),
         events: n,
@@ -80,7 +104,12 @@ pub fn bench_decode(
 }
 
 /// Benchmarks the EVT stream in `path` (its header skipped).
-pub fn bench_file(path: &Path, options: &OpenOptions, repeats: usize) -> Result<DecodeBench> {
+pub fn bench_file(
+    path: &Path,
+    options: &OpenOptions,
+    repeats: usize,
+    chunk: Option<usize>,
+) -> Result<DecodeBench> {
     let detected = detect(path, options.format, options.geometry)?;
     let bytes = std::fs::read(path)?;
     let skip = detected.header.as_ref().map_or(0, |h| h.len);
@@ -90,6 +119,7 @@ pub fn bench_file(path: &Path, options: &OpenOptions, repeats: usize) -> Result<
         detected.geometry,
         &bytes[skip..],
         repeats,
+        chunk,
     )
 }
 

@@ -17,6 +17,10 @@ pub struct BenchArgs {
     /// CD events in the dense synthetic streams.
     #[arg(long, default_value_t = 20_000_000)]
     dense_events: usize,
+    /// Input piece size in bytes; each piece's events are consumed and cleared, as a reader or a
+    /// live camera does. 0 decodes each input whole into one buffer.
+    #[arg(long, default_value_t = 1 << 20)]
+    chunk: usize,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -26,8 +30,14 @@ pub struct BenchArgs {
 
 pub fn run(args: BenchArgs) -> Result<()> {
     let mut results: Vec<DecodeBench> = Vec::new();
+    let chunk = (args.chunk > 0).then_some(args.chunk);
     for file in &args.files {
-        results.push(bench_file(file, &args.input.open_options(), args.repeats)?);
+        results.push(bench_file(
+            file,
+            &args.input.open_options(),
+            args.repeats,
+            chunk,
+        )?);
     }
     for format in [EventFormat::Evt3, EventFormat::Evt2] {
         let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
@@ -38,6 +48,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             Some(geometry),
             &bytes,
             args.repeats,
+            chunk,
         )?);
     }
     if args.json {
@@ -46,13 +57,31 @@ pub fn run(args: BenchArgs) -> Result<()> {
         }
     } else {
         outln!(
+            "input pieces: {}",
+            chunk.map_or("whole stream into one buffer".to_string(), |c| format!(
+                "{c} bytes"
+            ))
+        );
+        outln!(
             "{:<56} {:>6} {:>11} {:>9} {:>9} {:>9} {:>8}",
-            "input", "format", "events", "best ms", "Mev/s", "med Mev/s", "MB/s"
+            "input",
+            "format",
+            "events",
+            "best ms",
+            "Mev/s",
+            "med Mev/s",
+            "MB/s"
         );
         for r in &results {
             outln!(
                 "{:<56} {:>6} {:>11} {:>9.2} {:>9.1} {:>9.1} {:>8.0}",
-                r.name, r.format, r.events, r.best_ms, r.mev_per_s, r.mev_per_s_median, r.mb_per_s
+                r.name,
+                r.format,
+                r.events,
+                r.best_ms,
+                r.mev_per_s,
+                r.mev_per_s_median,
+                r.mb_per_s
             );
         }
     }

@@ -49,7 +49,7 @@ impl EventBuffer {
         self.t.is_empty()
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, x: u16, y: u16, t: i64, on: bool) {
         self.x.push(x);
         self.y.push(y);
@@ -57,6 +57,7 @@ impl EventBuffer {
         self.on.push(on);
     }
 
+    #[inline]
     pub fn reserve(&mut self, additional: usize) {
         self.x.reserve(additional);
         self.y.reserve(additional);

@@ -51,13 +51,14 @@ pub(crate) fn append_mask<const GROUPS: usize>(
         // SAFETY: `reserve(8 * GROUPS)` guarantees capacity for len + 8·GROUPS elements, and
         // len grows by at most 8 per group, so every store of group g lands below
         // start + 8·g + 8 ≤ capacity.
+        // Whole-array copies of fixed size compile to a few vector stores (a loop of
+        // element writes through four pointers that might alias does not).
+        let xs: [u16; 8] = positions.map(|p| x0.wrapping_add(p as u16));
         unsafe {
-            for i in 0..8 {
-                xp.add(len + i).write(x0.wrapping_add(positions[i] as u16));
-                yp.add(len + i).write(y);
-                tp.add(len + i).write(t);
-                pp.add(len + i).write(on);
-            }
+            std::ptr::copy_nonoverlapping(xs.as_ptr(), xp.add(len), 8);
+            std::ptr::copy_nonoverlapping([y; 8].as_ptr(), yp.add(len), 8);
+            std::ptr::copy_nonoverlapping([t; 8].as_ptr(), tp.add(len), 8);
+            std::ptr::copy_nonoverlapping([on; 8].as_ptr(), pp.add(len), 8);
         }
         len += byte.count_ones() as usize;
     }

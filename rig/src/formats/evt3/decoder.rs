@@ -90,6 +90,7 @@ impl Evt3Decoder {
     /// Decodes whole 32-word blocks, each with the SIMD block decoder where it applies and per
     /// word otherwise. Returns the words left (fewer than a block).
     #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
     fn decode_blocks<'a>(
         &mut self,
         mut words: &'a [u8],
@@ -98,18 +99,11 @@ impl Evt3Decoder {
     ) -> &'a [u8] {
         use super::simd::{decode_block, BlockState, BLOCK};
         while words.len() >= 2 * BLOCK {
-            let (block, rest) = words.split_at(2 * BLOCK);
-            words = rest;
             if self.block_ready() {
-                let spare = [
-                    events.x.capacity() - events.x.len(),
-                    events.y.capacity() - events.y.len(),
-                    events.t.capacity() - events.t.len(),
-                    events.on.capacity() - events.on.len(),
-                ];
-                if spare.into_iter().min().unwrap_or(0) < 2 * BLOCK {
-                    events.reserve(words.len() / 2 + 2 * BLOCK);
-                }
+                // A run of SIMD blocks: each consumes at most BLOCK elements of spare capacity,
+                // so capacity is checked once per run, and the state stays in `state`.
+                let run = words.len() / (2 * BLOCK);
+                events.reserve(run * BLOCK + 2 * BLOCK);
                 let mut state = BlockState {
                     y: self.y,
                     high: self.high,
@@ -118,18 +112,26 @@ impl Evt3Decoder {
                     width: self.width.min(2048) as u16,
                     height: self.height.min(2048) as u16,
                 };
-                // SAFETY: `simd` is set only where `available()` found the CPU features;
-                // `block` holds 64 bytes; every column has room for 64 more elements.
-                if unsafe { decode_block(block.as_ptr(), &mut state, events, &mut self.stats) } {
-                    self.y = state.y;
-                    self.high = state.high;
-                    self.low = state.low;
-                    self.t =
-                        self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
-                    self.t_max = self.t;
-                    continue;
+                let mut decoded = 0;
+                // SAFETY: `simd` is set only where `available()` found the CPU features; each
+                // block holds 64 bytes; capacity covers len + BLOCK per block + 2·BLOCK slack.
+                while decoded < run
+                    && unsafe { decode_block(words.as_ptr(), &mut state, events, &mut self.stats) }
+                {
+                    words = &words[2 * BLOCK..];
+                    decoded += 1;
+                }
+                self.y = state.y;
+                self.high = state.high;
+                self.low = state.low;
+                self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
+                self.t_max = self.t;
+                if words.len() < 2 * BLOCK {
+                    break;
                 }
             }
+            let (block, rest) = words.split_at(2 * BLOCK);
+            words = rest;
             for pair in block.chunks_exact(2) {
                 self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
             }
@@ -306,6 +308,38 @@ impl Evt3Decoder {
     }
 }
 
+impl Evt3Decoder {
+    /// The per-word loop over whole words.
+    #[inline(always)]
+    fn decode_words(
+        &mut self,
+        words: &[u8],
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) {
+        for pair in words.chunks_exact(2) {
+            self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
+        }
+    }
+
+    /// The same loop compiled for AVX-512 machines: SIMD blocks where they apply, and the
+    /// per-word path (whose vector expansion then also uses 512-bit stores) elsewhere.
+    ///
+    /// # Safety
+    /// The CPU must have the features `simd::available()` checks.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt,avx512f,avx512bw,avx512vl,avx512vbmi2")]
+    unsafe fn decode_words_avx512(
+        &mut self,
+        words: &[u8],
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) {
+        let rest = self.decode_blocks(words, events, triggers);
+        self.decode_words(rest, events, triggers);
+    }
+}
+
 impl StreamDecoder for Evt3Decoder {
     fn decode(&mut self, bytes: &[u8], events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>) {
         let (first, rest) = self.carry.complete(bytes);
@@ -313,16 +347,16 @@ impl StreamDecoder for Evt3Decoder {
             self.stats.words += 1;
             self.word(u16::from_le_bytes(b), events, triggers);
         }
-        let mut whole = self.carry.split_tail(rest);
+        let whole = self.carry.split_tail(rest);
         self.stats.words += (whole.len() / 2) as u64;
         events.reserve(whole.len() / 2);
         #[cfg(target_arch = "x86_64")]
         if self.simd {
-            whole = self.decode_blocks(whole, events, triggers);
+            // SAFETY: `simd` is set only where `simd::available()` found these CPU features.
+            unsafe { self.decode_words_avx512(whole, events, triggers) };
+            return;
         }
-        for pair in whole.chunks_exact(2) {
-            self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
-        }
+        self.decode_words(whole, events, triggers);
     }
 
     fn finish(&mut self) {

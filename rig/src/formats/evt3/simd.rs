@@ -65,7 +65,12 @@ static SHIFT_INDEX: [[i16; 32]; 5] = {
 /// steps run only if some lane after the first writer is still uncovered. Rows and TIME_LOW are
 /// rewritten every few words in real streams, so that branch is predictable per field.
 #[inline(always)]
-unsafe fn last_writer(values: __m512i, valid: __mmask32, carry: u16, shifts: &[__m512i; 5]) -> __m512i {
+unsafe fn last_writer(
+    values: __m512i,
+    valid: __mmask32,
+    carry: u16,
+    shifts: &[__m512i; 5],
+) -> __m512i {
     let mut v = values;
     let mut m = valid;
     let step = |v: &mut __m512i, m: &mut __mmask32, k: usize| {
@@ -103,6 +108,7 @@ unsafe fn last_lane_u16(v: __m512i) -> u16 {
 /// The CPU must support the features of [`available`]; `words` must point to 64 readable bytes;
 /// every column of `events` must have capacity for `len + 64` elements.
 #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+#[inline]
 pub(super) unsafe fn decode_block(
     words: *const u8,
     state: &mut BlockState,
@@ -128,16 +134,24 @@ pub(super) unsafe fn decode_block(
     let coord = _mm512_and_si512(w, _mm512_set1_epi16(0x7FF));
     let shifts = SHIFT_INDEX.map(|idx| _mm512_loadu_si512(idx.as_ptr().cast()));
 
-    // TIME_HIGH in force after each lane, and before it (for the wrap and change tests).
-    let high = last_writer(payload, m_high, state.high as u16, &shifts);
-    let high_before =
-        _mm512_mask_permutexvar_epi16(_mm512_set1_epi16(state.high as i16), !1u32, shifts[0], high);
-    let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
-    if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
-        return false; // a 24-bit wrap: the general decoder counts the loop
-    }
+    // TIME_HIGH in force after each lane. TIME_HIGH words mostly repeat the value in force
+    // (it changes every 4096 µs), and then no scan is needed.
+    let carry_high = _mm512_set1_epi16(state.high as i16);
+    let (high, high_changed) = if m_high & _mm512_cmpneq_epi16_mask(payload, carry_high) == 0 {
+        (carry_high, 0)
+    } else {
+        let high = last_writer(payload, m_high, state.high as u16, &shifts);
+        let high_before = _mm512_mask_permutexvar_epi16(carry_high, !1u32, shifts[0], high);
+        let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
+        if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
+            return false; // a 24-bit wrap: the general decoder counts the loop
+        }
+        (
+            high,
+            m_high & _mm512_cmpneq_epi16_mask(payload, high_before),
+        )
+    };
     // TIME_LOW in force: set by TIME_LOW words, reset to 0 by a TIME_HIGH that changes the high.
-    let high_changed = m_high & _mm512_cmpneq_epi16_mask(payload, high_before);
     let low = last_writer(
         _mm512_maskz_mov_epi16(m_low, payload),
         m_low | high_changed,
@@ -171,44 +185,43 @@ pub(super) unsafe fn decode_block(
     let kept = keep.count_ones() as usize;
 
     let len = events.len();
-    let on16 = _mm512_and_si512(_mm512_srli_epi16::<11>(w), _mm512_set1_epi16(1));
+    // One compression gives x and polarity (bit 11) of the kept words.
+    let kept_words = _mm512_maskz_compress_epi16(keep, w);
     _mm512_storeu_si512(
         events.x.as_mut_ptr().add(len).cast(),
-        _mm512_maskz_compress_epi16(keep, coord),
+        _mm512_and_si512(kept_words, _mm512_set1_epi16(0x7FF)),
+    );
+    let on16 = _mm512_and_si512(_mm512_srli_epi16::<11>(kept_words), _mm512_set1_epi16(1));
+    // Bytes 0/1 are valid `bool`s.
+    _mm256_storeu_si256(
+        events.on.as_mut_ptr().add(len).cast(),
+        _mm512_cvtepi16_epi8(on16),
     );
     _mm512_storeu_si512(
         events.y.as_mut_ptr().add(len).cast(),
         _mm512_maskz_compress_epi16(keep, y),
     );
-    let on8 = _mm512_cvtepi16_epi8(on16);
-    // Bytes 0/1 are valid `bool`s.
-    _mm256_storeu_si256(
-        events.on.as_mut_ptr().add(len).cast(),
-        _mm256_maskz_compress_epi8(keep, on8),
-    );
-    // Times: compress the 24-bit times as u32 (two compressions), then widen to i64.
-    let mut times = [0u32; 32];
+    // Times: compress the 24-bit times of each half as u32, widen to i64 and store. The upper
+    // half's stores start where the lower half's kept events end and overwrite its unused
+    // tail; everything stays in registers (a round trip through a stack array would stall on
+    // store forwarding) and no branch depends on how many events were kept.
     let keep_lo = (keep & 0xFFFF) as __mmask16;
     let kept_lo = keep_lo.count_ones() as usize;
-    _mm512_storeu_si512(
-        times.as_mut_ptr().cast(),
-        _mm512_maskz_compress_epi32(keep_lo, t_lo),
-    );
-    _mm512_storeu_si512(
-        times.as_mut_ptr().add(kept_lo).cast(),
-        _mm512_maskz_compress_epi32((keep >> 16) as __mmask16, t_hi),
-    );
     let loop_base = _mm512_set1_epi64(state.loops << 24);
     let tp = events.t.as_mut_ptr().add(len);
-    let mut done = 0;
-    while done < kept {
-        let t32 = _mm256_loadu_si256(times.as_ptr().add(done).cast());
+    let store_half = |dst: *mut i64, times: __m512i| {
+        let widen = |t32: __m256i| _mm512_add_epi64(_mm512_cvtepu32_epi64(t32), loop_base);
+        _mm512_storeu_si512(dst.cast(), widen(_mm512_castsi512_si256(times)));
         _mm512_storeu_si512(
-            tp.add(done).cast(),
-            _mm512_add_epi64(_mm512_cvtepu32_epi64(t32), loop_base),
+            dst.add(8).cast(),
+            widen(_mm512_extracti64x4_epi64::<1>(times)),
         );
-        done += 8;
-    }
+    };
+    store_half(tp, _mm512_maskz_compress_epi32(keep_lo, t_lo));
+    store_half(
+        tp.add(kept_lo),
+        _mm512_maskz_compress_epi32((keep >> 16) as __mmask16, t_hi),
+    );
     events.x.set_len(len + kept);
     events.y.set_len(len + kept);
     events.t.set_len(len + kept);
@@ -217,12 +230,18 @@ pub(super) unsafe fn decode_block(
     state.y = last_lane_u16(y);
     state.high = last_lane_u16(high) as u32;
     state.low = last_lane_u16(low) as u32;
+    let others = is(word::OTHERS);
+    // CONTINUED_4 (0x7) and CONTINUED_12 (0xF) are the types with `kind | 8 == 0xF`.
+    let continued = _mm512_cmpeq_epi16_mask(
+        _mm512_or_si512(kind, _mm512_set1_epi16(8)),
+        _mm512_set1_epi16(0xF),
+    );
+    let known = m_y | m_x | m_low | m_high | others | continued;
     stats.cd_events += kept as u64;
     stats.out_of_bounds_events += (m_x & !keep).count_ones() as u64;
     stats.time_high_words += m_high.count_ones() as u64;
-    stats.others_words += is(word::OTHERS).count_ones() as u64;
-    stats.continued_words += (is(word::CONTINUED_4) | is(word::CONTINUED_12)).count_ones() as u64;
-    stats.unused_type_words +=
-        (is(0x1) | is(0x9) | is(0xB) | is(0xC) | is(0xD)).count_ones() as u64;
+    stats.others_words += others.count_ones() as u64;
+    stats.continued_words += continued.count_ones() as u64;
+    stats.unused_type_words += (!known).count_ones() as u64;
     true
 }
