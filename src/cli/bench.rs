@@ -1,8 +1,9 @@
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::bench::{bench_decode, bench_file, dense_stream_bytes, DecodeBench};
+use evshutter::rig::formats::raw_header::RawHeader;
 use evshutter::rig::formats::EventFormat;
 
 use super::InputArgs;
@@ -21,6 +22,10 @@ pub struct BenchArgs {
     /// live camera does. 0 decodes each input whole into one buffer.
     #[arg(long, default_value_t = 1 << 20)]
     chunk: usize,
+    /// Also write the dense synthetic EVT 3.0 stream to this `.raw` file (to time other tools
+    /// on the same bytes).
+    #[arg(long)]
+    save_dense: Option<PathBuf>,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -41,6 +46,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     for format in [EventFormat::Evt3, EventFormat::Evt2] {
         let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
+        if let (EventFormat::Evt3, Some(path)) = (format, &args.save_dense) {
+            let header = RawHeader::for_stream(format, geometry, None);
+            let mut file = header.to_bytes();
+            file.extend_from_slice(&bytes);
+            std::fs::write(path, file).with_context(|| format!("writing {}", path.display()))?;
+        }
         let name = format!("dense synthetic {format}");
         results.push(bench_decode(
             &name,
