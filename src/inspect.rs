@@ -120,7 +120,7 @@ impl InspectReport {
                 "time_regressions": stats.time_regressions,
                 "max_time_regression_us": stats.max_time_regression_us,
                 "dropped_events": stats.events_before_time + stats.events_missing_y
-                    + stats.out_of_bounds_events,
+                    + stats.events_missing_base + stats.out_of_bounds_events,
                 "trailing_bytes": stats.trailing_bytes,
             });
         }
@@ -215,7 +215,7 @@ fn group(v: i128) -> String {
     let digits = v.unsigned_abs().to_string();
     let mut out = String::new();
     for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i) % 3 == 0 {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
             out.push(',');
         }
         out.push(c);

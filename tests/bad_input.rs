@@ -487,17 +487,17 @@ fn random_bytes_never_panic_and_give_sorted_in_bounds_events() {
             let decoders: Vec<(&str, Box<dyn StreamDecoder>)> = vec![
                 (
                     "evt3",
-                    Box::new(Evt3Decoder::new(Some(geometry), TimePolicy::Monotonic)),
+                    Box::new(Evt3Decoder::new(Some(geometry), TimePolicy::default())),
                 ),
                 (
                     "evt2",
-                    Box::new(Evt2Decoder::new(Some(geometry), TimePolicy::Monotonic)),
+                    Box::new(Evt2Decoder::new(Some(geometry), TimePolicy::default())),
                 ),
                 (
                     "evt21-legacy",
                     Box::new(Evt21Decoder::new(
                         Some(geometry),
-                        TimePolicy::Monotonic,
+                        TimePolicy::default(),
                         true,
                     )),
                 ),
@@ -505,7 +505,7 @@ fn random_bytes_never_panic_and_give_sorted_in_bounds_events() {
                     "evt21",
                     Box::new(Evt21Decoder::new(
                         Some(geometry),
-                        TimePolicy::Monotonic,
+                        TimePolicy::default(),
                         false,
                     )),
                 ),
@@ -987,7 +987,7 @@ fn evt3_vectors_without_vect_base_x_are_dropped_and_counted() {
     ];
     let bytes = bytes16(&words);
     let d = evt3(&bytes, Some(VGA), TimePolicy::Monotonic);
-    assert_eq!(d.stats.vectors_missing_base, 2);
+    assert_eq!(d.stats.events_missing_base, 12 + 4);
     assert_eq!(d.events.x, [20, 22]);
     assert_eq!(d.events.y, [3, 3]);
     assert_eq!(d.events.on, [true, true]);
@@ -996,7 +996,8 @@ fn evt3_vectors_without_vect_base_x_are_dropped_and_counted() {
     let path = write(dir.path(), "nobase.raw", &[EVT3_VGA_HEADER, &bytes]);
     let json = inspect_json(&path, &[]);
     assert!(
-        warnings(&json).contains(&"2 vector words without VECT_BASE_X dropped".into()),
+        warnings(&json)
+            .contains(&"16 CD events in vector words without VECT_BASE_X dropped".into()),
         "{json}"
     );
 }
@@ -1249,4 +1250,77 @@ fn evt2_34_bit_wraps_are_unrolled() {
         assert_eq!(d.events.t, [period - 4, period - 4, period + 4]);
         assert_eq!(d.events.x, [8, 9, 8]);
     }
+}
+
+#[test]
+fn dat_record_outside_the_header_geometry_is_an_error_naming_field_and_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let record = |ts: u32, x: u32, y: u32, p: u32| {
+        let mut r = ts.to_le_bytes().to_vec();
+        r.extend_from_slice(&(x | y << 14 | p << 28).to_le_bytes());
+        r
+    };
+    let path = write(
+        dir.path(),
+        "wide_td.dat",
+        &[
+            b"% Version 2\n% Width 640\n% Height 480\n",
+            &[12, 8],
+            &record(5, 639, 479, 1),
+            &record(6, 700, 10, 0),
+            &record(7, 1, 1, 0),
+        ],
+    );
+    let (events, _, stats, error) = read_until_error(&path, &OpenOptions::default());
+    assert_eq!((events.x.clone(), events.y.clone()), (vec![639], vec![479]));
+    assert_eq!(stats.unwrap().cd_events, 1);
+    let message = error
+        .expect("a record outside the geometry is an error")
+        .to_string();
+    assert!(message.contains(&*path.to_string_lossy()), "{message}");
+    assert!(message.contains("x = \"700\""), "{message}");
+    assert!(message.contains("640x480"), "{message}");
+    assert!(message.contains("record 1"), "{message}");
+}
+
+#[test]
+fn convert_of_a_damaged_stream_warns_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = evt3_sample();
+    let bytes = s.bytes();
+    let input = write(
+        dir.path(),
+        "in.raw",
+        &[EVT3_VGA_HEADER, &bytes[..bytes.len() - 1]],
+    );
+    let output = dir.path().join("out.evt2");
+    let out = evshutter([OsStr::new("convert"), input.as_os_str(), output.as_os_str()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains(&*input.to_string_lossy()) && stderr.contains("trailing bytes"),
+        "{stderr}"
+    );
+    // What was converted is exactly the complete events.
+    let (events, _, _, error) = read_until_error(&output, &OpenOptions::default());
+    assert!(error.is_none());
+    assert_eq!(
+        events,
+        s.events.as_slice().range(0, s.events.len() - 1).to_buffer()
+    );
+
+    // An unknown output format is a usage error listing the known names.
+    let out = evshutter([
+        OsStr::new("convert"),
+        input.as_os_str(),
+        output.as_os_str(),
+        OsStr::new("--to"),
+        OsStr::new("histo3d"),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("known: evt2, evt21, evt21-legacy, evt3, dat, csv"),
+        "{}",
+        text(&out.stderr)
+    );
 }

@@ -12,6 +12,8 @@
 //!   events, triggers and counters with times at or below the monotonic ones (identical when no
 //!   regression was counted);
 //! - all coordinates lie inside the geometry (or the 2048 × 2048 address space without one);
+//! - EVT 3.0: the SIMD block decoder (used where the CPU has AVX-512; long "sparse" streams of
+//!   the words it takes are generated for it) and the per-word decoder agree exactly;
 //! - what a small reference model of each format (written from the bit layouts in
 //!   `shared/reference/event-formats.md`) says about every word holds: the same pixels and
 //!   polarities in the same order, and every dropped or skipped word in its counter.
@@ -31,7 +33,7 @@ use evshutter::rig::formats::{DecodeStats, StreamDecoder, TimePolicy};
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
 
 const DEFAULT_SEED: u64 = 0xE75_F022_2024;
-const DEFAULT_CASES_PER_DECODER: u64 = 3000;
+const DEFAULT_CASES_PER_DECODER: u64 = 8000;
 const DEFAULT_FILE_CASES: u64 = 400;
 
 // ---------------------------------------------------------------------------------------------
@@ -231,7 +233,10 @@ fn decode(
     input: &[u8],
     cuts: &[usize],
 ) -> Decoded {
-    let mut decoder = kind.decoder(geometry, policy);
+    decode_with(kind.decoder(geometry, policy), input, cuts)
+}
+
+fn decode_with(mut decoder: Box<dyn StreamDecoder>, input: &[u8], cuts: &[usize]) -> Decoded {
     let mut events = EventBuffer::new();
     let mut triggers = Vec::new();
     let mut start = 0;
@@ -408,6 +413,52 @@ fn random_words(rng: &mut Rng, kind: Kind) -> Vec<u8> {
     out
 }
 
+/// A long EVT 3.0 stream of the words of sparse real recordings (EVT_ADDR_X, EVT_ADDR_Y,
+/// TIME_LOW, TIME_HIGH, some OTHERS / CONTINUED / unused words) with time mostly moving forward
+/// and rare glitches (a small step back, a random word). Most 32-word blocks of it are what the
+/// SIMD block decoder takes, so its fast path and its hand-overs to the per-word decoder get
+/// exercised, including wraps of the 24-bit clock.
+fn sparse_evt3_words(rng: &mut Rng) -> Vec<u8> {
+    let n = 64 + rng.index(3000);
+    let mut high = rng.below(4096) as u16;
+    let mut low = rng.below(4096) as u16;
+    let mut words = vec![0x8000 | high, 0x6000 | low, rng.below(720) as u16];
+    let x_limit = if rng.chance(50) { 1280 } else { 2048 };
+    while words.len() < n {
+        let w = match rng.below(400) {
+            0..=219 => 0x2000 | (rng.below(2) as u16) << 11 | rng.below(x_limit) as u16,
+            220..=279 => {
+                let rows = if rng.chance(95) { 720 } else { 2048 };
+                rng.below(rows) as u16
+            }
+            280..=349 => {
+                low += rng.below(40) as u16;
+                if low >= 4096 {
+                    low -= 4096;
+                    high = (high + 1) % 4096;
+                    words.push(0x8000 | high);
+                }
+                0x6000 | low
+            }
+            350..=369 => {
+                if rng.chance(50) {
+                    high = (high + 1) % 4096;
+                    low = 0;
+                }
+                0x8000 | high
+            }
+            370..=395 => {
+                const OTHER: [u16; 8] = [0x1, 0x7, 0x9, 0xB, 0xC, 0xD, 0xE, 0xF];
+                OTHER[rng.index(OTHER.len())] << 12 | rng.below(4096) as u16
+            }
+            396 | 397 => 0x6000 | low.saturating_sub(1 + rng.below(11) as u16),
+            _ => rng.next() as u16,
+        };
+        words.push(w);
+    }
+    words.iter().flat_map(|w| w.to_le_bytes()).collect()
+}
+
 /// Applies 1 to 4 random mutations; returns their names.
 fn mutate(rng: &mut Rng, kind: Kind, bytes: &mut Vec<u8>, other: &[u8]) -> Vec<&'static str> {
     let word = kind.word_bytes();
@@ -506,7 +557,7 @@ struct Expected {
     words_before_time: u64,
     events_before_time: u64,
     events_missing_y: u64,
-    vectors_missing_base: u64,
+    events_missing_base: u64,
     out_of_bounds_events: u64,
     others_words: u64,
     continued_words: u64,
@@ -524,7 +575,7 @@ impl Expected {
             words_before_time: s.words_before_time,
             events_before_time: s.events_before_time,
             events_missing_y: s.events_missing_y,
-            vectors_missing_base: s.vectors_missing_base,
+            events_missing_base: s.events_missing_base,
             out_of_bounds_events: s.out_of_bounds_events,
             others_words: s.others_words,
             continued_words: s.continued_words,
@@ -571,7 +622,7 @@ fn reference_evt3(input: &[u8], geometry: Option<Geometry>) -> Expected {
             0x4 | 0x5 => {
                 let span = if kind == 0x4 { 12 } else { 8 };
                 let Some((b, on)) = base else {
-                    x.vectors_missing_base += 1;
+                    x.events_missing_base += (w & ((1 << span) - 1)).count_ones() as u64;
                     continue;
                 };
                 for i in 0..span {
@@ -689,6 +740,68 @@ fn check_basic(kind: Kind, input: &[u8], geometry: Option<Geometry>, d: &Decoded
     assert!(d.events.t.iter().all(|&t| t >= 0), "negative time");
 }
 
+/// Index of the first difference of two sequences (or the shorter length).
+fn first_difference<T: PartialEq>(a: &[T], b: &[T]) -> usize {
+    a.iter()
+        .zip(b)
+        .position(|(x, y)| x != y)
+        .unwrap_or(a.len().min(b.len()))
+}
+
+/// The decoder's pixels, triggers and counters against the reference model's, reported without
+/// dumping thousands of pixels.
+fn compare_with_reference(mut observed: Expected, mut expected: Expected) {
+    let i = first_difference(&observed.pixels, &expected.pixels);
+    assert!(
+        observed.pixels == expected.pixels,
+        "pixel {i}: decoder {:?}, reference {:?} ({} vs {} pixels)",
+        observed.pixels.get(i),
+        expected.pixels.get(i),
+        observed.pixels.len(),
+        expected.pixels.len()
+    );
+    let i = first_difference(&observed.triggers, &expected.triggers);
+    assert!(
+        observed.triggers == expected.triggers,
+        "trigger {i}: decoder {:?}, reference {:?}",
+        observed.triggers.get(i),
+        expected.triggers.get(i)
+    );
+    observed.pixels.clear();
+    expected.pixels.clear();
+    observed.triggers.clear();
+    expected.triggers.clear();
+    assert_eq!(
+        observed, expected,
+        "counters: decoder (left) vs reference model (right)"
+    );
+}
+
+/// Split invariance: `split` must equal `whole` exactly; a failure says where they part.
+fn assert_same(split: &Decoded, whole: &Decoded, how: &str) {
+    if split == whole {
+        return;
+    }
+    let (a, b) = (&split.events, &whole.events);
+    let i = first_difference(&a.t, &b.t)
+        .min(first_difference(&a.x, &b.x))
+        .min(first_difference(&a.y, &b.y))
+        .min(first_difference(&a.on, &b.on));
+    let at = |e: &EventBuffer| (i < e.len()).then(|| (e.x[i], e.y[i], e.t[i], e.on[i]));
+    let j = first_difference(&split.triggers, &whole.triggers);
+    panic!(
+        "{how}: decoding differs from decoding the whole input:\n  events {} vs {}, first difference at {i}: {:?} vs {:?}\n  triggers {} vs {}, first difference at {j}\n  stats {:?}\n  vs    {:?}",
+        a.len(),
+        b.len(),
+        at(a),
+        at(b),
+        split.triggers.len(),
+        whole.triggers.len(),
+        split.stats,
+        whole.stats
+    );
+}
+
 fn check_input(kind: Kind, rng: &mut Rng, input: &[u8]) {
     let geometry = random_geometry(rng);
     let mono = decode(kind, geometry, TimePolicy::Monotonic, input, &[]);
@@ -704,29 +817,30 @@ fn check_input(kind: Kind, rng: &mut Rng, input: &[u8]) {
         mono.triggers.windows(2).all(|w| w[0].t <= w[1].t),
         "Monotonic: triggers go back in time"
     );
-    assert_eq!(
-        Expected::observed(&mono),
-        reference(kind, input, geometry),
-        "decoder and reference model disagree (geometry {geometry:?})"
-    );
-
+    compare_with_reference(Expected::observed(&mono), reference(kind, input, geometry));
     // Split invariance, for garbage too.
     let bytewise = decode_bytewise(kind, geometry, TimePolicy::Monotonic, input);
-    assert!(bytewise == mono, "1-byte pieces decode differently");
+    assert_same(&bytewise, &mono, "1-byte pieces");
     for _ in 0..2 {
         let cuts = random_cuts(rng, input.len(), kind.word_bytes());
         let split = decode(kind, geometry, TimePolicy::Monotonic, input, &cuts);
-        assert!(split == mono, "split at {cuts:?} decodes differently");
+        assert_same(&split, &mono, &format!("split at {cuts:?}"));
+    }
+
+    // EVT 3.0 has a SIMD block decoder (where the CPU has AVX-512); it must match the per-word
+    // decoder exactly. (The 1-byte pieces above never reach it, so they check this too.)
+    if kind == Kind::Evt3 {
+        let scalar = Evt3Decoder::new(geometry, TimePolicy::Monotonic).without_simd();
+        let scalar = decode_with(Box::new(scalar), input, &[]);
+        assert_same(&scalar, &mono, "the per-word decoder (SIMD off)");
     }
 
     // Raw: the same events and counters; times at or below the monotonic ones.
     let raw = decode(kind, geometry, TimePolicy::Raw, input, &[]);
     check_basic(kind, input, geometry, &raw);
     let cuts = random_cuts(rng, input.len(), kind.word_bytes());
-    assert!(
-        decode(kind, geometry, TimePolicy::Raw, input, &cuts) == raw,
-        "Raw: split at {cuts:?} decodes differently"
-    );
+    let raw_split = decode(kind, geometry, TimePolicy::Raw, input, &cuts);
+    assert_same(&raw_split, &raw, &format!("Raw, split at {cuts:?}"));
     assert_eq!(raw.stats, mono.stats, "counters depend on the time policy");
     assert_eq!(
         (&raw.events.x, &raw.events.y),
@@ -748,9 +862,26 @@ fn check_input(kind: Kind, rng: &mut Rng, input: &[u8]) {
 
 fn fuzz_decoder(kind: Kind, test: &'static str) {
     let seed = seed();
+    if kind == Kind::Evt3 {
+        let simd = Evt3Decoder::new(None, TimePolicy::Monotonic).uses_simd();
+        eprintln!("EVT 3.0 SIMD block decoder in use: {simd}");
+    }
     for case in case_range(DEFAULT_CASES_PER_DECODER) {
         let mut rng = Rng::for_case(seed, kind.salt(), case);
         let (input, source) = match rng.below(10) {
+            0 if kind == Kind::Evt3 => {
+                let mut bytes = sparse_evt3_words(&mut rng);
+                if rng.chance(50) {
+                    (bytes, "sparse stream".to_string())
+                } else {
+                    let other = sparse_evt3_words(&mut rng);
+                    let names = mutate(&mut rng, kind, &mut bytes, &other);
+                    (
+                        bytes,
+                        format!("mutated sparse stream ({})", names.join(", ")),
+                    )
+                }
+            }
             0 | 1 => {
                 let n = rng.length();
                 (rng.bytes(n), "random bytes".to_string())

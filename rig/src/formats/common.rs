@@ -94,8 +94,8 @@ pub struct DecodeStats {
     pub events_before_time: u64,
     /// EVT3 CD events dropped because no EVT_ADDR_Y had set the row yet.
     pub events_missing_y: u64,
-    /// EVT3 vector words dropped because no VECT_BASE_X preceded them.
-    pub vectors_missing_base: u64,
+    /// EVT3 CD events of vector words dropped because no VECT_BASE_X preceded them.
+    pub events_missing_base: u64,
     /// CD events dropped because they lie outside the sensor geometry.
     pub out_of_bounds_events: u64,
     /// Time words that stepped backwards (see [`TimePolicy`]).
@@ -127,8 +127,8 @@ impl DecodeStats {
             "CD events without a preceding EVT_ADDR_Y dropped",
         );
         add(
-            self.vectors_missing_base,
-            "vector words without VECT_BASE_X dropped",
+            self.events_missing_base,
+            "CD events in vector words without VECT_BASE_X dropped",
         );
         add(
             self.out_of_bounds_events,
@@ -152,7 +152,7 @@ impl DecodeStats {
     pub fn lost_data(&self) -> bool {
         self.events_before_time
             + self.events_missing_y
-            + self.vectors_missing_base
+            + self.events_missing_base
             + self.out_of_bounds_events
             + self.trailing_bytes
             > 0

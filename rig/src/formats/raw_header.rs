@@ -33,12 +33,16 @@ impl RawHeader {
         let mut pos = 0;
         while bytes[pos..].starts_with(b"% ") {
             let rest = &bytes[pos..];
-            let Some(eol) = rest.iter().take(MAX_LINE).position(|&b| b == b'\n') else {
-                break;
+            let eol = match rest.iter().take(MAX_LINE).position(|&b| b == b'\n') {
+                Some(eol) => eol,
+                // The last line of a header-only file may lack its newline; binary EVT data
+                // (time words, rows) always holds control bytes, text does not.
+                None if rest.len() <= MAX_LINE && is_text(rest) => rest.len(),
+                None => break,
             };
             let line = String::from_utf8_lossy(&rest[2..eol]);
             let line = line.trim_end_matches('\r');
-            pos += eol + 1;
+            pos = (pos + eol + 1).min(bytes.len());
             if line.trim() == "end" {
                 header.has_end = true;
                 break;
@@ -240,6 +244,11 @@ impl RawHeader {
     }
 }
 
+/// Printable text (tabs allowed): what a header line, and no EVT word stream, consists of.
+fn is_text(bytes: &[u8]) -> bool {
+    bytes.iter().all(|&b| b >= 0x20 || b == b'\t' || b == b'\r')
+}
+
 fn parse_dim(what: &str, value: &str) -> Result<u16, String> {
     match value.trim().parse::<u16>() {
         Ok(v) if (1..=2048).contains(&v) => Ok(v),
@@ -289,6 +298,18 @@ mod tests {
         let d = h.describe().unwrap().unwrap();
         assert_eq!(d.format, EventFormat::Evt2);
         assert_eq!(d.geometry, None);
+    }
+
+    #[test]
+    fn last_header_line_without_newline_is_header() {
+        let h = RawHeader::parse(b"% evt 3.0\n% format EVT3;height=480;width=640");
+        assert_eq!(h.entries.len(), 2);
+        assert_eq!(h.len, 43);
+        let d = h.describe().unwrap().unwrap();
+        assert_eq!(d.geometry, Some(Geometry::new(640, 480)));
+        // Binary data after a header without `% end` is not swallowed.
+        let h = RawHeader::parse(b"% evt 3.0\n% x\x00\x80");
+        assert_eq!(h.len, 10);
     }
 
     #[test]

@@ -254,7 +254,7 @@ impl Evt3Decoder {
                     ((w & 0xFF) as u32, 8)
                 };
                 if !self.have_base {
-                    self.stats.vectors_missing_base += 1;
+                    self.stats.events_missing_base += mask.count_ones() as u64;
                     return;
                 }
                 self.emit_vector(mask, span, events);
