@@ -302,9 +302,10 @@ mod tests {
 
     #[test]
     fn last_header_line_without_newline_is_header() {
-        let h = RawHeader::parse(b"% evt 3.0\n% format EVT3;height=480;width=640");
+        let text = b"% evt 3.0\n% format EVT3;height=480;width=640";
+        let h = RawHeader::parse(text);
         assert_eq!(h.entries.len(), 2);
-        assert_eq!(h.len, 43);
+        assert_eq!(h.len, text.len());
         let d = h.describe().unwrap().unwrap();
         assert_eq!(d.geometry, Some(Geometry::new(640, 480)));
         // Binary data after a header without `% end` is not swallowed.
