@@ -56,7 +56,10 @@ pub enum DeviceError {
     },
     /// The data a replayed device reads is broken (the error names file, offset, field, value).
     #[error("{device}: {source}")]
-    Data { device: String, source: FormatError },
+    Data {
+        device: String,
+        source: Box<FormatError>,
+    },
 }
 
 fn fmt_bytes(bytes: Option<u64>) -> String {
@@ -85,6 +88,14 @@ impl DeviceError {
             | Self::Unsupported { device, .. }
             | Self::Io { device, .. }
             | Self::Data { device, .. } => device,
+        }
+    }
+
+    /// Shorthand for [`DeviceError::Data`].
+    pub fn data(device: &str, source: FormatError) -> Self {
+        Self::Data {
+            device: device.to_string(),
+            source: Box::new(source),
         }
     }
 

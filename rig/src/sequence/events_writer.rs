@@ -1,0 +1,371 @@
+//! Writing `events.raw` (EVT 3.0 with a Prophesee header), its seek index and `triggers.csv`.
+use std::sync::Arc;
+
+use super::durable::AppendFile;
+use super::index::{self, IndexEntry};
+use super::triggers;
+use super::writer::Shared;
+use super::{LossRecord, EVENTS_FILE, INDEX_FILE, TRIGGERS_FILE};
+use crate::events::{EventSlice, Geometry, StreamSummary, TriggerEvent};
+use crate::formats::evt3::Evt3Encoder;
+use crate::formats::raw_header::RawHeader;
+use crate::formats::{EventFormat, FormatError};
+
+/// Times at or beyond this cannot come from a sensor (146 000 years of µs), and refusing them
+/// keeps every sum and difference of times in range.
+const MAX_TIME_US: i64 = 1 << 62;
+
+/// Totals of the event stream written so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EventCounts {
+    pub events: u64,
+    pub on_events: u64,
+    pub triggers: u64,
+    /// Earliest / latest time of any event or trigger, µs.
+    pub t_first_us: Option<i64>,
+    pub t_last_us: Option<i64>,
+    /// Bytes of `events.raw`, header included.
+    pub raw_bytes: u64,
+    pub index_entries: u64,
+}
+
+/// The event half of a sequence writer: CD events and triggers, time-sorted across calls.
+///
+/// Events are EVT 3.0-encoded into `events.raw`; every `index_interval_us` of event time (or
+/// `index_interval_bytes`) the encoder is resynchronised and an index entry appended; every
+/// `checkpoint_interval_us`, and on [`EventsWriter::checkpoint`], `events.raw` and
+/// `triggers.csv` are synced and a checkpoint entry written after them.
+pub struct EventsWriter {
+    pub(super) shared: Arc<Shared>,
+    raw: AppendFile,
+    idx: AppendFile,
+    triggers_csv: AppendFile,
+    encoder: Evt3Encoder,
+    geometry: Geometry,
+    header_len: u64,
+    buf: Vec<u8>,
+    csv: Vec<u8>,
+    last_entry_offset: u64,
+    next_index_t: i64,
+    next_checkpoint_t: i64,
+    counts: EventCounts,
+    summary: Option<StreamSummary>,
+    /// Set after an I/O error: the files' state is unknown, so nothing more is written.
+    failed: Option<String>,
+}
+
+impl EventsWriter {
+    pub(super) fn create(shared: Arc<Shared>) -> Result<Self, FormatError> {
+        let dir = &shared.dir;
+        let durability = shared.options.durability;
+        let sensor = &shared.manifest.event_sensor;
+        let geometry = sensor.geometry();
+        let mut base = RawHeader::default();
+        if !sensor.serial.is_empty() {
+            base.set("serial_number", sensor.serial.clone());
+        }
+        if let Some(id) = sensor.system_id {
+            base.set("system_ID", id.to_string());
+        }
+        base.set("evshutter_sequence", super::FORMAT_VERSION.to_string());
+        let header = RawHeader::for_stream(EventFormat::Evt3, geometry, Some(&base)).to_bytes();
+        let mut raw = AppendFile::create(&dir.join(EVENTS_FILE), durability, 1 << 20)?;
+        raw.write(&header)?;
+        let mut idx = AppendFile::create(&dir.join(INDEX_FILE), durability, 1 << 14)?;
+        idx.write(&index::header())?;
+        let mut triggers_csv = AppendFile::create(&dir.join(TRIGGERS_FILE), durability, 1 << 16)?;
+        triggers_csv.write(format!("{}\n", triggers::TRIGGER_COLUMNS.join(",")).as_bytes())?;
+        for f in [&mut raw, &mut idx, &mut triggers_csv] {
+            f.sync()?;
+        }
+        let header_len = header.len() as u64;
+        let summary = shared.options.digests.then(StreamSummary::new);
+        Ok(Self {
+            shared,
+            raw,
+            idx,
+            triggers_csv,
+            encoder: Evt3Encoder::new(),
+            geometry,
+            header_len,
+            buf: Vec::with_capacity(1 << 20),
+            csv: Vec::new(),
+            last_entry_offset: header_len,
+            next_index_t: 0,
+            next_checkpoint_t: 0,
+            counts: EventCounts {
+                raw_bytes: header_len,
+                ..EventCounts::default()
+            },
+            summary,
+            failed: None,
+        })
+    }
+
+    /// Appends events and triggers. Each list must be sorted by time and start no earlier than
+    /// everything written before; coordinates must lie on the sensor and trigger channels be
+    /// 0..=15. A refused call writes nothing.
+    pub fn write(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+    ) -> Result<(), FormatError> {
+        self.check_usable()?;
+        self.validate(events, triggers)?;
+        let result = self.write_valid(events, triggers);
+        self.poison_on_error(result)
+    }
+
+    fn write_valid(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+    ) -> Result<(), FormatError> {
+        let opts = self.shared.options;
+        let (n, m) = (events.len(), triggers.len());
+        // Sub-chunks hold at most this many events (an event costs at most 8 bytes), so index
+        // entries are at most about two byte intervals apart.
+        let cap = (opts.index_interval_bytes as usize / 8).max(1);
+        let (mut i, mut k) = (0, 0);
+        loop {
+            let next_t = match (events.t.get(i), triggers.get(k)) {
+                (Some(&a), Some(b)) => a.min(b.t),
+                (Some(&a), None) => a,
+                (None, Some(b)) => b.t,
+                (None, None) => break,
+            };
+            if self.encoder.time_us().is_none() {
+                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
+            } else if next_t >= self.next_checkpoint_t {
+                self.checkpoint()?;
+                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
+            } else if next_t >= self.next_index_t
+                || self.raw.len() - self.last_entry_offset >= opts.index_interval_bytes
+            {
+                self.place_entry(false)?;
+                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+            }
+            let limit = self.next_index_t.min(self.next_checkpoint_t);
+            let j_cap = n.min(i + cap);
+            let j = i + events.t[i..j_cap].partition_point(|&t| t < limit);
+            let trigger_bound = if j < n { limit.min(events.t[j]) } else { limit };
+            let kk = k + triggers[k..].partition_point(|t| t.t < trigger_bound);
+            self.encode(events.range(i, j), &triggers[k..kk])?;
+            i = j;
+            k = kk;
+        }
+        debug_assert!(i == n && k == m);
+        Ok(())
+    }
+
+    fn encode(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+    ) -> Result<(), FormatError> {
+        self.buf.clear();
+        let path = self.raw.path().to_path_buf();
+        self.encoder
+            .encode(events, triggers, &mut self.buf)
+            .map_err(|e| FormatError::encode(&path, e))?;
+        self.raw.write(&self.buf)?;
+        if !triggers.is_empty() {
+            self.csv.clear();
+            for t in triggers {
+                triggers::push_row(&mut self.csv, t);
+            }
+            self.triggers_csv.write(&self.csv)?;
+        }
+        let c = &mut self.counts;
+        c.events += events.len() as u64;
+        c.on_events += events.on.iter().filter(|&&on| on).count() as u64;
+        c.triggers += triggers.len() as u64;
+        let first = [events.t.first(), triggers.first().map(|t| &t.t)];
+        let last = [events.t.last(), triggers.last().map(|t| &t.t)];
+        if let Some(&t) = first.into_iter().flatten().min() {
+            c.t_first_us.get_or_insert(t);
+        }
+        if let Some(&t) = last.into_iter().flatten().max() {
+            c.t_last_us = Some(c.t_last_us.map_or(t, |p| p.max(t)));
+        }
+        c.raw_bytes = self.raw.len();
+        if let Some(s) = &mut self.summary {
+            s.add_events(events);
+            s.add_triggers(triggers);
+        }
+        Ok(())
+    }
+
+    /// Resynchronises the encoder and appends an index entry at the current end of the stream.
+    fn place_entry(&mut self, checkpoint: bool) -> Result<(), FormatError> {
+        let Some(t_us) = self.encoder.time_us() else {
+            return Ok(());
+        };
+        self.encoder.force_resync();
+        let offset = self.raw.len();
+        if offset == self.last_entry_offset {
+            return Ok(());
+        }
+        let entry = IndexEntry {
+            t_us,
+            offset,
+            events_before: self.counts.events,
+            triggers_before: self.counts.triggers,
+            checkpoint,
+        };
+        self.idx.write(&entry.encode())?;
+        self.last_entry_offset = offset;
+        self.counts.index_entries += 1;
+        Ok(())
+    }
+
+    /// Makes everything written so far durable: syncs `events.raw` and `triggers.csv`, then
+    /// writes and syncs a checkpoint entry. What was written before a checkpoint survives a
+    /// crash after it.
+    pub fn checkpoint(&mut self) -> Result<(), FormatError> {
+        self.check_usable()?;
+        let result = self.checkpoint_inner();
+        self.poison_on_error(result)
+    }
+
+    fn checkpoint_inner(&mut self) -> Result<(), FormatError> {
+        self.raw.sync()?;
+        self.triggers_csv.sync()?;
+        self.place_entry(true)?;
+        self.idx.sync()
+    }
+
+    /// Records a loss in `losses.csv` (synced at once).
+    pub fn note_loss(&self, loss: &LossRecord) -> Result<(), FormatError> {
+        self.shared.note_loss(loss)
+    }
+
+    pub fn counts(&self) -> EventCounts {
+        self.counts
+    }
+
+    /// Bytes of the Prophesee header at the start of `events.raw`.
+    pub fn header_len(&self) -> u64 {
+        self.header_len
+    }
+
+    pub(super) fn close(mut self) -> Result<(EventCounts, Option<StreamSummary>), FormatError> {
+        self.checkpoint()?;
+        Ok((self.counts, self.summary.take()))
+    }
+
+    fn check_usable(&self) -> Result<(), FormatError> {
+        match &self.failed {
+            Some(why) => Err(FormatError::unusable(
+                self.raw.path(),
+                format!("an earlier write failed ({why}); the writer stopped, the sequence is readable up to its last checkpoint"),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn poison_on_error(&mut self, result: Result<(), FormatError>) -> Result<(), FormatError> {
+        if let Err(e) = &result {
+            self.failed = Some(e.to_string());
+        }
+        result
+    }
+
+    fn validate(
+        &self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+    ) -> Result<(), FormatError> {
+        let path = self.raw.path();
+        let offset = self.raw.len();
+        let base = self.counts.events;
+        let bad = |field: String, value: &dyn ToString, reason: String| {
+            Err(FormatError::invalid(
+                path,
+                offset,
+                field,
+                value.to_string(),
+                reason,
+            ))
+        };
+        let n = events.t.len();
+        if events.x.len() != n || events.y.len() != n || events.on.len() != n {
+            return bad(
+                "event columns".into(),
+                &format!(
+                    "t {n}, x {}, y {}, on {}",
+                    events.x.len(),
+                    events.y.len(),
+                    events.on.len()
+                ),
+                "columns must have the same length".into(),
+            );
+        }
+        let last = self.encoder.time_us().unwrap_or(0);
+        let g = self.geometry;
+        // Branch-free passes first (they vectorise); the slow search only names a bad event.
+        let max_x = events.x.iter().copied().max().unwrap_or(0);
+        let max_y = events.y.iter().copied().max().unwrap_or(0);
+        if max_x >= g.width || max_y >= g.height {
+            if let Some(i) = (0..n).find(|&i| !g.contains(events.x[i], events.y[i])) {
+                let (x, y) = (events.x[i], events.y[i]);
+                return bad(
+                    format!("event {} (x, y)", base + i as u64),
+                    &format!("({x}, {y})"),
+                    format!("outside the sensor geometry {g}"),
+                );
+            }
+        }
+        let t = events.t;
+        let too_late = [t.last().copied(), triggers.last().map(|t| t.t)]
+            .into_iter()
+            .flatten()
+            .find(|&t| t >= MAX_TIME_US);
+        if let Some(late) = too_late {
+            return bad(
+                "event or trigger t".into(),
+                &late,
+                "times must be below 2^62 µs".into(),
+            );
+        }
+        let sorted = t.first().is_none_or(|&t| t >= last)
+            && t.iter()
+                .zip(t.iter().skip(1))
+                .fold(0u8, |bad, (a, b)| bad | (b < a) as u8)
+                == 0;
+        if !sorted {
+            let i = (0..n)
+                .find(|&i| events.t[i] < if i == 0 { last } else { events.t[i - 1] })
+                .unwrap_or(0);
+            let prev = if i == 0 { last } else { events.t[i - 1] };
+            return bad(
+                format!("event {} t", base + i as u64),
+                &events.t[i],
+                format!(
+                    "before the previous time {prev} µs (events must be time-sorted; times ≥ 0)"
+                ),
+            );
+        }
+        for (k, trig) in triggers.iter().enumerate() {
+            let index = self.counts.triggers + k as u64;
+            let prev = if k == 0 { last } else { triggers[k - 1].t };
+            if trig.t < prev {
+                return bad(
+                    format!("trigger {index} t"),
+                    &trig.t,
+                    format!("before the previous time {prev} µs (triggers must be time-sorted; times ≥ 0)"),
+                );
+            }
+            if trig.channel > 15 {
+                return bad(
+                    format!("trigger {index} channel"),
+                    &trig.channel,
+                    "EVT 3.0 trigger channels are 0..=15".into(),
+                );
+            }
+        }
+        Ok(())
+    }
+}
