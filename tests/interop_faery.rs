@@ -34,9 +34,14 @@ fn faery_reads_what_we_write() {
     };
     let g = Geometry::new(1280, 720);
     // A sparse stream with triggers and a dense one that the EVT3 encoder writes with vectors.
-    let (mut events, triggers) = moving_bar(g, 400_000, 3000.0, 5);
+    // It starts after three wraps of the 24-bit EVT3 clock and has a 50 s gap, so the readers
+    // must follow our TIME_HIGH steps and wraps to get the same absolute times.
+    let start = 3 * (1i64 << 24) + 5;
+    let (mut events, mut triggers) = moving_bar(g, 400_000, 3000.0, 5);
+    events.t.iter_mut().for_each(|t| *t += start);
+    triggers.iter_mut().for_each(|t| t.t += start);
     let dense = dense_stream(g, 200_000, 0.9, 9);
-    let offset = events.t.last().copied().unwrap_or(0) + 1;
+    let offset = events.t.last().copied().unwrap_or(0) + 50_000_000;
     for i in 0..dense.len() {
         events.push(dense.x[i], dense.y[i], dense.t[i] + offset, dense.on[i]);
     }

@@ -16,10 +16,10 @@ const MAX_VECTOR_SPAN: u32 = 96;
 /// increasing x whenever that takes fewer words than one EVT_ADDR_X per event. Stream order is
 /// kept exactly, so decode(encode(events)) == events.
 ///
-/// Gaps longer than 2047 × 4096 µs are bridged with intermediate TIME_HIGH words, and a stream
-/// that starts after the first 2²⁴ µs starts with TIME_HIGH 0 and steps up to its first time, so
-/// the decoder counts every wrap of the 24-bit clock: absolute times survive (3 words per 16.8 s
-/// of offset).
+/// Gaps longer than 2047 × 4096 µs are bridged with intermediate TIME_HIGH words (each step
+/// < 2048 units, each wrap written as 4095 → 0, see `step_high_to`), and a stream that starts
+/// after the first 2²⁴ µs starts with TIME_HIGH 0 and steps up to its first time, so every reader
+/// counts every wrap of the 24-bit clock: absolute times survive (4 words per 16.8 s of offset).
 #[derive(Debug, Default)]
 pub struct Evt3Encoder {
     started: bool,
@@ -171,17 +171,41 @@ impl Evt3Encoder {
         }
         if high != self.high || self.resync {
             self.resync = false;
-            while high - self.high > MAX_HIGH_STEP {
-                let next = self.high + MAX_HIGH_STEP;
-                self.emit_high(next, out);
-            }
-            self.emit_high(high, out);
+            self.step_high_to(high, out);
             // Always follow a TIME_HIGH with TIME_LOW: not every reader resets TIME_LOW itself.
             self.emit_low(t, out);
         } else if t != self.t {
             self.emit_low(t, out);
         }
         Ok(())
+    }
+
+    /// Moves the decoder's TIME_HIGH forward to the absolute `high` (loops · 4096 + high).
+    ///
+    /// Readers disagree on what a wrap of the 24-bit clock looks like: OpenEB takes any step back
+    /// by ≥ 2048 units, faery 0.7.1 only 4095 → 0 (what a camera sends), neuromorphic-drivers
+    /// ignores forward steps of 2048 or more. So every step forward is < 2048 units and every
+    /// wrap is written as TIME_HIGH 4095 followed by TIME_HIGH 0, which all of them follow.
+    fn step_high_to(&mut self, high: i64, out: &mut Vec<u8>) {
+        if high == self.high {
+            self.emit_high(high, out);
+            return;
+        }
+        while self.high < high {
+            let loop_end = self.high | 0xFFF;
+            let goal = high.min(loop_end);
+            while goal - self.high > MAX_HIGH_STEP {
+                let next = self.high + MAX_HIGH_STEP;
+                self.emit_high(next, out);
+            }
+            if goal != self.high {
+                self.emit_high(goal, out);
+            }
+            if goal < high {
+                // Wrap: 4095 → 0.
+                self.emit_high(loop_end + 1, out);
+            }
+        }
     }
 
     fn emit_high(&mut self, high: i64, out: &mut Vec<u8>) {
