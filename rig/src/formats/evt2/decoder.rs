@@ -1,4 +1,4 @@
-use super::{word, Evt2Clock};
+use super::{other_word, word, Evt2Clock};
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::carry::WordCarry;
 use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
@@ -59,19 +59,7 @@ impl Evt2Decoder {
                 events.push(x as u16, y as u16, t, kind == word::CD_ON);
                 self.stats.cd_events += 1;
             }
-            word::EXT_TRIGGER => {
-                let t = self.clock.event_time(ts6, &mut self.stats);
-                triggers.push(TriggerEvent {
-                    t,
-                    channel: ((w >> 8) & 0x1F) as u8,
-                    rising: w & 1 != 0,
-                });
-                self.stats.trigger_events += 1;
-            }
-            word::OTHERS => self.stats.others_words += 1,
-            word::CONTINUED => self.stats.continued_words += 1,
-            word::IMU => self.stats.unused_type_words += 1,
-            _ => self.stats.unused_type_words += 1,
+            _ => other_word(kind, w, &mut self.clock, &mut self.stats, triggers),
         }
     }
 }

@@ -2,7 +2,7 @@ use super::halves;
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::carry::WordCarry;
 use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
-use crate::formats::evt2::{word, Evt2Clock};
+use crate::formats::evt2::{other_word, word, Evt2Clock};
 use crate::formats::vector::append_mask;
 
 /// Streaming EVT 2.1 decoder. Time works as in EVT 2.0 (TIME_HIGH << 6 | ts6, 34-bit wraps);
@@ -72,18 +72,7 @@ impl Evt21Decoder {
                 self.stats.cd_events += m.count_ones() as u64;
                 append_mask::<4>(events, m, x0 as u16, y as u16, t, kind == word::CD_ON);
             }
-            word::EXT_TRIGGER => {
-                let t = self.clock.event_time(ts6, &mut self.stats);
-                triggers.push(TriggerEvent {
-                    t,
-                    channel: ((head >> 8) & 0x1F) as u8,
-                    rising: head & 1 != 0,
-                });
-                self.stats.trigger_events += 1;
-            }
-            word::OTHERS => self.stats.others_words += 1,
-            word::CONTINUED => self.stats.continued_words += 1,
-            _ => self.stats.unused_type_words += 1,
+            _ => other_word(kind, head, &mut self.clock, &mut self.stats, triggers),
         }
     }
 }

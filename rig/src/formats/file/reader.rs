@@ -49,16 +49,58 @@ enum Source {
         buf: Vec<u8>,
         done: bool,
     },
-    Dat {
-        reader: DatReader,
+    /// `.dat` or CSV: fixed records, with the triggers of the sibling file merged in.
+    Records {
+        reader: Box<dyn RecordReader>,
         pending_triggers: Vec<TriggerEvent>,
         done: bool,
     },
-    Csv {
-        reader: CsvReader,
-        pending_triggers: Vec<TriggerEvent>,
-        done: bool,
-    },
+}
+
+/// What `.dat` and CSV readers have in common.
+trait RecordReader: Send {
+    fn read_chunk(
+        &mut self,
+        max_records: usize,
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) -> Result<usize, FormatError>;
+    fn bytes_read(&self) -> u64;
+    fn stats(&self) -> Option<&DecodeStats>;
+}
+
+impl RecordReader for DatReader {
+    fn read_chunk(
+        &mut self,
+        max_records: usize,
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) -> Result<usize, FormatError> {
+        DatReader::read_chunk(self, max_records, events, triggers)
+    }
+    fn bytes_read(&self) -> u64 {
+        DatReader::bytes_read(self)
+    }
+    fn stats(&self) -> Option<&DecodeStats> {
+        Some(DatReader::stats(self))
+    }
+}
+
+impl RecordReader for CsvReader {
+    fn read_chunk(
+        &mut self,
+        max_records: usize,
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) -> Result<usize, FormatError> {
+        CsvReader::read_chunk(self, max_records, events, triggers)
+    }
+    fn bytes_read(&self) -> u64 {
+        CsvReader::bytes_read(self)
+    }
+    fn stats(&self) -> Option<&DecodeStats> {
+        None
+    }
 }
 
 impl EventReader {
@@ -72,22 +114,17 @@ impl EventReader {
             EventFormat::Dat => {
                 let reader = DatReader::open(path)?;
                 geometry = merge_geometry(path, reader.geometry(), geometry)?;
-                let pending_triggers = read_dat_triggers(path)?;
-                Source::Dat {
-                    reader,
-                    pending_triggers,
+                Source::Records {
+                    reader: Box::new(reader),
+                    pending_triggers: read_dat_triggers(path)?,
                     done: false,
                 }
             }
-            EventFormat::Csv => {
-                let reader = CsvReader::open(path)?;
-                let pending_triggers = read_csv_triggers(path)?;
-                Source::Csv {
-                    reader,
-                    pending_triggers,
-                    done: false,
-                }
-            }
+            EventFormat::Csv => Source::Records {
+                reader: Box::new(CsvReader::open(path)?),
+                pending_triggers: read_csv_triggers(path)?,
+                done: false,
+            },
             format => {
                 let mut file = File::open(path).map_err(|e| FormatError::io(path, e))?;
                 let skip = detected.header.as_ref().map_or(0, |h| h.len) as u64;
@@ -146,8 +183,7 @@ impl EventReader {
     pub fn decode_stats(&self) -> Option<&DecodeStats> {
         match &self.source {
             Source::Stream { decoder, .. } => Some(decoder.stats()),
-            Source::Dat { reader, .. } => Some(reader.stats()),
-            Source::Csv { .. } => None,
+            Source::Records { reader, .. } => reader.stats(),
         }
     }
 
@@ -178,26 +214,7 @@ impl EventReader {
                 decoder.decode(&buf[..n], events, triggers);
                 Ok(true)
             }
-            Source::Dat {
-                reader,
-                pending_triggers,
-                done,
-            } => {
-                let n = if *done {
-                    0
-                } else {
-                    reader.read_chunk(RECORD_CHUNK, events, triggers)?
-                };
-                self.bytes_read = reader.bytes_read();
-                Ok(release_triggers(
-                    n,
-                    done,
-                    events,
-                    pending_triggers,
-                    triggers,
-                ))
-            }
-            Source::Csv {
+            Source::Records {
                 reader,
                 pending_triggers,
                 done,
