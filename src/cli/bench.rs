@@ -18,9 +18,10 @@ pub struct BenchArgs {
     /// CD events in the dense synthetic streams.
     #[arg(long, default_value_t = 20_000_000)]
     dense_events: usize,
-    /// Input piece size in bytes; each piece's events are consumed and cleared, as a reader or a
-    /// live camera does. 0 decodes each input whole into one buffer.
-    #[arg(long, default_value_t = 1 << 20)]
+    /// Input piece size in bytes (default: OpenEB's 128 KiB USB bulk transfer); each piece's
+    /// events are consumed and cleared, as a reader or a live camera does. 0 decodes each input
+    /// whole into one buffer.
+    #[arg(long, default_value_t = 128 << 10)]
     chunk: usize,
     /// Also write the dense synthetic EVT 3.0 stream to this `.raw` file (to time other tools
     /// on the same bytes).

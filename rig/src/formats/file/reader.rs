@@ -23,8 +23,9 @@ pub struct OpenOptions {
     pub time_policy: TimePolicy,
 }
 
-/// Bytes read from an EVT stream per chunk.
-const STREAM_CHUNK: usize = 4 << 20;
+/// Bytes read from an EVT stream per chunk: small enough that the decoded events of a dense
+/// chunk stay in cache for the consumer.
+const STREAM_CHUNK: usize = 256 << 10;
 /// Records read from a `.dat` / CSV file per chunk.
 const RECORD_CHUNK: usize = 1 << 19;
 
