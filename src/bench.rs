@@ -113,11 +113,13 @@ pub fn bench_file(
     let detected = detect(path, options.format, options.geometry)?;
     let bytes = std::fs::read(path)?;
     let skip = detected.header.as_ref().map_or(0, |h| h.len);
+    // The stream in its own buffer, as a reader holds it after skipping the header.
+    let stream = bytes[skip..].to_vec();
     bench_decode(
         &path.display().to_string(),
         detected.format,
         detected.geometry,
-        &bytes[skip..],
+        &stream,
         repeats,
         chunk,
     )
