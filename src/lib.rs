@@ -8,10 +8,12 @@
 //! - [`inspect`]: what an event file holds (counts, time range, triggers, digests).
 //! - [`convert`]: lossless conversion between event formats, verified by digests.
 //! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
+//! - [`recorder`]: recording devices into sequences, replaying and describing them.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod convert;
 pub mod inspect;
+pub mod recorder;
 pub mod synthetic;
 
 pub use evshutter_calibration as calibration;

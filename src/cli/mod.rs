@@ -17,9 +17,13 @@ macro_rules! outln {
     }};
 }
 mod bench;
+mod bench_record;
 mod convert;
 mod demo;
+mod info;
 mod inspect;
+mod record;
+mod replay;
 
 use std::process::ExitCode;
 
@@ -50,6 +54,14 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run the main pipeline on built-in synthetic data (no files or hardware needed).
     Demo(demo::DemoArgs),
+    /// Record devices (mock replays for now) into a sequence, with trigger sync at the end.
+    Record(record::RecordArgs),
+    /// Play a sequence back through the mock devices; print counts, digests and trigger stats.
+    Replay(replay::ReplayArgs),
+    /// Show what a sequence holds: manifest, recovery, counts, frames, triggers, losses.
+    Info(info::InfoArgs),
+    /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
+    BenchRecord(bench_record::BenchRecordArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -114,6 +126,10 @@ pub fn run() -> ExitCode {
         Command::Convert(args) => convert::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Record(args) => record::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Info(args) => info::run(args),
+        Command::BenchRecord(args) => bench_record::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -187,7 +187,11 @@ pub(crate) fn generate(rig: &RigSpec, faults: &FaultSpec) -> Synthetic {
             let k = slots
                 .next()
                 .expect("too many faults for the number of frames");
-            let sign = if rng.next_u64().is_multiple_of(2) { 1 } else { -1 };
+            let sign = if rng.next_u64().is_multiple_of(2) {
+                1
+            } else {
+                -1
+            };
             truth[k].fault = Some(match fault {
                 Fault::JitterStart(_) => Fault::JitterStart(sign * rng.range(20, jitter_max)),
                 Fault::JitterEnd(_) => Fault::JitterEnd(sign * rng.range(20, jitter_max)),

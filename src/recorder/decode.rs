@@ -1,0 +1,156 @@
+//! The decoder thread: raw packets → time-sorted events and triggers, with the recording's
+//! duration cut and the decoder reset after every device loss.
+use std::sync::atomic::Ordering::Relaxed;
+
+use anyhow::{bail, Result};
+use evshutter_rig::device::EventCameraInfo;
+use evshutter_rig::events::{EventBuffer, TriggerEvent};
+use evshutter_rig::formats::evt2::Evt2Decoder;
+use evshutter_rig::formats::evt21::Evt21Decoder;
+use evshutter_rig::formats::evt3::Evt3Decoder;
+use evshutter_rig::formats::{DecodeStats, EventFormat, StreamDecoder, TimePolicy};
+
+use super::counters::Counters;
+use super::losses::{loss, DECODE, OVERFLOW};
+use super::messages::{EventMsg, PacketMsg};
+use super::pipeline::Context;
+use super::queue::{Rx, Tx};
+
+/// Host↔event offset samples kept (one per packet; enough for a median).
+const MAX_OFFSET_SAMPLES: usize = 1 << 16;
+
+/// The decoder for a camera's packet format (events outside its geometry are dropped and
+/// counted by the decoder).
+pub fn decoder_for(info: &EventCameraInfo) -> Result<Box<dyn StreamDecoder>> {
+    let g = Some(info.geometry);
+    let p = TimePolicy::Monotonic;
+    Ok(match info.format {
+        EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, p)),
+        EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, p)),
+        EventFormat::Evt21 { legacy } => Box::new(Evt21Decoder::new(g, p, legacy)),
+        other => bail!("{}: cannot record a {other} stream", info.name),
+    })
+}
+
+/// Decodes until the reader is gone or the duration is reached.
+pub fn decode(
+    mut decoder: Box<dyn StreamDecoder>,
+    rx: Rx<PacketMsg>,
+    tx: Tx<EventMsg>,
+    ctx: &Context,
+) -> DecodeStats {
+    let c = &ctx.counters;
+    let mut end_t: Option<i64> = None;
+    let mut last_t: Option<i64> = None;
+    while let Some(msg) = rx.recv() {
+        let out = match msg {
+            PacketMsg::Lost {
+                packets,
+                bytes,
+                host_ns,
+            } => {
+                decoder.reset_state();
+                let mut l = loss(
+                    "events",
+                    OVERFLOW,
+                    packets,
+                    "packets lost by the device (ring full, failed or short transfer); decoder restarted",
+                );
+                l.host_ns = Some(host_ns);
+                l.t_us = last_t;
+                l.bytes = bytes;
+                EventMsg::Loss(l)
+            }
+            PacketMsg::Packet(p) => {
+                let mut events = EventBuffer::with_capacity(p.bytes().len() / 2);
+                let mut triggers = Vec::new();
+                decoder.decode(p.bytes(), &mut events, &mut triggers);
+                let host_ns = p.host_ns;
+                drop(p);
+                let first = [events.t.first(), triggers.first().map(|t| &t.t)]
+                    .into_iter()
+                    .flatten()
+                    .min()
+                    .copied();
+                if let (None, Some(t0), Some(d)) = (end_t, first, ctx.config.duration_us) {
+                    end_t = Some(t0.saturating_add(d));
+                }
+                let mut cut = false;
+                if let Some(end) = end_t {
+                    cut = truncate_at(&mut events, &mut triggers, end);
+                }
+                let last = [events.t.last(), triggers.last().map(|t| &t.t)]
+                    .into_iter()
+                    .flatten()
+                    .max()
+                    .copied();
+                if let Some(t) = last {
+                    let mut offsets = ctx
+                        .event_minus_host_us
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner());
+                    if offsets.len() < MAX_OFFSET_SAMPLES {
+                        offsets.push(t - host_ns.div_euclid(1000));
+                    }
+                    drop(offsets);
+                    last_t = Some(t);
+                    c.last_t_us.store(t.max(0) as u64, Relaxed);
+                }
+                Counters::add(&c.events_decoded, events.len() as u64);
+                Counters::add(&c.triggers_decoded, triggers.len() as u64);
+                if cut {
+                    // Frames are cut on the devices' shared host clock at this packet.
+                    ctx.stop_host_ns.store(host_ns, Relaxed);
+                    ctx.stop.store(true, Relaxed);
+                    let _ = tx.send(EventMsg::Batch { events, triggers });
+                    break;
+                }
+                if events.is_empty() && triggers.is_empty() {
+                    continue;
+                }
+                EventMsg::Batch { events, triggers }
+            }
+        };
+        if tx.send(out).is_err() {
+            break;
+        }
+    }
+    decoder.finish();
+    let stats = decoder.stats().clone();
+    let dropped = stats.events_before_time
+        + stats.events_missing_y
+        + stats.events_missing_base
+        + stats.out_of_bounds_events;
+    if dropped > 0 || stats.trailing_bytes > 0 {
+        let mut l = loss(
+            "events",
+            DECODE,
+            dropped,
+            format!(
+                "events the decoder could not place ({} before a time word, {} without a row, {} without a vector base, {} off the sensor); {} trailing bytes",
+                stats.events_before_time,
+                stats.events_missing_y,
+                stats.events_missing_base,
+                stats.out_of_bounds_events,
+                stats.trailing_bytes
+            ),
+        );
+        l.bytes = Some(stats.trailing_bytes);
+        l.t_us = last_t;
+        let _ = tx.send(EventMsg::Loss(l));
+    }
+    stats
+}
+
+/// Drops the events and triggers at or after `end`; `true` if anything was dropped.
+fn truncate_at(events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>, end: i64) -> bool {
+    let n = events.t.partition_point(|&t| t < end);
+    let m = triggers.partition_point(|t| t.t < end);
+    let cut = n < events.len() || m < triggers.len();
+    events.x.truncate(n);
+    events.y.truncate(n);
+    events.t.truncate(n);
+    events.on.truncate(n);
+    triggers.truncate(m);
+    cut
+}

@@ -1,0 +1,46 @@
+//! The recorder: records an event camera and a GS frame camera into a sequence
+//! (`docs/format.md`), with back-pressure accounting, live counters and trigger sync.
+//!
+//! - [`record`] (`pipeline`): the threads and queues; returns a [`RecordReport`].
+//! - [`DeviceSpec`] (`devices`): which devices to open (mock replays now, real drivers later).
+//! - [`replay_sequence`] (`replay`): plays a sequence through the mock devices and counts it.
+//! - [`sequence_info`] (`info`): what a sequence holds, for `evshutter info`.
+//! - [`bench`]: recorder throughput against the disk, and window-read latency.
+//!
+//! Nothing acknowledged is lost: every count in [`Written`] is durable on disk when `record`
+//! returns, and everything a device or writer lost is a [`evshutter_rig::sequence::LossRecord`]
+//! in `losses.csv` and in the report.
+pub mod bench;
+mod counters;
+mod decode;
+mod devices;
+mod exposures;
+mod info;
+mod losses;
+mod messages;
+mod pipeline;
+mod progress;
+mod queue;
+mod readers;
+mod replay;
+mod report;
+mod synchroniser;
+mod watermark;
+mod writers;
+
+pub use counters::{CounterSnapshot, QueueSnapshot};
+pub use devices::{manifest_for, open_stream, pacing_for_speed, DeviceSpec, Devices};
+pub use exposures::{ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport};
+pub use info::{sequence_info, SequenceInfo};
+pub use pipeline::{record, RecordConfig, Recording};
+pub use readers::DeviceEnd;
+pub use replay::{replay_sequence, ReplayReport};
+pub use report::{EventDeviceReport, FrameDeviceReport, LossReport, RecordReport, Written};
+
+/// Loss kinds the recorder writes to `losses.csv`.
+pub mod loss_kinds {
+    pub use super::losses::{
+        DECODE, DISCONNECT, EDGE_MISSING, ENCODE_FAILED, EXPOSURE_PREDICTED, FRAME_DROPPED,
+        FRAME_GAP, OVERFLOW, STALL, WRITE_FAILED,
+    };
+}

@@ -1,0 +1,285 @@
+//! The recording pipeline: device readers → decoder → synchroniser → writers, one thread each,
+//! joined by bounded queues.
+//!
+//! ```text
+//! event camera ─packets→ decoder ─batches→ ┐                 ┌─→ events writer (raw, idx, csv)
+//!                                          ├─ synchroniser ──┤        │ watermark
+//! frame camera ─frames──────────────────→ ┘                 └─→ encoder ─→ frames writer
+//! ```
+//!
+//! Queues block when full (the blocked time is counted); a device whose buffer pool runs dry
+//! reports an overflow or lost frames, which become loss records. After the devices end, trigger
+//! sync gives every frame its exposure window and the sequence is finished.
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicI64};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Context as _, Result};
+use evshutter_rig::device::{EventCamera, FrameCamera, FrameStats};
+use evshutter_rig::events::StreamSummary;
+use evshutter_rig::sequence::{
+    update_exposures, LossRecord, Manifest, SequenceWriter, WriterOptions,
+};
+
+use super::counters::{Counters, QueueStats};
+use super::decode::{decode, decoder_for};
+use super::exposures::sync_exposures;
+use super::losses::{loss, DISCONNECT, STALL, WRITE_FAILED};
+use super::progress::Progress;
+use super::queue::queue;
+use super::readers::{read_events, read_frames, DeviceEnd};
+use super::report::{EventDeviceReport, FrameDeviceReport, LossReport, RecordReport, Written};
+use super::synchroniser::synchronise;
+use super::watermark::Watermark;
+use super::writers::{encode_frames, write_events, write_frames};
+
+/// How a recording runs.
+#[derive(Clone, Debug)]
+pub struct RecordConfig {
+    pub writer: WriterOptions,
+    /// Stop after this much event time from the first event, µs (`None`: until the devices end).
+    pub duration_us: Option<i64>,
+    /// How long one device call waits before the reader checks for a stop.
+    pub poll: Duration,
+    /// A device that delivers nothing for this long stops the recording with an error.
+    pub stall_limit: Duration,
+    /// Capacity of each queue, items (packets, batches, frames).
+    pub queue_capacity: usize,
+    /// Show the live display (and log progress).
+    pub progress: bool,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        Self {
+            writer: WriterOptions::default(),
+            duration_us: None,
+            poll: Duration::from_millis(100),
+            stall_limit: Duration::from_secs(5),
+            queue_capacity: 64,
+            progress: false,
+        }
+    }
+}
+
+/// What every pipeline thread shares.
+pub struct Context {
+    pub config: RecordConfig,
+    pub counters: Counters,
+    /// Set to stop the device readers (duration reached, a device or writer failed).
+    pub stop: AtomicBool,
+    /// Host time (the devices' shared host clock) of the duration cut; later frames are not
+    /// part of the recording.
+    pub stop_host_ns: AtomicI64,
+    pub watermark: Watermark,
+    pub losses: Mutex<Vec<LossRecord>>,
+    /// Per packet: its last event time minus its host arrival time, µs (a coarse link from
+    /// the host clock to the event clock, for trigger sync's offset hint).
+    pub event_minus_host_us: Mutex<Vec<i64>>,
+}
+
+/// A finished recording: the report, and the devices handed back (stopped).
+pub struct Recording<E, F> {
+    pub report: RecordReport,
+    pub events: E,
+    pub frames: Option<F>,
+}
+
+/// Records from `events` (and `frames`, if any) into a new sequence at `out` described by
+/// `manifest`. Device and write failures end the recording early with `report.error` set and
+/// the sequence readable; `Err` only when nothing could be started.
+pub fn record<E: EventCamera, F: FrameCamera>(
+    mut events: E,
+    mut frames: Option<F>,
+    manifest: &Manifest,
+    out: &Path,
+    config: &RecordConfig,
+) -> Result<Recording<E, F>> {
+    let decoder = decoder_for(events.info())?;
+    let writer = SequenceWriter::create(out, manifest, config.writer)
+        .with_context(|| format!("creating the sequence {}", out.display()))?;
+    let (events_w, frames_w) = writer.into_parts();
+    let event_name = events.info().name.clone();
+    let frame_name = frames.as_ref().map(|f| f.info().name.clone());
+    events.start()?;
+    if let Some(f) = &mut frames {
+        f.start()?;
+    }
+    let ctx = Context {
+        config: config.clone(),
+        counters: Counters::default(),
+        stop: AtomicBool::new(false),
+        stop_host_ns: AtomicI64::new(i64::MAX),
+        watermark: Watermark::default(),
+        losses: Mutex::new(Vec::new()),
+        event_minus_host_us: Mutex::new(Vec::new()),
+    };
+    let cap = config.queue_capacity.max(1);
+    let (packets_tx, packets_rx, q1) = queue("packets", cap);
+    let (batches_tx, batches_rx, q2) = queue("batches", cap);
+    let (frames_tx, frames_rx, q3) = queue("frames", 8);
+    let (writer_tx, writer_rx, q4) = queue("writer", cap);
+    let (encode_tx, encode_rx, q5) = queue("encode", 4);
+    let (commit_tx, commit_rx, q6) = queue("commit", 4);
+    let queues: Vec<Arc<QueueStats>> = vec![q1, q2, q3, q4, q5, q6];
+    let mut progress = Progress::new(config.progress, "recording");
+    let start = Instant::now();
+    let compression = config.writer.png_compression;
+
+    let joined = std::thread::scope(|s| {
+        let ctx = &ctx;
+        let ev_reader = s.spawn(move || {
+            let r = read_events(&mut events, packets_tx, ctx);
+            (events, r)
+        });
+        let fr_reader = s.spawn(move || {
+            let r = frames.as_mut().map(|f| read_frames(f, frames_tx, ctx));
+            (frames, r)
+        });
+        let decoder = s.spawn(move || decode(decoder, packets_rx, batches_tx, ctx));
+        let sync = s.spawn(move || synchronise(batches_rx, frames_rx, writer_tx, encode_tx, ctx));
+        let ev_writer = s.spawn(move || write_events(events_w, writer_rx, ctx));
+        let encoder = s.spawn(move || encode_frames(encode_rx, commit_tx, compression));
+        let fr_writer = s.spawn(move || write_frames(frames_w, commit_rx, ctx));
+        while !(ev_writer.is_finished() && fr_writer.is_finished()) {
+            std::thread::sleep(Duration::from_millis(100));
+            progress.update(ctx.counters.snapshot(), &queues);
+        }
+        progress.finish();
+        let panicked = |what: &str| anyhow!("the {what} thread panicked");
+        Ok::<_, anyhow::Error>((
+            ev_reader.join().map_err(|_| panicked("event reader"))?,
+            fr_reader.join().map_err(|_| panicked("frame reader"))?,
+            decoder.join().map_err(|_| panicked("decoder"))?,
+            sync.join().map_err(|_| panicked("synchroniser"))?,
+            ev_writer.join().map_err(|_| panicked("events writer"))?,
+            encoder.join().map_err(|_| panicked("encoder"))?,
+            fr_writer.join().map_err(|_| panicked("frames writer"))?,
+        ))
+    })?;
+    let (
+        (events, (ev_end, ev_stats)),
+        (frames, fr_result),
+        _decode_stats,
+        sync_counts,
+        ev_out,
+        (),
+        fr_out,
+    ) = joined;
+    let elapsed = start.elapsed();
+
+    let mut post: Vec<LossRecord> = Vec::new();
+    let mut errors: Vec<String> = Vec::new();
+    let (fr_end, fr_stats) = match fr_result {
+        Some((e, s)) => (Some(e), s),
+        None => (None, FrameStats::default()),
+    };
+    for (source, end) in [("events", Some(&ev_end)), ("frames", fr_end.as_ref())] {
+        match end {
+            Some(DeviceEnd::Disconnected(why)) => {
+                post.push(loss(source, DISCONNECT, 1, why.clone()));
+                errors.push(why.clone());
+            }
+            Some(DeviceEnd::Stalled(why)) => {
+                post.push(loss(source, STALL, 1, why.clone()));
+                errors.push(why.clone());
+            }
+            Some(DeviceEnd::Failed(why)) => errors.push(why.clone()),
+            _ => {}
+        }
+    }
+    let write_error = ev_out.error.clone().or(fr_out.error.clone());
+    let mut losses = std::mem::take(&mut *ctx.losses.lock().unwrap_or_else(|e| e.into_inner()));
+    losses.extend(fr_out.losses.iter().cloned());
+
+    let device_frames_lost = fr_stats.frames_lost + fr_stats.frames_lost_no_buffer;
+    let event_minus_host = median(
+        &mut ctx
+            .event_minus_host_us
+            .lock()
+            .unwrap_or_else(|e| e.into_inner()),
+    );
+    let synced = sync_exposures(
+        manifest,
+        &fr_out.records,
+        &ev_out.triggers,
+        device_frames_lost,
+        event_minus_host,
+    );
+    post.extend(synced.losses.iter().cloned());
+
+    let mut summary = StreamSummary::new();
+    summary.add_triggers(&ev_out.triggers);
+    let counts = ev_out.writer.counts();
+    let frames_written = fr_out.records.len() as u64;
+    let writer = SequenceWriter::from_parts(ev_out.writer, fr_out.writer)?;
+    let mut complete = false;
+    let mut digests = None;
+    if let Some(e) = &write_error {
+        errors.push(format!("write failed: {e}"));
+        post.push(loss("recorder", WRITE_FAILED, 1, e.clone()));
+        for l in &post {
+            let _ = writer.note_loss(l);
+        }
+        // Not finished: the manifest stays incomplete and a reader recovers what is durable.
+    } else {
+        for l in &post {
+            writer.note_loss(l)?;
+        }
+        let m = writer.finish()?;
+        digests = m.status.digests.clone();
+        complete = true;
+        if !synced.updates.is_empty() {
+            update_exposures(out, &synced.updates)?;
+        }
+    }
+    for l in &post {
+        tracing::warn!(source = %l.source, kind = %l.kind, count = l.count, "loss: {}", l.detail);
+    }
+    losses.extend(post);
+
+    let report = RecordReport {
+        out: out.to_path_buf(),
+        complete,
+        error: (!errors.is_empty()).then(|| errors.join("; ")),
+        elapsed_s: elapsed.as_secs_f64(),
+        raw_mb_per_s: counts.raw_bytes as f64 / elapsed.as_secs_f64().max(1e-9) / 1e6,
+        written: Written {
+            events: counts.events,
+            on_events: counts.on_events,
+            triggers: counts.triggers,
+            triggers_by_channel: summary.triggers.channels.clone(),
+            frames: frames_written,
+            t_first_us: counts.t_first_us,
+            t_last_us: counts.t_last_us,
+            raw_bytes: counts.raw_bytes,
+            index_entries: counts.index_entries,
+            digests,
+        },
+        event_device: EventDeviceReport::new(event_name, ev_end, &ev_stats),
+        frame_device: frame_name
+            .zip(fr_end)
+            .map(|(n, e)| FrameDeviceReport::new(n, e, &fr_stats)),
+        counters: ctx.counters.snapshot(),
+        queues: queues.iter().map(|q| q.snapshot()).collect(),
+        losses: losses.iter().map(LossReport::from).collect(),
+        events_discarded: ev_out.events_discarded,
+        frames_discarded: fr_out.frames_discarded,
+        frames_after_stop: sync_counts.frames_after_stop,
+        sync: synced.report,
+    };
+    Ok(Recording {
+        report,
+        events,
+        frames,
+    })
+}
+
+fn median(v: &mut [i64]) -> Option<i64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    Some(*v.select_nth_unstable(mid).1)
+}
