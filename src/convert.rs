@@ -6,11 +6,12 @@
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use evshutter_rig::events::{DigestHex, StreamSummary};
+use evshutter_rig::events::DigestHex;
 use evshutter_rig::formats::file::{EventReader, EventWriter, OpenOptions};
 use evshutter_rig::formats::EventFormat;
-use evshutter_rig::EventBuffer;
 use indicatif::ProgressBar;
+
+use crate::inspect::summarise_chunks;
 
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ConvertOptions {
@@ -64,25 +65,9 @@ pub fn convert(
     };
     let mut reader = EventReader::open(input, &options.open)?;
     let mut writer = EventWriter::create(output, to, reader.geometry(), reader.header())?;
-    let mut summary = StreamSummary::new();
-    let mut events = EventBuffer::new();
-    let mut triggers = Vec::new();
-    if let Some(bar) = progress {
-        bar.set_length(reader.progress().1);
-    }
-    loop {
-        events.clear();
-        triggers.clear();
-        if !reader.read_chunk(&mut events, &mut triggers)? {
-            break;
-        }
-        writer.write(events.as_slice(), &triggers)?;
-        summary.add_events(events.as_slice());
-        summary.add_triggers(&triggers);
-        if let Some(bar) = progress {
-            bar.set_position(reader.progress().0);
-        }
-    }
+    let summary = summarise_chunks(&mut reader, progress, |events, triggers| {
+        Ok(writer.write(events.as_slice(), triggers)?)
+    })?;
     writer.finish()?;
     if let Some(stats) = reader.decode_stats() {
         for warning in stats.anomalies() {

@@ -6,7 +6,7 @@ use anyhow::Result;
 use evshutter_rig::events::StreamSummary;
 use evshutter_rig::formats::file::{EventReader, OpenOptions};
 use evshutter_rig::formats::{DecodeStats, EventFormat};
-use evshutter_rig::{EventBuffer, Geometry};
+use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 use indicatif::ProgressBar;
 use serde_json::{json, Value};
 
@@ -29,24 +29,7 @@ pub fn inspect_file(
     progress: Option<&ProgressBar>,
 ) -> Result<InspectReport> {
     let mut reader = EventReader::open(path, options)?;
-    let mut summary = StreamSummary::new();
-    let mut events = EventBuffer::new();
-    let mut triggers = Vec::new();
-    if let Some(bar) = progress {
-        bar.set_length(reader.progress().1);
-    }
-    loop {
-        events.clear();
-        triggers.clear();
-        if !reader.read_chunk(&mut events, &mut triggers)? {
-            break;
-        }
-        summary.add_events(events.as_slice());
-        summary.add_triggers(&triggers);
-        if let Some(bar) = progress {
-            bar.set_position(reader.progress().0);
-        }
-    }
+    let summary = summarise_chunks(&mut reader, progress, |_, _| Ok(()))?;
     Ok(InspectReport {
         path: path.display().to_string(),
         format: reader.format(),
@@ -59,6 +42,35 @@ pub fn inspect_file(
         summary,
         decode_stats: reader.decode_stats().cloned(),
     })
+}
+
+/// Reads `reader` to the end chunk by chunk, hands each chunk to `each` and summarises it;
+/// `progress` (if any) tracks bytes read. Shared by `inspect` and `convert`.
+pub fn summarise_chunks(
+    reader: &mut EventReader,
+    progress: Option<&ProgressBar>,
+    mut each: impl FnMut(&EventBuffer, &[TriggerEvent]) -> Result<()>,
+) -> Result<StreamSummary> {
+    let mut summary = StreamSummary::new();
+    let mut events = EventBuffer::new();
+    let mut triggers = Vec::new();
+    if let Some(bar) = progress {
+        bar.set_length(reader.progress().1);
+    }
+    loop {
+        events.clear();
+        triggers.clear();
+        if !reader.read_chunk(&mut events, &mut triggers)? {
+            break;
+        }
+        each(&events, &triggers)?;
+        summary.add_events(events.as_slice());
+        summary.add_triggers(&triggers);
+        if let Some(bar) = progress {
+            bar.set_position(reader.progress().0);
+        }
+    }
+    Ok(summary)
 }
 
 impl InspectReport {
