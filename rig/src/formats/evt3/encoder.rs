@@ -65,7 +65,8 @@ impl Evt3Encoder {
         triggers: &[TriggerEvent],
         out: &mut Vec<u8>,
     ) -> Result<(), EncodeError> {
-        out.reserve(events.len() * 2 + triggers.len() * 4 + 16);
+        // A sparse stream takes up to three words (TIME_LOW, EVT_ADDR_Y, EVT_ADDR_X) per event.
+        out.reserve(events.len() * 6 + triggers.len() * 6 + 64);
         let mut k = 0;
         let mut i = 0;
         let n = events.len();
@@ -97,6 +98,7 @@ impl Evt3Encoder {
 
     /// Encodes the event at `i` and, if a vector pays off, the run that follows it. Returns the
     /// index of the next event to encode.
+    #[inline]
     fn encode_run(
         &mut self,
         ev: EventSlice<'_>,
@@ -147,7 +149,26 @@ impl Evt3Encoder {
         Ok(j)
     }
 
+    /// Brings the decoder's time to `t`: usually nothing or one TIME_LOW (fast path inline).
+    #[inline]
     fn set_time(&mut self, t: i64, index: u64, out: &mut Vec<u8>) -> Result<(), EncodeError> {
+        if self.started && !self.resync && t >= self.t && t >> 12 == self.high {
+            if t != self.t {
+                self.emit_low(t, out);
+            }
+            return Ok(());
+        }
+        self.set_time_general(t, index, out)
+    }
+
+    /// First time, TIME_HIGH changes, forced resync, and the errors.
+    #[cold]
+    fn set_time_general(
+        &mut self,
+        t: i64,
+        index: u64,
+        out: &mut Vec<u8>,
+    ) -> Result<(), EncodeError> {
         if t < 0 {
             return Err(EncodeError::NegativeTime { index, t });
         }
@@ -220,6 +241,7 @@ impl Evt3Encoder {
     }
 }
 
+#[inline]
 fn check_coordinate(index: u64, field: &'static str, value: u16) -> Result<(), EncodeError> {
     if value > 2047 {
         return Err(EncodeError::FieldTooLarge {
