@@ -100,6 +100,31 @@ unsafe fn last_lane_u16(v: __m512i) -> u16 {
     lanes[31]
 }
 
+/// Mask of the lanes whose sign bit is set (`vpmovw2m`: not on the shuffle port, unlike a
+/// compare into a mask register, and that port is what this decoder saturates).
+#[inline(always)]
+unsafe fn sign_lanes(v: __m512i) -> __mmask32 {
+    _mm512_movepi16_mask(v)
+}
+
+/// Mask of the lanes that are non-zero, for lanes holding at most 0x8000.
+#[inline(always)]
+unsafe fn nonzero_lanes(v: __m512i) -> __mmask32 {
+    sign_lanes(_mm512_add_epi16(v, _mm512_set1_epi16(0x7FFF)))
+}
+
+/// Mask of the lanes with `a < b`, for lanes holding at most 0x7FFF.
+#[inline(always)]
+unsafe fn less_lanes(a: __m512i, b: __m512i) -> __mmask32 {
+    sign_lanes(_mm512_sub_epi16(a, b))
+}
+
+/// Type classes as bit sets: `1 << type` per word.
+const CLASS_VECTOR_OR_TRIGGER: i16 =
+    (1 << word::VECT_BASE_X | 1 << word::VECT_12 | 1 << word::VECT_8 | 1 << word::EXT_TRIGGER)
+        as i16;
+const CLASS_CONTINUED: i16 = (1u16 << word::CONTINUED_4 | 1u16 << word::CONTINUED_12) as i16;
+
 /// Decodes one block of exactly 32 words at `words` into `events` (which must have room for
 /// 64 more elements per column) and updates `state` and `stats`. Returns `false`, changing
 /// nothing, if the block needs the general decoder.
@@ -116,71 +141,63 @@ pub(super) unsafe fn decode_block(
     stats: &mut DecodeStats,
 ) -> bool {
     let w = _mm512_loadu_si512(words.cast());
-    let kind = _mm512_srli_epi16::<12>(w);
-    let is = |k: u16| _mm512_cmpeq_epi16_mask(kind, _mm512_set1_epi16(k as i16));
+    // One bit per type: `class` lane = 1 << type; a single type's mask is its bit shifted into
+    // the sign position.
+    let class = _mm512_sllv_epi16(_mm512_set1_epi16(1), _mm512_srli_epi16::<12>(w));
+    let of_type = |shift_to_sign: u32| -> __mmask32 {
+        sign_lanes(_mm512_sllv_epi16(
+            class,
+            _mm512_set1_epi16(shift_to_sign as i16),
+        ))
+    };
     // Vectors (types 3, 4, 5) and triggers (0xA) go to the general decoder.
-    let vector = _mm512_cmplt_epu16_mask(
-        _mm512_sub_epi16(kind, _mm512_set1_epi16(word::VECT_BASE_X as i16)),
-        _mm512_set1_epi16(3),
-    );
-    if vector | is(word::EXT_TRIGGER) != 0 {
+    if nonzero_lanes(_mm512_and_si512(
+        class,
+        _mm512_set1_epi16(CLASS_VECTOR_OR_TRIGGER),
+    )) != 0
+    {
         return false;
     }
-    let m_y = is(word::ADDR_Y);
-    let m_x = is(word::ADDR_X);
-    let m_low = is(word::TIME_LOW);
-    let m_high = is(word::TIME_HIGH);
+    let m_y = of_type(15 - word::ADDR_Y as u32);
+    let m_x = of_type(15 - word::ADDR_X as u32);
+    let m_low = of_type(15 - word::TIME_LOW as u32);
+    let m_high = of_type(15 - word::TIME_HIGH as u32);
     let payload = _mm512_and_si512(w, _mm512_set1_epi16(0xFFF));
     let coord = _mm512_and_si512(w, _mm512_set1_epi16(0x7FF));
     let shifts = SHIFT_INDEX.map(|idx| _mm512_loadu_si512(idx.as_ptr().cast()));
 
-    // TIME_HIGH in force after each lane. TIME_HIGH words mostly repeat the value in force
-    // (it changes every 4096 µs), and then no scan is needed.
+    // TIME_HIGH words mostly repeat the value in force (it changes every 4096 µs): then the
+    // time is the carried high with the TIME_LOW in force, and only TIME_LOW needs a scan.
     let carry_high = _mm512_set1_epi16(state.high as i16);
-    let (high, high_changed) = if m_high & _mm512_cmpneq_epi16_mask(payload, carry_high) == 0 {
-        (carry_high, 0)
-    } else {
-        let high = last_writer(payload, m_high, state.high as u16, &shifts);
-        let high_before = _mm512_mask_permutexvar_epi16(carry_high, !1u32, shifts[0], high);
-        let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
-        if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
-            return false; // a 24-bit wrap: the general decoder counts the loop
+    let high_moves = m_high & nonzero_lanes(_mm512_xor_si512(payload, carry_high));
+    let times = if high_moves == 0 {
+        let low = last_writer(
+            _mm512_maskz_mov_epi16(m_low, payload),
+            m_low,
+            state.low as u16,
+            &shifts,
+        );
+        let low_before = _mm512_mask_permutexvar_epi16(
+            _mm512_set1_epi16(state.low as i16),
+            !1u32,
+            shifts[0],
+            low,
+        );
+        if less_lanes(low, low_before) != 0 {
+            return false; // time steps back: the general decoder applies the time policy
         }
-        (
-            high,
-            m_high & _mm512_cmpneq_epi16_mask(payload, high_before),
-        )
+        BlockTimes::ConstantHigh { low }
+    } else {
+        match times_with_high_changes(payload, m_high, m_low, state, &shifts, carry_high) {
+            Some(times) => times,
+            None => return false,
+        }
     };
-    // TIME_LOW in force: set by TIME_LOW words, reset to 0 by a TIME_HIGH that changes the high.
-    let low = last_writer(
-        _mm512_maskz_mov_epi16(m_low, payload),
-        m_low | high_changed,
-        state.low as u16,
-        &shifts,
-    );
-    // 24-bit times per lane as u32, in two halves of 16 lanes.
-    let time24 = |h: __m256i, l: __m256i| {
-        _mm512_or_si512(
-            _mm512_slli_epi32::<12>(_mm512_cvtepu16_epi32(h)),
-            _mm512_cvtepu16_epi32(l),
-        )
-    };
-    let t_lo = time24(_mm512_castsi512_si256(high), _mm512_castsi512_si256(low));
-    let t_hi = time24(
-        _mm512_extracti64x4_epi64::<1>(high),
-        _mm512_extracti64x4_epi64::<1>(low),
-    );
-    let carry_time = ((state.high << 12) | state.low) as i32;
-    let prev_lo = _mm512_alignr_epi32::<15>(t_lo, _mm512_set1_epi32(carry_time));
-    let prev_hi = _mm512_alignr_epi32::<15>(t_hi, t_lo);
-    if _mm512_cmplt_epu32_mask(t_lo, prev_lo) | _mm512_cmplt_epu32_mask(t_hi, prev_hi) != 0 {
-        return false; // time steps back: the general decoder applies the time policy
-    }
 
     // Rows, bounds, and the events to keep.
     let y = last_writer(coord, m_y, state.y, &shifts);
-    let x_in = _mm512_cmplt_epu16_mask(coord, _mm512_set1_epi16(state.width as i16));
-    let y_in = _mm512_cmplt_epu16_mask(y, _mm512_set1_epi16(state.height as i16));
+    let x_in = less_lanes(coord, _mm512_set1_epi16(state.width as i16));
+    let y_in = less_lanes(y, _mm512_set1_epi16(state.height as i16));
     let keep = m_x & x_in & y_in;
     let kept = keep.count_ones() as usize;
 
@@ -201,14 +218,152 @@ pub(super) unsafe fn decode_block(
         events.y.as_mut_ptr().add(len).cast(),
         _mm512_maskz_compress_epi16(keep, y),
     );
-    // Times: compress the 24-bit times of each half as u32, widen to i64 and store. The upper
-    // half's stores start where the lower half's kept events end and overwrite its unused
-    // tail; everything stays in registers (a round trip through a stack array would stall on
-    // store forwarding) and no branch depends on how many events were kept.
+    let tp = events.t.as_mut_ptr().add(len);
+    let (high, low) = match times {
+        BlockTimes::ConstantHigh { low } => {
+            store_times_constant_high(tp, keep, kept, low, state);
+            (state.high, last_lane_u16(low) as u32)
+        }
+        BlockTimes::Varying {
+            high,
+            low,
+            t_lo,
+            t_hi,
+        } => {
+            store_times_varying(tp, keep, t_lo, t_hi, state.loops);
+            (last_lane_u16(high) as u32, last_lane_u16(low) as u32)
+        }
+    };
+    events.x.set_len(len + kept);
+    events.y.set_len(len + kept);
+    events.t.set_len(len + kept);
+    events.on.set_len(len + kept);
+
+    state.y = last_lane_u16(y);
+    state.high = high;
+    state.low = low;
+    let others = of_type(15 - word::OTHERS as u32);
+    let continued = nonzero_lanes(_mm512_and_si512(class, _mm512_set1_epi16(CLASS_CONTINUED)));
+    let known = m_y | m_x | m_low | m_high | others | continued;
+    stats.cd_events += kept as u64;
+    stats.out_of_bounds_events += (m_x & !keep).count_ones() as u64;
+    stats.time_high_words += m_high.count_ones() as u64;
+    stats.others_words += others.count_ones() as u64;
+    stats.continued_words += continued.count_ones() as u64;
+    stats.unused_type_words += (!known).count_ones() as u64;
+    true
+}
+
+/// The times in force after each lane of a block.
+enum BlockTimes {
+    /// TIME_HIGH stays the carried value: per-lane TIME_LOW only.
+    ConstantHigh { low: __m512i },
+    /// TIME_HIGH changes inside the block: per-lane high and low, and the 24-bit times of the
+    /// lower and upper 16 lanes as u32.
+    Varying {
+        high: __m512i,
+        low: __m512i,
+        t_lo: __m512i,
+        t_hi: __m512i,
+    },
+}
+
+/// Times of a block in which TIME_HIGH changes; `None` if it wraps or steps back (the general
+/// decoder takes those).
+#[inline(always)]
+unsafe fn times_with_high_changes(
+    payload: __m512i,
+    m_high: __mmask32,
+    m_low: __mmask32,
+    state: &BlockState,
+    shifts: &[__m512i; 5],
+    carry_high: __m512i,
+) -> Option<BlockTimes> {
+    let high = last_writer(payload, m_high, state.high as u16, shifts);
+    let high_before = _mm512_mask_permutexvar_epi16(carry_high, !1u32, shifts[0], high);
+    let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
+    if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
+        return None; // a 24-bit wrap: the general decoder counts the loop
+    }
+    // TIME_LOW in force: set by TIME_LOW words, reset to 0 by a TIME_HIGH that changes the high.
+    let high_changed = m_high & _mm512_cmpneq_epi16_mask(payload, high_before);
+    let low = last_writer(
+        _mm512_maskz_mov_epi16(m_low, payload),
+        m_low | high_changed,
+        state.low as u16,
+        shifts,
+    );
+    let time24 = |h: __m256i, l: __m256i| {
+        _mm512_or_si512(
+            _mm512_slli_epi32::<12>(_mm512_cvtepu16_epi32(h)),
+            _mm512_cvtepu16_epi32(l),
+        )
+    };
+    let t_lo = time24(_mm512_castsi512_si256(high), _mm512_castsi512_si256(low));
+    let t_hi = time24(
+        _mm512_extracti64x4_epi64::<1>(high),
+        _mm512_extracti64x4_epi64::<1>(low),
+    );
+    let carry_time = ((state.high << 12) | state.low) as i32;
+    let prev_lo = _mm512_alignr_epi32::<15>(t_lo, _mm512_set1_epi32(carry_time));
+    let prev_hi = _mm512_alignr_epi32::<15>(t_hi, t_lo);
+    if _mm512_cmplt_epu32_mask(t_lo, prev_lo) | _mm512_cmplt_epu32_mask(t_hi, prev_hi) != 0 {
+        return None; // time steps back: the general decoder applies the time policy
+    }
+    Some(BlockTimes::Varying {
+        high,
+        low,
+        t_lo,
+        t_hi,
+    })
+}
+
+/// Stores the times of the kept events when TIME_HIGH is constant: the kept TIME_LOWs are
+/// compressed as u16 and widened onto `loops·2²⁴ + high·2¹²`. Two groups of eight always (no
+/// branch on the usual counts), the other two only for blocks of more than 16 events.
+#[inline(always)]
+unsafe fn store_times_constant_high(
+    tp: *mut i64,
+    keep: __mmask32,
+    kept: usize,
+    low: __m512i,
+    state: &BlockState,
+) {
+    let base = _mm512_set1_epi64((state.loops << 24) + ((state.high as i64) << 12));
+    let lows = _mm512_maskz_compress_epi16(keep, low);
+    let widen = |piece: __m128i| _mm512_add_epi64(_mm512_cvtepu16_epi64(piece), base);
+    _mm512_storeu_si512(tp.cast(), widen(_mm512_castsi512_si128(lows)));
+    _mm512_storeu_si512(
+        tp.add(8).cast(),
+        widen(_mm512_extracti32x4_epi32::<1>(lows)),
+    );
+    if kept > 16 {
+        _mm512_storeu_si512(
+            tp.add(16).cast(),
+            widen(_mm512_extracti32x4_epi32::<2>(lows)),
+        );
+        _mm512_storeu_si512(
+            tp.add(24).cast(),
+            widen(_mm512_extracti32x4_epi32::<3>(lows)),
+        );
+    }
+}
+
+/// Stores the times of the kept events from the per-lane 24-bit times: each half is compressed
+/// as u32, widened to i64 and stored; the upper half's stores start where the lower half's kept
+/// events end and overwrite its unused tail. Everything stays in registers (a round trip through
+/// a stack array would stall on store forwarding).
+#[inline(always)]
+unsafe fn store_times_varying(
+    tp: *mut i64,
+    keep: __mmask32,
+    t_lo: __m512i,
+    t_hi: __m512i,
+    loops: i64,
+) {
     let keep_lo = (keep & 0xFFFF) as __mmask16;
     let kept_lo = keep_lo.count_ones() as usize;
-    let loop_base = _mm512_set1_epi64(state.loops << 24);
-    let tp = events.t.as_mut_ptr().add(len);
+    let loop_base = _mm512_set1_epi64(loops << 24);
     let store_half = |dst: *mut i64, times: __m512i| {
         let widen = |t32: __m256i| _mm512_add_epi64(_mm512_cvtepu32_epi64(t32), loop_base);
         _mm512_storeu_si512(dst.cast(), widen(_mm512_castsi512_si256(times)));
@@ -222,26 +377,4 @@ pub(super) unsafe fn decode_block(
         tp.add(kept_lo),
         _mm512_maskz_compress_epi32((keep >> 16) as __mmask16, t_hi),
     );
-    events.x.set_len(len + kept);
-    events.y.set_len(len + kept);
-    events.t.set_len(len + kept);
-    events.on.set_len(len + kept);
-
-    state.y = last_lane_u16(y);
-    state.high = last_lane_u16(high) as u32;
-    state.low = last_lane_u16(low) as u32;
-    let others = is(word::OTHERS);
-    // CONTINUED_4 (0x7) and CONTINUED_12 (0xF) are the types with `kind | 8 == 0xF`.
-    let continued = _mm512_cmpeq_epi16_mask(
-        _mm512_or_si512(kind, _mm512_set1_epi16(8)),
-        _mm512_set1_epi16(0xF),
-    );
-    let known = m_y | m_x | m_low | m_high | others | continued;
-    stats.cd_events += kept as u64;
-    stats.out_of_bounds_events += (m_x & !keep).count_ones() as u64;
-    stats.time_high_words += m_high.count_ones() as u64;
-    stats.others_words += others.count_ones() as u64;
-    stats.continued_words += continued.count_ones() as u64;
-    stats.unused_type_words += (!known).count_ones() as u64;
-    true
 }
