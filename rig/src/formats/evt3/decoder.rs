@@ -104,13 +104,16 @@ impl Evt3Decoder {
                 // so capacity is checked once per run, and the state stays in `state`.
                 let run = words.len() / (2 * BLOCK);
                 events.reserve(run * BLOCK + 2 * BLOCK);
-                let mut state = BlockState {
-                    y: self.y,
-                    high: self.high,
-                    low: self.low,
-                    loops: self.loops,
-                    width: self.width.min(2048) as u16,
-                    height: self.height.min(2048) as u16,
+                // SAFETY: `simd` is set only where `available()` found the CPU features.
+                let mut state = unsafe {
+                    BlockState::new(
+                        self.y,
+                        self.high,
+                        self.low,
+                        self.loops,
+                        self.width.min(2048) as u16,
+                        self.height.min(2048) as u16,
+                    )
                 };
                 let mut decoded = 0;
                 // SAFETY: `simd` is set only where `available()` found the CPU features; each
@@ -121,9 +124,8 @@ impl Evt3Decoder {
                     words = &words[2 * BLOCK..];
                     decoded += 1;
                 }
-                self.y = state.y;
-                self.high = state.high;
-                self.low = state.low;
+                // SAFETY: as above.
+                (self.y, self.high, self.low) = unsafe { state.scalars() };
                 self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
                 self.t_max = self.t;
                 if words.len() < 2 * BLOCK {

@@ -32,14 +32,65 @@ pub(super) fn available() -> bool {
         && is_x86_feature_detected!("popcnt")
 }
 
-/// The decoder state a block reads and updates.
+/// The decoder state a block reads and updates, kept in vector registers across a run of
+/// blocks: the carried row, TIME_HIGH and TIME_LOW as broadcasts (lane 31 of the previous block
+/// broadcast by a permute), so no value goes through memory between blocks.
 pub(super) struct BlockState {
-    pub y: u16,
-    pub high: u32,
-    pub low: u32,
-    pub loops: i64,
-    pub width: u16,
-    pub height: u16,
+    y: __m512i,
+    high: __m512i,
+    low: __m512i,
+    /// `loops·2²⁴ + high·2¹²` as a broadcast i64.
+    time_base: __m512i,
+    high_scalar: u32,
+    loops: i64,
+    width: u16,
+    height: u16,
+}
+
+impl BlockState {
+    /// # Safety
+    /// The CPU must support the features of [`available`].
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+    #[inline]
+    pub(super) unsafe fn new(
+        y: u16,
+        high: u32,
+        low: u32,
+        loops: i64,
+        width: u16,
+        height: u16,
+    ) -> Self {
+        Self {
+            y: _mm512_set1_epi16(y as i16),
+            high: _mm512_set1_epi16(high as i16),
+            low: _mm512_set1_epi16(low as i16),
+            time_base: _mm512_set1_epi64((loops << 24) + ((high as i64) << 12)),
+            high_scalar: high,
+            loops,
+            width,
+            height,
+        }
+    }
+
+    /// (row, TIME_HIGH, TIME_LOW) in force after the last decoded block.
+    ///
+    /// # Safety
+    /// The CPU must support the features of [`available`].
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+    #[inline]
+    pub(super) unsafe fn scalars(&self) -> (u16, u32, u32) {
+        (
+            last_lane_u16(self.y),
+            self.high_scalar,
+            last_lane_u16(self.low) as u32,
+        )
+    }
+}
+
+/// Lane 31 of `v` in every lane.
+#[inline(always)]
+unsafe fn broadcast_last(v: __m512i) -> __m512i {
+    _mm512_permutexvar_epi16(_mm512_set1_epi16(31), v)
 }
 
 /// `SHIFT_INDEX[k][i] = i - 2^k` (lanes below 2^k read lane 0; their result is masked away).
@@ -68,7 +119,7 @@ static SHIFT_INDEX: [[i16; 32]; 5] = {
 unsafe fn last_writer(
     values: __m512i,
     valid: __mmask32,
-    carry: u16,
+    carry: __m512i,
     shifts: &[__m512i; 5],
 ) -> __m512i {
     let mut v = values;
@@ -88,7 +139,7 @@ unsafe fn last_writer(
         step(&mut v, &mut m, 3);
         step(&mut v, &mut m, 4);
     }
-    _mm512_mask_blend_epi16(m, _mm512_set1_epi16(carry as i16), v)
+    _mm512_mask_blend_epi16(m, carry, v)
 }
 
 /// Lane 31 of a u16 vector. A store and a scalar load (store-forwarded) keep the shuffle
@@ -168,21 +219,16 @@ pub(super) unsafe fn decode_block(
 
     // TIME_HIGH words mostly repeat the value in force (it changes every 4096 µs): then the
     // time is the carried high with the TIME_LOW in force, and only TIME_LOW needs a scan.
-    let carry_high = _mm512_set1_epi16(state.high as i16);
+    let carry_high = state.high;
     let high_moves = m_high & nonzero_lanes(_mm512_xor_si512(payload, carry_high));
     let times = if high_moves == 0 {
         let low = last_writer(
             _mm512_maskz_mov_epi16(m_low, payload),
             m_low,
-            state.low as u16,
+            state.low,
             &shifts,
         );
-        let low_before = _mm512_mask_permutexvar_epi16(
-            _mm512_set1_epi16(state.low as i16),
-            !1u32,
-            shifts[0],
-            low,
-        );
+        let low_before = _mm512_mask_permutexvar_epi16(state.low, !1u32, shifts[0], low);
         if less_lanes(low, low_before) != 0 {
             return false; // time steps back: the general decoder applies the time policy
         }
@@ -219,10 +265,10 @@ pub(super) unsafe fn decode_block(
         _mm512_maskz_compress_epi16(keep, y),
     );
     let tp = events.t.as_mut_ptr().add(len);
-    let (high, low) = match times {
+    let low = match times {
         BlockTimes::ConstantHigh { low } => {
-            store_times_constant_high(tp, keep, kept, low, state);
-            (state.high, last_lane_u16(low) as u32)
+            store_times_constant_high(tp, keep, kept, low, state.time_base);
+            low
         }
         BlockTimes::Varying {
             high,
@@ -231,7 +277,11 @@ pub(super) unsafe fn decode_block(
             t_hi,
         } => {
             store_times_varying(tp, keep, t_lo, t_hi, state.loops);
-            (last_lane_u16(high) as u32, last_lane_u16(low) as u32)
+            state.high = broadcast_last(high);
+            state.high_scalar = last_lane_u16(high) as u32;
+            state.time_base =
+                _mm512_set1_epi64((state.loops << 24) + ((state.high_scalar as i64) << 12));
+            low
         }
     };
     events.x.set_len(len + kept);
@@ -239,9 +289,8 @@ pub(super) unsafe fn decode_block(
     events.t.set_len(len + kept);
     events.on.set_len(len + kept);
 
-    state.y = last_lane_u16(y);
-    state.high = high;
-    state.low = low;
+    state.y = broadcast_last(y);
+    state.low = broadcast_last(low);
     let others = of_type(15 - word::OTHERS as u32);
     let continued = nonzero_lanes(_mm512_and_si512(class, _mm512_set1_epi16(CLASS_CONTINUED)));
     let known = m_y | m_x | m_low | m_high | others | continued;
@@ -279,7 +328,7 @@ unsafe fn times_with_high_changes(
     shifts: &[__m512i; 5],
     carry_high: __m512i,
 ) -> Option<BlockTimes> {
-    let high = last_writer(payload, m_high, state.high as u16, shifts);
+    let high = last_writer(payload, m_high, state.high, shifts);
     let high_before = _mm512_mask_permutexvar_epi16(carry_high, !1u32, shifts[0], high);
     let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
     if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
@@ -290,7 +339,7 @@ unsafe fn times_with_high_changes(
     let low = last_writer(
         _mm512_maskz_mov_epi16(m_low, payload),
         m_low | high_changed,
-        state.low as u16,
+        state.low,
         shifts,
     );
     let time24 = |h: __m256i, l: __m256i| {
@@ -304,7 +353,7 @@ unsafe fn times_with_high_changes(
         _mm512_extracti64x4_epi64::<1>(high),
         _mm512_extracti64x4_epi64::<1>(low),
     );
-    let carry_time = ((state.high << 12) | state.low) as i32;
+    let carry_time = ((state.high_scalar << 12) | last_lane_u16(state.low) as u32) as i32;
     let prev_lo = _mm512_alignr_epi32::<15>(t_lo, _mm512_set1_epi32(carry_time));
     let prev_hi = _mm512_alignr_epi32::<15>(t_hi, t_lo);
     if _mm512_cmplt_epu32_mask(t_lo, prev_lo) | _mm512_cmplt_epu32_mask(t_hi, prev_hi) != 0 {
@@ -327,9 +376,8 @@ unsafe fn store_times_constant_high(
     keep: __mmask32,
     kept: usize,
     low: __m512i,
-    state: &BlockState,
+    base: __m512i,
 ) {
-    let base = _mm512_set1_epi64((state.loops << 24) + ((state.high as i64) << 12));
     let lows = _mm512_maskz_compress_epi16(keep, low);
     let widen = |piece: __m128i| _mm512_add_epi64(_mm512_cvtepu16_epi64(piece), base);
     _mm512_storeu_si512(tp.cast(), widen(_mm512_castsi512_si128(lows)));
