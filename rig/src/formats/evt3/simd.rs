@@ -112,9 +112,9 @@ static SHIFT_INDEX: [[i16; 32]; 5] = {
 /// For each lane: the value of the nearest lane at or left of it whose bit is set in `valid`,
 /// or `carry` if there is none.
 ///
-/// Doubling steps of 1, 2 and 4 lanes always run (no data-dependent branch); the 8- and 16-lane
-/// steps run only if some lane after the first writer is still uncovered. Rows and TIME_LOW are
-/// rewritten every few words in real streams, so that branch is predictable per field.
+/// Doubling steps of 1, 2, 4 and 8 lanes always run; the 16-lane step only if some lane after
+/// the first writer is still uncovered. (With a branch after three steps, a quarter of the EVK4
+/// file's blocks took it — a mispredicted branch costs more than the fourth step.)
 #[inline(always)]
 unsafe fn last_writer(
     values: __m512i,
@@ -133,10 +133,11 @@ unsafe fn last_writer(
     step(&mut v, &mut m, 0);
     step(&mut v, &mut m, 1);
     step(&mut v, &mut m, 2);
-    // Lanes before the first writer take the carry; all others must be covered.
+    step(&mut v, &mut m, 3);
+    // Lanes before the first writer take the carry; all others must be covered. After four
+    // steps (16 lanes) they almost always are, so this branch predicts well.
     let before_first = valid.wrapping_sub(1) & !valid;
     if m | before_first != u32::MAX {
-        step(&mut v, &mut m, 3);
         step(&mut v, &mut m, 4);
     }
     _mm512_mask_blend_epi16(m, carry, v)
