@@ -143,6 +143,77 @@ unsafe fn last_writer(
     _mm512_mask_blend_epi16(m, carry, v)
 }
 
+/// For each lane, the maximum of `values` over the lanes at or left of it and of `floor`.
+/// Unsigned max scans need no mask registers (whose shifts share the saturated shuffle port).
+/// `written` marks the lanes that carry values (the others hold 0); the 16-lane step runs only
+/// when a gap of 16 or more lanes follows a written lane.
+#[inline(always)]
+unsafe fn running_max(
+    values: __m512i,
+    written: __mmask32,
+    floor: __m512i,
+    shifts: &[__m512i; 5],
+) -> __m512i {
+    let mut v = values;
+    for idx in &shifts[..4] {
+        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(*idx, v));
+    }
+    if !covered_after(written, 4) {
+        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(shifts[4], v));
+    }
+    _mm512_max_epu16(v, floor)
+}
+
+/// Whether every lane from the first set bit of `written` on lies fewer than 2^`steps` lanes
+/// after a set bit (so `steps` doubling steps of a scan reach it). Plain integer work.
+#[inline(always)]
+fn covered_after(written: u32, steps: u32) -> bool {
+    let mut m = written;
+    for k in 0..steps {
+        m |= m << (1u32 << k);
+    }
+    let before_first = written.wrapping_sub(1) & !written;
+    m | before_first == u32::MAX
+}
+
+/// The row in force after each lane: a running maximum of `lane · 2¹¹ + row` over the
+/// EVT_ADDR_Y lanes (later lanes win, the 11-bit row rides along), or the carried row before
+/// the first EVT_ADDR_Y of the block.
+#[inline(always)]
+unsafe fn last_row(
+    coord: __m512i,
+    m_y: __mmask32,
+    carry: __m512i,
+    shifts: &[__m512i; 5],
+) -> __m512i {
+    let lane = _mm512_loadu_si512(LANE_TIMES_2048.as_ptr().cast());
+    let keyed = _mm512_maskz_mov_epi16(m_y, _mm512_or_si512(lane, coord));
+    let mut v = keyed;
+    for idx in &shifts[..4] {
+        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(*idx, v));
+    }
+    if !covered_after(m_y, 4) {
+        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(shifts[4], v));
+    }
+    let before_first = m_y.wrapping_sub(1) & !m_y;
+    _mm512_mask_blend_epi16(
+        before_first,
+        _mm512_and_si512(v, _mm512_set1_epi16(0x7FF)),
+        carry,
+    )
+}
+
+/// `LANE_TIMES_2048[i] = i << 11`.
+static LANE_TIMES_2048: [u16; 32] = {
+    let mut t = [0u16; 32];
+    let mut i = 0;
+    while i < 32 {
+        t[i] = (i as u16) << 11;
+        i += 1;
+    }
+    t
+};
+
 /// Lane 31 of a u16 vector. A store and a scalar load (store-forwarded) keep the shuffle
 /// port, which the scans and compressions saturate, free.
 #[inline(always)]
@@ -196,12 +267,12 @@ pub(super) unsafe fn decode_block(
     // One bit per type: `class` lane = 1 << type; a single type's mask is its bit shifted into
     // the sign position.
     let class = _mm512_sllv_epi16(_mm512_set1_epi16(1), _mm512_srli_epi16::<12>(w));
-    let of_type = |shift_to_sign: u32| -> __mmask32 {
-        sign_lanes(_mm512_sllv_epi16(
-            class,
-            _mm512_set1_epi16(shift_to_sign as i16),
-        ))
-    };
+    // The type's bit moved into the sign position with an immediate shift.
+    macro_rules! of_type {
+        ($t:expr) => {
+            sign_lanes(_mm512_slli_epi16::<{ 15 - $t as u32 }>(class))
+        };
+    }
     // Vectors (types 3, 4, 5) and triggers (0xA) go to the general decoder.
     if nonzero_lanes(_mm512_and_si512(
         class,
@@ -210,10 +281,10 @@ pub(super) unsafe fn decode_block(
     {
         return false;
     }
-    let m_y = of_type(15 - word::ADDR_Y as u32);
-    let m_x = of_type(15 - word::ADDR_X as u32);
-    let m_low = of_type(15 - word::TIME_LOW as u32);
-    let m_high = of_type(15 - word::TIME_HIGH as u32);
+    let m_y = of_type!(word::ADDR_Y);
+    let m_x = of_type!(word::ADDR_X);
+    let m_low = of_type!(word::TIME_LOW);
+    let m_high = of_type!(word::TIME_HIGH);
     let payload = _mm512_and_si512(w, _mm512_set1_epi16(0xFFF));
     let coord = _mm512_and_si512(w, _mm512_set1_epi16(0x7FF));
     let shifts = SHIFT_INDEX.map(|idx| _mm512_loadu_si512(idx.as_ptr().cast()));
@@ -223,14 +294,17 @@ pub(super) unsafe fn decode_block(
     let carry_high = state.high;
     let high_moves = m_high & nonzero_lanes(_mm512_xor_si512(payload, carry_high));
     let times = if high_moves == 0 {
-        let low = last_writer(
+        // While TIME_LOW never steps back, the TIME_LOW in force is the running maximum of the
+        // TIME_LOW words and the carried value; a TIME_LOW below the maximum before it is a
+        // step back, which the general decoder handles.
+        let low = running_max(
             _mm512_maskz_mov_epi16(m_low, payload),
             m_low,
             state.low,
             &shifts,
         );
         let low_before = _mm512_mask_permutexvar_epi16(state.low, !1u32, shifts[0], low);
-        if less_lanes(low, low_before) != 0 {
+        if m_low & less_lanes(payload, low_before) != 0 {
             return false; // time steps back: the general decoder applies the time policy
         }
         BlockTimes::ConstantHigh { low }
@@ -242,7 +316,7 @@ pub(super) unsafe fn decode_block(
     };
 
     // Rows, bounds, and the events to keep.
-    let y = last_writer(coord, m_y, state.y, &shifts);
+    let y = last_row(coord, m_y, state.y, &shifts);
     let x_in = less_lanes(coord, _mm512_set1_epi16(state.width as i16));
     let y_in = less_lanes(y, _mm512_set1_epi16(state.height as i16));
     let keep = m_x & x_in & y_in;
@@ -255,11 +329,12 @@ pub(super) unsafe fn decode_block(
         events.x.as_mut_ptr().add(len).cast(),
         _mm512_and_si512(kept_words, _mm512_set1_epi16(0x7FF)),
     );
-    let on16 = _mm512_and_si512(_mm512_srli_epi16::<11>(kept_words), _mm512_set1_epi16(1));
-    // Bytes 0/1 are valid `bool`s.
+    // Polarity (bit 11) as a mask, then bytes 0/1 (valid `bool`s) by a masked move: no
+    // narrowing shuffle.
+    let on = sign_lanes(_mm512_slli_epi16::<4>(kept_words));
     _mm256_storeu_si256(
         events.on.as_mut_ptr().add(len).cast(),
-        _mm512_cvtepi16_epi8(on16),
+        _mm256_maskz_mov_epi8(on, _mm256_set1_epi8(1)),
     );
     _mm512_storeu_si512(
         events.y.as_mut_ptr().add(len).cast(),
@@ -292,7 +367,7 @@ pub(super) unsafe fn decode_block(
 
     state.y = broadcast_last(y);
     state.low = broadcast_last(low);
-    let others = of_type(15 - word::OTHERS as u32);
+    let others = of_type!(word::OTHERS);
     let continued = nonzero_lanes(_mm512_and_si512(class, _mm512_set1_epi16(CLASS_CONTINUED)));
     let known = m_y | m_x | m_low | m_high | others | continued;
     stats.cd_events += kept as u64;
