@@ -296,7 +296,10 @@ pub(super) unsafe fn decode_block(
     let times = if high_moves == 0 {
         // While TIME_LOW never steps back, the TIME_LOW in force is the running maximum of the
         // TIME_LOW words and the carried value; a TIME_LOW below the maximum before it is a
-        // step back, which the general decoder handles.
+        // step back, which the general decoder handles. (Compared with the previous lane's
+        // maximum, whose scan window always holds the nearest earlier TIME_LOW; the word's own
+        // window may not, so a step back from 16 lanes earlier would be missed — found by
+        // `tests/fuzz_decoders.rs`.)
         let low = running_max(
             _mm512_maskz_mov_epi16(m_low, payload),
             m_low,
