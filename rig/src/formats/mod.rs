@@ -12,6 +12,7 @@ pub mod evt21;
 pub mod evt3;
 pub mod file;
 pub mod raw_header;
+mod read_state;
 mod vector;
 
 pub use common::{DecodeStats, EncodeError, EventFormat, StreamDecoder, TimePolicy, UnknownFormat};

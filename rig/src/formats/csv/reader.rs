@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use super::CsvKind;
 use crate::events::{EventBuffer, TriggerEvent};
+use crate::formats::read_state::ReadState;
 use crate::formats::FormatError;
 
 const READ_BUFFER_BYTES: usize = 1 << 16;
@@ -43,16 +44,7 @@ pub struct CsvReader {
     previous_t: Option<i64>,
     time_regressions: u64,
     records: u64,
-    state: State,
-}
-
-#[derive(Debug)]
-enum State {
-    Reading,
-    AtEnd,
-    /// An error met after some good records of the same call were returned.
-    Pending(FormatError),
-    Failed,
+    state: ReadState,
 }
 
 impl CsvReader {
@@ -80,7 +72,7 @@ impl CsvReader {
             previous_t: None,
             time_regressions: 0,
             records: 0,
-            state: State::Reading,
+            state: ReadState::Reading,
         };
         reader.read_header()?;
         Ok(reader)
@@ -117,46 +109,34 @@ impl CsvReader {
         events: &mut EventBuffer,
         triggers: &mut Vec<TriggerEvent>,
     ) -> Result<usize, FormatError> {
-        match std::mem::replace(&mut self.state, State::Failed) {
-            State::Reading => {}
-            State::AtEnd => {
-                self.state = State::AtEnd;
-                return Ok(0);
-            }
-            State::Pending(error) => return Err(error),
-            State::Failed => return Err(self.stopped_error()),
+        let read_on = self
+            .state
+            .begin()
+            .map_err(|held| held.unwrap_or_else(|| self.stopped_error()))?;
+        if !read_on {
+            return Ok(0);
         }
         let mut count = 0;
         while count < max_records {
             match self.next_record_line() {
                 Ok(true) => {}
                 Ok(false) => {
-                    self.state = State::AtEnd;
+                    self.state = ReadState::AtEnd;
                     return Ok(count);
                 }
-                Err(error) => return self.stop(count, error),
+                Err(error) => return self.state.stop(count, error),
             }
             let parsed = match self.kind {
                 CsvKind::Events => self.parse_event(events),
                 CsvKind::Triggers => self.parse_trigger(triggers),
             };
             if let Err(error) = parsed {
-                return self.stop(count, error);
+                return self.state.stop(count, error);
             }
             count += 1;
         }
-        self.state = State::Reading;
+        self.state = ReadState::Reading;
         Ok(count)
-    }
-
-    /// Stops reading at `error`: returned now if this call delivered nothing, else by the next call.
-    fn stop(&mut self, delivered: usize, error: FormatError) -> Result<usize, FormatError> {
-        if delivered == 0 {
-            self.state = State::Failed;
-            return Err(error);
-        }
-        self.state = State::Pending(error);
-        Ok(delivered)
     }
 
     fn stopped_error(&self) -> FormatError {

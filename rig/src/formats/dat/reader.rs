@@ -6,6 +6,7 @@ use super::{
     DatClock, DatKind, TimeStep, MAX_COORDINATE, RECORD_SIZE, TIME_BASE_KEY, TIME_PERIOD_US,
 };
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
+use crate::formats::read_state::ReadState;
 use crate::formats::{DecodeStats, FormatError};
 
 /// Capacity of the file buffer: large reads keep the syscall count low on big recordings.
@@ -38,16 +39,7 @@ pub struct DatReader {
     decoder: RecordDecoder,
     /// Raw record bytes of the current batch (kept to reuse the allocation).
     scratch: Vec<u8>,
-    state: State,
-}
-
-#[derive(Debug)]
-enum State {
-    Reading,
-    AtEnd,
-    /// An error met after some good records of the same call were returned.
-    Pending(FormatError),
-    Failed,
+    state: ReadState,
 }
 
 /// What the header told.
@@ -81,7 +73,7 @@ impl DatReader {
             header,
             decoder,
             scratch: Vec::new(),
-            state: State::Reading,
+            state: ReadState::Reading,
         })
     }
 
@@ -133,14 +125,12 @@ impl DatReader {
         events: &mut EventBuffer,
         triggers: &mut Vec<TriggerEvent>,
     ) -> Result<usize, FormatError> {
-        match std::mem::replace(&mut self.state, State::Failed) {
-            State::Reading => {}
-            State::AtEnd => {
-                self.state = State::AtEnd;
-                return Ok(0);
-            }
-            State::Pending(error) => return Err(error),
-            State::Failed => return Err(self.stopped_error()),
+        let read_on = self
+            .state
+            .begin()
+            .map_err(|held| held.unwrap_or_else(|| self.stopped_error()))?;
+        if !read_on {
+            return Ok(0);
         }
         let mut total = 0;
         while total < max_records {
@@ -151,7 +141,11 @@ impl DatReader {
             }
             let filled = match fill(&mut self.input, &mut self.scratch[..len]) {
                 Ok(filled) => filled,
-                Err(e) => return self.stop(total, FormatError::io(&self.decoder.path, e)),
+                Err(e) => {
+                    return self
+                        .state
+                        .stop(total, FormatError::io(&self.decoder.path, e))
+                }
             };
             let whole = filled - filled % RECORD_SIZE;
             let decoded = self
@@ -159,20 +153,20 @@ impl DatReader {
                 .decode(&self.scratch[..whole], events, triggers);
             total += decoded.records;
             if let Some(error) = decoded.error {
-                return self.stop(total, error);
+                return self.state.stop(total, error);
             }
             if filled < len {
                 return self.finish_file(total, filled - whole);
             }
         }
-        self.state = State::Reading;
+        self.state = ReadState::Reading;
         Ok(total)
     }
 
     /// Handles the end of the file: clean, or `trailing` bytes of a truncated record.
     fn finish_file(&mut self, total: usize, trailing: usize) -> Result<usize, FormatError> {
         if trailing == 0 {
-            self.state = State::AtEnd;
+            self.state = ReadState::AtEnd;
             return Ok(total);
         }
         self.decoder.stats.trailing_bytes = trailing as u64;
@@ -186,17 +180,7 @@ impl DatReader {
                 self.decoder.stats.words
             ),
         );
-        self.stop(total, error)
-    }
-
-    /// Stops reading at `error`: returned now if this call delivered nothing, else by the next call.
-    fn stop(&mut self, delivered: usize, error: FormatError) -> Result<usize, FormatError> {
-        if delivered == 0 {
-            self.state = State::Failed;
-            return Err(error);
-        }
-        self.state = State::Pending(error);
-        Ok(delivered)
+        self.state.stop(total, error)
     }
 
     fn stopped_error(&self) -> FormatError {
