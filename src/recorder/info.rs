@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use evshutter_rig::sequence::SequenceReader;
 use serde::Serialize;
 
-use super::report::LossReport;
+use super::report::{write_channels_and_time, LossReport};
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FramesInfo {
@@ -212,16 +212,12 @@ impl SequenceInfo {
             opt(self.on_events),
             self.triggers
         );
-        for (ch, (r, f)) in &self.triggers_by_channel {
-            let _ = writeln!(s, "  channel {ch:<3} {r} rising, {f} falling");
-        }
-        if let (Some(a), Some(b)) = (self.t_first_us, self.t_last_us) {
-            let _ = writeln!(
-                s,
-                "time        {a} … {b} µs ({:.3} s)",
-                (b - a) as f64 * 1e-6
-            );
-        }
+        write_channels_and_time(
+            &mut s,
+            &self.triggers_by_channel,
+            self.t_first_us,
+            self.t_last_us,
+        );
         let _ = writeln!(
             s,
             "events.raw  {} bytes, {} index entries",

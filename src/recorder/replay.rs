@@ -16,7 +16,7 @@ use serde::Serialize;
 use super::counters::{Counters, QueueStats};
 use super::exposures::{sync_exposures, TriggerSyncReport};
 use super::progress::Progress;
-use super::report::write_sync;
+use super::report::{write_channels_and_time, write_sync};
 
 const WAIT: Duration = Duration::from_millis(100);
 
@@ -214,12 +214,12 @@ impl ReplayReport {
             "events      {} CD ({} on, {} off), {} trigger edges",
             self.events, self.on, self.off, self.triggers
         );
-        for (ch, (r, f)) in &self.triggers_by_channel {
-            let _ = writeln!(s, "  channel {ch:<3} {r} rising, {f} falling");
-        }
-        if let (Some(a), Some(b)) = (self.t_first_us, self.t_last_us) {
-            let _ = writeln!(s, "time        {a} … {b} µs");
-        }
+        write_channels_and_time(
+            &mut s,
+            &self.triggers_by_channel,
+            self.t_first_us,
+            self.t_last_us,
+        );
         let _ = writeln!(s, "sum t       {} µs (CD + triggers)", self.sum_t_us);
         for (k, v) in &self.digests {
             let _ = writeln!(s, "digest {k:<4} {v}");

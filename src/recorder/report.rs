@@ -170,16 +170,7 @@ impl RecordReport {
             w.triggers,
             w.frames
         );
-        for (ch, (r, f)) in &w.triggers_by_channel {
-            let _ = writeln!(s, "  channel {ch:<3} {r} rising, {f} falling");
-        }
-        if let (Some(a), Some(b)) = (w.t_first_us, w.t_last_us) {
-            let _ = writeln!(
-                s,
-                "time        {a} … {b} µs ({:.3} s)",
-                (b - a) as f64 * 1e-6
-            );
-        }
+        write_channels_and_time(&mut s, &w.triggers_by_channel, w.t_first_us, w.t_last_us);
         let _ = writeln!(
             s,
             "events.raw  {} bytes, {} index entries; {:.1} MB/s over {:.2} s",
@@ -235,6 +226,25 @@ impl RecordReport {
         }
         write_sync(&mut s, &self.sync);
         s
+    }
+}
+
+/// The per-channel trigger lines and the time range, as `record`, `replay` and `info` print them.
+pub(crate) fn write_channels_and_time(
+    s: &mut String,
+    channels: &BTreeMap<u8, (u64, u64)>,
+    t_first_us: Option<i64>,
+    t_last_us: Option<i64>,
+) {
+    for (ch, (r, f)) in channels {
+        let _ = writeln!(s, "  channel {ch:<3} {r} rising, {f} falling");
+    }
+    if let (Some(a), Some(b)) = (t_first_us, t_last_us) {
+        let _ = writeln!(
+            s,
+            "time        {a} … {b} µs ({:.3} s)",
+            (b - a) as f64 * 1e-6
+        );
     }
 }
 
