@@ -15,12 +15,12 @@ pub type Result<T, E = CalibError> = std::result::Result<T, E>;
 #[non_exhaustive]
 pub enum CalibError {
     /// An image file could not be opened or decoded.
-    #[error("image {path}: cannot be read: {source}")]
+    #[error("image {path}: cannot be read: {error}")]
     ImageRead {
         /// The file that failed.
         path: PathBuf,
-        /// What the decoder said.
-        source: image::ImageError,
+        /// What the decoder said (part of the message, so not also a `source()`).
+        error: image::ImageError,
     },
 
     /// A raw pixel buffer does not hold `width × height` values, or a side is zero.
@@ -244,12 +244,12 @@ pub enum CalibError {
     },
 
     /// An error that belongs to one calibration view.
-    #[error("view {view}: {source}")]
+    #[error("view {view}: {error}")]
     InView {
         /// Index of the view in the caller's list.
         view: usize,
-        /// The underlying error.
-        source: Box<CalibError>,
+        /// The underlying error (part of the message, so not also a `source()`).
+        error: Box<CalibError>,
     },
 }
 
@@ -258,7 +258,7 @@ impl CalibError {
     pub fn in_view(self, view: usize) -> Self {
         CalibError::InView {
             view,
-            source: Box::new(self),
+            error: Box::new(self),
         }
     }
 }

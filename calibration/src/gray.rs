@@ -86,9 +86,9 @@ impl GrayImage {
 
     /// Loads a PNG or JPEG file and converts it to 8-bit grey (luma).
     pub fn load(path: &Path) -> Result<Self> {
-        let decoded = image::open(path).map_err(|source| CalibError::ImageRead {
+        let decoded = image::open(path).map_err(|error| CalibError::ImageRead {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         let luma = decoded.to_luma8();
         let (w, h) = (luma.width() as usize, luma.height() as usize);

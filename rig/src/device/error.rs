@@ -49,16 +49,18 @@ pub enum DeviceError {
     #[error("{device}: {what} is not supported")]
     Unsupported { device: String, what: String },
     /// The operating system refused an operation on the device.
-    #[error("{device}: {source}")]
+    #[error("{device}: {error}")]
     Io {
         device: String,
-        source: std::io::Error,
+        /// Part of the message, deliberately not a `source()` (a printed chain would repeat it).
+        error: std::io::Error,
     },
     /// The data a replayed device reads is broken (the error names file, offset, field, value).
-    #[error("{device}: {source}")]
+    #[error("{device}: {error}")]
     Data {
         device: String,
-        source: Box<FormatError>,
+        /// Part of the message, deliberately not a `source()`.
+        error: Box<FormatError>,
     },
 }
 
@@ -95,7 +97,7 @@ impl DeviceError {
     pub fn data(device: &str, source: FormatError) -> Self {
         Self::Data {
             device: device.to_string(),
-            source: Box::new(source),
+            error: Box::new(source),
         }
     }
 

@@ -1,15 +1,18 @@
 //! The error of every file-level reader and writer: it always names the file, and where the
 //! problem is in the bytes, the offset, the field and the value.
+//!
+//! Each message is complete in itself (the underlying I/O or encoding error is part of it), so
+//! the wrapped errors are fields, not `source()`s: a printed error chain would repeat them.
 use std::path::{Path, PathBuf};
 
 use super::common::EncodeError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A field holds a value that cannot be right (bad header, bad record, bad number).
     #[error("{}: byte {offset}: {field} = {value:?}: {reason}", path.display())]
@@ -23,15 +26,15 @@ pub enum FormatError {
     /// The file as a whole cannot be used as asked (unknown format, missing geometry, …).
     #[error("{}: {message}", path.display())]
     Unusable { path: PathBuf, message: String },
-    #[error("{}: {source}", path.display())]
-    Encode { path: PathBuf, source: EncodeError },
+    #[error("{}: {error}", path.display())]
+    Encode { path: PathBuf, error: EncodeError },
 }
 
 impl FormatError {
-    pub fn io(path: &Path, source: std::io::Error) -> Self {
+    pub fn io(path: &Path, error: std::io::Error) -> Self {
         Self::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 
@@ -58,10 +61,10 @@ impl FormatError {
         }
     }
 
-    pub fn encode(path: &Path, source: EncodeError) -> Self {
+    pub fn encode(path: &Path, error: EncodeError) -> Self {
         Self::Encode {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 }
