@@ -9,12 +9,16 @@
 //! - [`convert`]: lossless conversion between event formats, verified by digests.
 //! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
+//! - [`image`]: float images in linear light, transfer functions, image files.
+//! - [`timing`]: rolling-shutter row timing on the event clock.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod convert;
+pub mod image;
 pub mod inspect;
 pub mod recorder;
 pub mod synthetic;
+pub mod timing;
 
 pub use evshutter_calibration as calibration;
 pub use evshutter_mock as mock;

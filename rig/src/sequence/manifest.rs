@@ -46,6 +46,10 @@ pub struct Manifest {
     /// `calibration/` and other keys hold values inline.
     #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
     pub calibration: toml::Table,
+    /// Set by the simulator (`evshutter simulate`): the scene, the camera and event-sensor
+    /// settings and the seed, free-form; `docs/format.md` §10 lists the keys it writes.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub simulation: toml::Table,
 }
 
 /// The completion marker and the totals the writer counted.
@@ -183,6 +187,17 @@ pub struct FrameSensor {
     pub exposure_us: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frame_rate_hz: Option<f64>,
+    /// `"global"` (default when absent) or `"rolling"`: a rolling-shutter camera exposes row
+    /// `y` at `start + y·readout_us/(H−1)`, and its `frames.csv` exposure window is row 0's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shutter: Option<String>,
+    /// Rolling shutter: time between the mid-exposures of the first and the last row, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readout_us: Option<i64>,
+    /// How stored values relate to irradiance: `"linear"` or `"srgb"`. Event-based photometric
+    /// corrections need it (events see log of linear light); absent means unknown.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transfer: Option<String>,
 }
 
 impl FrameSensor {
@@ -197,6 +212,9 @@ impl FrameSensor {
             clock: gs_clock(),
             exposure_us: None,
             frame_rate_hz: None,
+            shutter: None,
+            readout_us: None,
+            transfer: None,
         }
     }
 }
@@ -295,6 +313,7 @@ impl Manifest {
                 ..Provenance::default()
             },
             calibration: toml::Table::new(),
+            simulation: toml::Table::new(),
         }
     }
 
@@ -370,6 +389,31 @@ impl Manifest {
                 if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
                     return bad(field, &v, "must be a positive number");
                 }
+            }
+            if let Some(s) = f
+                .shutter
+                .as_ref()
+                .filter(|s| *s != "global" && *s != "rolling")
+            {
+                return bad(
+                    "frame_sensor.shutter",
+                    s,
+                    "expected \"global\" or \"rolling\"",
+                );
+            }
+            if let Some(r) = f.readout_us.filter(|&r| r < 0) {
+                return bad("frame_sensor.readout_us", &r, "must be ≥ 0");
+            }
+            if let Some(t) = f
+                .transfer
+                .as_ref()
+                .filter(|t| *t != "linear" && *t != "srgb")
+            {
+                return bad(
+                    "frame_sensor.transfer",
+                    t,
+                    "expected \"linear\" or \"srgb\"",
+                );
             }
         }
         if let Some(c) = self.rig.strobe_channel.filter(|&c| c > 15) {
