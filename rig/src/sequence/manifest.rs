@@ -47,7 +47,7 @@ pub struct Manifest {
     #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
     pub calibration: toml::Table,
     /// Set by the simulator (`evshutter simulate`): the scene, the camera and event-sensor
-    /// settings and the seed, free-form; `docs/format.md` §10 lists the keys it writes.
+    /// settings and the seed, free-form; `docs/format.md` §9 lists the keys it writes.
     #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
     pub simulation: toml::Table,
 }
