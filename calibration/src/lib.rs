@@ -22,7 +22,9 @@
 //!   `calibrateCamera` value: the RMS of the Euclidean corner residuals over all views.
 //! - [`lm`]: the small dense Levenberg–Marquardt solver both fits use.
 //!
-//! Not here yet: the time offset and drift between the two clocks.
+//! - [`time_offset`]: offset and drift between the frame camera's clock and the event clock from
+//!   scene activity, for rigs without a strobe wired to trigger-in (wired rigs use the trigger
+//!   edges: `evshutter_rig::sync`).
 //!
 //! Every fallible function returns [`CalibError`], which names the image, view, point or value
 //! at fault. Fits check their inputs (count, finiteness, degeneracy) and their results
@@ -41,6 +43,7 @@ pub mod lm;
 pub mod ransac;
 pub mod residual;
 pub mod subpixel;
+pub mod time_offset;
 pub mod zhang;
 
 pub use board_pair::board_pair_homography;
@@ -60,4 +63,5 @@ pub use intrinsics::{calibrate_camera, CalibrationOptions, CameraCalibration, Pl
 pub use ransac::{ransac_homography, RansacOptions, RansacResult};
 pub use residual::ResidualReport;
 pub use subpixel::{SubpixelMethod, SubpixelOptions};
+pub use time_offset::{estimate_activity_offset, ActivityOffset, ActivityOptions, FrameChange};
 pub use zhang::InitMethod;
