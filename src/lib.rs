@@ -5,6 +5,7 @@
 //! [`evshutter_rig`], calibration in [`evshutter_calibration`], mock devices in
 //! [`evshutter_mock`].
 //!
+//! - [`calibrate`]: event sensor ↔ frame camera calibration of a recorded sequence.
 //! - [`inspect`]: what an event file holds (counts, time range, triggers, digests).
 //! - [`convert`]: lossless conversion between event formats, verified by digests.
 //! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
@@ -13,6 +14,7 @@
 //! - [`timing`]: rolling-shutter row timing on the event clock.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
+pub mod calibrate;
 pub mod convert;
 pub mod image;
 pub mod inspect;

@@ -18,6 +18,7 @@ macro_rules! outln {
 }
 mod bench;
 mod bench_record;
+mod calibrate;
 mod convert;
 mod demo;
 mod info;
@@ -62,6 +63,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// Calibrate a sequence: event→frame homography from a chessboard, clock offset and drift.
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -130,6 +133,7 @@ pub fn run() -> ExitCode {
         Command::Replay(args) => replay::run(args),
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

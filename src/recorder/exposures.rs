@@ -119,15 +119,7 @@ pub fn sync_exposures(
                 )
             }
             Some(ch) => {
-                let mut config = SyncConfig {
-                    edges: EdgeConfig {
-                        active_low: manifest.rig.strobe_active_low,
-                        start_delay_us: manifest.rig.strobe_start_delay_us,
-                        end_delay_us: manifest.rig.strobe_end_delay_us,
-                        ..EdgeConfig::default()
-                    },
-                    ..SyncConfig::default()
-                };
+                let mut config = strobe_sync_config(manifest);
                 config.matching.offset_hint_us = offset_hint(frames, event_minus_host_us);
                 let stamps: Vec<_> = frames.iter().map(|f| f.stamp()).collect();
                 match sync_frames(triggers, ch, &stamps, &config) {
@@ -239,4 +231,17 @@ fn sync_losses(sync: &FrameSync, channel: u8, frames_lost_by_device: u64) -> Vec
         ));
     }
     out
+}
+
+/// Trigger-sync settings for the strobe wiring a manifest's `[rig]` describes.
+pub fn strobe_sync_config(manifest: &Manifest) -> SyncConfig {
+    SyncConfig {
+        edges: EdgeConfig {
+            active_low: manifest.rig.strobe_active_low,
+            start_delay_us: manifest.rig.strobe_start_delay_us,
+            end_delay_us: manifest.rig.strobe_end_delay_us,
+            ..EdgeConfig::default()
+        },
+        ..SyncConfig::default()
+    }
 }

@@ -30,7 +30,9 @@ mod writers;
 
 pub use counters::{CounterSnapshot, QueueSnapshot};
 pub use devices::{manifest_for, open_stream, pacing_for_speed, DeviceSpec, Devices};
-pub use exposures::{ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport};
+pub use exposures::{
+    strobe_sync_config, ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport,
+};
 pub use info::{sequence_info, SequenceInfo};
 pub use pipeline::{record, RecordConfig, Recording};
 pub use readers::DeviceEnd;

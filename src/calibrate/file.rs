@@ -1,0 +1,271 @@
+//! `calibration/calibration.toml`: what `evshutter calibrate` found, stored in the sequence.
+//!
+//! ```toml
+//! format = "evshutter-calibration"
+//! version = 1
+//! created = "2026-12-15 01:02:03"
+//!
+//! [event_to_frame]              # maps event pixel (x, y) to frame pixel: p_f ~ H · (x, y, 1)
+//! homography = [h00, h01, h02, h10, h11, h12, h20, h21, h22]   # row-major, h22 = 1
+//! event_width = 640
+//! event_height = 480
+//! frame_width = 970
+//! frame_height = 625
+//! views = 12                     # frames whose board was found in both sensors
+//! points = 648                   # corner pairs used
+//! rms_px = 0.08                  # transfer residuals in the frame, inliers
+//! max_px = 0.31
+//!
+//! [time]                         # event time ≈ frame-clock time + offset + drift·(t − reference)
+//! method = "triggers"            # "triggers" (strobe edges on the event clock) or "activity"
+//! offset_us = 1234.5             # at reference_us (frame clock, µs)
+//! reference_us = 5000000
+//! drift_ppm = 3.2
+//! residual_rms_us = 0.4
+//! samples = 250
+//! ```
+//!
+//! Both tables are optional. Readers check every value and name the key that is wrong.
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+
+/// Where the file lives inside a sequence folder.
+pub const CALIBRATION_FILE: &str = "calibration/calibration.toml";
+
+const FORMAT: &str = "evshutter-calibration";
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationFile {
+    pub format: String,
+    pub version: u32,
+    #[serde(default)]
+    pub created: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub event_to_frame: Option<EventToFrameCalibration>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<TimeCalibration>,
+}
+
+/// The homography between the sensors and how well it fits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EventToFrameCalibration {
+    /// Row-major 3×3, event pixel → frame pixel.
+    pub homography: Vec<f64>,
+    pub event_width: u32,
+    pub event_height: u32,
+    pub frame_width: u32,
+    pub frame_height: u32,
+    pub views: usize,
+    pub points: usize,
+    pub rms_px: f64,
+    pub max_px: f64,
+}
+
+/// The clock relation between the frame camera and the event camera.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TimeCalibration {
+    pub method: String,
+    pub offset_us: f64,
+    pub reference_us: i64,
+    pub drift_ppm: f64,
+    #[serde(default)]
+    pub residual_rms_us: f64,
+    #[serde(default)]
+    pub samples: usize,
+}
+
+impl EventToFrameCalibration {
+    /// The homography as a 3×3 array.
+    pub fn matrix(&self) -> [[f64; 3]; 3] {
+        let h = &self.homography;
+        [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], h[8]]]
+    }
+
+    /// Maps an event pixel into frame coordinates (sub-pixel).
+    pub fn map(&self, x: f64, y: f64) -> (f64, f64) {
+        let h = &self.homography;
+        let w = h[6] * x + h[7] * y + h[8];
+        (
+            (h[0] * x + h[1] * y + h[2]) / w,
+            (h[3] * x + h[4] * y + h[5]) / w,
+        )
+    }
+}
+
+impl CalibrationFile {
+    pub fn new(
+        event_to_frame: Option<EventToFrameCalibration>,
+        time: Option<TimeCalibration>,
+    ) -> Self {
+        Self {
+            format: FORMAT.into(),
+            version: 1,
+            created: evshutter_rig::formats::date::utc_now_string(),
+            event_to_frame,
+            time,
+        }
+    }
+
+    /// Reads and checks a file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let file: CalibrationFile = toml::from_str(&text)
+            .with_context(|| format!("{}: not a calibration file", path.display()))?;
+        file.validate()
+            .with_context(|| format!("{}", path.display()))?;
+        Ok(file)
+    }
+
+    /// Writes the file (temporary file, then rename, so a crash never leaves half a file).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        self.validate()?;
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let text = toml::to_string(self).context("encoding the calibration")?;
+        let tmp = path.with_extension("toml.tmp");
+        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+        Ok(())
+    }
+
+    /// The checks `load` applies; each error names the key and value.
+    pub fn validate(&self) -> Result<()> {
+        if self.format != FORMAT {
+            bail!("format = {:?}: expected {FORMAT:?}", self.format);
+        }
+        if self.version != 1 {
+            bail!("version = {}: this reader knows version 1", self.version);
+        }
+        if let Some(e) = &self.event_to_frame {
+            if e.homography.len() != 9 {
+                bail!(
+                    "event_to_frame.homography has {} numbers, expected 9 (row-major 3×3)",
+                    e.homography.len()
+                );
+            }
+            if let Some((i, v)) = e
+                .homography
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !v.is_finite())
+            {
+                bail!("event_to_frame.homography[{i}] = {v} is not finite");
+            }
+            let m = e.matrix();
+            let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+            let scale: f64 = e.homography.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if det.abs() <= 1e-12 * scale.powi(3) {
+                bail!("event_to_frame.homography is singular (determinant {det:e})");
+            }
+            for (key, v) in [
+                ("event_width", e.event_width),
+                ("event_height", e.event_height),
+                ("frame_width", e.frame_width),
+                ("frame_height", e.frame_height),
+            ] {
+                if v == 0 {
+                    bail!("event_to_frame.{key} = 0: must be positive");
+                }
+            }
+            for (key, v) in [("rms_px", e.rms_px), ("max_px", e.max_px)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    bail!("event_to_frame.{key} = {v}: must be a finite number ≥ 0");
+                }
+            }
+        }
+        if let Some(t) = &self.time {
+            if t.method != "triggers" && t.method != "activity" {
+                bail!(
+                    "time.method = {:?}: expected \"triggers\" or \"activity\"",
+                    t.method
+                );
+            }
+            for (key, v) in [
+                ("offset_us", t.offset_us),
+                ("drift_ppm", t.drift_ppm),
+                ("residual_rms_us", t.residual_rms_us),
+            ] {
+                if !v.is_finite() {
+                    bail!("time.{key} = {v} is not finite");
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> CalibrationFile {
+        CalibrationFile::new(
+            Some(EventToFrameCalibration {
+                homography: vec![1.5, 0.01, 3.0, -0.02, 1.49, -7.0, 1e-5, 2e-5, 1.0],
+                event_width: 640,
+                event_height: 480,
+                frame_width: 970,
+                frame_height: 625,
+                views: 3,
+                points: 162,
+                rms_px: 0.05,
+                max_px: 0.2,
+            }),
+            Some(TimeCalibration {
+                method: "triggers".into(),
+                offset_us: 12.5,
+                reference_us: 1_000_000,
+                drift_ppm: 2.0,
+                residual_rms_us: 0.3,
+                samples: 10,
+            }),
+        )
+    }
+
+    #[test]
+    fn round_trips_and_maps() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(CALIBRATION_FILE);
+        let f = sample();
+        f.save(&path).unwrap();
+        assert_eq!(CalibrationFile::load(&path).unwrap(), f);
+        let e = f.event_to_frame.unwrap();
+        let (x, y) = e.map(10.0, 20.0);
+        let w = 1e-5 * 10.0 + 2e-5 * 20.0 + 1.0;
+        assert!((x - (15.0 + 0.2 + 3.0) / w).abs() < 1e-12);
+        assert!((y - (-0.2 + 29.8 - 7.0) / w).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_values_name_the_key() {
+        let mut f = sample();
+        f.event_to_frame.as_mut().unwrap().homography[4] = f64::NAN;
+        assert!(f
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("homography[4]"));
+        let mut f = sample();
+        f.event_to_frame.as_mut().unwrap().homography = vec![0.0; 9];
+        assert!(f.validate().unwrap_err().to_string().contains("singular"));
+        let mut f = sample();
+        f.time.as_mut().unwrap().method = "guess".into();
+        assert!(f
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("time.method"));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.toml");
+        std::fs::write(&path, "format = \"evshutter-calibration\"\nversion = 2\n").unwrap();
+        let e = format!("{:#}", CalibrationFile::load(&path).unwrap_err());
+        assert!(e.contains("c.toml") && e.contains("version = 2"), "{e}");
+    }
+}

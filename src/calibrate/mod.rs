@@ -1,0 +1,16 @@
+//! `evshutter calibrate`: the event sensor ↔ frame camera calibration of a recorded sequence.
+//!
+//! - [`event_image`]: events accumulated into an image in which a chessboard can be found (a
+//!   blinking board — e.g. shown on a monitor — fires only on its bright squares).
+//! - [`file`]: `calibration/calibration.toml`, the result stored in the sequence, and the
+//!   mapping the correction path uses.
+//! - [`pipeline`]: boards in frames and in event images → the event→frame homography; trigger
+//!   edges (or, unwired, scene activity) → the clock offset and drift.
+//! - [`overlay`]: events drawn over a frame through the homography, for a person to check.
+pub mod event_image;
+pub mod file;
+pub mod overlay;
+pub mod pipeline;
+
+pub use file::{CalibrationFile, EventToFrameCalibration, TimeCalibration, CALIBRATION_FILE};
+pub use pipeline::{calibrate_sequence, CalibrateOptions, CalibrationReport, ViewResult};
