@@ -63,8 +63,16 @@ pub fn run(a: BenchRecordArgs) -> Result<()> {
         r.source_raw_bytes / 1_000_000
     );
     outln!(
-        "                                      = {:.2} × dd; drops {}, loss records {}",
-        r.fraction_of_dd,
+        "                                      = {:.2} × dd (camera bytes stored as they came)",
+        r.fraction_of_dd
+    );
+    outln!(
+        "  the same, re-encoding every event  {:.1} MB/s = {:.2} × dd",
+        r.reencode_mb_per_s,
+        r.reencode_fraction_of_dd
+    );
+    outln!(
+        "                                      drops {}, loss records {}",
         r.drops,
         r.losses
     );

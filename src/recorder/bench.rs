@@ -43,9 +43,13 @@ pub struct BenchRecordReport {
     pub dd_mb_per_s: f64,
     pub source_raw_bytes: u64,
     pub source_events: u64,
+    /// The camera's bytes stored as they came (the default).
     pub record_mb_per_s: f64,
     pub record_mev_per_s: f64,
     pub fraction_of_dd: f64,
+    /// The same replay with every event re-encoded (`store_camera_bytes = false`).
+    pub reencode_mb_per_s: f64,
+    pub reencode_fraction_of_dd: f64,
     pub drops: u64,
     pub losses: usize,
     pub long_events: u64,
@@ -138,6 +142,16 @@ pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport> {
     );
     let rec = record(rig.events, rig.frames, &m, &out, &RecordConfig::default())?;
     let r = &rec.report;
+    tracing::info!("recording it again, re-encoding every event");
+    let out2 = o.dir.join("bench-recording-reencoded");
+    let _ = std::fs::remove_dir_all(&out2);
+    let rig2 = MockRig::from_sequence(&src, &options)?;
+    let reencode = RecordConfig {
+        store_camera_bytes: false,
+        ..RecordConfig::default()
+    };
+    let rec2 = record(rig2.events, rig2.frames, &m, &out2, &reencode)?;
+    let r2 = &rec2.report;
 
     let long = o.dir.join("bench-long");
     tracing::info!("writing {} s at {} ev/s", o.long_s, o.long_rate);
@@ -161,7 +175,7 @@ pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport> {
     times.sort_by(f64::total_cmp);
     counts.sort_by(f64::total_cmp);
     if !o.keep {
-        for d in [&src, &out, &long] {
+        for d in [&src, &out, &out2, &long] {
             let _ = std::fs::remove_dir_all(d);
         }
     }
@@ -172,7 +186,12 @@ pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport> {
         record_mb_per_s: r.raw_mb_per_s,
         record_mev_per_s: r.written.events as f64 / r.elapsed_s / 1e6,
         fraction_of_dd: r.raw_mb_per_s / dd,
-        drops: r.event_device.packets_lost + r.counters.frames_lost,
+        reencode_mb_per_s: r2.raw_mb_per_s,
+        reencode_fraction_of_dd: r2.raw_mb_per_s / dd,
+        drops: r.event_device.packets_lost
+            + r.counters.frames_lost
+            + r2.event_device.packets_lost
+            + r2.counters.frames_lost,
         losses: r.losses.len(),
         long_events,
         long_raw_bytes,

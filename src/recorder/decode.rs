@@ -12,7 +12,7 @@ use evshutter_rig::formats::{DecodeStats, EventFormat, StreamDecoder, TimePolicy
 
 use super::counters::Counters;
 use super::losses::{loss, DECODE, OVERFLOW};
-use super::messages::{EventMsg, PacketMsg};
+use super::messages::{EventMsg, LiveBytes, PacketMsg};
 use super::pipeline::Context;
 use super::queue::{Rx, Tx};
 
@@ -32,9 +32,12 @@ pub fn decoder_for(info: &EventCameraInfo) -> Result<Box<dyn StreamDecoder>> {
     })
 }
 
-/// Decodes until the reader is gone or the duration is reached.
+/// Decodes until the reader is gone or the duration is reached. With `keep_bytes`, every
+/// batch also carries the packet's bytes (whole words), so the writer can store them as they
+/// came instead of re-encoding (EVT 3.0 cameras).
 pub fn decode(
     mut decoder: Box<dyn StreamDecoder>,
+    keep_bytes: bool,
     rx: Rx<PacketMsg>,
     tx: Tx<EventMsg>,
     ctx: &Context,
@@ -42,6 +45,14 @@ pub fn decode(
     let c = &ctx.counters;
     let mut end_t: Option<i64> = None;
     let mut last_t: Option<i64> = None;
+    // A byte of a word split across packets, held for the packet that completes it.
+    let mut held: Option<u8> = None;
+    let mut continuous = true;
+    // Bytes of the camera's stream so far, delivered or reported lost: words start at even
+    // offsets, so after losing an odd number of bytes the next packet starts inside a word and
+    // its first byte is skipped (otherwise every later word would be misread).
+    let mut stream_offset: u64 = 0;
+    let mut realign = false;
     while let Some(msg) = rx.recv() {
         let out = match msg {
             PacketMsg::Lost {
@@ -50,6 +61,16 @@ pub fn decode(
                 host_ns,
             } => {
                 decoder.reset_state();
+                held = None;
+                continuous = false;
+                match bytes {
+                    Some(b) => {
+                        stream_offset += b;
+                        realign = true;
+                    }
+                    // Unknown: assume whole words were lost (USB transfers carry whole words).
+                    None => stream_offset += stream_offset % 2,
+                }
                 let mut l = loss(
                     "events",
                     OVERFLOW,
@@ -64,7 +85,27 @@ pub fn decode(
             PacketMsg::Packet(p) => {
                 let mut events = EventBuffer::with_capacity(p.bytes().len() / 2);
                 let mut triggers = Vec::new();
-                decoder.decode(p.bytes(), &mut events, &mut triggers);
+                let before = decoder.resync_point();
+                let mut packet = p.bytes();
+                stream_offset += packet.len() as u64;
+                if std::mem::take(&mut realign) && (stream_offset - packet.len() as u64) % 2 == 1 {
+                    packet = &packet[packet.len().min(1)..];
+                }
+                decoder.decode(packet, &mut events, &mut triggers);
+                let mut raw = keep_bytes.then(|| {
+                    let mut bytes = Vec::with_capacity(packet.len() + 1);
+                    bytes.extend(held.take());
+                    bytes.extend_from_slice(packet);
+                    if bytes.len() % 2 == 1 {
+                        held = bytes.pop();
+                    }
+                    LiveBytes {
+                        bytes,
+                        before,
+                        after: decoder.resync_point(),
+                        continuous: std::mem::replace(&mut continuous, true),
+                    }
+                });
                 let host_ns = p.host_ns;
                 drop(p);
                 let first = [events.t.first(), triggers.first().map(|t| &t.t)]
@@ -78,6 +119,10 @@ pub fn decode(
                 let mut cut = false;
                 if let Some(end) = end_t {
                     cut = truncate_at(&mut events, &mut triggers, end);
+                }
+                if cut {
+                    // The bytes hold events beyond the cut: store the kept events re-encoded.
+                    raw = None;
                 }
                 let last = [events.t.last(), triggers.last().map(|t| &t.t)]
                     .into_iter()
@@ -102,13 +147,21 @@ pub fn decode(
                     // Frames are cut on the devices' shared host clock at this packet.
                     ctx.stop_host_ns.store(host_ns, Relaxed);
                     ctx.stop.store(true, Relaxed);
-                    let _ = tx.send(EventMsg::Batch { events, triggers });
+                    let _ = tx.send(EventMsg::Batch {
+                        events,
+                        triggers,
+                        raw,
+                    });
                     break;
                 }
-                if events.is_empty() && triggers.is_empty() {
+                if events.is_empty() && triggers.is_empty() && raw.is_none() {
                     continue;
                 }
-                EventMsg::Batch { events, triggers }
+                EventMsg::Batch {
+                    events,
+                    triggers,
+                    raw,
+                }
             }
         };
         if tx.send(out).is_err() {

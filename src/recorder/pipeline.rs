@@ -48,6 +48,10 @@ pub struct RecordConfig {
     pub queue_capacity: usize,
     /// Show the live display (and log progress).
     pub progress: bool,
+    /// Store an EVT 3.0 camera's bytes as they came (with the decoder's state restated at
+    /// index points) instead of re-encoding the decoded events: a copy instead of an encode
+    /// per event. Both give the same events; `false` re-encodes everything.
+    pub store_camera_bytes: bool,
 }
 
 impl Default for RecordConfig {
@@ -59,6 +63,7 @@ impl Default for RecordConfig {
             stall_limit: Duration::from_secs(5),
             queue_capacity: 64,
             progress: false,
+            store_camera_bytes: true,
         }
     }
 }
@@ -97,6 +102,8 @@ pub fn record<E: EventCamera, F: FrameCamera>(
     config: &RecordConfig,
 ) -> Result<Recording<E, F>> {
     let decoder = decoder_for(events.info())?;
+    let keep_bytes = config.store_camera_bytes
+        && events.info().format == evshutter_rig::formats::EventFormat::Evt3;
     let writer = SequenceWriter::create(out, manifest, config.writer)
         .with_context(|| format!("creating the sequence {}", out.display()))?;
     let (events_w, frames_w) = writer.into_parts();
@@ -137,7 +144,7 @@ pub fn record<E: EventCamera, F: FrameCamera>(
             let r = frames.as_mut().map(|f| read_frames(f, frames_tx, ctx));
             (frames, r)
         });
-        let decoder = s.spawn(move || decode(decoder, packets_rx, batches_tx, ctx));
+        let decoder = s.spawn(move || decode(decoder, keep_bytes, packets_rx, batches_tx, ctx));
         let sync = s.spawn(move || synchronise(batches_rx, frames_rx, writer_tx, encode_tx, ctx));
         let ev_writer = s.spawn(move || write_events(events_w, writer_rx, ctx));
         let encoder = s.spawn(move || encode_frames(encode_rx, commit_tx, compression));

@@ -44,8 +44,8 @@ pub fn synchronise(
             recv(er) -> msg => {
                 events.note_received();
                 match msg {
-                    Ok(EventMsg::Batch { events, triggers }) => {
-                        writer.send(WriterMsg::Events { events, triggers }).is_ok()
+                    Ok(EventMsg::Batch { events, triggers, raw }) => {
+                        writer.send(WriterMsg::Events { events, triggers, raw }).is_ok()
                     }
                     Ok(EventMsg::Loss(l)) => note(l, &writer),
                     Err(_) => { events_open = false; true }

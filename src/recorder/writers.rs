@@ -5,7 +5,8 @@ use std::sync::atomic::Ordering::Relaxed;
 
 use evshutter_rig::events::TriggerEvent;
 use evshutter_rig::sequence::{
-    encode_image, EventsWriter, FrameMeta, FrameRecord, FramesWriter, LossRecord, PngCompression,
+    encode_image, EventsWriter, FrameMeta, FrameRecord, FramesWriter, LiveChunk, LossRecord,
+    PngCompression,
 };
 
 use super::counters::Counters;
@@ -40,12 +41,30 @@ pub fn write_events(mut w: EventsWriter, rx: Rx<WriterMsg>, ctx: &Context) -> Ev
             WriterMsg::Events {
                 events,
                 triggers: t,
+                raw,
             } => {
                 if error.is_some() {
                     discarded += events.len() as u64;
                     continue;
                 }
-                match w.write(events.as_slice(), &t) {
+                // The camera's bytes as they came where they can be, else re-encoded.
+                let stored = match &raw {
+                    Some(r) => w.write_live(&LiveChunk {
+                        bytes: &r.bytes,
+                        events: events.as_slice(),
+                        triggers: &t,
+                        before: r.before,
+                        after: r.after,
+                        continuous: r.continuous,
+                    }),
+                    None => Ok(false),
+                };
+                let result = match stored {
+                    Ok(true) => Ok(()),
+                    Ok(false) => w.write(events.as_slice(), &t),
+                    Err(e) => Err(e),
+                };
+                match result {
                     Ok(()) => {
                         let n = w.counts();
                         c.events_written.store(n.events, Relaxed);

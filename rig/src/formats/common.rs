@@ -174,6 +174,28 @@ pub trait StreamDecoder: Send {
 
     /// Forgets the y, vector-base and time state, e.g. after a USB overflow marker.
     fn reset_state(&mut self);
+
+    /// Where the decoder stands now, for writers that store the decoded bytes as they came
+    /// (EVT 3.0 only; `None` for other formats and before the first time word).
+    fn resync_point(&self) -> Option<ResyncPoint> {
+        None
+    }
+}
+
+/// The state of an EVT 3.0 decoder between two calls, so a recorder can store a camera's bytes
+/// untouched and still place seek-index points: at a point, it appends `words`, which restate
+/// the state (legal EVT 3.0 that changes nothing for a reader of the whole stream), so a decoder
+/// resumed there decodes exactly what the live decoder did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ResyncPoint {
+    /// The time the next events get (after the time policy; the index entry's `t_us`), µs.
+    pub t_us: i64,
+    /// TIME_HIGH, TIME_LOW, EVT_ADDR_Y, VECT_BASE_X restating the state; `None` while half a
+    /// word is pending (no word boundary here). A row or vector base the decoder does not have
+    /// is restated as 2047, which lies off every sensor narrower or lower than 2048 pixels, so
+    /// events a live decoder drops for want of it are dropped by a resumed decoder too (`None`
+    /// for 2048-pixel sensors).
+    pub words: Option<[u16; 4]>,
 }
 
 /// Why events cannot be encoded.

@@ -15,5 +15,7 @@ pub mod raw_header;
 mod read_state;
 mod vector;
 
-pub use common::{DecodeStats, EncodeError, EventFormat, StreamDecoder, TimePolicy, UnknownFormat};
+pub use common::{
+    DecodeStats, EncodeError, EventFormat, ResyncPoint, StreamDecoder, TimePolicy, UnknownFormat,
+};
 pub use error::FormatError;

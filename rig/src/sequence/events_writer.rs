@@ -9,7 +9,7 @@ use super::{LossRecord, EVENTS_FILE, INDEX_FILE, TRIGGERS_FILE};
 use crate::events::{EventSlice, Geometry, StreamSummary, TriggerEvent};
 use crate::formats::evt3::Evt3Encoder;
 use crate::formats::raw_header::RawHeader;
-use crate::formats::{EventFormat, FormatError};
+use crate::formats::{EventFormat, FormatError, ResyncPoint};
 
 /// Times at or beyond this cannot come from a sensor (146 000 years of µs), and refusing them
 /// keeps every sum and difference of times in range.
@@ -52,6 +52,26 @@ pub struct EventsWriter {
     summary: Option<StreamSummary>,
     /// Set after an I/O error: the files' state is unknown, so nothing more is written.
     failed: Option<String>,
+    /// `Some` while the end of `events.raw` is a camera's bytes stored as they came
+    /// ([`EventsWriter::write_live`]): the live decoder's state there.
+    live_tail: Option<ResyncPoint>,
+}
+
+/// A camera packet for [`EventsWriter::write_live`]: its bytes and what the live decoder made
+/// of them.
+#[derive(Clone, Copy, Debug)]
+pub struct LiveChunk<'a> {
+    /// Whole EVT 3.0 words, exactly the bytes the decoder consumed for `events` and `triggers`
+    /// (a word split across packets belongs to the packet that completes it).
+    pub bytes: &'a [u8],
+    pub events: EventSlice<'a>,
+    pub triggers: &'a [TriggerEvent],
+    /// The decoder's state before these bytes, and after them.
+    pub before: Option<ResyncPoint>,
+    pub after: Option<ResyncPoint>,
+    /// These bytes directly follow the previous chunk's in the camera's stream (no loss, no
+    /// decoder reset in between).
+    pub continuous: bool,
 }
 
 impl EventsWriter {
@@ -99,7 +119,90 @@ impl EventsWriter {
             },
             summary,
             failed: None,
+            live_tail: None,
         })
+    }
+
+    /// Stores a camera packet's EVT 3.0 bytes as they came instead of re-encoding its events,
+    /// which costs a copy instead of an encode. Index points fall between packets, where the
+    /// decoder's state is restated ([`ResyncPoint`]). Returns `Ok(false)`, writing nothing, when
+    /// the packet cannot be stored so (the state before it is unknown, it does not continue the
+    /// stream stored so far, or it ends inside a word): then store its events with
+    /// [`EventsWriter::write`], which stays exact.
+    pub fn write_live(&mut self, chunk: &LiveChunk<'_>) -> Result<bool, FormatError> {
+        self.check_usable()?;
+        let Some(after) = chunk.after else {
+            return Ok(false);
+        };
+        let joins = self.live_tail.is_some() && chunk.continuous;
+        let restate = match chunk.before.and_then(|b| b.words.map(|w| (b, w))) {
+            _ if joins => None,
+            Some(bw) => Some(bw),
+            None => return Ok(false),
+        };
+        if !chunk.bytes.len().is_multiple_of(2) {
+            return Ok(false);
+        }
+        self.validate(chunk.events, chunk.triggers)?;
+        let result = self.write_live_valid(chunk, restate, after);
+        self.poison_on_error(result)?;
+        Ok(true)
+    }
+
+    fn write_live_valid(
+        &mut self,
+        chunk: &LiveChunk<'_>,
+        restate: Option<(ResyncPoint, [u16; 4])>,
+        after: ResyncPoint,
+    ) -> Result<(), FormatError> {
+        let opts = self.shared.options;
+        let started = self.last_time().is_some();
+        if let Some((before, words)) = restate {
+            // The file's decoder state (from the encoder or an earlier live section) is
+            // replaced by the camera's.
+            self.write_words(&words)?;
+            self.live_tail = Some(before);
+        }
+        let first = [chunk.events.t.first(), chunk.triggers.first().map(|t| &t.t)]
+            .into_iter()
+            .flatten()
+            .min()
+            .copied();
+        if let Some(next_t) = first {
+            if !started {
+                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
+            } else if next_t >= self.next_checkpoint_t {
+                self.checkpoint_inner()?;
+                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
+            } else if next_t >= self.next_index_t
+                || self.raw.len() - self.last_entry_offset >= opts.index_interval_bytes
+            {
+                self.place_entry(false)?;
+                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+            }
+        }
+        self.raw.write(chunk.bytes)?;
+        self.account(chunk.events, chunk.triggers)?;
+        self.live_tail = Some(after);
+        Ok(())
+    }
+
+    fn write_words(&mut self, words: &[u16]) -> Result<(), FormatError> {
+        let mut bytes = [0u8; 8];
+        for (i, w) in words.iter().take(4).enumerate() {
+            bytes[2 * i..2 * i + 2].copy_from_slice(&w.to_le_bytes());
+        }
+        self.raw.write(&bytes[..2 * words.len().min(4)])
+    }
+
+    /// The time a decoder holds at the end of the stream written so far.
+    fn last_time(&self) -> Option<i64> {
+        match self.live_tail {
+            Some(p) => Some(p.t_us),
+            None => self.encoder.time_us(),
+        }
     }
 
     /// Appends events and triggers. Each list must be sorted by time and start no earlier than
@@ -122,6 +225,9 @@ impl EventsWriter {
         triggers: &[TriggerEvent],
     ) -> Result<(), FormatError> {
         let opts = self.shared.options;
+        if let Some(tail) = self.live_tail.take() {
+            self.encoder.continue_at(tail.t_us);
+        }
         let (n, m) = (events.len(), triggers.len());
         // Sub-chunks hold at most this many events (an event costs at most 8 bytes), so index
         // entries are at most about two byte intervals apart.
@@ -134,7 +240,7 @@ impl EventsWriter {
                 (None, Some(b)) => b.t,
                 (None, None) => break,
             };
-            if self.encoder.time_us().is_none() {
+            if self.encoder.time_us().is_none() && self.live_tail.is_none() {
                 self.next_index_t = next_t.saturating_add(opts.index_interval_us);
                 self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
             } else if next_t >= self.next_checkpoint_t {
@@ -171,6 +277,15 @@ impl EventsWriter {
             .encode(events, triggers, &mut self.buf)
             .map_err(|e| FormatError::encode(&path, e))?;
         self.raw.write(&self.buf)?;
+        self.account(events, triggers)
+    }
+
+    /// Counts what was stored and writes the triggers' CSV rows.
+    fn account(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+    ) -> Result<(), FormatError> {
         if !triggers.is_empty() {
             self.csv.clear();
             for t in triggers {
@@ -198,15 +313,28 @@ impl EventsWriter {
         Ok(())
     }
 
-    /// Resynchronises the encoder and appends an index entry at the current end of the stream.
+    /// Appends an index entry at the current end of the stream and makes that a resume point:
+    /// the encoder restates its state before its next word, or — after a camera's bytes — the
+    /// decoder's state is restated at once.
     fn place_entry(&mut self, checkpoint: bool) -> Result<(), FormatError> {
-        let Some(t_us) = self.encoder.time_us() else {
-            return Ok(());
+        let (t_us, restate) = match self.live_tail {
+            Some(p) => match p.words {
+                Some(words) => (p.t_us, Some(words)),
+                // Inside a word: no resume point here.
+                None => return Ok(()),
+            },
+            None => match self.encoder.time_us() {
+                Some(t) => (t, None),
+                None => return Ok(()),
+            },
         };
-        self.encoder.force_resync();
         let offset = self.raw.len();
         if offset == self.last_entry_offset {
             return Ok(());
+        }
+        match restate {
+            Some(words) => self.write_words(&words)?,
+            None => self.encoder.force_resync(),
         }
         let entry = IndexEntry {
             t_us,
@@ -303,7 +431,7 @@ impl EventsWriter {
                 "columns must have the same length".into(),
             );
         }
-        let last = self.encoder.time_us().unwrap_or(0);
+        let last = self.last_time().unwrap_or(0);
         let g = self.geometry;
         // Branch-free passes first (they vectorise); the slow search only names a bad event.
         let max_x = events.x.iter().copied().max().unwrap_or(0);

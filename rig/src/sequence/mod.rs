@@ -37,7 +37,7 @@ mod writer;
 
 pub use durable::Durability;
 pub use edit::{update_exposures, update_manifest};
-pub use events_writer::{EventCounts, EventsWriter};
+pub use events_writer::{EventCounts, EventsWriter, LiveChunk};
 pub use frames::{FrameMeta, FrameRecord, FRAMES_DIR, FRAME_COLUMNS};
 pub use frames_writer::FramesWriter;
 pub use image_file::{decode_image, encode_image, FrameFileFormat, PngCompression};

@@ -2,7 +2,7 @@ use super::word;
 use super::{TIME_LOOP_US, WRAP_THRESHOLD_HIGH};
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::carry::WordCarry;
-use crate::formats::common::{DecodeStats, StreamDecoder, TimePolicy};
+use crate::formats::common::{DecodeStats, ResyncPoint, StreamDecoder, TimePolicy};
 use crate::formats::vector::append_mask;
 
 /// Streaming EVT 3.0 decoder.
@@ -375,5 +375,34 @@ impl StreamDecoder for Evt3Decoder {
         self.have_base = false;
         self.started = false;
         self.carry.clear();
+    }
+
+    fn resync_point(&self) -> Option<ResyncPoint> {
+        if !self.started {
+            return None;
+        }
+        let y = match (self.have_y, self.height < 2048) {
+            (true, _) => Some(self.y),
+            (false, true) => Some(2047),
+            (false, false) => None,
+        };
+        let base = match (self.have_base, self.width < 2048) {
+            (true, _) => Some(self.base_x as u16 | (self.vector_on as u16) << 11),
+            (false, true) => Some(2047),
+            (false, false) => None,
+        };
+        let words = match (self.carry.pending(), y, base) {
+            (0, Some(y), Some(base)) => Some([
+                word::TIME_HIGH << 12 | self.high as u16,
+                word::TIME_LOW << 12 | self.low as u16,
+                word::ADDR_Y << 12 | y,
+                word::VECT_BASE_X << 12 | base,
+            ]),
+            _ => None,
+        };
+        Some(ResyncPoint {
+            t_us: self.t,
+            words,
+        })
     }
 }

@@ -51,6 +51,19 @@ impl Evt3Encoder {
         self.resync = self.started;
     }
 
+    /// Continues a stream whose earlier words were written by someone else (a camera's bytes
+    /// stored as they came) and after which a decoder holds the time `t_us`: the next event
+    /// restates TIME_HIGH (stepping forward from `t_us`'s), TIME_LOW and EVT_ADDR_Y, and the
+    /// encoder's own row and time state are forgotten.
+    pub fn continue_at(&mut self, t_us: i64) {
+        let t = t_us.max(0);
+        self.started = true;
+        self.high = t >> 12;
+        self.t = t;
+        self.y = None;
+        self.resync = true;
+    }
+
     /// The time the decoder holds after everything encoded so far, µs (`None` before the first
     /// event or trigger).
     pub fn time_us(&self) -> Option<i64> {
