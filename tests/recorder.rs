@@ -584,3 +584,49 @@ fn a_recording_killed_mid_write_reads_back_honestly() {
     let info = sequence_info(&out).unwrap();
     assert!(!info.complete && !info.recovery.is_empty());
 }
+
+#[test]
+fn ctrl_c_finishes_the_sequence_cleanly() {
+    let s = source(4_000_000);
+    let dir = tempfile::tempdir().unwrap();
+    let (src, out) = (dir.path().join("src"), dir.path().join("out"));
+    write_source(&src, &s);
+    let child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
+        .args(["record", "--mock"])
+        .arg(&src)
+        .arg("-o")
+        .arg(&out)
+        .args(["--speed", "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let rows = |p: &Path| {
+        std::fs::read_to_string(p.join("frames.csv"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    while rows(&out) < 5 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SIGINT to this child's own pid only (what Ctrl-C delivers).
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let r = SequenceReader::open(&out).unwrap();
+    assert!(r.recovery().complete, "{:?}", r.recovery().lines());
+    assert!(r.recovery().issues.is_empty(), "{:?}", r.recovery().lines());
+    let (events, _) = r.event_reader().unwrap().read_all().unwrap();
+    assert!(events.len() < s.events.len(), "stopped before the end");
+    assert!(is_prefix(&events, &s.events), "events are a prefix");
+    assert!(r.frames().len() >= 5);
+}

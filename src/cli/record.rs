@@ -2,7 +2,7 @@
 //! (`--mock`, `--mock-stream`; real cameras add theirs here), mapped to a library `DeviceSpec`.
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::mock::{EventFaults, ReplayOptions};
 use evshutter::recorder::{pacing_for_speed, record, DeviceSpec, RecordConfig};
@@ -75,7 +75,12 @@ pub fn run(args: RecordArgs) -> Result<()> {
         Some(s) => anyhow::bail!("--duration {s}: must be a positive number of seconds"),
     };
     let devices = spec.open()?;
+    let interrupt = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = interrupt.clone();
+    ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
     let config = RecordConfig {
+        interrupt: Some(interrupt),
         writer: WriterOptions {
             durability: if args.no_fsync {
                 Durability::Flush

@@ -11,6 +11,7 @@
 //! reports an overflow or lost frames, which become loss records. After the devices end, trigger
 //! sync gives every frame its exposure window and the sequence is finished.
 use std::path::Path;
+use std::sync::atomic::Ordering::Relaxed;
 use std::sync::atomic::{AtomicBool, AtomicI64};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -52,6 +53,9 @@ pub struct RecordConfig {
     /// index points) instead of re-encoding the decoded events: a copy instead of an encode
     /// per event. Both give the same events; `false` re-encodes everything.
     pub store_camera_bytes: bool,
+    /// Set from outside (e.g. by Ctrl-C) to end the recording cleanly: the devices stop, the
+    /// queues drain, and the sequence is finished as if the devices had ended.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 impl Default for RecordConfig {
@@ -64,6 +68,7 @@ impl Default for RecordConfig {
             queue_capacity: 64,
             progress: false,
             store_camera_bytes: true,
+            interrupt: None,
         }
     }
 }
@@ -151,6 +156,10 @@ pub fn record<E: EventCamera, F: FrameCamera>(
         let fr_writer = s.spawn(move || write_frames(frames_w, commit_rx, ctx));
         while !(ev_writer.is_finished() && fr_writer.is_finished()) {
             std::thread::sleep(Duration::from_millis(100));
+            let interrupted = config.interrupt.as_ref().is_some_and(|f| f.load(Relaxed));
+            if interrupted && !ctx.stop.swap(true, Relaxed) {
+                tracing::info!("interrupted: stopping the devices and finishing the sequence");
+            }
             progress.update(ctx.counters.snapshot(), &queues);
         }
         progress.finish();
