@@ -1,0 +1,182 @@
+//! Procedural textures compiled into the binary: deterministic from their parameters and seed,
+//! tileable (use [`super::Addressing::Wrap`]), rasterised once when a scene is built.
+use rayon::prelude::*;
+
+use crate::image::FloatImage;
+use crate::sim::param::splitmix64;
+
+/// Multi-octave value noise.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NoiseParams {
+    /// Texture side, texels (square).
+    pub size: usize,
+    /// Lattice spacing of the coarsest octave, texels (rounded so the lattice tiles `size`).
+    pub cell: f64,
+    /// Octaves; each halves the spacing. Octaves finer than one texel are skipped.
+    pub octaves: u32,
+    /// Amplitude ratio of one octave to the previous.
+    pub persistence: f64,
+    /// Colour noise (a shared luminance field plus one field per channel) or grey.
+    pub colour: bool,
+    /// Linear-light range the texture is stretched to (exactly: min → `range[0]`,
+    /// max → `range[1]`).
+    pub range: [f32; 2],
+    pub seed: u64,
+}
+
+/// Multi-octave value noise (quintic interpolation of hashed lattice values), tileable.
+pub fn noise(p: &NoiseParams) -> FloatImage {
+    let size = p.size;
+    let fields = if p.colour { 4 } else { 1 };
+    let base_cells = ((size as f64 / p.cell).round() as usize).clamp(1, size);
+    let mut octaves = Vec::new();
+    let (mut cells, mut amp) = (base_cells, 1.0);
+    for o in 0..p.octaves {
+        if cells > size {
+            break;
+        }
+        octaves.push((cells, amp, o));
+        cells *= 2;
+        amp *= p.persistence;
+    }
+    let total: f64 = octaves.iter().map(|o| o.1).sum();
+    let channels = if p.colour { 3 } else { 1 };
+    let mut data = vec![0.0f32; size * size * channels];
+    data.par_chunks_mut(size * channels)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let mut f = [0.0f64; 4];
+            for x in 0..size {
+                for (k, fk) in f.iter_mut().enumerate().take(fields) {
+                    let mut s = 0.0;
+                    for &(cells, amp, o) in &octaves {
+                        let scale = cells as f64 / size as f64;
+                        let seed = splitmix64(p.seed ^ splitmix64(((k as u64) << 32) | o as u64));
+                        s += amp * value_noise(x as f64 * scale, y as f64 * scale, cells, seed);
+                    }
+                    *fk = s / total;
+                }
+                if p.colour {
+                    for c in 0..3 {
+                        row[x * 3 + c] = (0.5 * f[0] + 0.5 * f[c + 1]) as f32;
+                    }
+                } else {
+                    row[x] = f[0] as f32;
+                }
+            }
+        });
+    stretch(&mut data, p.range);
+    FloatImage::from_vec(size, size, channels, data).expect("size checked by the caller")
+}
+
+/// Value noise at `(x, y)` in lattice units on a lattice of `n`×`n` cells that wraps.
+#[inline]
+fn value_noise(x: f64, y: f64, n: usize, seed: u64) -> f64 {
+    let (xi, yi) = (x.floor(), y.floor());
+    let (fx, fy) = (fade(x - xi), fade(y - yi));
+    let (x0, y0) = ((xi as usize) % n, (yi as usize) % n);
+    let (x1, y1) = ((x0 + 1) % n, (y0 + 1) % n);
+    let at = |i: usize, j: usize| {
+        let h = splitmix64(seed ^ splitmix64(((j as u64) << 32) | i as u64));
+        (h >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let top = at(x0, y0) + (at(x1, y0) - at(x0, y0)) * fx;
+    let bottom = at(x0, y1) + (at(x1, y1) - at(x0, y1)) * fx;
+    top + (bottom - top) * fy
+}
+
+/// Quintic fade: C² continuous, so the noise has no visible lattice creases.
+#[inline]
+fn fade(t: f64) -> f64 {
+    t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+}
+
+/// Maps the data's min..max onto `range`.
+fn stretch(data: &mut [f32], range: [f32; 2]) {
+    let (lo, hi) = data
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let span = hi - lo;
+    for v in data.iter_mut() {
+        let t = if span > 0.0 { (*v - lo) / span } else { 0.5 };
+        *v = range[0] + (range[1] - range[0]) * t;
+    }
+}
+
+/// A checkerboard of `cell`-texel squares in two linear RGB colours.
+pub fn checker(size: usize, cell: usize, a: [f32; 3], b: [f32; 3]) -> FloatImage {
+    FloatImage::from_fn(size, size, 3, |x, y, p| {
+        p.copy_from_slice(if (x / cell + y / cell) % 2 == 0 { &a } else { &b });
+    })
+    .expect("size checked by the caller")
+}
+
+/// Which way stripes run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StripeAxis {
+    /// Colour changes along x (vertical stripes).
+    X,
+    /// Colour changes along y (horizontal stripes).
+    Y,
+}
+
+/// Square-wave stripes of `period` texels, half in each colour.
+pub fn stripes(size: usize, period: usize, axis: StripeAxis, a: [f32; 3], b: [f32; 3]) -> FloatImage {
+    FloatImage::from_fn(size, size, 3, |x, y, p| {
+        let s = match axis {
+            StripeAxis::X => x,
+            StripeAxis::Y => y,
+        };
+        p.copy_from_slice(if (s % period) * 2 < period { &a } else { &b });
+    })
+    .expect("size checked by the caller")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(seed: u64) -> NoiseParams {
+        NoiseParams {
+            size: 64,
+            cell: 16.0,
+            octaves: 4,
+            persistence: 0.5,
+            colour: true,
+            range: [0.1, 0.8],
+            seed,
+        }
+    }
+
+    #[test]
+    fn noise_is_deterministic_stretched_and_tileable() {
+        let a = noise(&params(3));
+        assert_eq!(a, noise(&params(3)));
+        assert_ne!(a, noise(&params(4)));
+        let (lo, hi) = a
+            .data()
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+        assert!((lo - 0.1).abs() < 1e-6 && (hi - 0.8).abs() < 1e-6);
+        // Tileable: the step across the seam is like a step inside.
+        let step = |x0: usize, x1: usize| {
+            (0..64)
+                .map(|y| (a.pixel(x0, y)[0] - a.pixel(x1, y)[0]).abs())
+                .fold(0.0f32, f32::max)
+        };
+        assert!(step(63, 0) < 3.0 * step(31, 32).max(step(10, 11)) + 1e-3);
+    }
+
+    #[test]
+    fn checker_and_stripes() {
+        let c = checker(8, 2, [0.0; 3], [1.0; 3]);
+        assert_eq!(c.pixel(0, 0)[0], 0.0);
+        assert_eq!(c.pixel(2, 0)[0], 1.0);
+        assert_eq!(c.pixel(2, 2)[0], 0.0);
+        let s = stripes(8, 4, StripeAxis::Y, [0.0; 3], [1.0; 3]);
+        assert_eq!(s.pixel(5, 1)[0], 0.0);
+        assert_eq!(s.pixel(5, 2)[0], 1.0);
+    }
+}
