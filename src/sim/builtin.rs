@@ -34,7 +34,10 @@ pub fn scene(name: &str, options: &BuildOptions) -> Result<Scene, SpecError> {
     let text = spec(name).ok_or_else(|| SpecError {
         source_name: format!("built-in scene {name:?}"),
         key: String::new(),
-        reason: format!("no such scene (built-in: {})", names().collect::<Vec<_>>().join(", ")),
+        reason: format!(
+            "no such scene (built-in: {})",
+            names().collect::<Vec<_>>().join(", ")
+        ),
     })?;
     parse_scene(text, &format!("built-in scene {name}"), options)
 }

@@ -51,9 +51,21 @@ impl Homography {
         let c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
         let det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02;
         let adj = [
-            [c00, m[0][2] * m[2][1] - m[0][1] * m[2][2], m[0][1] * m[1][2] - m[0][2] * m[1][1]],
-            [c01, m[0][0] * m[2][2] - m[0][2] * m[2][0], m[0][2] * m[1][0] - m[0][0] * m[1][2]],
-            [c02, m[0][1] * m[2][0] - m[0][0] * m[2][1], m[0][0] * m[1][1] - m[0][1] * m[1][0]],
+            [
+                c00,
+                m[0][2] * m[2][1] - m[0][1] * m[2][2],
+                m[0][1] * m[1][2] - m[0][2] * m[1][1],
+            ],
+            [
+                c01,
+                m[0][0] * m[2][2] - m[0][2] * m[2][0],
+                m[0][2] * m[1][0] - m[0][0] * m[1][2],
+            ],
+            [
+                c02,
+                m[0][1] * m[2][0] - m[0][0] * m[2][1],
+                m[0][0] * m[1][1] - m[0][1] * m[1][0],
+            ],
         ];
         let max = adj.iter().flatten().fold(0.0f64, |a, &v| a.max(v.abs()));
         if !det.is_finite() || det == 0.0 || !max.is_finite() || max == 0.0 {
@@ -117,7 +129,10 @@ mod tests {
         for &(x, y) in &[(0.0, 0.0), (10.0, -5.0), (100.0, 50.0)] {
             let (u, v) = h.apply(x, y).unwrap();
             let (bx, by) = inv.oriented_at(u, v).apply(u, v).unwrap();
-            assert!((bx - x).abs() < 1e-9 && (by - y).abs() < 1e-9, "{x},{y} → {bx},{by}");
+            assert!(
+                (bx - x).abs() < 1e-9 && (by - y).abs() < 1e-9,
+                "{x},{y} → {bx},{by}"
+            );
         }
         assert!(Homography([[0.0; 3]; 3]).inverse().is_none());
         // Behind the plane.

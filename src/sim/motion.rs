@@ -1,10 +1,15 @@
 //! Motion paths: a homography H(t) built from six scalar parameters, each with its own time
 //! [`Profile`](super::Profile).
 //!
-//! `H(t) = T(anchor + (tx, ty)) · R(rotation) · S(2^zoom) · P(tilt / radius) · T(−origin)` maps
-//! a layer's reference coordinates (the background's view at the scene origin, or an object's
-//! local frame) to image pixels. Rotation, zoom and tilt act about the anchor, so a zooming
-//! camera zooms into the image centre and a spinning object spins about its own centre.
+//! Two compositions, chosen so that no parameter acts through a lever arm that grows with the
+//! others (an hours-long pan must not turn a small roll into a huge displacement):
+//! - **camera** (the background, a plane seen by a moving camera):
+//!   `H(t) = T(c) · R(rotation) · S(2^zoom) · P(tilt / radius) · T(tx, ty) · T(−c)`: the plane
+//!   slides under the camera (`tx`, `ty` in plane pixels, image pixels at the centre), is seen
+//!   tilted about the image centre `c`, and the image is zoomed and rolled about its centre.
+//! - **object** (a cut-out moving in the image):
+//!   `H(t) = T(position + (tx, ty)) · R(rotation) · S(2^zoom) · P(tilt / radius)`: the object
+//!   spins, scales and tilts about its own centre, which moves in the image.
 use super::homography::Homography;
 use super::param::{fold, Param};
 
@@ -73,26 +78,45 @@ impl MotionPath {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// `H(t)`: reference → image, at `t` seconds after the scene origin.
-    pub fn homography(
-        &self,
-        t: f64,
-        anchor: (f64, f64),
-        origin: (f64, f64),
-        radius: f64,
-    ) -> Homography {
-        let tx = self.tx.value(t);
-        let ty = self.ty.value(t);
-        let theta = self.rotation.value(t);
-        let zoom = fold(self.zoom.value(t), ZOOM_LIMIT_LOG2);
-        let px = fold(self.tilt_x.value(t), TILT_LIMIT) / radius;
-        let py = fold(self.tilt_y.value(t), TILT_LIMIT) / radius;
-        Homography::translation(anchor.0 + tx, anchor.1 + ty)
-            .then_after(&Homography::rotation(theta))
-            .then_after(&Homography::scale(zoom.exp2()))
-            .then_after(&Homography::perspective(px, py))
-            .then_after(&Homography::translation(-origin.0, -origin.1))
+    /// The camera homography at `t` s: reference → image, about the image centre `centre`.
+    pub fn camera(&self, t: f64, centre: (f64, f64), radius: f64) -> Homography {
+        let v = self.values(t, radius);
+        Homography::translation(centre.0, centre.1)
+            .then_after(&Homography::rotation(v.rotation))
+            .then_after(&Homography::scale(v.scale))
+            .then_after(&Homography::perspective(v.px, v.py))
+            .then_after(&Homography::translation(v.tx - centre.0, v.ty - centre.1))
     }
+
+    /// The object homography at `t` s: local (centred) → image.
+    pub fn object(&self, t: f64, position: (f64, f64), radius: f64) -> Homography {
+        let v = self.values(t, radius);
+        Homography::translation(position.0 + v.tx, position.1 + v.ty)
+            .then_after(&Homography::rotation(v.rotation))
+            .then_after(&Homography::scale(v.scale))
+            .then_after(&Homography::perspective(v.px, v.py))
+    }
+
+    fn values(&self, t: f64, radius: f64) -> Values {
+        Values {
+            tx: self.tx.value(t),
+            ty: self.ty.value(t),
+            rotation: self.rotation.value(t),
+            scale: fold(self.zoom.value(t), ZOOM_LIMIT_LOG2).exp2(),
+            px: fold(self.tilt_x.value(t), TILT_LIMIT) / radius,
+            py: fold(self.tilt_y.value(t), TILT_LIMIT) / radius,
+        }
+    }
+}
+
+/// The parameters at one time, folded and in homography units.
+struct Values {
+    tx: f64,
+    ty: f64,
+    rotation: f64,
+    scale: f64,
+    px: f64,
+    py: f64,
 }
 
 #[cfg(test)]
@@ -107,13 +131,35 @@ mod tests {
             zoom: Param::fixed(1.0),
             ..MotionPath::default()
         };
-        let h = m.homography(0.0, (50.0, 40.0), (50.0, 40.0), 50.0);
-        let (x, y) = h.apply(50.0, 40.0).unwrap();
+        let camera = m.camera(0.0, (50.0, 40.0), 50.0);
+        let object = m.object(0.0, (50.0, 40.0), 50.0);
+        let (x, y) = camera.apply(50.0, 40.0).unwrap();
         assert!((x - 50.0).abs() < 1e-12 && (y - 40.0).abs() < 1e-12);
-        let (x, y) = h.apply(60.0, 40.0).unwrap();
+        let (x, y) = object.apply(0.0, 0.0).unwrap();
+        assert!((x - 50.0).abs() < 1e-12 && (y - 40.0).abs() < 1e-12);
         // 10 px to the right, doubled and rotated by 0.5 rad.
+        let (x, y) = camera.apply(60.0, 40.0).unwrap();
         assert!((x - (50.0 + 20.0 * 0.5f64.cos())).abs() < 1e-9);
         assert!((y - (40.0 + 20.0 * 0.5f64.sin())).abs() < 1e-9);
+        let (x2, y2) = object.apply(10.0, 0.0).unwrap();
+        assert!((x2 - x).abs() < 1e-9 && (y2 - y).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_long_pan_does_not_amplify_a_roll() {
+        // After a 10⁶ px pan, a roll of 0.01 rad still moves image points by ≤ radius·0.01.
+        let m = |theta| MotionPath {
+            tx: Param::fixed(1e6),
+            rotation: Param::fixed(theta),
+            ..MotionPath::default()
+        };
+        let (a, b) = (
+            m(0.0).camera(0.0, (50.0, 50.0), 50.0),
+            m(0.01).camera(0.0, (50.0, 50.0), 50.0),
+        );
+        let step = b.then_after(&a.inverse().unwrap());
+        let (x, y) = step.apply(0.0, 0.0).unwrap();
+        assert!((x - 0.0).hypot(y - 0.0) <= 50.0 * 2f64.sqrt() * 0.0101);
     }
 
     #[test]
@@ -130,9 +176,13 @@ mod tests {
             ..MotionPath::default()
         };
         for t in [0.0, 10.0, 3600.0 * 5.0, 1.1e6] {
-            let h = m.homography(t, (0.0, 0.0), (0.0, 0.0), 100.0);
-            assert!(h.is_finite(), "{t}");
-            assert!(h.inverse().is_some(), "{t}");
+            for h in [
+                m.camera(t, (0.0, 0.0), 100.0),
+                m.object(t, (0.0, 0.0), 100.0),
+            ] {
+                assert!(h.is_finite(), "{t}");
+                assert!(h.inverse().is_some(), "{t}");
+            }
         }
     }
 }

@@ -101,7 +101,8 @@ pub fn render<const C: usize>(
     let Some(view_from_scene) = view.scene_from_view.inverse() else {
         return Err(SimError::View("scene_from_view is singular".into()));
     };
-    let mut img = FloatImage::zeros(view.width, view.height, C).map_err(|e| SimError::View(e.to_string()))?;
+    let mut img =
+        FloatImage::zeros(view.width, view.height, C).map_err(|e| SimError::View(e.to_string()))?;
     let target = Target {
         view: *view,
         view_from_scene,
@@ -223,16 +224,22 @@ struct Prepared<'a> {
 impl<'a> Prepared<'a> {
     fn new(scene: &'a Scene, target: &Target, t: f64) -> Self {
         let view = &target.view;
-        let centre = ((view.width as f64 - 1.0) * 0.5, (view.height as f64 - 1.0) * 0.5);
+        let centre = (
+            (view.width as f64 - 1.0) * 0.5,
+            (view.height as f64 - 1.0) * 0.5,
+        );
         let scene_from_view = view.scene_from_view;
-        let background = scene.background_homography(t).inverse().and_then(|ref_from_scene| {
-            let m = scene
-                .background
-                .texture_matrix()
-                .then_after(&ref_from_scene)
-                .then_after(&scene_from_view);
-            PlaneMap::new(m, centre)
-        });
+        let background = scene
+            .background_homography(t)
+            .inverse()
+            .and_then(|ref_from_scene| {
+                let m = scene
+                    .background
+                    .texture_matrix()
+                    .then_after(&ref_from_scene)
+                    .then_after(&scene_from_view);
+                PlaneMap::new(m, centre)
+            });
         let objects = scene
             .objects
             .iter()
@@ -272,7 +279,12 @@ fn object_bounds(
     height: usize,
 ) -> Option<Option<(usize, usize, usize, usize)>> {
     let (a, b) = o.shape.half_extent()?;
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (lx, ly) in [(-a, -b), (a, -b), (-a, b), (a, b)] {
         let (x, y) = view_from_local.apply(lx, ly)?;
         x0 = x0.min(x);
@@ -295,7 +307,13 @@ fn object_bounds(
 }
 
 /// The latent row `y` at one time into `out` (`width·C` samples).
-fn shade_row<const C: usize>(scene: &Scene, p: &Prepared<'_>, width: usize, y: usize, out: &mut [f32]) {
+fn shade_row<const C: usize>(
+    scene: &Scene,
+    p: &Prepared<'_>,
+    width: usize,
+    y: usize,
+    out: &mut [f32],
+) {
     let yf = y as f64;
     let bg = &scene.background;
     match &p.background {
@@ -366,7 +384,13 @@ fn shade_plane<const C: usize>(
 
 /// Composites an object over pixels `x0..=x1` of `out`.
 #[inline]
-fn shade_object<const C: usize>(f: &ObjectFrame<'_>, y: f64, x0: usize, x1: usize, out: &mut [f32]) {
+fn shade_object<const C: usize>(
+    f: &ObjectFrame<'_>,
+    y: f64,
+    x0: usize,
+    x1: usize,
+    out: &mut [f32],
+) {
     let layer = &f.object.layer;
     let s = layer.texels_per_px;
     let (ou, ov) = layer.texture_offset;

@@ -127,7 +127,10 @@ impl Scene {
 
     /// The image centre, pixels (pixel centres at integers).
     pub fn centre(&self) -> (f64, f64) {
-        ((self.width as f64 - 1.0) * 0.5, (self.height as f64 - 1.0) * 0.5)
+        (
+            (self.width as f64 - 1.0) * 0.5,
+            (self.height as f64 - 1.0) * 0.5,
+        )
     }
 
     /// The radius that normalises the background's tilt.
@@ -137,8 +140,9 @@ impl Scene {
 
     /// The background's reference → image homography at `t` seconds.
     pub fn background_homography(&self, t: f64) -> Homography {
-        let c = self.centre();
-        self.background.motion.homography(t, c, c, self.radius())
+        self.background
+            .motion
+            .camera(t, self.centre(), self.radius())
     }
 
     /// An object's local → image homography at `t` seconds.
@@ -147,10 +151,7 @@ impl Scene {
             .shape
             .half_extent()
             .map_or(self.radius(), |(a, b)| a.max(b).max(1.0));
-        object
-            .layer
-            .motion
-            .homography(t, object.position, (0.0, 0.0), radius)
+        object.layer.motion.object(t, object.position, radius)
     }
 
     /// True when nothing moves and the illumination is constant.
@@ -224,7 +225,12 @@ impl Scene {
             let ha = self.object_homography(o, ta);
             let hb = self.object_homography(o, tb);
             let mut disp = 0.0f64;
-            let mut bounds = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+            let mut bounds = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
             let mut probe = |lx: f64, ly: f64| {
                 if let (Some(a), Some(b)) = (ha.apply(lx, ly), hb.apply(lx, ly)) {
                     disp = disp.max((b.0 - a.0).hypot(b.1 - a.1));
@@ -258,7 +264,10 @@ impl Scene {
                     bounds = [0.0, w, 0.0, h];
                 }
             }
-            let near = bounds[0] <= w + 2.0 && bounds[1] >= -2.0 && bounds[2] <= h + 2.0 && bounds[3] >= -2.0;
+            let near = bounds[0] <= w + 2.0
+                && bounds[1] >= -2.0
+                && bounds[2] <= h + 2.0
+                && bounds[3] >= -2.0;
             if near {
                 best = best.max(disp);
             }
@@ -271,7 +280,10 @@ impl Scene {
     /// enough that each chord follows the path. Blur sub-sampling and the event simulator
     /// choose their time steps from it.
     pub fn max_displacement_px(&self, t0_us: i64, t1_us: i64) -> f64 {
-        let (a, b) = (self.seconds(t0_us.min(t1_us)), self.seconds(t0_us.max(t1_us)));
+        let (a, b) = (
+            self.seconds(t0_us.min(t1_us)),
+            self.seconds(t0_us.max(t1_us)),
+        );
         self.path_length(a, b)
     }
 
@@ -286,11 +298,13 @@ impl Scene {
 
     /// Time samples (seconds, weights summing to 1) for the average of the latent image over
     /// `[t0_us, t1_us)` such that content moves at most `max_px` between samples (Eq. 1 of the
-    /// paper, row-wise, discretised adaptively): the window is cut into steps that resolve the
-    /// motion and the illumination; a step whose content moves `d` pixels gets
-    /// `⌈d / max_px⌉` samples at the midpoints of equal parts. Constant motion therefore gives
-    /// the midpoint rule on a uniform grid. At most `max_samples` samples (spacing grows
-    /// beyond that; [`Schedule::spacing_px`] says by how much).
+    /// paper, row-wise, discretised adaptively). The window is cut into steps that resolve the
+    /// motion and the illumination; a step is halved until its two halves move alike (within
+    /// [`UNIFORM_TOLERANCE`]) and in a straight line, so motion inside a step is near uniform;
+    /// a step whose content moves `d` pixels then gets `⌈d·tolerance / max_px⌉` samples at
+    /// the midpoints of equal parts. Constant motion therefore gives the midpoint rule on a
+    /// uniform grid. At most `max_samples` samples (the spacing grows beyond that;
+    /// [`Schedule::spacing_px`] says by how much).
     pub fn schedule(&self, t0_us: i64, t1_us: i64, max_px: f64, max_samples: usize) -> Schedule {
         let t0 = self.seconds(t0_us);
         if t1_us <= t0_us {
@@ -302,39 +316,77 @@ impl Scene {
         let t1 = self.seconds(t1_us);
         let n = self.steps(t0, t1, true);
         let dt = (t1 - t0) / n as f64;
-        let chords: Vec<f64> = (0..n)
-            .map(|i| self.chord_px(t0 + dt * i as f64, t0 + dt * (i + 1) as f64))
-            .collect();
+        let mut pieces = Vec::with_capacity(n);
+        let mut budget = MAX_STEPS;
+        for i in 0..n {
+            let (a, b) = (t0 + dt * i as f64, t0 + dt * (i + 1) as f64);
+            let d = self.chord_px(a, b);
+            self.refine(a, b, d, max_px, &mut budget, &mut pieces);
+        }
+        let total: f64 = pieces.iter().map(|p| p.1 - p.0).sum();
         let want = |limit: f64| -> Vec<usize> {
-            chords
+            pieces
                 .iter()
-                .map(|&d| ((d / limit).ceil()).clamp(1.0, max_samples as f64) as usize)
+                .map(|p| {
+                    ((p.2 * UNIFORM_TOLERANCE / limit).ceil()).clamp(1.0, max_samples as f64)
+                        as usize
+                })
                 .collect()
         };
         let mut limit = max_px;
         let mut counts = want(limit);
         // Over budget: widen the spacing until the total fits.
-        while counts.iter().sum::<usize>() > max_samples.max(n) {
+        while counts.iter().sum::<usize>() > max_samples.max(pieces.len()) {
             limit *= 1.25;
             counts = want(limit);
         }
         let mut samples = Vec::with_capacity(counts.iter().sum());
         let mut spacing = 0.0f64;
-        for (i, (&k, &d)) in counts.iter().zip(&chords).enumerate() {
-            let a = t0 + dt * i as f64;
-            let sub = dt / k as f64;
-            let w = 1.0 / (n * k) as f64;
+        for (&k, &(a, b, d)) in counts.iter().zip(&pieces) {
+            let sub = (b - a) / k as f64;
+            let w = sub / total;
             for j in 0..k {
                 samples.push((a + sub * (j as f64 + 0.5), w));
             }
-            spacing = spacing.max(d / k as f64);
+            spacing = spacing.max(d * UNIFORM_TOLERANCE / k as f64);
         }
         Schedule {
             samples,
             spacing_px: spacing,
         }
     }
+
+    /// Pushes `[a, b]` (content moving `d` px) as one piece, or halves it while its halves
+    /// differ in speed or direction (and it moves enough to matter, and budget remains).
+    fn refine(
+        &self,
+        a: f64,
+        b: f64,
+        d: f64,
+        max_px: f64,
+        budget: &mut usize,
+        out: &mut Vec<(f64, f64, f64)>,
+    ) {
+        if d <= 0.05 * max_px || *budget == 0 || b - a <= 1e-9 {
+            out.push((a, b, d));
+            return;
+        }
+        let m = 0.5 * (a + b);
+        let (d1, d2) = (self.chord_px(a, m), self.chord_px(m, b));
+        let uniform = d1.max(d2) <= UNIFORM_TOLERANCE * 0.5 * d && d1 + d2 <= UNIFORM_TOLERANCE * d;
+        if uniform {
+            out.push((a, b, d));
+            return;
+        }
+        *budget -= 1;
+        self.refine(a, m, d1, max_px, budget, out);
+        self.refine(m, b, d2, max_px, budget, out);
+    }
 }
+
+/// How far from uniform the motion inside one blur step may be: each half moves at most this
+/// fraction of half the step's chord, and the halves' path at most this fraction of the chord.
+pub const UNIFORM_TOLERANCE: f64 = 1.1;
 
 /// Where to sample a time window, from [`Scene::schedule`].
 #[derive(Clone, Debug, PartialEq)]

@@ -11,7 +11,8 @@
 //! texture = { kind = "noise", cell = 96, octaves = 6, colour = true, range = [0.02, 0.8] }
 //! texels_per_px = 1.0          # texture texels per reference pixel (default 1)
 //! texture_offset = [0, 0]      # texel coordinates of the image centre (default 0, 0)
-//! [background.motion]          # each of tx, ty (px), rotation (rad), zoom (log2 scale),
+//! [background.motion]          # each of tx, ty (px; the plane slides under the camera),
+//!                              # rotation (rad, roll about the image centre), zoom (log2),
 //! tx = { profile = "accelerating", velocity = 100, acceleration = 400 }   # tilt_x, tilt_y
 //! ty = { profile = "oscillating", amplitude = 12, freq_hz = 3, phase = 0 } # (unitless) is a
 //! rotation = 0.02              # number (fixed) or a table with a profile:
@@ -93,7 +94,11 @@ pub fn load_scene(path: &Path, options: &BuildOptions) -> Result<Scene, SpecErro
 }
 
 /// Parses and builds a spec; `source_name` is what errors call it.
-pub fn parse_scene(text: &str, source_name: &str, options: &BuildOptions) -> Result<Scene, SpecError> {
+pub fn parse_scene(
+    text: &str,
+    source_name: &str,
+    options: &BuildOptions,
+) -> Result<Scene, SpecError> {
     let table: Table = text.parse().map_err(|e: toml::de::Error| SpecError {
         source_name: source_name.to_string(),
         key: String::new(),
@@ -196,7 +201,12 @@ impl<'a> Fields<'a> {
         let v = match self.get(k) {
             None => default,
             Some(Value::Integer(i)) => *i,
-            Some(v) => return err(&self.key(k), format!("expected an integer, got {}", type_name(v))),
+            Some(v) => {
+                return err(
+                    &self.key(k),
+                    format!("expected an integer, got {}", type_name(v)),
+                )
+            }
         };
         if v < min || v > max {
             return err(&self.key(k), format!("{v}: must be in {min}..={max}"));
@@ -208,7 +218,10 @@ impl<'a> Fields<'a> {
         match self.get(k) {
             None => Ok(None),
             Some(Value::Integer(i)) if *i >= 0 => Ok(Some(*i as u64)),
-            Some(v) => err(&self.key(k), format!("expected a non-negative integer, got {v}")),
+            Some(v) => err(
+                &self.key(k),
+                format!("expected a non-negative integer, got {v}"),
+            ),
         }
     }
 
@@ -216,7 +229,10 @@ impl<'a> Fields<'a> {
         match self.get(k) {
             None => Ok(default),
             Some(Value::Boolean(b)) => Ok(*b),
-            Some(v) => err(&self.key(k), format!("expected true or false, got {}", type_name(v))),
+            Some(v) => err(
+                &self.key(k),
+                format!("expected true or false, got {}", type_name(v)),
+            ),
         }
     }
 
@@ -224,7 +240,10 @@ impl<'a> Fields<'a> {
         match self.get(k) {
             None => Ok(None),
             Some(Value::String(s)) => Ok(Some(s)),
-            Some(v) => err(&self.key(k), format!("expected a string, got {}", type_name(v))),
+            Some(v) => err(
+                &self.key(k),
+                format!("expected a string, got {}", type_name(v)),
+            ),
         }
     }
 
@@ -232,7 +251,10 @@ impl<'a> Fields<'a> {
         match self.get(k) {
             None => Ok(None),
             Some(Value::Table(t)) => Ok(Some(t)),
-            Some(v) => err(&self.key(k), format!("expected a table, got {}", type_name(v))),
+            Some(v) => err(
+                &self.key(k),
+                format!("expected a table, got {}", type_name(v)),
+            ),
         }
     }
 
@@ -247,7 +269,10 @@ impl<'a> Fields<'a> {
             return default.map_or_else(|| err(&key, "missing (expected [x, y])"), Ok);
         };
         match v.as_array().map(Vec::as_slice) {
-            Some([a, b]) => Ok((number(a, &format!("{key}[0]"))?, number(b, &format!("{key}[1]"))?)),
+            Some([a, b]) => Ok((
+                number(a, &format!("{key}[0]"))?,
+                number(b, &format!("{key}[1]"))?,
+            )),
             _ => err(&key, format!("expected [x, y], got {v}")),
         }
     }
@@ -283,7 +308,10 @@ fn colour(v: &Value, key: &str) -> Res<[f32; 3]> {
     };
     for (i, x) in c.iter().enumerate() {
         if *x < 0.0 || *x > f32::MAX as f64 {
-            return err(&format!("{key}[{i}]"), format!("{x}: linear light is in 0..3.4e38"));
+            return err(
+                &format!("{key}[{i}]"),
+                format!("{x}: linear light is in 0..3.4e38"),
+            );
         }
     }
     Ok(c.map(|x| x as f32))
@@ -315,7 +343,16 @@ impl Builder<'_> {
         let f = Fields::new(
             t,
             "",
-            &["name", "width", "height", "seed", "origin_us", "background", "objects", "illumination"],
+            &[
+                "name",
+                "width",
+                "height",
+                "seed",
+                "origin_us",
+                "background",
+                "objects",
+                "illumination",
+            ],
         )?;
         let name = f.str_opt("name")?.unwrap_or(self.source_name).to_string();
         if f.get("width").is_none() {
@@ -336,14 +373,22 @@ impl Builder<'_> {
             height = h;
         }
         if width == 0 || height == 0 || width > 16384 || height > 16384 {
-            return err("width", format!("{width}x{height}: the size must be 1..=16384 on each side"));
+            return err(
+                "width",
+                format!("{width}x{height}: the size must be 1..=16384 on each side"),
+            );
         }
         self.seed = match self.options.seed {
             Some(s) => s,
             None => f.seed("seed")?.unwrap_or(0),
         };
         let origin_us = f.int_or("origin_us", 0, -(1 << 60), 1 << 60)?;
-        let background = self.layer(f.table_req("background")?, "background", (width, height), &["texture", "texels_per_px", "texture_offset", "motion"])?;
+        let background = self.layer(
+            f.table_req("background")?,
+            "background",
+            (width, height),
+            &["texture", "texels_per_px", "texture_offset", "motion"],
+        )?;
         let mut objects = Vec::new();
         match f.get("objects") {
             None => {}
@@ -356,7 +401,15 @@ impl Builder<'_> {
                     objects.push(self.object(t, &key, i, (width, height))?);
                 }
             }
-            Some(v) => return err("objects", format!("expected an array of tables ([[objects]]), got {}", type_name(v))),
+            Some(v) => {
+                return err(
+                    "objects",
+                    format!(
+                        "expected an array of tables ([[objects]]), got {}",
+                        type_name(v)
+                    ),
+                )
+            }
         }
         let illumination = match f.table_opt("illumination")? {
             None => Illumination::default(),
@@ -367,7 +420,10 @@ impl Builder<'_> {
                 }
             }
         };
-        Ok(Scene::new(name, width, height, background, objects, illumination).with_origin(origin_us))
+        Ok(
+            Scene::new(name, width, height, background, objects, illumination)
+                .with_origin(origin_us),
+        )
     }
 
     fn layer(&self, t: &Table, path: &str, size: (usize, usize), allowed: &[&str]) -> Res<Layer> {
@@ -389,10 +445,21 @@ impl Builder<'_> {
     }
 
     fn object(&self, t: &Table, path: &str, index: usize, size: (usize, usize)) -> Res<Object> {
-        const KEYS: [&str; 8] = ["texture", "texels_per_px", "texture_offset", "motion", "name", "position", "depth", "shape"];
+        const KEYS: [&str; 8] = [
+            "texture",
+            "texels_per_px",
+            "texture_offset",
+            "motion",
+            "name",
+            "position",
+            "depth",
+            "shape",
+        ];
         let layer = self.layer(t, path, size, &KEYS)?;
         let f = Fields::new(t, path, &KEYS)?;
-        let name = f.str_opt("name")?.map_or_else(|| format!("object {}", index + 1), str::to_string);
+        let name = f
+            .str_opt("name")?
+            .map_or_else(|| format!("object {}", index + 1), str::to_string);
         let (x, y) = f.pair("position", None)?;
         let depth = f.f64_or("depth", (index + 1) as f64)?;
         let shape = match f.table_opt("shape")? {
@@ -411,7 +478,12 @@ impl Builder<'_> {
     fn shape(&self, t: &Table, path: &str) -> Res<Shape> {
         let kind = Fields::new(t, path, &["kind", "width", "height", "rx", "ry", "radius"])?
             .str_opt("kind")?
-            .ok_or_else(|| (join(path, "kind"), "missing (rect, ellipse, circle or full)".to_string()))?;
+            .ok_or_else(|| {
+                (
+                    join(path, "kind"),
+                    "missing (rect, ellipse, circle or full)".to_string(),
+                )
+            })?;
         let px = self.px;
         Ok(match kind {
             "rect" => {
@@ -437,12 +509,19 @@ impl Builder<'_> {
                 Fields::new(t, path, &["kind"])?;
                 Shape::Full
             }
-            other => err(&join(path, "kind"), format!("{other:?}: expected rect, ellipse, circle or full"))?,
+            other => err(
+                &join(path, "kind"),
+                format!("{other:?}: expected rect, ellipse, circle or full"),
+            )?,
         })
     }
 
     fn motion(&self, t: &Table, path: &str) -> Res<MotionPath> {
-        let f = Fields::new(t, path, &["tx", "ty", "rotation", "zoom", "tilt_x", "tilt_y"])?;
+        let f = Fields::new(
+            t,
+            path,
+            &["tx", "ty", "rotation", "zoom", "tilt_x", "tilt_y"],
+        )?;
         let p = |k: &str, scale: f64| self.param(f.get(k), &f.key(k), scale);
         Ok(MotionPath {
             tx: p("tx", self.px)?,
@@ -465,13 +544,25 @@ impl Builder<'_> {
         let profile = match t.get("profile") {
             None => "constant",
             Some(Value::String(s)) => s.as_str(),
-            Some(v) => return err(&join(path, "profile"), format!("expected a string, got {}", type_name(v))),
+            Some(v) => {
+                return err(
+                    &join(path, "profile"),
+                    format!("expected a string, got {}", type_name(v)),
+                )
+            }
         };
         let keys: &[&str] = match profile {
             "constant" => &["profile", "start", "velocity"],
             "accelerating" => &["profile", "start", "velocity", "acceleration"],
             "oscillating" => &["profile", "start", "amplitude", "freq_hz", "phase"],
-            "jerky" => &["profile", "start", "velocity", "amplitude", "segment_s", "seed"],
+            "jerky" => &[
+                "profile",
+                "start",
+                "velocity",
+                "amplitude",
+                "segment_s",
+                "seed",
+            ],
             other => {
                 return err(
                     &join(path, "profile"),
@@ -507,15 +598,28 @@ impl Builder<'_> {
     fn texture(&self, t: &Table, path: &str) -> Res<Texture> {
         let kind = match t.get("kind") {
             Some(Value::String(s)) => s.as_str(),
-            Some(v) => return err(&join(path, "kind"), format!("expected a string, got {}", type_name(v))),
-            None => return err(&join(path, "kind"), "missing (noise, checker, stripes, solid, waves or image)"),
+            Some(v) => {
+                return err(
+                    &join(path, "kind"),
+                    format!("expected a string, got {}", type_name(v)),
+                )
+            }
+            None => {
+                return err(
+                    &join(path, "kind"),
+                    "missing (noise, checker, stripes, solid, waves or image)",
+                )
+            }
         };
         let addressing = |f: &Fields<'_>, default: Addressing| -> Res<Addressing> {
             match f.str_opt("addressing")? {
                 None => Ok(default),
                 Some("wrap") => Ok(Addressing::Wrap),
                 Some("mirror") => Ok(Addressing::Mirror),
-                Some(o) => err(&f.key("addressing"), format!("{o:?}: expected wrap or mirror")),
+                Some(o) => err(
+                    &f.key("addressing"),
+                    format!("{o:?}: expected wrap or mirror"),
+                ),
             }
         };
         let dark = [0.05f32; 3];
@@ -532,17 +636,37 @@ impl Builder<'_> {
         };
         Ok(match kind {
             "noise" => {
-                let f = Fields::new(t, path, &["kind", "size", "cell", "octaves", "persistence", "colour", "range", "seed", "addressing"])?;
+                let f = Fields::new(
+                    t,
+                    path,
+                    &[
+                        "kind",
+                        "size",
+                        "cell",
+                        "octaves",
+                        "persistence",
+                        "colour",
+                        "range",
+                        "seed",
+                        "addressing",
+                    ],
+                )?;
                 let size = f.int_or("size", 512, 2, 8192)? as usize;
                 let cell = f.positive("cell", Some(64.0))?;
                 let octaves = f.int_or("octaves", 5, 1, 16)? as u32;
                 let persistence = f.positive("persistence", Some(0.5))?;
                 if persistence > 1.0 {
-                    return err(&f.key("persistence"), format!("{persistence}: must be in (0, 1]"));
+                    return err(
+                        &f.key("persistence"),
+                        format!("{persistence}: must be in (0, 1]"),
+                    );
                 }
                 let (lo, hi) = f.pair("range", Some((0.02, 0.8)))?;
                 if !(0.0..=f32::MAX as f64).contains(&lo) || !(lo..=f32::MAX as f64).contains(&hi) {
-                    return err(&f.key("range"), format!("[{lo}, {hi}]: need 0 ≤ low ≤ high"));
+                    return err(
+                        &f.key("range"),
+                        format!("[{lo}, {hi}]: need 0 ≤ low ≤ high"),
+                    );
                 }
                 let img = texture::noise(&NoiseParams {
                     size,
@@ -560,17 +684,33 @@ impl Builder<'_> {
                 let size = f.int_or("size", 256, 2, 8192)? as usize;
                 let cell = f.int_or("cell", 16, 1, 4096)? as usize;
                 if size % (2 * cell) != 0 {
-                    return err(&f.key("size"), format!("{size}: must be a multiple of 2·cell = {} to tile", 2 * cell));
+                    return err(
+                        &f.key("size"),
+                        format!(
+                            "{size}: must be a multiple of 2·cell = {} to tile",
+                            2 * cell
+                        ),
+                    );
                 }
                 let (a, b) = colours(&f)?;
-                Texture::Raster(Raster::new(&texture::checker(size, cell, a, b), addressing(&f, Addressing::Wrap)?))
+                Texture::Raster(Raster::new(
+                    &texture::checker(size, cell, a, b),
+                    addressing(&f, Addressing::Wrap)?,
+                ))
             }
             "stripes" => {
-                let f = Fields::new(t, path, &["kind", "size", "period", "axis", "colours", "addressing"])?;
+                let f = Fields::new(
+                    t,
+                    path,
+                    &["kind", "size", "period", "axis", "colours", "addressing"],
+                )?;
                 let size = f.int_or("size", 256, 2, 8192)? as usize;
                 let period = f.int_or("period", 32, 2, 8192)? as usize;
                 if size % period != 0 {
-                    return err(&f.key("size"), format!("{size}: must be a multiple of period = {period} to tile"));
+                    return err(
+                        &f.key("size"),
+                        format!("{size}: must be a multiple of period = {period} to tile"),
+                    );
                 }
                 let axis = match f.str_opt("axis")? {
                     None | Some("x") => StripeAxis::X,
@@ -578,7 +718,10 @@ impl Builder<'_> {
                     Some(o) => return err(&f.key("axis"), format!("{o:?}: expected x or y")),
                 };
                 let (a, b) = colours(&f)?;
-                Texture::Raster(Raster::new(&texture::stripes(size, period, axis, a, b), addressing(&f, Addressing::Wrap)?))
+                Texture::Raster(Raster::new(
+                    &texture::stripes(size, period, axis, a, b),
+                    addressing(&f, Addressing::Wrap)?,
+                ))
             }
             "solid" => {
                 let f = Fields::new(t, path, &["kind", "colour"])?;
@@ -594,7 +737,10 @@ impl Builder<'_> {
                         for (i, item) in items.iter().enumerate() {
                             let key = format!("{}[{i}]", f.key("waves"));
                             let Value::Table(wt) = item else {
-                                return err(&key, format!("expected a table, got {}", type_name(item)));
+                                return err(
+                                    &key,
+                                    format!("expected a table, got {}", type_name(item)),
+                                );
                             };
                             let g = Fields::new(wt, &key, &["freq", "amplitude", "phase"])?;
                             waves.push(Wave {
@@ -604,7 +750,12 @@ impl Builder<'_> {
                             });
                         }
                     }
-                    Some(v) => return err(&f.key("waves"), format!("expected an array of tables, got {}", type_name(v))),
+                    Some(v) => {
+                        return err(
+                            &f.key("waves"),
+                            format!("expected an array of tables, got {}", type_name(v)),
+                        )
+                    }
                 }
                 Texture::Waves(Waves { offset, waves })
             }
@@ -618,7 +769,8 @@ impl Builder<'_> {
                     Some(s) => s.parse::<Transfer>().map_err(|e| (f.key("transfer"), e))?,
                 };
                 let file = self.options.base_dir.join(rel);
-                let img = crate::image::io::load(&file, transfer).map_err(|e| (f.key("path"), e.to_string()))?;
+                let img = crate::image::io::load(&file, transfer)
+                    .map_err(|e| (f.key("path"), e.to_string()))?;
                 Texture::Raster(Raster::new(&img, addressing(&f, Addressing::Mirror)?))
             }
             other => {
@@ -639,7 +791,8 @@ mod tests {
         parse_scene(text, "test.toml", &BuildOptions::default())
     }
 
-    const MINIMAL: &str = "width = 64\nheight = 32\n[background]\ntexture = { kind = \"solid\", colour = 0.25 }\n";
+    const MINIMAL: &str =
+        "width = 64\nheight = 32\n[background]\ntexture = { kind = \"solid\", colour = 0.25 }\n";
 
     #[test]
     fn a_minimal_spec_builds() {
@@ -674,7 +827,10 @@ mod tests {
             assert_eq!(e.key, *key, "{text}: {e}");
             assert!(e.reason.contains(reason), "{text}: {e}");
             let shown = e.to_string();
-            assert!(shown.starts_with("test.toml: ") && shown.contains(key), "{shown}");
+            assert!(
+                shown.starts_with("test.toml: ") && shown.contains(key),
+                "{shown}"
+            );
         }
         let e = parse("width = = 3").unwrap_err();
         assert!(e.key.is_empty() && e.reason.contains("TOML"), "{e}");

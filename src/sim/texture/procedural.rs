@@ -29,39 +29,42 @@ pub fn noise(p: &NoiseParams) -> FloatImage {
     let size = p.size;
     let fields = if p.colour { 4 } else { 1 };
     let base_cells = ((size as f64 / p.cell).round() as usize).clamp(1, size);
-    let mut octaves = Vec::new();
+    // Every (field, octave) lattice, hashed once: n×n values in [0, 1).
+    let mut lattices = Vec::new();
     let (mut cells, mut amp) = (base_cells, 1.0);
     for o in 0..p.octaves {
         if cells > size {
             break;
         }
-        octaves.push((cells, amp, o));
+        for k in 0..fields {
+            let seed = splitmix64(p.seed ^ splitmix64(((k as u64) << 32) | o as u64));
+            lattices.push(Lattice::new(cells, amp, k, seed));
+        }
         cells *= 2;
         amp *= p.persistence;
     }
-    let total: f64 = octaves.iter().map(|o| o.1).sum();
+    let total: f64 = lattices
+        .iter()
+        .filter(|l| l.field == 0)
+        .map(|l| l.amp)
+        .sum();
     let channels = if p.colour { 3 } else { 1 };
     let mut data = vec![0.0f32; size * size * channels];
     data.par_chunks_mut(size * channels)
         .enumerate()
         .for_each(|(y, row)| {
-            let mut f = [0.0f64; 4];
             for x in 0..size {
-                for (k, fk) in f.iter_mut().enumerate().take(fields) {
-                    let mut s = 0.0;
-                    for &(cells, amp, o) in &octaves {
-                        let scale = cells as f64 / size as f64;
-                        let seed = splitmix64(p.seed ^ splitmix64(((k as u64) << 32) | o as u64));
-                        s += amp * value_noise(x as f64 * scale, y as f64 * scale, cells, seed);
-                    }
-                    *fk = s / total;
+                let mut f = [0.0f64; 4];
+                for l in &lattices {
+                    let scale = l.n as f64 / size as f64;
+                    f[l.field] += l.amp * l.at(x as f64 * scale, y as f64 * scale);
                 }
                 if p.colour {
                     for c in 0..3 {
-                        row[x * 3 + c] = (0.5 * f[0] + 0.5 * f[c + 1]) as f32;
+                        row[x * 3 + c] = ((0.5 * f[0] + 0.5 * f[c + 1]) / total) as f32;
                     }
                 } else {
-                    row[x] = f[0] as f32;
+                    row[x] = (f[0] / total) as f32;
                 }
             }
         });
@@ -69,20 +72,48 @@ pub fn noise(p: &NoiseParams) -> FloatImage {
     FloatImage::from_vec(size, size, channels, data).expect("size checked by the caller")
 }
 
-/// Value noise at `(x, y)` in lattice units on a lattice of `n`×`n` cells that wraps.
-#[inline]
-fn value_noise(x: f64, y: f64, n: usize, seed: u64) -> f64 {
-    let (xi, yi) = (x.floor(), y.floor());
-    let (fx, fy) = (fade(x - xi), fade(y - yi));
-    let (x0, y0) = ((xi as usize) % n, (yi as usize) % n);
-    let (x1, y1) = ((x0 + 1) % n, (y0 + 1) % n);
-    let at = |i: usize, j: usize| {
-        let h = splitmix64(seed ^ splitmix64(((j as u64) << 32) | i as u64));
-        (h >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let top = at(x0, y0) + (at(x1, y0) - at(x0, y0)) * fx;
-    let bottom = at(x0, y1) + (at(x1, y1) - at(x0, y1)) * fx;
-    top + (bottom - top) * fy
+/// One octave of one field: hashed values on an `n`×`n` lattice that wraps.
+struct Lattice {
+    n: usize,
+    amp: f64,
+    field: usize,
+    values: Vec<f64>,
+}
+
+impl Lattice {
+    fn new(n: usize, amp: f64, field: usize, seed: u64) -> Self {
+        let values = (0..n * n)
+            .map(|i| {
+                let (x, y) = ((i % n) as u64, (i / n) as u64);
+                let h = splitmix64(seed ^ splitmix64((y << 32) | x));
+                (h >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .collect();
+        Self {
+            n,
+            amp,
+            field,
+            values,
+        }
+    }
+
+    /// Value noise at `(x, y)` in lattice units.
+    #[inline]
+    fn at(&self, x: f64, y: f64) -> f64 {
+        let n = self.n;
+        let (xi, yi) = (x.floor(), y.floor());
+        let (fx, fy) = (fade(x - xi), fade(y - yi));
+        // Texel coordinates stay inside one lattice period, so no modulo is needed.
+        let (x0, y0) = ((xi as usize).min(n - 1), (yi as usize).min(n - 1));
+        let (x1, y1) = (
+            if x0 + 1 == n { 0 } else { x0 + 1 },
+            if y0 + 1 == n { 0 } else { y0 + 1 },
+        );
+        let at = |i: usize, j: usize| self.values[j * n + i];
+        let top = at(x0, y0) + (at(x1, y0) - at(x0, y0)) * fx;
+        let bottom = at(x0, y1) + (at(x1, y1) - at(x0, y1)) * fx;
+        top + (bottom - top) * fy
+    }
 }
 
 /// Quintic fade: C² continuous, so the noise has no visible lattice creases.
@@ -108,7 +139,11 @@ fn stretch(data: &mut [f32], range: [f32; 2]) {
 /// A checkerboard of `cell`-texel squares in two linear RGB colours.
 pub fn checker(size: usize, cell: usize, a: [f32; 3], b: [f32; 3]) -> FloatImage {
     FloatImage::from_fn(size, size, 3, |x, y, p| {
-        p.copy_from_slice(if (x / cell + y / cell) % 2 == 0 { &a } else { &b });
+        p.copy_from_slice(if (x / cell + y / cell) % 2 == 0 {
+            &a
+        } else {
+            &b
+        });
     })
     .expect("size checked by the caller")
 }
@@ -123,7 +158,13 @@ pub enum StripeAxis {
 }
 
 /// Square-wave stripes of `period` texels, half in each colour.
-pub fn stripes(size: usize, period: usize, axis: StripeAxis, a: [f32; 3], b: [f32; 3]) -> FloatImage {
+pub fn stripes(
+    size: usize,
+    period: usize,
+    axis: StripeAxis,
+    a: [f32; 3],
+    b: [f32; 3],
+) -> FloatImage {
     FloatImage::from_fn(size, size, 3, |x, y, p| {
         let s = match axis {
             StripeAxis::X => x,

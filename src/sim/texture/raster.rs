@@ -169,7 +169,13 @@ impl Level {
 /// to one period in f64 first (so coordinates far out in an hours-long pan keep sub-texel
 /// precision; non-finite coordinates land on texel 0 instead of panicking).
 #[inline]
-fn address(u: f64, period: f64, inv_period: f64, n: usize, addressing: Addressing) -> (usize, usize, f32) {
+fn address(
+    u: f64,
+    period: f64,
+    inv_period: f64,
+    n: usize,
+    addressing: Addressing,
+) -> (usize, usize, f32) {
     let mut r = u - (u * inv_period).floor() * period;
     if !(r >= 0.0 && r < period) {
         r = if r >= period { r - period } else { 0.0 };

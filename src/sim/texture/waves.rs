@@ -102,7 +102,12 @@ mod tests {
         }
         let got = w.sample::<3>(u0, v0, &fp);
         for c in 0..3 {
-            assert!((got[c] as f64 - num[c]).abs() < 1e-5, "{c}: {} vs {}", got[c], num[c]);
+            assert!(
+                (got[c] as f64 - num[c]).abs() < 1e-5,
+                "{c}: {} vs {}",
+                got[c],
+                num[c]
+            );
         }
     }
 }
