@@ -11,12 +11,14 @@
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
+//! - [`sim`]: simulated sensors; [`sim::events`] turns luminance frames into events.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod convert;
 pub mod image;
 pub mod inspect;
 pub mod recorder;
+pub mod sim;
 pub mod synthetic;
 pub mod timing;
 
