@@ -214,7 +214,7 @@ mod tests {
         for y in 0..40 {
             assert_eq!(f3.row(y), f0.row(y + 3));
         }
-        let tex = MovingTexture::new(64, 48, 2000.0, 1);
+        let tex = MovingTexture::new(256, 192, 2000.0, 1);
         assert!((tex.velocity.0.hypot(tex.velocity.1) - 2000.0).abs() < 1e-9);
         // Positive everywhere, with real contrast (log range of more than 2).
         let data = tex.frame(12_345).into_vec();
