@@ -12,7 +12,8 @@
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
-//! - [`sim`]: the RS simulator: exact scene renderer (GS, RS, blur) and simulated sequences.
+//! - [`sim`]: the RS simulator: exact scene renderer (GS, RS, blur) simulated sequences, and the event
+//!   simulator [`sim::events`].
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod calibrate;
