@@ -11,12 +11,16 @@
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
+//! - [`flow`]: dense optical flow (coarse-to-fine DIS), warping, occlusion masks.
+//! - [`sim`]: rolling-shutter simulation from GS frames (flow interpolation, Eq. 1 per row).
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod convert;
+pub mod flow;
 pub mod image;
 pub mod inspect;
 pub mod recorder;
+pub mod sim;
 pub mod synthetic;
 pub mod timing;
 
