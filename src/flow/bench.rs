@@ -34,7 +34,12 @@ impl WaveTexture {
                 let k = std::f32::consts::TAU / period;
                 // Amplitude falls gently with frequency, like natural images.
                 let amp = 0.18 * (period / 120.0).powf(0.35);
-                [k * angle.cos(), k * angle.sin(), next() * std::f32::consts::TAU, amp]
+                [
+                    k * angle.cos(),
+                    k * angle.sin(),
+                    next() * std::f32::consts::TAU,
+                    amp,
+                ]
             })
             .collect();
         Self { waves }
@@ -72,7 +77,10 @@ impl Similarity {
 
     fn invert(&self, cx: f32, cy: f32, x: f32, y: f32) -> (f32, f32) {
         let (s, c) = self.angle.sin_cos();
-        let (dx, dy) = ((x - self.tx - cx) / self.scale, (y - self.ty - cy) / self.scale);
+        let (dx, dy) = (
+            (x - self.tx - cx) / self.scale,
+            (y - self.ty - cy) / self.scale,
+        );
         (cx + c * dx + s * dy, cy - s * dx + c * dy)
     }
 }

@@ -46,7 +46,11 @@ mod tests {
         for y in 0..h {
             for x in 0..w {
                 // The last three columns leave the image.
-                assert_eq!(m[y * w + x], if x >= w - 3 { 1.0 } else { 0.0 }, "({x},{y})");
+                assert_eq!(
+                    m[y * w + x],
+                    if x >= w - 3 { 1.0 } else { 0.0 },
+                    "({x},{y})"
+                );
             }
         }
         // A backward flow that disagrees (static where forward moves) flags those pixels.

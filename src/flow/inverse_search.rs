@@ -56,10 +56,19 @@ struct Patch<'a> {
     jy: [f32; 256],
     h: (f32, f32, f32),
     det: f32,
+    t_mean: f32,
 }
 
 impl<'a> Patch<'a> {
-    fn new(i0: &Plane, gx0: &Plane, gy0: &Plane, i1: &'a Plane, px: usize, py: usize, n: usize) -> Self {
+    fn new(
+        i0: &Plane,
+        gx0: &Plane,
+        gy0: &Plane,
+        i1: &'a Plane,
+        px: usize,
+        py: usize,
+        n: usize,
+    ) -> Self {
         let mut p = Patch {
             i1,
             px,
@@ -70,12 +79,14 @@ impl<'a> Patch<'a> {
             jy: [0.0; 256],
             h: (0.0, 0.0, 0.0),
             det: 0.0,
+            t_mean: 0.0,
         };
-        let (mut gxm, mut gym) = (0.0f32, 0.0f32);
+        let (mut gxm, mut gym, mut tm) = (0.0f32, 0.0f32, 0.0f32);
         for b in 0..n {
             for a in 0..n {
                 let k = b * n + a;
                 p.t[k] = i0.at(px + a, py + b);
+                tm += p.t[k];
                 p.jx[k] = gx0.at(px + a, py + b);
                 p.jy[k] = gy0.at(px + a, py + b);
                 gxm += p.jx[k];
@@ -84,6 +95,7 @@ impl<'a> Patch<'a> {
         }
         let inv = 1.0 / (n * n) as f32;
         let (gxm, gym) = (gxm * inv, gym * inv);
+        p.t_mean = tm * inv;
         let (mut h11, mut h12, mut h22) = (0.0f32, 0.0f32, 0.0f32);
         for k in 0..n * n {
             p.jx[k] -= gxm;
@@ -109,14 +121,46 @@ impl<'a> Patch<'a> {
     /// mean of samples inside, mean of template inside).
     fn sample(&self, d: (f32, f32), w: &mut [f32; 256], ok: &mut [bool; 256]) -> (usize, f32, f32) {
         let n = self.n;
+        let i1 = self.i1;
+        let (fx, fy) = (self.px as f32 + d.0, self.py as f32 + d.1);
+        // Fast path: the whole patch and its bilinear neighbours are inside, and one
+        // displacement means one set of bilinear weights for every pixel of the patch.
+        if fx >= 0.0
+            && fy >= 0.0
+            && fx + (n as f32) < (i1.width - 1) as f32
+            && fy + (n as f32) < (i1.height - 1) as f32
+        {
+            let (x0, y0) = (fx as usize, fy as usize);
+            let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
+            let (w00, w10, w01, w11) = (
+                (1.0 - ax) * (1.0 - ay),
+                ax * (1.0 - ay),
+                (1.0 - ax) * ay,
+                ax * ay,
+            );
+            let stride = i1.width;
+            let mut sw = 0.0f32;
+            for b in 0..n {
+                let top = &i1.data[(y0 + b) * stride + x0..(y0 + b) * stride + x0 + n + 1];
+                let bot = &i1.data[(y0 + b + 1) * stride + x0..(y0 + b + 1) * stride + x0 + n + 1];
+                for a in 0..n {
+                    let v = w00 * top[a] + w10 * top[a + 1] + w01 * bot[a] + w11 * bot[a + 1];
+                    w[b * n + a] = v;
+                    sw += v;
+                }
+            }
+            ok[..n * n].fill(true);
+            let c = (n * n) as f32;
+            return (n * n, sw / c, self.t_mean);
+        }
         let (mut sw, mut st, mut count) = (0.0f32, 0.0f32, 0usize);
         for b in 0..n {
             for a in 0..n {
                 let k = b * n + a;
                 let (x, y) = ((self.px + a) as f32 + d.0, (self.py + b) as f32 + d.1);
-                ok[k] = inside(self.i1, x, y);
+                ok[k] = inside(i1, x, y);
                 if ok[k] {
-                    w[k] = self.i1.sample(x, y);
+                    w[k] = i1.sample(x, y);
                     sw += w[k];
                     st += self.t[k];
                     count += 1;
@@ -248,7 +292,9 @@ pub(crate) fn search(
         }
     });
     // Column sweeps on a transposed copy, so columns are contiguous and parallel.
-    let mut cols: Vec<((f32, f32), f32)> = (0..nx * ny).map(|k| state[(k % ny) * nx + k / ny]).collect();
+    let mut cols: Vec<((f32, f32), f32)> = (0..nx * ny)
+        .map(|k| state[(k % ny) * nx + k / ny])
+        .collect();
     cols.par_chunks_mut(ny).enumerate().for_each(|(gx, col)| {
         for gy in 1..ny {
             let cand = col[gy - 1].0;
@@ -259,7 +305,9 @@ pub(crate) fn search(
             patch(gx, gy).improve(&mut col[gy], cand, it);
         }
     });
-    let flow = (0..nx * ny).map(|k| cols[(k % nx) * ny + k / nx].0).collect();
+    let flow = (0..nx * ny)
+        .map(|k| cols[(k % nx) * ny + k / nx].0)
+        .collect();
     PatchFlows {
         xs,
         ys,

@@ -35,8 +35,8 @@ mod refine;
 mod warp;
 
 pub use consistency::occlusion_mask;
-pub use field::FlowField;
 pub(crate) use field::bilinear_taps as field_taps;
+pub use field::FlowField;
 pub use plane::Plane;
 pub use refine::RefineParams;
 pub use warp::warp_backward;
@@ -79,7 +79,7 @@ impl Default for FlowParams {
         Self {
             patch_size: 8,
             patch_stride: 4,
-            iterations: 16,
+            iterations: 12,
             max_levels: 8,
             finest_level: 0,
             refine: RefineParams::default(),
@@ -181,10 +181,7 @@ pub fn estimate_bidirectional(
     params: &FlowParams,
 ) -> Result<(FlowField, FlowField), FlowError> {
     params.check()?;
-    let (fa, fb) = rayon::join(
-        || FlowFrame::new(a, params),
-        || FlowFrame::new(b, params),
-    );
+    let (fa, fb) = rayon::join(|| FlowFrame::new(a, params), || FlowFrame::new(b, params));
     let (ab, ba) = rayon::join(
         || estimate_flow_frames(&fa, &fb, params),
         || estimate_flow_frames(&fb, &fa, params),

@@ -74,7 +74,8 @@ impl Plane {
                 for (cx, o) in row.iter_mut().enumerate() {
                     let x0 = 2 * cx;
                     let x1 = (x0 + 1).min(w - 1);
-                    *o = 0.25 * (self.at(x0, y0) + self.at(x1, y0) + self.at(x0, y1) + self.at(x1, y1));
+                    *o = 0.25
+                        * (self.at(x0, y0) + self.at(x1, y0) + self.at(x0, y1) + self.at(x1, y1));
                 }
             });
         out
@@ -132,7 +133,9 @@ mod tests {
         let p = Plane {
             width: 5,
             height: 3,
-            data: (0..15).map(|i| (i % 5) as f32 * 2.0 + (i / 5) as f32 * 10.0).collect(),
+            data: (0..15)
+                .map(|i| (i % 5) as f32 * 2.0 + (i / 5) as f32 * 10.0)
+                .collect(),
         };
         let h = p.half();
         assert_eq!((h.width, h.height), (3, 2));

@@ -96,23 +96,69 @@ fn data_terms(i0: &Plane, i1: &Plane, flow: &FlowField) -> DataTerms {
     let avg = |a: &Plane, b: &Plane| Plane {
         width: a.width,
         height: a.height,
-        data: a.data.iter().zip(&b.data).map(|(p, q)| 0.5 * (p + q)).collect(),
+        data: a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(p, q)| 0.5 * (p + q))
+            .collect(),
     };
     let ix = avg(&gx0, &gxw);
     let iy = avg(&gy0, &gyw);
     let (ixx, ixy_a) = ix.gradients();
     let (iyx, iyy) = iy.gradients();
-    let diff = |a: &Plane, b: &Plane| -> Vec<f32> { a.data.iter().zip(&b.data).map(|(p, q)| p - q).collect() };
+    let diff = |a: &Plane, b: &Plane| -> Vec<f32> {
+        a.data.iter().zip(&b.data).map(|(p, q)| p - q).collect()
+    };
     DataTerms {
         iz: diff(&warped, i0),
         ixz: diff(&gxw, &gx0),
         iyz: diff(&gyw, &gy0),
-        ixy: ixy_a.data.iter().zip(&iyx.data).map(|(p, q)| 0.5 * (p + q)).collect(),
+        ixy: ixy_a
+            .data
+            .iter()
+            .zip(&iyx.data)
+            .map(|(p, q)| 0.5 * (p + q))
+            .collect(),
         ix: ix.data,
         iy: iy.data,
         ixx: ixx.data,
         iyy: iyy.data,
         valid,
+    }
+}
+
+/// Per-pixel constants of one fixed-point iteration's linear system.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sys {
+    rhs_u: f32,
+    rhs_v: f32,
+    a12: f32,
+    inv_u: f32,
+    inv_v: f32,
+    /// α-scaled edge weights to the left, right, upper and lower neighbours (0 at the border).
+    wl: f32,
+    wr: f32,
+    wu: f32,
+    wd: f32,
+}
+
+/// Pixels of one colour of the red–black checkerboard, stored contiguously: pixel (x, y) has
+/// colour (x + y) mod 2 and sits at `y·half + x/2` of its colour's array. A half-sweep then
+/// streams only its own colour's constants and writes only its own array, while reading the
+/// other colour's (unchanged) values — no copies, no races.
+struct Split<T> {
+    half: usize,
+    colour: [Vec<T>; 2],
+}
+
+impl<T: Copy + Default + Send + Sync> Split<T> {
+    fn new(w: usize, h: usize) -> Self {
+        let half = w.div_ceil(2);
+        Self {
+            half,
+            colour: [vec![T::default(); half * h], vec![T::default(); half * h]],
+        }
     }
 }
 
@@ -126,11 +172,13 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut FlowField, p: &RefinePar
     let d = data_terms(i0, i1, flow);
     let mut du = vec![0f32; n];
     let mut dv = vec![0f32; n];
-    let mut snap_u = vec![0f32; n];
-    let mut snap_v = vec![0f32; n];
     // a11, a12, a22, b1, b2 per pixel.
     let mut coef = vec![[0f32; 5]; n];
     let mut psi_s = vec![0f32; n];
+    let mut sys: Split<Sys> = Split::new(w, h);
+    // (du, dv) per pixel, split by colour.
+    let mut inc: Split<(f32, f32)> = Split::new(w, h);
+    let half = sys.half;
     for _ in 0..p.outer {
         // Data coefficients with Ψ' at the current increment.
         coef.par_iter_mut().enumerate().for_each(|(i, c)| {
@@ -169,49 +217,102 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut FlowField, p: &RefinePar
                 row[x] = psi_deriv(s2);
             }
         });
+        // Everything the SOR sweeps need that does not change during them: edge weights
+        // (α·mean Ψ' of the two pixels), right-hand sides including the smoothness pull of
+        // the *fixed* flow (α Σ w_ij (u_j − u_i)), the coupling a12 and the inverse diagonals.
+        for colour in 0..2 {
+            sys.colour[colour]
+                .par_chunks_mut(half)
+                .zip(inc.colour[colour].par_chunks_mut(half))
+                .enumerate()
+                .for_each(|(y, (row, irow))| {
+                    for x in ((y + colour) % 2..w).step_by(2) {
+                        let i = y * w + x;
+                        let edge = |j: usize| 0.5 * p.alpha * (psi_s[i] + psi_s[j]);
+                        let wr = if x + 1 < w { edge(i + 1) } else { 0.0 };
+                        let wl = if x > 0 { edge(i - 1) } else { 0.0 };
+                        let wd = if y + 1 < h { edge(i + w) } else { 0.0 };
+                        let wu = if y > 0 { edge(i - w) } else { 0.0 };
+                        let (ui, vi) = (flow.u[i], flow.v[i]);
+                        let (mut pull_u, mut pull_v) = (0.0, 0.0);
+                        for (wt, j) in [
+                            (wr, i + 1),
+                            (wl, i.wrapping_sub(1)),
+                            (wd, i + w),
+                            (wu, i.wrapping_sub(w)),
+                        ] {
+                            if wt != 0.0 {
+                                pull_u += wt * (flow.u[j] - ui);
+                                pull_v += wt * (flow.v[j] - vi);
+                            }
+                        }
+                        let c = coef[i];
+                        let sw = wr + wd + wl + wu;
+                        row[x / 2] = Sys {
+                            rhs_u: c[3] + pull_u,
+                            rhs_v: c[4] + pull_v,
+                            a12: c[1],
+                            inv_u: 1.0 / (c[0] + sw),
+                            inv_v: 1.0 / (c[2] + sw),
+                            wl,
+                            wr,
+                            wu,
+                            wd,
+                        };
+                        irow[x / 2] = (du[i], dv[i]);
+                    }
+                });
+        }
         for _ in 0..p.inner {
             for colour in 0..2 {
-                snap_u.copy_from_slice(&du);
-                snap_v.copy_from_slice(&dv);
-                let (su, sv) = (&snap_u, &snap_v);
-                du.par_chunks_mut(w)
-                    .zip(dv.par_chunks_mut(w))
+                let [red, black] = &mut inc.colour;
+                let (mine, other) = if colour == 0 {
+                    (red, &*black)
+                } else {
+                    (black, &*red)
+                };
+                let consts = &sys.colour[colour];
+                mine.par_chunks_mut(half)
+                    .zip(consts.par_chunks(half))
                     .enumerate()
-                    .for_each(|(y, (rdu, rdv))| {
-                        let start = (y + colour) % 2;
-                        for x in (start..w).step_by(2) {
-                            let i = y * w + x;
-                            let (ui, vi) = (flow.u[i], flow.v[i]);
-                            let (mut sw, mut au, mut av) = (0.0f32, 0.0f32, 0.0f32);
-                            let mut edge = |j: usize| {
-                                let wt = 0.5 * (psi_s[i] + psi_s[j]);
-                                sw += wt;
-                                au += wt * (flow.u[j] + su[j] - ui);
-                                av += wt * (flow.v[j] + sv[j] - vi);
-                            };
-                            if x > 0 {
-                                edge(i - 1);
-                            }
-                            if x + 1 < w {
-                                edge(i + 1);
-                            }
-                            if y > 0 {
-                                edge(i - w);
-                            }
-                            if y + 1 < h {
-                                edge(i + w);
-                            }
-                            let c = coef[i];
-                            let sw = p.alpha * sw;
-                            let nu = (c[3] - c[1] * rdv[x] + p.alpha * au) / (c[0] + sw);
-                            let new_u = (1.0 - p.omega) * rdu[x] + p.omega * nu;
-                            let nv = (c[4] - c[1] * new_u + p.alpha * av) / (c[2] + sw);
-                            rdv[x] = (1.0 - p.omega) * rdv[x] + p.omega * nv;
-                            rdu[x] = new_u;
+                    .for_each(|(y, (row, crow))| {
+                        // Neighbours are of the other colour: for x = s + 2k, the left one is
+                        // at k − 1 + s and the right one at k + s in this row, the upper and
+                        // lower ones at k in the rows above and below. Where a neighbour does
+                        // not exist its weight is 0, so any valid index will do — the loop
+                        // stays branch-free.
+                        let s = (y + colour) % 2;
+                        let count = (w - s).div_ceil(2);
+                        let same = &other[y * half..(y + 1) * half];
+                        let up = &other[y.saturating_sub(1) * half..][..half];
+                        let down = &other[(y + 1).min(h - 1) * half..][..half];
+                        for k in 0..count {
+                            let e = &crow[k];
+                            let l = same[(k + s).max(1) - 1];
+                            let r = same[(k + s).min(half - 1)];
+                            let (a, b) = (up[k], down[k]);
+                            let nu = e.wl * l.0 + e.wr * r.0 + e.wu * a.0 + e.wd * b.0;
+                            let nv = e.wl * l.1 + e.wr * r.1 + e.wu * a.1 + e.wd * b.1;
+                            let (cu, cv) = row[k];
+                            let gu = (e.rhs_u - e.a12 * cv + nu) * e.inv_u;
+                            let new_u = cu + p.omega * (gu - cu);
+                            let gv = (e.rhs_v - e.a12 * new_u + nv) * e.inv_v;
+                            row[k] = (new_u, cv + p.omega * (gv - cv));
                         }
                     });
             }
         }
+        // Back to full layout for the next linearisation.
+        du.par_chunks_mut(w)
+            .zip(dv.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(y, (ru, rv))| {
+                for x in 0..w {
+                    let (a, b) = inc.colour[(x + y) % 2][y * half + x / 2];
+                    ru[x] = a;
+                    rv[x] = b;
+                }
+            });
     }
     flow.u.par_iter_mut().zip(&du).for_each(|(a, b)| *a += b);
     flow.v.par_iter_mut().zip(&dv).for_each(|(a, b)| *a += b);

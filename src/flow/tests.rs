@@ -43,17 +43,26 @@ fn shift(tx: f32, ty: f32) -> Similarity {
 
 #[test]
 fn large_translation() {
-    let (mean, p95, max) = similarity_epe("shift (23.4, -6.3)", shift(23.4, -6.3), &FlowParams::default());
+    let (mean, p95, max) = similarity_epe(
+        "shift (23.4, -6.3)",
+        shift(23.4, -6.3),
+        &FlowParams::default(),
+    );
     assert!(max > 24.0);
     assert!(mean < 0.05 && p95 < 0.1, "{mean} {p95}");
     // The fast setting (no full-resolution level) is still sub-pixel.
-    let (mean, _, _) = similarity_epe("shift (23.4, -6.3), fast", shift(23.4, -6.3), &FlowParams::fast());
+    let (mean, _, _) = similarity_epe(
+        "shift (23.4, -6.3), fast",
+        shift(23.4, -6.3),
+        &FlowParams::fast(),
+    );
     assert!(mean < 0.3, "{mean}");
 }
 
 #[test]
 fn subpixel_translation() {
-    let (mean, p95, _) = similarity_epe("shift (0.4, 0.2)", shift(0.4, 0.2), &FlowParams::default());
+    let (mean, p95, _) =
+        similarity_epe("shift (0.4, 0.2)", shift(0.4, 0.2), &FlowParams::default());
     assert!(mean < 0.05 && p95 < 0.1, "{mean} {p95}");
 }
 
@@ -171,7 +180,10 @@ fn both_directions_agree_and_bad_input_is_rejected() {
         patch_stride: 0,
         ..FlowParams::default()
     };
-    assert!(estimate_flow(&i0, &i1, &bad).unwrap_err().to_string().contains("patch_stride 0"));
+    assert!(estimate_flow(&i0, &i1, &bad)
+        .unwrap_err()
+        .to_string()
+        .contains("patch_stride 0"));
     // Tiny and flat images do not break it.
     let flat = FloatImage::filled(5, 3, 3, 0.4).unwrap();
     let f = estimate_flow(&flat, &flat, &FlowParams::default()).unwrap();

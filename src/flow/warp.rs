@@ -10,7 +10,11 @@ use crate::image::FloatImage;
 /// Panics if the sizes differ (callers hold both from the same frame pair).
 pub fn warp_backward(img: &FloatImage, flow: &FlowField) -> FloatImage {
     let (w, h, c) = img.dims();
-    assert_eq!((w, h), (flow.width, flow.height), "image and flow sizes differ");
+    assert_eq!(
+        (w, h),
+        (flow.width, flow.height),
+        "image and flow sizes differ"
+    );
     let mut out = FloatImage::zeros(w, h, c).expect("same size as a valid image");
     out.data_mut()
         .par_chunks_mut(w * c)

@@ -28,7 +28,11 @@ pub struct PairMotion {
 
 impl PairMotion {
     /// Estimates both flows (in parallel) and the occlusion masks.
-    pub fn estimate(f0: &FlowFrame, f1: &FlowFrame, params: &FlowParams) -> Result<Self, crate::flow::FlowError> {
+    pub fn estimate(
+        f0: &FlowFrame,
+        f1: &FlowFrame,
+        params: &FlowParams,
+    ) -> Result<Self, crate::flow::FlowError> {
         let (fw, bw) = rayon::join(
             || crate::flow::estimate_flow_frames(f0, f1, params),
             || crate::flow::estimate_flow_frames(f1, f0, params),
@@ -91,7 +95,8 @@ impl PairMotion {
             return out;
         }
         let (f01, f10) = (&self.forward, &self.backward);
-        let inside = |x: f32, y: f32| x >= -0.5 && y >= -0.5 && x <= w as f32 - 0.5 && y <= h as f32 - 0.5;
+        let inside =
+            |x: f32, y: f32| x >= -0.5 && y >= -0.5 && x <= w as f32 - 0.5 && y <= h as f32 - 0.5;
         let sample_mask = |m: &[f32], x: f32, y: f32| {
             let (i00, i10, i01, i11, fx, fy) = crate::flow::field_taps(w, h, x, y);
             let top = m[i00] + (m[i10] - m[i00]) * fx;

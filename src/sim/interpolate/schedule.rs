@@ -38,7 +38,11 @@ impl Interpolation {
             Self::Fixed { factor } => (factor.max(1), false),
             Self::Adaptive { max_px, max_steps } => {
                 let want = (max_displacement as f64 / max_px as f64).ceil();
-                let want = if want.is_finite() { want.max(1.0) } else { f64::MAX };
+                let want = if want.is_finite() {
+                    want.max(1.0)
+                } else {
+                    f64::MAX
+                };
                 if want > max_steps as f64 {
                     (max_steps.max(1), true)
                 } else {
@@ -141,18 +145,30 @@ mod tests {
         assert_eq!(a.steps(1.01), (2, false));
         assert_eq!(a.steps(23.2), (24, false));
         assert_eq!(a.steps(f32::INFINITY), (256, true));
-        let half = Interpolation::Adaptive { max_px: 0.5, max_steps: 10 };
+        let half = Interpolation::Adaptive {
+            max_px: 0.5,
+            max_steps: 10,
+        };
         assert_eq!(half.steps(2.2), (5, false));
         assert_eq!(half.steps(7.0), (10, true));
         assert_eq!(Interpolation::Fixed { factor: 4 }.steps(100.0), (4, false));
         assert!(Interpolation::Fixed { factor: 0 }.check().is_err());
-        assert!(Interpolation::Adaptive { max_px: 0.0, max_steps: 5 }.check().is_err());
+        assert!(Interpolation::Adaptive {
+            max_px: 0.0,
+            max_steps: 5
+        }
+        .check()
+        .is_err());
     }
 
     #[test]
     fn weights_are_exact_integrals() {
-        let g = PairGrid { t0: 1000, t1: 1600, steps: 3 }; // latents every 200 µs
-        // Instant: 1250 is a quarter of the way from latent 1 to 2.
+        let g = PairGrid {
+            t0: 1000,
+            t1: 1600,
+            steps: 3,
+        }; // latents every 200 µs
+           // Instant: 1250 is a quarter of the way from latent 1 to 2.
         assert!((g.instant_weight(1, 1250) - 0.75).abs() < 1e-12);
         assert!((g.instant_weight(2, 1250) - 0.25).abs() < 1e-12);
         assert_eq!(g.instant_weight(0, 1250), 0.0);
@@ -168,8 +184,15 @@ mod tests {
             let ws: Vec<f64> = (0..=3).map(|i| g.window_weight(i, a, len)).collect();
             let sum: f64 = ws.iter().sum();
             assert!((sum - 1.0).abs() < 1e-12, "{a} {len}: {sum}");
-            let mean: f64 = ws.iter().enumerate().map(|(i, w)| w * (1000.0 + 200.0 * i as f64)).sum();
-            assert!((mean - (a as f64 + len as f64 / 2.0)).abs() < 1e-9, "{a} {len}: {mean}");
+            let mean: f64 = ws
+                .iter()
+                .enumerate()
+                .map(|(i, w)| w * (1000.0 + 200.0 * i as f64))
+                .sum();
+            assert!(
+                (mean - (a as f64 + len as f64 / 2.0)).abs() < 1e-9,
+                "{a} {len}: {mean}"
+            );
         }
         // The part of a window outside the pair is not this pair's: weights sum to the overlap.
         let ws: f64 = (0..=3).map(|i| g.window_weight(i, 1500, 200)).sum();

@@ -33,7 +33,11 @@ pub enum SequenceError {
         expected: String,
     },
     #[error("frame {index} at {t_us} µs does not come after the previous frame at {previous} µs")]
-    NotIncreasing { index: usize, t_us: i64, previous: i64 },
+    NotIncreasing {
+        index: usize,
+        t_us: i64,
+        previous: i64,
+    },
     #[error("{what}: sample ({x}, {y}) channel {channel} is {value}")]
     NonFinite {
         what: String,
@@ -283,7 +287,11 @@ fn header_dims(path: &Path) -> Option<(usize, usize, usize)> {
         .into_decoder()
         .ok()?;
     let (w, h) = decoder.dimensions();
-    let c = if decoder.color_type().has_color() { 3 } else { 1 };
+    let c = if decoder.color_type().has_color() {
+        3
+    } else {
+        1
+    };
     Some((w as usize, h as usize, c))
 }
 
@@ -339,7 +347,10 @@ mod tests {
         let e = GsSequence::from_images(vec![(0, a.clone()), (10, b)]).unwrap_err();
         assert!(e.to_string().contains("frame 1 at 10 µs: 4x2x1"), "{e}");
         let e = GsSequence::from_images(vec![(5, a.clone()), (5, a.clone())]).unwrap_err();
-        assert!(matches!(e, SequenceError::NotIncreasing { index: 1, .. }), "{e}");
+        assert!(
+            matches!(e, SequenceError::NotIncreasing { index: 1, .. }),
+            "{e}"
+        );
         let mut nan = a.clone();
         nan.pixel_mut(2, 1)[0] = f32::NAN;
         let e = GsSequence::from_images(vec![(0, nan)]).unwrap_err();
@@ -357,15 +368,25 @@ mod tests {
         })
         .unwrap();
         for i in [2, 10, 1] {
-            save_png(&dir.path().join(format!("frame_{i}.png")), &img, 16, Transfer::Srgb).unwrap();
+            save_png(
+                &dir.path().join(format!("frame_{i}.png")),
+                &img,
+                16,
+                Transfer::Srgb,
+            )
+            .unwrap();
         }
         std::fs::write(dir.path().join("notes.txt"), "not a frame").unwrap();
         let opts = FolderOptions::default();
         // No timestamps yet.
-        let e = GsSequence::load_folder(dir.path(), &opts).unwrap_err().to_string();
+        let e = GsSequence::load_folder(dir.path(), &opts)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("timestamps.txt"), "{e}");
         std::fs::write(dir.path().join("timestamps.txt"), "0.0\n0.00625\n").unwrap();
-        let e = GsSequence::load_folder(dir.path(), &opts).unwrap_err().to_string();
+        let e = GsSequence::load_folder(dir.path(), &opts)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("3 frame images") && e.contains("2 times"), "{e}");
         std::fs::write(dir.path().join("timestamps.txt"), "0.0\n0.00625\n0.0125\n").unwrap();
         let s = GsSequence::load_folder(dir.path(), &opts).unwrap();
@@ -376,7 +397,9 @@ mod tests {
         // A frame of the wrong size is named.
         let small = FloatImage::zeros(5, 4, 3).unwrap();
         save_png(&dir.path().join("frame_10.png"), &small, 8, Transfer::Srgb).unwrap();
-        let e = GsSequence::load_folder(dir.path(), &opts).unwrap_err().to_string();
+        let e = GsSequence::load_folder(dir.path(), &opts)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("frame_10.png") && e.contains("5x4x3"), "{e}");
         let e = GsSequence::load_folder(&dir.path().join("missing"), &opts).unwrap_err();
         assert!(e.to_string().contains("missing"), "{e}");

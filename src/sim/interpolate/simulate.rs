@@ -156,7 +156,10 @@ pub struct Simulation {
 /// Simulates every requested RS image from a GS sequence and returns them together.
 /// For long sequences prefer [`simulate_rs_streaming`], which hands each image over as soon
 /// as it is complete.
-pub fn simulate_rs_from_gs(seq: &GsSequence, settings: &RsSimSettings) -> Result<Simulation, SimError> {
+pub fn simulate_rs_from_gs(
+    seq: &GsSequence,
+    settings: &RsSimSettings,
+) -> Result<Simulation, SimError> {
     let mut frames = Vec::new();
     let stats = simulate_rs_streaming(seq, settings, |f| {
         frames.push(f);
@@ -397,7 +400,8 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
             _ => prepare(p)?,
         };
         let b = prepare(p + 1)?;
-        let motion = PairMotion::estimate(&a.flow, &b.flow, &settings.flow).map_err(SimError::from)?;
+        let motion =
+            PairMotion::estimate(&a.flow, &b.flow, &settings.flow).map_err(SimError::from)?;
         stats.flow_seconds += clock.elapsed().as_secs_f64();
         let (steps, capped) = settings.interpolation.steps(motion.max_displacement);
         stats.pairs.push(PairStats {
@@ -435,7 +439,8 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
                 &b.img.data()[hull.start * wc..hull.end * wc]
             } else {
                 stats.synthesized_rows += hull.len() as u64;
-                owned = motion.synthesize_rows(&a.img, &b.img, grid.fraction(i) as f32, hull.clone());
+                owned =
+                    motion.synthesize_rows(&a.img, &b.img, grid.fraction(i) as f32, hull.clone());
                 &owned
             };
             for pending in active.iter_mut() {
@@ -444,7 +449,10 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
                     if r.is_empty() {
                         continue;
                     }
-                    let weights: Vec<f64> = r.clone().map(|y| t.weight(&grid, i, y, last_pair)).collect();
+                    let weights: Vec<f64> = r
+                        .clone()
+                        .map(|y| t.weight(&grid, i, y, last_pair))
+                        .collect();
                     let rows = r.start * wc..r.end * wc;
                     t.accum[rows]
                         .par_chunks_mut(wc)
@@ -478,7 +486,13 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
     Ok(stats)
 }
 
-fn new_pending(s: &RsSimSettings, m: i64, w: usize, h: usize, c: usize) -> Result<Pending, SimError> {
+fn new_pending(
+    s: &RsSimSettings,
+    m: i64,
+    w: usize,
+    h: usize,
+    c: usize,
+) -> Result<Pending, SimError> {
     let sharp_timing = RowTiming::new(h as u32, m, s.readout_us, 0)?;
     let blurry_timing = RowTiming::new(h as u32, m, s.readout_us, s.exposure_us)?;
     let sharp_rows: Vec<i64> = (0..h as u32).map(|y| sharp_timing.row_mid_us(y)).collect();
@@ -488,7 +502,9 @@ fn new_pending(s: &RsSimSettings, m: i64, w: usize, h: usize, c: usize) -> Resul
         window_hi = blurry_timing.span_us().1;
         Target::new(
             Rows::Windows {
-                starts: (0..h as u32).map(|y| blurry_timing.row_window_us(y).0).collect(),
+                starts: (0..h as u32)
+                    .map(|y| blurry_timing.row_window_us(y).0)
+                    .collect(),
                 len: s.exposure_us,
             },
             w,
@@ -522,6 +538,10 @@ fn finish(f: Pending, w: usize, h: usize, c: usize) -> SimulatedRs {
         sharp_timing: f.sharp_timing,
         blurry: f.blurry.map(|t| t.finish(w, h, c)),
         blurry_timing: f.blurry_timing,
-        gt: f.gt.into_iter().map(|(t, tg)| (t, tg.finish(w, h, c))).collect(),
+        gt: f
+            .gt
+            .into_iter()
+            .map(|(t, tg)| (t, tg.finish(w, h, c)))
+            .collect(),
     }
 }

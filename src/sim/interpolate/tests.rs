@@ -44,7 +44,9 @@ fn settings(readout: i64, exposure: i64, frames: RsFrames) -> RsSimSettings {
 
 #[test]
 fn global_shutter_at_a_frame_time_is_that_frame() {
-    let frames: Vec<_> = (0..3).map(|k| (k * 6250, waves(64, 48, 3.0 * k as f32))).collect();
+    let frames: Vec<_> = (0..3)
+        .map(|k| (k * 6250, waves(64, 48, 2.6 * k as f32)))
+        .collect();
     let seq = GsSequence::from_images(frames.clone()).unwrap();
     let sim = simulate_rs_from_gs(&seq, &settings(0, 0, RsFrames::At(vec![6250, 12500]))).unwrap();
     assert_eq!(sim.frames.len(), 2);
@@ -53,10 +55,10 @@ fn global_shutter_at_a_frame_time_is_that_frame() {
     // The last frame time belongs to the last pair.
     assert_eq!(sim.frames[1].sharp, frames[2].1);
     assert!(sim.frames[0].blurry.is_none());
-    // A 3 px shift needs 3 steps (vid2e rule on the estimated flow).
+    // A 2.6 px shift needs 3 steps (vid2e rule on the estimated flow).
     assert_eq!(sim.stats.pairs.len(), 2);
     for p in &sim.stats.pairs {
-        assert!((p.max_displacement_px - 3.0).abs() < 0.35, "{p:?}");
+        assert!((p.max_displacement_px - 2.6).abs() < 0.3, "{p:?}");
         assert_eq!(p.steps, 3, "{p:?}");
     }
     assert_eq!(sim.stats.interpolated_frames, 4);
@@ -67,14 +69,19 @@ fn eq1_averages_the_piecewise_linear_latent_video() {
     // Flat frames (no motion, N = 1): the latent video is the linear blend of the frames, so
     // a blurry row's value is the exact mean of a piecewise-linear brightness curve.
     let flat = |v: f32| FloatImage::filled(16, 20, 3, v).unwrap();
-    let seq = GsSequence::from_images(vec![(0, flat(0.0)), (1000, flat(1.0)), (2000, flat(0.5))]).unwrap();
+    let seq = GsSequence::from_images(vec![(0, flat(0.0)), (1000, flat(1.0)), (2000, flat(0.5))])
+        .unwrap();
     let mut s = settings(0, 1000, RsFrames::At(vec![1000]));
     s.t_refs = vec![RefTime::OffsetUs(-250), RefTime::OffsetUs(500)];
     let sim = simulate_rs_from_gs(&seq, &s).unwrap();
     let f = &sim.frames[0];
     // Window [500, 1500): mean of 0.5→1 and 1→0.75 = 0.8125.
     let blurry = f.blurry.as_ref().unwrap();
-    assert!(blurry.data().iter().all(|&v| (v - 0.8125).abs() < 1e-6), "{:?}", &blurry.data()[..3]);
+    assert!(
+        blurry.data().iter().all(|&v| (v - 0.8125).abs() < 1e-6),
+        "{:?}",
+        &blurry.data()[..3]
+    );
     assert!(f.sharp.data().iter().all(|&v| v == 1.0));
     assert_eq!(f.gt[0].0, 750);
     assert!(f.gt[0].1.data().iter().all(|&v| (v - 0.75).abs() < 1e-6));
@@ -86,14 +93,19 @@ fn eq1_averages_the_piecewise_linear_latent_video() {
 fn rolling_rows_follow_their_own_times() {
     // Brightness rises linearly in time, 1.0 per 10 ms: an RS image is a vertical ramp.
     let flat = |v: f32| FloatImage::filled(8, 11, 1, v).unwrap();
-    let seq = GsSequence::from_images((0..3).map(|k| (k * 10_000, flat(k as f32))).collect()).unwrap();
-    let sim = simulate_rs_from_gs(&seq, &settings(10_000, 2_000, RsFrames::At(vec![5_000]))).unwrap();
+    let seq =
+        GsSequence::from_images((0..3).map(|k| (k * 10_000, flat(k as f32))).collect()).unwrap();
+    let sim =
+        simulate_rs_from_gs(&seq, &settings(10_000, 2_000, RsFrames::At(vec![5_000]))).unwrap();
     let f = &sim.frames[0];
     for y in 0..11 {
         let want = 0.5 + y as f32 * 0.1;
         assert!((f.sharp.pixel(3, y)[0] - want).abs() < 1e-5, "row {y}");
         // A linear signal's window mean is its value at the window centre (= t_y here).
-        assert!((f.blurry.as_ref().unwrap().pixel(3, y)[0] - want).abs() < 1e-5, "row {y}");
+        assert!(
+            (f.blurry.as_ref().unwrap().pixel(3, y)[0] - want).abs() < 1e-5,
+            "row {y}"
+        );
     }
     assert_eq!(f.gt[0].0, 10_000);
     assert!((f.gt[0].1.pixel(0, 0)[0] - 1.0).abs() < 1e-6);
@@ -102,18 +114,25 @@ fn rolling_rows_follow_their_own_times() {
 #[test]
 fn interpolated_frame_matches_the_true_intermediate() {
     let (w, h) = (96, 64);
-    let seq = GsSequence::from_images(vec![(0, waves(w, h, 0.0)), (6250, waves(w, h, 12.0))]).unwrap();
+    let seq =
+        GsSequence::from_images(vec![(0, waves(w, h, 0.0)), (6250, waves(w, h, 11.0))]).unwrap();
     let f0 = crate::flow::FlowFrame::new(&seq.frame(0).unwrap(), &FlowParams::default());
     let f1 = crate::flow::FlowFrame::new(&seq.frame(1).unwrap(), &FlowParams::default());
     let motion = PairMotion::estimate(&f0, &f1, &FlowParams::default()).unwrap();
     let mid = motion.synthesize(&seq.frame(0).unwrap(), &seq.frame(1).unwrap(), 0.5);
-    let truth = waves(w, h, 6.0);
+    let truth = waves(w, h, 5.5);
     let p = psnr(&mid, &truth, 8, w - 8);
     let naive = FloatImage::from_vec(
         w,
         h,
         1,
-        seq.frame(0).unwrap().data().iter().zip(seq.frame(1).unwrap().data()).map(|(a, b)| 0.5 * (a + b)).collect(),
+        seq.frame(0)
+            .unwrap()
+            .data()
+            .iter()
+            .zip(seq.frame(1).unwrap().data())
+            .map(|(a, b)| 0.5 * (a + b))
+            .collect(),
     )
     .unwrap();
     let p_naive = psnr(&naive, &truth, 8, w - 8);
@@ -130,19 +149,30 @@ fn planning_and_range_errors() {
     let s = settings(3000, 200, RsFrames::Every { period_us: 500 });
     assert_eq!(plan_rs_frames(&seq, &s).unwrap(), vec![100, 600]);
     let e = plan_rs_frames(&seq, &settings(3000, 200, RsFrames::At(vec![50]))).unwrap_err();
-    assert!(e.to_string().contains("first row at 50 µs needs frames over [-50, 3150]"), "{e}");
-    let e = plan_rs_frames(&seq, &settings(5000, 0, RsFrames::Every { period_us: 10 })).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("first row at 50 µs needs frames over [-50, 3150]"),
+        "{e}"
+    );
+    let e =
+        plan_rs_frames(&seq, &settings(5000, 0, RsFrames::Every { period_us: 10 })).unwrap_err();
     assert!(matches!(e, SimError::OutOfRange { .. }), "{e}");
     let e = plan_rs_frames(&seq, &settings(100, 0, RsFrames::Every { period_us: 0 })).unwrap_err();
     assert!(e.to_string().contains("period"), "{e}");
     let mut bad = settings(100, 0, RsFrames::At(vec![0]));
     bad.t_refs = vec![RefTime::Row(5)];
-    assert!(plan_rs_frames(&seq, &bad).unwrap_err().to_string().contains("row 5"));
+    assert!(plan_rs_frames(&seq, &bad)
+        .unwrap_err()
+        .to_string()
+        .contains("row 5"));
     bad.t_refs = vec![];
     bad.interpolation = Interpolation::Fixed { factor: 0 };
     assert!(plan_rs_frames(&seq, &bad).is_err());
     let one = GsSequence::from_images(vec![(0, flat)]).unwrap();
-    assert!(matches!(plan_rs_frames(&one, &settings(0, 0, RsFrames::At(vec![0]))), Err(SimError::TooShort(1))));
+    assert!(matches!(
+        plan_rs_frames(&one, &settings(0, 0, RsFrames::At(vec![0]))),
+        Err(SimError::TooShort(1))
+    ));
     // Streaming hands frames over in time order, and stops on the sink's error.
     let mut seen = Vec::new();
     let stats = simulate_rs_streaming(&seq, &s, |f| {

@@ -100,9 +100,7 @@ pub fn parse_timestamps(
         lines.push((i + 1, line));
     }
     if unit == TimeUnit::Auto {
-        let decimal = lines
-            .iter()
-            .any(|(_, l)| l.contains(['.', 'e', 'E']));
+        let decimal = lines.iter().any(|(_, l)| l.contains(['.', 'e', 'E']));
         unit = if decimal {
             TimeUnit::Seconds
         } else {
@@ -193,8 +191,12 @@ mod tests {
             vec![0, 6250, 12500]
         );
         assert_eq!(
-            parse_timestamps("0.000000000\n0.006250000\n0.0125\n1.0000005\n", TimeUnit::Auto, "t")
-                .unwrap(),
+            parse_timestamps(
+                "0.000000000\n0.006250000\n0.0125\n1.0000005\n",
+                TimeUnit::Auto,
+                "t"
+            )
+            .unwrap(),
             vec![0, 6250, 12500, 1_000_001]
         );
         assert_eq!(
@@ -206,7 +208,9 @@ mod tests {
             vec![1_000_000, 2_000_000]
         );
         assert_eq!(
-            parse_timestamps("1.5e-3\n-0.25\n", TimeUnit::Seconds, "t").unwrap_err().to_string(),
+            parse_timestamps("1.5e-3\n-0.25\n", TimeUnit::Seconds, "t")
+                .unwrap_err()
+                .to_string(),
             "t:2: -250000 µs does not come after the previous time 1500 µs (times must increase)"
         );
         assert_eq!(seconds_to_us("-0.0000015"), Ok(-2));
@@ -218,17 +222,31 @@ mod tests {
         let e = parse_timestamps("0\n100\nabc\n", TimeUnit::Auto, "dir/timestamps.txt")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("dir/timestamps.txt:3") && e.contains("\"abc\""), "{e}");
-        let e = parse_timestamps("0\n1.5\n", TimeUnit::Microseconds, "x").unwrap_err().to_string();
-        assert!(e.contains("x:2") && e.contains("1.5") && e.contains("integer"), "{e}");
-        let e = parse_timestamps("5\n5\n", TimeUnit::Auto, "x").unwrap_err().to_string();
-        assert!(e.contains("x:2"), "{e}");
-        let e = parse_timestamps("# unit: ms\n5\n", TimeUnit::Auto, "x").unwrap_err().to_string();
-        assert!(e.contains("x:1") && e.contains("ms"), "{e}");
-        assert!(read_timestamps(Path::new("/nonexistent/ts.txt"), TimeUnit::Auto)
+        assert!(
+            e.contains("dir/timestamps.txt:3") && e.contains("\"abc\""),
+            "{e}"
+        );
+        let e = parse_timestamps("0\n1.5\n", TimeUnit::Microseconds, "x")
             .unwrap_err()
-            .to_string()
-            .contains("/nonexistent/ts.txt"));
+            .to_string();
+        assert!(
+            e.contains("x:2") && e.contains("1.5") && e.contains("integer"),
+            "{e}"
+        );
+        let e = parse_timestamps("5\n5\n", TimeUnit::Auto, "x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x:2"), "{e}");
+        let e = parse_timestamps("# unit: ms\n5\n", TimeUnit::Auto, "x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x:1") && e.contains("ms"), "{e}");
+        assert!(
+            read_timestamps(Path::new("/nonexistent/ts.txt"), TimeUnit::Auto)
+                .unwrap_err()
+                .to_string()
+                .contains("/nonexistent/ts.txt")
+        );
         assert!("ms".parse::<TimeUnit>().is_err());
     }
 }
