@@ -12,12 +12,15 @@
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
-//! - [`sim`]: the RS simulator: exact scene renderer (GS, RS, blur) simulated sequences, and the event
-//!   simulator [`sim::events`].
+//! - [`flow`]: dense optical flow (coarse-to-fine DIS), warping, occlusion masks.
+//! - [`sim`]: the RS-ERGB simulator: exact scene renderer (GS, RS, blur), simulated sequences,
+//!   RS from real GS frames by adaptive flow interpolation ([`sim::interpolate`]), and the event
+//!   simulator ([`sim::events`]).
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod calibrate;
 pub mod convert;
+pub mod flow;
 pub mod image;
 pub mod inspect;
 pub mod recorder;

@@ -17,6 +17,7 @@ macro_rules! outln {
     }};
 }
 mod bench;
+mod bench_flow;
 mod bench_record;
 mod calibrate;
 mod convert;
@@ -65,6 +66,8 @@ enum Command {
     BenchRecord(bench_record::BenchRecordArgs),
     /// Calibrate a sequence: event→frame homography from a chessboard, clock offset and drift.
     Calibrate(calibrate::CalibrateArgs),
+    /// Benchmark dense optical flow (the RS simulator's cost per frame pair).
+    BenchFlow(bench_flow::BenchFlowArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -134,6 +137,7 @@ pub fn run() -> ExitCode {
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::BenchFlow(args) => bench_flow::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

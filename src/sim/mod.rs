@@ -15,9 +15,11 @@
 //! Readout and exposure are independent, so one scene gives sharp RS inputs, blurry RS inputs
 //! and GS ground truth at any reference time. Scenes come from a TOML spec ([`spec`]) or by name
 //! ([`builtin`]); [`output`] writes and reads simulated sequences (`docs/format.md` §9);
-//! [`events`] turns luminance frames into an event camera's output (ESIM-style).
+//! [`events`] turns luminance frames into an event camera's output (ESIM-style);
+//! [`interpolate`] makes RS, blurry RS and GS ground truth from real GS frames.
 pub mod builtin;
 pub mod events;
+pub mod interpolate;
 mod homography;
 mod motion;
 pub mod output;
