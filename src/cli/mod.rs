@@ -26,6 +26,7 @@ mod info;
 mod inspect;
 mod record;
 mod replay;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -64,6 +65,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// Simulate an RS-ERGB sequence (sharp and blurry RS, GS ground truth, events) from a scene.
+    Simulate(simulate::SimulateArgs),
     /// Calibrate a sequence: event→frame homography from a chessboard, clock offset and drift.
     Calibrate(calibrate::CalibrateArgs),
     /// Benchmark dense optical flow (the RS simulator's cost per frame pair).
@@ -137,6 +140,7 @@ pub fn run() -> ExitCode {
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::Simulate(args) => simulate::run(args),
         Command::BenchFlow(args) => bench_flow::run(args),
     };
     match result {

@@ -19,11 +19,12 @@
 //! [`interpolate`] makes RS, blurry RS and GS ground truth from real GS frames.
 pub mod builtin;
 pub mod events;
-pub mod interpolate;
 mod homography;
+pub mod interpolate;
 mod motion;
 pub mod output;
 mod param;
+pub mod pipeline;
 pub mod render;
 mod scene;
 mod shape;

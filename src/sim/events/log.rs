@@ -10,7 +10,12 @@ pub fn log_intensity(value: f32, eps: f32) -> f32 {
 
 /// Log intensity of one row of 1- or 3-channel samples into `dst`; returns the first
 /// non-finite sample as (x, value), in which case `dst` is partly written.
-pub(crate) fn log_row(src: &[f32], channels: usize, eps: f32, dst: &mut [f32]) -> Option<(usize, f32)> {
+pub(crate) fn log_row(
+    src: &[f32],
+    channels: usize,
+    eps: f32,
+    dst: &mut [f32],
+) -> Option<(usize, f32)> {
     if channels == 1 {
         for (x, (d, &v)) in dst.iter_mut().zip(src).enumerate() {
             if !v.is_finite() {

@@ -203,7 +203,14 @@ mod tests {
 
     fn run(state: &mut PixelState, log_b: f32, t_a: i64, t_b: i64, refr: i64) -> Vec<RawEvent> {
         let mut out = Vec::new();
-        step(state, log_b, &Interval::new(t_a, t_b, refr, 0.0), 0, 0, &mut out);
+        step(
+            state,
+            log_b,
+            &Interval::new(t_a, t_b, refr, 0.0),
+            0,
+            0,
+            &mut out,
+        );
         out
     }
 

@@ -418,7 +418,15 @@ mod tests {
         nan.pixel_mut(2, 1)[0] = f32::NAN;
         let err = s.advance(20, &nan, &mut out).unwrap_err();
         assert!(
-            matches!(err, EventSimError::NonFinite { x: 2, y: 1, t_us: 20, .. }),
+            matches!(
+                err,
+                EventSimError::NonFinite {
+                    x: 2,
+                    y: 1,
+                    t_us: 20,
+                    ..
+                }
+            ),
             "{err}"
         );
         // A refused frame changes nothing: the next good frame continues from t = 10.

@@ -1,0 +1,263 @@
+//! A whole simulated sequence from a scene: RS frames at a frame rate, their blurry versions and
+//! GS ground truth, and the events of the whole span (what `evshutter simulate --scene` runs).
+//!
+//! The events are simulated continuously from the first exposure start to the last exposure
+//! end, with adaptive sampling of the scene's luminance (rendered on the event sensor's own
+//! pixel grid when it differs from the frame camera's, through the event → frame homography),
+//! and written before each frame, so a stopped run keeps every frame with its events.
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use evshutter_rig::events::{EventBuffer, Geometry};
+use evshutter_rig::sequence::{Manifest, WriterOptions};
+
+use super::events::{
+    resample_to_event_sensor, simulate_adaptive, AdaptiveConfig, EventSimConfig, EventSimulator,
+};
+use super::output::{
+    render_frame, FramePlan, SimSequenceOptions, SimSequenceWriter, SimulationInfo,
+};
+use super::{render_luma, Scene};
+
+/// Where in each RS frame the GS ground truth is taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RefPoint {
+    /// Mid-exposure of the first row.
+    First,
+    /// Mid-exposure of the central row (the paper's t_ref).
+    Middle,
+    /// Mid-exposure of the last row.
+    Last,
+    /// This many µs after the first row's mid-exposure.
+    Offset(i64),
+}
+
+impl RefPoint {
+    /// The time for a frame whose row 0 is at `t0` with readout `readout_us` and height `h`.
+    pub fn time_us(self, t0: i64, readout_us: i64, h: u32) -> i64 {
+        let timing = crate::timing::RowTiming {
+            height: h,
+            first_row_mid_us: t0,
+            readout_us,
+            exposure_us: 0,
+        };
+        match self {
+            RefPoint::First => t0,
+            RefPoint::Middle => timing.middle_mid_us(),
+            RefPoint::Last => timing.last_row_mid_us(),
+            RefPoint::Offset(d) => t0 + d,
+        }
+    }
+}
+
+impl std::str::FromStr for RefPoint {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "first" => Ok(RefPoint::First),
+            "middle" => Ok(RefPoint::Middle),
+            "last" => Ok(RefPoint::Last),
+            other => other.parse::<i64>().map(RefPoint::Offset).map_err(|_| {
+                format!("t_ref {other:?}: expected first, middle, last or µs after row 0")
+            }),
+        }
+    }
+}
+
+/// The event sensor when it is not the frame camera's pixel grid (a misaligned beamsplitter).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EventSensorGrid {
+    pub geometry: Geometry,
+    /// Row-major homography mapping event pixels to frame pixels.
+    pub event_to_frame: [f64; 9],
+}
+
+/// Everything a scene simulation needs besides the scene.
+#[derive(Clone, Debug)]
+pub struct SceneSimSettings {
+    /// RS frames to simulate.
+    pub frames: usize,
+    /// RS frame rate (frame starts are `1e6 / fps` µs apart).
+    pub frame_rate_hz: f64,
+    /// Row 0's mid-exposure of the first frame, µs on the event clock.
+    pub start_us: i64,
+    pub readout_us: i64,
+    /// Exposure of the blurry RS images (the sharp ones are instantaneous).
+    pub blurry_exposure_us: i64,
+    pub t_refs: Vec<RefPoint>,
+    pub events: EventSimConfig,
+    pub adaptive: AdaptiveConfig,
+    pub event_sensor: Option<EventSensorGrid>,
+    /// The scene's name or spec file, for `[simulation] scene`.
+    pub scene_name: String,
+    pub writer: WriterOptions,
+}
+
+/// What a simulation did.
+#[derive(Clone, Debug)]
+pub struct SceneSimReport {
+    pub frames: usize,
+    pub events: u64,
+    pub samples_rendered: u64,
+    pub render_time: Duration,
+    pub event_time: Duration,
+    pub frame_time: Duration,
+    pub elapsed: Duration,
+    pub manifest: Manifest,
+}
+
+fn info(settings: &SceneSimSettings) -> SimulationInfo {
+    let e = &settings.events;
+    SimulationInfo {
+        generator: SimulationInfo::generator_name(),
+        scene: settings.scene_name.clone(),
+        seed: e.seed,
+        contrast_pos: e.contrast_pos,
+        contrast_neg: e.contrast_neg,
+        threshold_sigma: e.threshold_sigma,
+        refractory_us: e.refractory_us,
+        shot_noise_hz: e.shot_noise_hz,
+        leak_hz: e.leak_hz,
+        log_eps: e.log_eps,
+        blurry_exposure_us: settings.blurry_exposure_us,
+        event_to_frame: settings.event_sensor.map(|g| g.event_to_frame),
+    }
+}
+
+/// Simulates `settings.frames` RS frames of `scene` and their events into a new sequence.
+/// `progress(done, total)` is called after every frame.
+pub fn simulate_scene(
+    scene: &Scene,
+    settings: &SceneSimSettings,
+    out: &Path,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<SceneSimReport> {
+    let start = Instant::now();
+    if settings.frames == 0 {
+        bail!("frames = 0: nothing to simulate");
+    }
+    if !(settings.frame_rate_hz.is_finite() && settings.frame_rate_hz > 0.0) {
+        bail!(
+            "frame_rate_hz = {}: must be positive",
+            settings.frame_rate_hz
+        );
+    }
+    if settings.t_refs.is_empty() {
+        bail!("t_refs is empty: name at least one ground-truth time");
+    }
+    let (w, h) = (scene.width as u32, scene.height as u32);
+    let geometry = settings
+        .event_sensor
+        .map_or(Geometry::new(w as u16, h as u16), |g| g.geometry);
+    if settings.event_sensor.is_none() && (w > 2048 || h > 2048) {
+        bail!("a {w}×{h} frame is too large for an EVT 3.0 event sensor of the same grid (≤ 2048)");
+    }
+    let mut options = SimSequenceOptions::new(w, h, settings.readout_us, geometry, info(settings));
+    options.frame_rate_hz = Some(settings.frame_rate_hz);
+    options.writer = settings.writer;
+    let mut writer = SimSequenceWriter::create(out, &options)
+        .with_context(|| format!("creating {}", out.display()))?;
+    let mut sim = EventSimulator::new(
+        geometry.width as usize,
+        geometry.height as usize,
+        settings.events.clone(),
+    )?;
+    let event_grid = settings.event_sensor;
+    let render_events = |t: i64| -> Result<crate::image::FloatImage, String> {
+        let luma = render_luma(scene, t);
+        match event_grid {
+            None => Ok(luma),
+            Some(g) => {
+                let m = g.event_to_frame;
+                resample_to_event_sensor(
+                    &luma,
+                    [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]],
+                    g.geometry.width as usize,
+                    g.geometry.height as usize,
+                )
+                .map_err(|e| e.to_string())
+            }
+        }
+    };
+    let period_us = (1e6 / settings.frame_rate_hz).round() as i64;
+    let half_exp = settings.blurry_exposure_us / 2;
+    let span_end = |k: usize| {
+        let t0 = settings.start_us + k as i64 * period_us;
+        let last_gt = settings
+            .t_refs
+            .iter()
+            .map(|r| r.time_us(t0, settings.readout_us, h))
+            .max()
+            .unwrap_or(t0);
+        (t0 + settings.readout_us + settings.blurry_exposure_us - half_exp).max(last_gt) + 1
+    };
+    let mut t_events = (settings.start_us - half_exp).min(
+        settings
+            .t_refs
+            .iter()
+            .map(|r| r.time_us(settings.start_us, settings.readout_us, h))
+            .min()
+            .unwrap_or(settings.start_us),
+    );
+    if t_events < 0 {
+        bail!(
+            "the first exposure starts at {t_events} µs: choose start_us ≥ {}",
+            settings.start_us - t_events
+        );
+    }
+    let mut report = SceneSimReport {
+        frames: 0,
+        events: 0,
+        samples_rendered: 0,
+        render_time: Duration::ZERO,
+        event_time: Duration::ZERO,
+        frame_time: Duration::ZERO,
+        elapsed: Duration::ZERO,
+        manifest: Manifest::new(evshutter_rig::sequence::EventSensor::new(geometry), None),
+    };
+    let mut events = EventBuffer::new();
+    for k in 0..settings.frames {
+        let t0 = settings.start_us + k as i64 * period_us;
+        let end = span_end(k).max(t_events);
+        events.clear();
+        let stats = simulate_adaptive(
+            &mut sim,
+            render_events,
+            t_events,
+            end,
+            &settings.adaptive,
+            &mut events,
+        )
+        .with_context(|| format!("simulating events for frame {k}"))?;
+        report.samples_rendered += stats.samples_rendered as u64;
+        report.render_time += stats.render_time;
+        report.event_time += stats.sim_time;
+        t_events = end;
+        writer.write_events(events.as_slice(), &[])?;
+        report.events += events.len() as u64;
+        let t = Instant::now();
+        let plan = FramePlan {
+            frame_id: k as u64,
+            first_row_mid_us: t0,
+            gt_refs_us: settings
+                .t_refs
+                .iter()
+                .map(|r| r.time_us(t0, settings.readout_us, h))
+                .collect(),
+        };
+        let frame = render_frame(
+            scene,
+            &plan,
+            settings.readout_us,
+            settings.blurry_exposure_us,
+        )?;
+        report.frame_time += t.elapsed();
+        writer.write_frame(&frame)?;
+        report.frames += 1;
+        progress(k + 1, settings.frames);
+    }
+    report.manifest = writer.finish()?;
+    report.elapsed = start.elapsed();
+    Ok(report)
+}
