@@ -11,12 +11,22 @@
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
+//! - [`alignment`]: where event pixels land in the frame (identity or homography).
+//! - [`fnf`]: Filter and Flip, the events of the change from the GS image at t_ref to the RS image.
+//! - [`representation`]: voxel grids, polarity sums and counts of FnF events.
+//! - [`correct`]: model-free RS correction methods (integrate, edi, warp, linear, none).
+//! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
+pub mod alignment;
 pub mod bench;
 pub mod convert;
+pub mod correct;
+pub mod fnf;
 pub mod image;
 pub mod inspect;
+pub mod metrics;
 pub mod recorder;
+pub mod representation;
 pub mod synthetic;
 pub mod timing;
 
