@@ -17,6 +17,7 @@ macro_rules! outln {
     }};
 }
 mod bench;
+mod bench_correct;
 mod bench_record;
 mod convert;
 mod demo;
@@ -62,6 +63,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// Time each RS correction method on synthetic frames (dense, and mostly static with and
+    /// without skipping).
+    BenchCorrect(bench_correct::BenchCorrectArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -130,6 +134,7 @@ pub fn run() -> ExitCode {
         Command::Replay(args) => replay::run(args),
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
+        Command::BenchCorrect(args) => bench_correct::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,1 +1,310 @@
-//! placeholder
+//! Model-free rolling-shutter correction: from one RS image and the events recorded during it,
+//! the global-shutter image at a reference time t_ref.
+//!
+//! Methods ([`Method`], selectable by name; `docs/correction.md` explains each choice):
+//! - `none`: the RS input (the floor every method must beat);
+//! - `integrate`: per-pixel brightness integration of the FnF events;
+//! - `edi`: event double integral per row — deblurs a blurry RS image and corrects it in one
+//!   photometric step;
+//! - `warp`: backward warping by per-tile motion estimated from FnF events, quadratic in time;
+//! - `linear`: the same warping with one constant velocity per tile over the readout, the
+//!   paper's constant-velocity baseline.
+//!
+//! All take a [`CorrectionInput`] (linear-light RS image, row timing, events, t_ref, contrast
+//! thresholds, log ε, alignment) and return a [`Correction`] (image + [`CorrectionStats`]).
+//! Work is skipped where the scene needs none (tiles without events pass through untouched,
+//! deblurring runs only where events fall inside exposures); [`Options::skip`] turns that off
+//! to measure it, with identical output. A [`Corrector`] keeps its buffers between frames, and
+//! [`Corrector::sweep`] corrects one RS image to several t_ref (GS video) sharing the work.
+mod accumulate;
+pub mod bench;
+mod contrast;
+mod edi;
+mod error;
+mod input;
+mod integrate;
+mod motion;
+mod photometric;
+pub mod scene;
+mod stats;
+mod tiles;
+mod warp;
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::Serialize;
+
+pub use contrast::{estimate_contrast, ContrastEstimate};
+pub use error::CorrectError;
+pub use input::{frame_transfer, Contrast, CorrectionInput, EventModel};
+pub use motion::Trajectory;
+pub use stats::{CorrectionStats, DeblurStats, MotionStats};
+pub use tiles::Tiling;
+
+use crate::fnf::{FnfError, RowClock};
+use crate::image::FloatImage;
+use accumulate::Workspace;
+
+/// A correction method, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    None,
+    Integrate,
+    Edi,
+    Warp,
+    Linear,
+}
+
+impl Method {
+    pub const ALL: [Method; 5] = [
+        Method::None,
+        Method::Integrate,
+        Method::Edi,
+        Method::Warp,
+        Method::Linear,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::None => "none",
+            Method::Integrate => "integrate",
+            Method::Edi => "edi",
+            Method::Warp => "warp",
+            Method::Linear => "linear",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = CorrectError;
+    fn from_str(s: &str) -> Result<Self, CorrectError> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s.trim()))
+            .ok_or_else(|| CorrectError::UnknownMethod(s.to_string()))
+    }
+}
+
+/// Settings of the warping methods.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MotionOptions {
+    /// Largest displacement searched between t_ref and any row time, px.
+    pub max_displacement_px: f32,
+    /// Fewer events than this in a tile: no estimate, the tile passes through.
+    pub min_events: usize,
+    /// Events per tile beyond this are thinned evenly (cost control).
+    pub max_events: usize,
+}
+
+impl Default for MotionOptions {
+    fn default() -> Self {
+        Self {
+            max_displacement_px: 24.0,
+            min_events: 32,
+            max_events: 3000,
+        }
+    }
+}
+
+/// Settings common to all methods.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    /// Skip tiles (and deblurring) where nothing changes; off only to measure what it saves.
+    pub skip: bool,
+    /// Tile size, px: the unit of skipping and of motion estimation.
+    pub tile: usize,
+    pub motion: MotionOptions,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            skip: true,
+            tile: 32,
+            motion: MotionOptions::default(),
+        }
+    }
+}
+
+impl Options {
+    pub fn check(&self) -> Result<(), CorrectError> {
+        if self.tile == 0 || self.tile > 4096 {
+            return Err(CorrectError::BadOption {
+                name: "tile",
+                value: self.tile.to_string(),
+                why: "must be 1..=4096 pixels",
+            });
+        }
+        let r = self.motion.max_displacement_px;
+        if !(r > 0.0 && r <= 512.0) {
+            return Err(CorrectError::BadOption {
+                name: "max_displacement_px",
+                value: r.to_string(),
+                why: "must be in (0, 512]",
+            });
+        }
+        if self.motion.max_events == 0 {
+            return Err(CorrectError::BadOption {
+                name: "max_events",
+                value: "0".into(),
+                why: "must be positive",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A corrected image and what it took.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Correction {
+    /// Linear light, same size and channels as the input.
+    pub image: FloatImage,
+    pub stats: CorrectionStats,
+}
+
+/// Corrects frames one after another, reusing its buffers.
+#[derive(Debug, Default)]
+pub struct Corrector {
+    options: Options,
+    workspace: Workspace,
+}
+
+impl Corrector {
+    pub fn new(options: Options) -> Result<Self, CorrectError> {
+        options.check()?;
+        Ok(Self {
+            options,
+            workspace: Workspace::default(),
+        })
+    }
+
+    pub fn options(&self) -> &Options {
+        &self.options
+    }
+
+    /// Corrects `input.rs` to the GS image at `input.t_ref_us`.
+    pub fn correct(
+        &mut self,
+        method: Method,
+        input: &CorrectionInput<'_>,
+    ) -> Result<Correction, CorrectError> {
+        if method == Method::None {
+            return none(input);
+        }
+        let frame = input.frame()?;
+        let o = &self.options;
+        Ok(match method {
+            Method::None => unreachable!("handled above"),
+            Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o),
+            Method::Edi => edi::correct(&mut self.workspace, input, &frame, o),
+            Method::Warp | Method::Linear => warp::correct(input, &frame, o, method),
+        })
+    }
+
+    /// Corrects one RS image to each of `t_refs_us` (in that order; `input.t_ref_us` is not
+    /// used). `integrate` and `edi` share one pass over the frame's events and then move t_ref
+    /// forward incrementally, reading only the events between consecutive t_refs; the images
+    /// are bit-identical to separate corrections. The warping methods estimate motion per t_ref.
+    pub fn sweep(
+        &mut self,
+        method: Method,
+        input: &CorrectionInput<'_>,
+        t_refs_us: &[i64],
+    ) -> Result<Vec<Correction>, CorrectError> {
+        let Some(&first) = t_refs_us.first() else {
+            return Ok(Vec::new());
+        };
+        if !matches!(method, Method::Integrate | Method::Edi) {
+            return t_refs_us
+                .iter()
+                .map(|&t_ref_us| {
+                    self.correct(
+                        method,
+                        &CorrectionInput {
+                            t_ref_us,
+                            ..*input
+                        },
+                    )
+                })
+                .collect();
+        }
+        let frame = CorrectionInput {
+            t_ref_us: first,
+            ..*input
+        }
+        .frame()?;
+        for &t in t_refs_us {
+            frame.check_t_ref(t)?;
+        }
+        let mut order: Vec<usize> = (0..t_refs_us.len()).collect();
+        order.sort_by_key(|&i| t_refs_us[i]);
+        let start = frame.with_t_ref(t_refs_us[order[0]])?;
+        let (w, h, _) = input.rs.dims();
+        let deblur = method == Method::Edi && input.timing.exposure_us > 0;
+        let ws = &mut self.workspace;
+        ws.prepare(w, h, self.options.tile, deblur);
+        let mut report = ws.accumulate(&start, input.contrast, deblur);
+        let mut out: Vec<Option<Correction>> = vec![None; t_refs_us.len()];
+        let mut current = t_refs_us[order[0]];
+        for (k, &i) in order.iter().enumerate() {
+            let t_ref = t_refs_us[i];
+            if k > 0 {
+                let pass = ws.shift_t_ref(&frame, current, t_ref);
+                report = accumulate::PassReport {
+                    pass,
+                    fnf: pass.in_span - pass.outside_frame,
+                    flipped: 0,
+                    exposure: report.exposure,
+                };
+                current = t_ref;
+            }
+            let mut c = integrate::render(ws, input, t_ref, &self.options, &report, method);
+            c.stats.incremental = k > 0;
+            out[i] = Some(c);
+        }
+        Ok(out
+            .into_iter()
+            .map(|c| c.expect("every t_ref rendered"))
+            .collect())
+    }
+}
+
+/// One correction with default buffers.
+pub fn correct(
+    method: Method,
+    input: &CorrectionInput<'_>,
+    options: &Options,
+) -> Result<Correction, CorrectError> {
+    Corrector::new(options.clone())?.correct(method, input)
+}
+
+/// `none`: the RS image as it is (its input is still checked, so `none` fails where the
+/// others would on bad images or timing).
+fn none(input: &CorrectionInput<'_>) -> Result<Correction, CorrectError> {
+    input.check_image()?;
+    let clock = RowClock::new(&input.timing);
+    let (start, end) = clock.t_ref_window();
+    let t_ref = input.t_ref_us;
+    if t_ref < start || t_ref > end {
+        return Err(FnfError::TrefOutside { t_ref, start, end }.into());
+    }
+    Ok(Correction {
+        image: input.rs.clone(),
+        stats: CorrectionStats {
+            method: Some(Method::None),
+            t_ref_us: t_ref,
+            ..Default::default()
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,94 @@
+use anyhow::{ensure, Result};
+use clap::Args;
+use evshutter::correct::bench::{dense_scene, static_scene, time_method, MethodTiming};
+use evshutter::correct::Method;
+
+#[derive(Args)]
+pub struct BenchCorrectArgs {
+    /// Frame width.
+    #[arg(long, default_value_t = 970)]
+    width: usize,
+    /// Frame height.
+    #[arg(long, default_value_t = 625)]
+    height: usize,
+    /// Events of the dense scene (thinned evenly to this count).
+    #[arg(long, default_value_t = 300_000)]
+    events: usize,
+    /// Timed runs of integrate/edi/none (warp and linear get a fifth, at least 2).
+    #[arg(long, default_value_t = 20)]
+    repeats: usize,
+    /// Methods to time (comma-separated names); default all.
+    #[arg(long, value_delimiter = ',')]
+    methods: Vec<Method>,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Builds a dense and a mostly static synthetic frame, then times each method on both, the
+/// static one with and without skipping (outputs must agree exactly).
+pub fn run(args: BenchCorrectArgs) -> Result<()> {
+    let methods = if args.methods.is_empty() {
+        Method::ALL.to_vec()
+    } else {
+        args.methods.clone()
+    };
+    eprintln!(
+        "building synthetic scenes {}x{} (rayon threads: {}) …",
+        args.width,
+        args.height,
+        rayon::current_num_threads()
+    );
+    let dense = dense_scene(args.width, args.height, args.events);
+    let still = static_scene(args.width, args.height);
+    let mut rows: Vec<MethodTiming> = Vec::new();
+    let mut speedups = Vec::new();
+    for &m in &methods {
+        let repeats = match m {
+            Method::Warp | Method::Linear => (args.repeats / 5).max(2),
+            _ => args.repeats,
+        };
+        rows.push(time_method(&dense, m, true, repeats)?.0);
+        let (with, a) = time_method(&still, m, true, repeats)?;
+        let (without, b) = time_method(&still, m, false, repeats)?;
+        ensure!(a == b, "{m}: skipping changed the output");
+        speedups.push((m, without.median_ms / with.median_ms));
+        rows.push(with);
+        rows.push(without);
+    }
+    if args.json {
+        for r in &rows {
+            outln!("{}", serde_json::to_string(r)?);
+        }
+        return Ok(());
+    }
+    outln!(
+        "{:<14} {:<10} {:>5} {:>9} {:>10} {:>10} {:>12} {:>9}",
+        "scene",
+        "method",
+        "skip",
+        "events",
+        "best ms",
+        "median ms",
+        "tiles skip",
+        "changed"
+    );
+    for r in &rows {
+        outln!(
+            "{:<14} {:<10} {:>5} {:>9} {:>10.2} {:>10.2} {:>12} {:>9}",
+            r.scene,
+            r.method.name(),
+            if r.skip { "on" } else { "off" },
+            r.events,
+            r.best_ms,
+            r.median_ms,
+            format!("{}/{}", r.tiles_skipped, r.tiles),
+            r.pixels_changed
+        );
+    }
+    outln!("skipping on the mostly static scene (median without / with, identical output):");
+    for (m, s) in speedups {
+        outln!("  {:<10} {s:.1}x", m.name());
+    }
+    Ok(())
+}

@@ -1,0 +1,105 @@
+//! `integrate`: per-pixel brightness integration of the FnF events,
+//! `log(I_gs + ε) = log(I_rs + ε) − Δ`, `Δ = C+·(ON) − C−·(OFF)` summed over the pixel's FnF
+//! window (original polarities, signed by the flip).
+//!
+//! Exact under the event model wherever the pixel sees the same scene point's brightness
+//! changes — static camera, moving objects, illumination changes, occlusions alike — up to the
+//! threshold quantisation (each pixel's error is below one threshold). It cannot move
+//! structure that makes no events (textureless motion) and accumulates noise events.
+use super::accumulate::{PassReport, Workspace};
+use super::photometric::apply_gains;
+use super::{Correction, CorrectionInput, CorrectionStats, DeblurStats, Method, Options};
+use crate::fnf::FnfFrame;
+
+pub(crate) fn correct(
+    ws: &mut Workspace,
+    input: &CorrectionInput<'_>,
+    frame: &FnfFrame<'_>,
+    options: &Options,
+) -> Correction {
+    let (w, h, _) = input.rs.dims();
+    let t0 = std::time::Instant::now();
+    ws.prepare(w, h, options.tile, false);
+    let t1 = t0.elapsed();
+    let report = ws.accumulate(frame, input.contrast, false);
+    let t2 = t0.elapsed();
+    let r = render(ws, input, frame.t_ref_us(), options, &report, Method::Integrate);
+    if std::env::var("PROFILE").is_ok() { eprintln!("prepare {t1:?} accumulate {:?} render {:?} in_span {}", t2 - t1, t0.elapsed() - t2, report.pass.in_span); }
+    return r;
+    #[allow(unreachable_code)]
+    render(ws, input, frame.t_ref_us(), options, &report, Method::Integrate)
+}
+
+/// The corrected image from the workspace's sums (and, for `edi`, its exposure integrals).
+pub(crate) fn render(
+    ws: &Workspace,
+    input: &CorrectionInput<'_>,
+    t_ref_us: i64,
+    options: &Options,
+    report: &PassReport,
+    method: Method,
+) -> Correction {
+    let t0 = std::time::Instant::now();
+    let mut image = input.rs.clone();
+    if std::env::var("PROFILE").is_ok() { eprintln!("clone {:?}", t0.elapsed()); }
+    let tiling = ws.tiling.expect("prepared");
+    let contrast = input.contrast;
+    let eps = input.log_eps;
+    let exposure = input.timing.exposure_us;
+    let deblur = method == Method::Edi && exposure > 0;
+    let (changed, skipped) = if deblur {
+        apply_gains(
+            &mut image,
+            &tiling,
+            |t| ws.fnf_tiles[t] > 0 || ws.edi_tiles[t] > 0,
+            options.skip,
+            eps,
+            |i| (-ws.delta(i, contrast)).exp() / ws.edi[i].blur_factor(exposure),
+        )
+    } else {
+        apply_gains(
+            &mut image,
+            &tiling,
+            |t| ws.fnf_tiles[t] > 0,
+            options.skip,
+            eps,
+            |i| (-ws.delta(i, contrast)).exp(),
+        )
+    };
+    let deblur_stats = (method == Method::Edi).then(|| {
+        let deblurred = ws.edi_tiles.iter().filter(|&&n| n > 0).count();
+        DeblurStats {
+            decision: if exposure == 0 {
+                "sharp input (zero exposure)"
+            } else if report.exposure == 0 {
+                "no events in any exposure window"
+            } else {
+                "ran where events fall in the exposure"
+            },
+            tiles_deblurred: if deblur { deblurred } else { 0 },
+            tiles_sharp: tiling.count() - if deblur { deblurred } else { 0 },
+        }
+    });
+    let active = (0..tiling.count())
+        .filter(|&t| ws.fnf_tiles[t] > 0 || (deblur && ws.edi_tiles[t] > 0))
+        .count();
+    Correction {
+        image,
+        stats: CorrectionStats {
+            method: Some(method),
+            t_ref_us,
+            events_in_span: report.pass.in_span,
+            events_fnf: report.fnf,
+            events_flipped: report.flipped,
+            events_exposure: report.exposure,
+            events_outside_frame: report.pass.outside_frame,
+            tiles: tiling.count(),
+            tiles_active: active,
+            tiles_skipped: skipped,
+            deblur: deblur_stats,
+            motion: None,
+            pixels_changed: changed,
+            incremental: false,
+        },
+    }
+}

@@ -1,0 +1,359 @@
+//! Contrast maximisation (Gallego et al. 2018) per tile: the displacement `d(τ)` that, undone,
+//! stacks the tile's events into the sharpest image of warped events (IWE).
+//!
+//! - Events warp to t_ref as `x' = x − d(τ)`, τ = t − t_ref (ms, signed; FnF events carry their
+//!   real time through [`crate::fnf::FnfEvent::offset_us`]).
+//! - Objective: `Σ_c H_c² − Σ_i Σ_c w_ic²` over IWE cells, votes with quadratic B-spline weights
+//!   (3×3 per event). Subtracting each event's own contribution leaves twice the sum of
+//!   pairwise overlaps, which removes most of the pull of bilinear/spline voting towards
+//!   displacements that put events on cell centres (e.g. zero motion for integer event
+//!   positions). Polarity is ignored (p = 1): FnF flips it for half the rows.
+//! - Search: constant velocity first, on a grid over `[−R, R]²` at a coarse IWE cell size,
+//!   refined coarse to fine to 1/4 px; then, for the quadratic model, a pattern search over the
+//!   displacements at two knot times (better conditioned than the polynomial coefficients),
+//!   down to 1/8 px.
+//!
+//! The cost is O(evaluations × events); no evaluation touches the whole grid (the IWE is
+//! cleared by revisiting the cells the events voted into).
+
+/// The finest IWE cell, px. Votes then spread over ±1 px (quadratic B-spline, σ ≈ 0.5 px):
+/// sharper than a 2 px cell, which measured worse on edge-dominated scenes (the acceleration
+/// test: 21.8 vs 26.3 dB); the search still moves in 1/8 px steps.
+const FINE_CELL: f32 = 1.0;
+
+/// Displacement of content from t_ref to t_ref + τ: `d(τ) = b·τ + c·τ²`, τ in ms.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Trajectory {
+    /// px/ms.
+    pub b: [f32; 2],
+    /// px/ms².
+    pub c: [f32; 2],
+}
+
+impl Trajectory {
+    #[inline(always)]
+    pub fn at(&self, tau_ms: f32) -> [f32; 2] {
+        [
+            self.b[0] * tau_ms + self.c[0] * tau_ms * tau_ms,
+            self.b[1] * tau_ms + self.c[1] * tau_ms * tau_ms,
+        ]
+    }
+
+    pub(crate) fn scaled_add(&self, other: &Trajectory, w: f32) -> Trajectory {
+        Trajectory {
+            b: [self.b[0] + w * other.b[0], self.b[1] + w * other.b[1]],
+            c: [self.c[0] + w * other.c[0], self.c[1] + w * other.c[1]],
+        }
+    }
+}
+
+/// Whether the displacement may bend in time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Model {
+    /// `d = b·τ`: constant velocity (the `linear` baseline).
+    Constant,
+    /// `d = b·τ + c·τ²` (`warp`).
+    Quadratic,
+}
+
+/// One tile's events: frame positions and signed times since t_ref (ms).
+pub(crate) struct TileEvents<'a> {
+    pub x: &'a [f32],
+    pub y: &'a [f32],
+    pub tau_ms: &'a [f32],
+}
+
+/// Scratch of one worker thread.
+#[derive(Default)]
+pub(crate) struct Estimator {
+    grid: Vec<f32>,
+    cells: Vec<u32>,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    t: Vec<f32>,
+    pub evaluations: usize,
+}
+
+/// The IWE geometry at one cell size.
+#[derive(Clone, Copy)]
+struct Frame {
+    ox: f32,
+    oy: f32,
+    inv: f32,
+    gw: usize,
+    gh: usize,
+}
+
+impl Estimator {
+    /// Estimates the tile's trajectory; `bounds = (x0, y0, x1, y1)` in pixels, `range` the
+    /// largest displacement searched (px). Events beyond `max_events` are thinned evenly.
+    pub fn estimate(
+        &mut self,
+        ev: &TileEvents<'_>,
+        bounds: (f32, f32, f32, f32),
+        range: f32,
+        model: Model,
+        max_events: usize,
+    ) -> Trajectory {
+        let n = ev.x.len();
+        let stride = n.div_ceil(max_events.max(1)).max(1);
+        self.x.clear();
+        self.y.clear();
+        self.t.clear();
+        let tau_max = ev.tau_ms.iter().fold(0f32, |m, t| m.max(t.abs()));
+        if n == 0 || tau_max <= 0.0 {
+            return Trajectory::default();
+        }
+        for i in (0..n).step_by(stride) {
+            self.x.push(ev.x[i]);
+            self.y.push(ev.y[i]);
+            self.t.push(ev.tau_ms[i] / tau_max);
+        }
+        let range = range.max(1.0);
+        let frame_at = |scale: f32| {
+            let margin = range + 2.0 * scale;
+            let (x0, y0, x1, y1) = bounds;
+            Frame {
+                ox: x0 - margin,
+                oy: y0 - margin,
+                inv: 1.0 / scale,
+                gw: ((x1 - x0 + 2.0 * margin) / scale).ceil() as usize + 3,
+                gh: ((y1 - y0 + 2.0 * margin) / scale).ceil() as usize + 3,
+            }
+        };
+        // Stage 1: constant velocity (b = displacement at τn = 1).
+        let mut scale = FINE_CELL;
+        while scale * 16.0 <= range {
+            scale *= 2.0;
+        }
+        let f = frame_at(scale);
+        let m = (range / scale).ceil() as i32;
+        let mut best = [0f32; 2];
+        let mut best_score = self.score(f, |_| [0.0, 0.0]);
+        for j in -m..=m {
+            for i in -m..=m {
+                if i == 0 && j == 0 {
+                    continue;
+                }
+                let b = [i as f32 * scale, j as f32 * scale];
+                let s = self.score(f, |t| [b[0] * t, b[1] * t]);
+                if s > best_score || (s == best_score && norm(b) < norm(best)) {
+                    best_score = s;
+                    best = b;
+                }
+            }
+        }
+        let mut steps = Vec::new();
+        let mut s = scale / 2.0;
+        while s >= FINE_CELL {
+            steps.push((s, s, 2));
+            s /= 2.0;
+        }
+        steps.extend([(1.0, FINE_CELL, 1), (0.5, FINE_CELL, 1), (0.25, FINE_CELL, 1)]);
+        for (step, cell, reach) in steps {
+            let f = frame_at(cell);
+            let centre = best;
+            best_score = self.score(f, |t| [centre[0] * t, centre[1] * t]);
+            for j in -reach..=reach {
+                for i in -reach..=reach {
+                    if i == 0 && j == 0 {
+                        continue;
+                    }
+                    let b = [
+                        centre[0] + i as f32 * step,
+                        centre[1] + j as f32 * step,
+                    ];
+                    let s = self.score(f, |t| [b[0] * t, b[1] * t]);
+                    if s > best_score {
+                        best_score = s;
+                        best = b;
+                    }
+                }
+            }
+        }
+        if model == Model::Constant {
+            return Trajectory {
+                b: [best[0] / tau_max, best[1] / tau_max],
+                c: [0.0; 2],
+            };
+        }
+        // Stage 2: displacements K1, K2 at knot times k1, k2 (normalised).
+        let (lo, hi) = self
+            .t
+            .iter()
+            .fold((0f32, 0f32), |(lo, hi), &t| (lo.min(t), hi.max(t)));
+        let k2 = if hi >= -lo { 1.0 } else { -1.0 };
+        let other = if k2 > 0.0 { lo } else { hi };
+        let k1 = if other.abs() >= 0.25 { other } else { k2 / 2.0 };
+        let coeffs = |p: &[f32; 4]| -> ([f32; 2], [f32; 2]) {
+            let det = k1 * k2 * (k2 - k1);
+            let mut b = [0f32; 2];
+            let mut c = [0f32; 2];
+            for a in 0..2 {
+                let (kk1, kk2) = (p[a], p[2 + a]);
+                b[a] = (kk1 * k2 * k2 - kk2 * k1 * k1) / det;
+                c[a] = (k1 * kk2 - k2 * kk1) / det;
+            }
+            (b, c)
+        };
+        let mut p = [best[0] * k1, best[1] * k1, best[0] * k2, best[1] * k2];
+        let eval = |est: &mut Self, f: Frame, p: &[f32; 4]| {
+            let (b, c) = coeffs(p);
+            est.score(f, |t| [b[0] * t + c[0] * t * t, b[1] * t + c[1] * t * t])
+        };
+        let limit = 1.5 * range;
+        // Coarse to fine, so the bend can be found far from the straight-line start.
+        let mut step = 1.0f32;
+        while step * 4.0 <= range {
+            step *= 2.0;
+        }
+        while step >= 0.125 {
+            let f = frame_at(step.max(FINE_CELL));
+            let mut score = eval(self, f, &p);
+            for _ in 0..8 {
+                let mut improved = false;
+                for k in 0..4 {
+                    for dir in [-1.0f32, 1.0] {
+                        let mut q = p;
+                        q[k] = (q[k] + dir * step).clamp(-limit, limit);
+                        let s = eval(self, f, &q);
+                        if s > score {
+                            score = s;
+                            p = q;
+                            improved = true;
+                        }
+                    }
+                }
+                if !improved {
+                    break;
+                }
+            }
+            step /= 2.0;
+        }
+        let (b, c) = coeffs(&p);
+        Trajectory {
+            b: [b[0] / tau_max, b[1] / tau_max],
+            c: [c[0] / (tau_max * tau_max), c[1] / (tau_max * tau_max)],
+        }
+    }
+
+    /// The objective for displacement `d(τn)`.
+    fn score(&mut self, f: Frame, d: impl Fn(f32) -> [f32; 2]) -> f64 {
+        self.evaluations += 1;
+        let cells = f.gw * f.gh;
+        if self.grid.len() < cells {
+            self.grid.resize(cells, 0.0);
+        }
+        self.cells.clear();
+        let mut self_term = 0f64;
+        for i in 0..self.x.len() {
+            let dd = d(self.t[i]);
+            let gx = (self.x[i] - dd[0] - f.ox) * f.inv;
+            let gy = (self.y[i] - dd[1] - f.oy) * f.inv;
+            let (cx, cy) = (gx.round(), gy.round());
+            if !(cx >= 1.0 && cy >= 1.0 && (cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
+                continue;
+            }
+            let (u, v) = (gx - cx, gy - cy);
+            let wx = spline(u);
+            let wy = spline(v);
+            let base = (cy as usize - 1) * f.gw + cx as usize - 1;
+            for (r, wyr) in wy.iter().enumerate() {
+                let row = &mut self.grid[base + r * f.gw..base + r * f.gw + 3];
+                for (g, wxc) in row.iter_mut().zip(wx) {
+                    *g += wxc * wyr;
+                }
+            }
+            let sx: f32 = wx.iter().map(|w| w * w).sum();
+            let sy: f32 = wy.iter().map(|w| w * w).sum();
+            self_term += (sx * sy) as f64;
+            self.cells.push(base as u32);
+        }
+        let mut sum = 0f64;
+        for &base in &self.cells {
+            let base = base as usize;
+            for r in 0..3 {
+                for g in &mut self.grid[base + r * f.gw..base + r * f.gw + 3] {
+                    sum += (*g as f64) * (*g as f64);
+                    *g = 0.0;
+                }
+            }
+        }
+        sum - self_term
+    }
+}
+
+/// Quadratic B-spline weights of the cells at −1, 0, +1 for an offset `u` ∈ [−½, ½].
+#[inline(always)]
+fn spline(u: f32) -> [f32; 3] {
+    [
+        0.5 * (0.5 - u) * (0.5 - u),
+        0.75 - u * u,
+        0.5 * (0.5 + u) * (0.5 + u),
+    ]
+}
+
+fn norm(v: [f32; 2]) -> f32 {
+    v[0] * v[0] + v[1] * v[1]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points on three vertical and three diagonal lines, moving along `traj` for 4 ms.
+    fn edge_events(traj: impl Fn(f32) -> [f32; 2]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let lines = [
+            ((4.0, 0.0), (0.0, 1.0)),
+            ((12.0, 0.0), (0.0, 1.0)),
+            ((20.0, 0.0), (0.0, 1.0)),
+            ((3.0, 3.0), (0.7, 0.7)),
+            ((9.0, 17.0), (0.7, -0.7)),
+            ((6.0, 9.0), (0.9, 0.3)),
+        ];
+        let (mut x, mut y, mut t) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..200 {
+            let tau = k as f32 / 199.0 * 4.0;
+            let d = traj(tau);
+            for (e, ((bx, by), (dx, dy))) in lines.iter().enumerate() {
+                let along = ((k * 7 + e * 13) % 24) as f32;
+                x.push(bx + dx * along + d[0]);
+                y.push(by + dy * along + d[1]);
+                t.push(tau);
+            }
+        }
+        (x, y, t)
+    }
+
+    #[test]
+    fn recovers_constant_and_accelerating_motion() {
+        let mut est = Estimator::default();
+        let bounds = (0.0, 0.0, 32.0, 32.0);
+        let truth = Trajectory {
+            b: [1.5, -0.75],
+            c: [0.0, 0.0],
+        };
+        let (x, y, t) = edge_events(|tau| truth.at(tau));
+        let ev = TileEvents { x: &x, y: &y, tau_ms: &t };
+        let got = est.estimate(&ev, bounds, 12.0, Model::Constant, 10_000);
+        let d = got.at(4.0);
+        assert!((d[0] - 6.0).abs() < 0.3 && (d[1] + 3.0).abs() < 0.3, "{got:?}");
+
+        let truth = Trajectory {
+            b: [0.5, 0.25],
+            c: [0.5, -0.2],
+        };
+        let (x, y, t) = edge_events(|tau| truth.at(tau));
+        let ev = TileEvents { x: &x, y: &y, tau_ms: &t };
+        let q = est.estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000);
+        for tau in [1.0, 2.0, 4.0] {
+            let (a, b) = (q.at(tau), truth.at(tau));
+            assert!((a[0] - b[0]).abs() < 0.35 && (a[1] - b[1]).abs() < 0.35, "τ {tau}: {q:?}");
+        }
+        // The constant model cannot follow the bend: it misses the midpoint.
+        let c = est.estimate(&ev, bounds, 12.0, Model::Constant, 10_000);
+        let (a, b) = (c.at(2.0), truth.at(2.0));
+        assert!((a[0] - b[0]).abs() > 0.5, "{c:?}");
+    }
+}
+
