@@ -16,14 +16,26 @@
 //! - [`sim`]: the RS-ERGB simulator: exact scene renderer (GS, RS, blur), simulated sequences,
 //!   RS from real GS frames by adaptive flow interpolation ([`sim::interpolate`]), and the event
 //!   simulator ([`sim::events`]).
+//! - [`alignment`]: where event pixels land in the frame (identity or homography).
+//! - [`fnf`]: Filter and Flip, the events of the change from the GS image at t_ref to the RS image.
+//! - [`representation`]: voxel grids, polarity sums and counts of FnF events.
+//! - [`correct`]: model-free RS correction methods (integrate, edi, warp, linear, none).
+//! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
+//! - [`evaluate`]: every correction method against a simulated sequence's ground truth.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
+pub mod alignment;
 pub mod bench;
 pub mod calibrate;
 pub mod convert;
+pub mod correct;
+pub mod evaluate;
 pub mod flow;
+pub mod fnf;
 pub mod image;
 pub mod inspect;
+pub mod metrics;
 pub mod recorder;
+pub mod representation;
 pub mod sim;
 pub mod synthetic;
 pub mod timing;

@@ -18,10 +18,13 @@ macro_rules! outln {
 }
 mod bench;
 mod bench_flow;
+mod bench_correct;
 mod bench_record;
 mod calibrate;
 mod convert;
+mod correct;
 mod demo;
+mod eval;
 mod info;
 mod inspect;
 mod record;
@@ -65,12 +68,19 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// Correct RS images to GS images at t_ref with their events (a sequence or one image).
+    Correct(correct::CorrectArgs),
+    /// Score every correction method against a simulated sequence's ground truth.
+    Eval(eval::EvalArgs),
     /// Simulate an RS-ERGB sequence (sharp and blurry RS, GS ground truth, events) from a scene.
     Simulate(simulate::SimulateArgs),
     /// Calibrate a sequence: event→frame homography from a chessboard, clock offset and drift.
     Calibrate(calibrate::CalibrateArgs),
     /// Benchmark dense optical flow (the RS simulator's cost per frame pair).
     BenchFlow(bench_flow::BenchFlowArgs),
+    /// Time each RS correction method on synthetic frames (dense, and mostly static with and
+    /// without skipping).
+    BenchCorrect(bench_correct::BenchCorrectArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -141,7 +151,10 @@ pub fn run() -> ExitCode {
         Command::BenchRecord(args) => bench_record::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Correct(args) => correct::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::BenchFlow(args) => bench_flow::run(args),
+        Command::BenchCorrect(args) => bench_correct::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,65 @@
+//! `evshutter eval SEQ`: every correction method against the ground truth of a simulated
+//! sequence: PSNR, SSIM, run time, gain over `none`, and what skipping saved.
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use evshutter::correct::{Method, Options};
+use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table, EvalCase, InputKind};
+use evshutter::sim::output::SimSequence;
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// A simulated sequence (`evshutter simulate`), with ground truth.
+    seq: PathBuf,
+    /// Only these methods (comma-separated: none, integrate, edi, warp, linear).
+    #[arg(long, value_delimiter = ',')]
+    methods: Vec<String>,
+    /// Tile size, px (skipping and motion estimation).
+    #[arg(long, default_value_t = 32)]
+    tile: usize,
+    /// Correct every tile, even those with no events (to measure what skipping saves).
+    #[arg(long)]
+    no_skip: bool,
+    /// Print one JSON object (per-image rows and the summary).
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: EvalArgs) -> Result<()> {
+    let seq = SimSequence::open(&a.seq)?;
+    let mut cases = default_cases();
+    if !a.methods.is_empty() {
+        let wanted: Vec<Method> = a
+            .methods
+            .iter()
+            .map(|m| m.parse::<Method>())
+            .collect::<Result<_, _>>()?;
+        cases = [InputKind::Sharp, InputKind::Blurry]
+            .into_iter()
+            .flat_map(|input| wanted.iter().map(move |&method| EvalCase { input, method }))
+            .collect();
+    }
+    let options = Options {
+        tile: a.tile,
+        skip: !a.no_skip,
+        ..Options::default()
+    };
+    let rows = evaluate(&seq, &cases, &options, |_| {})?;
+    let summary = summarise(&rows, &cases);
+    if a.json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "images": rows}))?
+        );
+    } else {
+        outln!(
+            "{}: {} frames, {} ground-truth images each",
+            a.seq.display(),
+            seq.len(),
+            seq.frames().first().map_or(0, |f| f.gt.len())
+        );
+        out!("{}", summary_table(&summary));
+    }
+    Ok(())
+}
