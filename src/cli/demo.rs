@@ -80,8 +80,9 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let settings = SceneSimSettings {
         frames: args.frames,
         frame_rate_hz: 30.0,
-        start_us: 100_000,
-        readout_us: 20_000,
+        // 1.5 s in, the accelerating pan moves several pixels over the readout.
+        start_us: 1_500_000,
+        readout_us: 30_000,
         blurry_exposure_us: 8_000,
         t_refs: vec![RefPoint::Middle],
         events: EventSimConfig::noisy().with_seed(args.seed),
@@ -94,7 +95,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         },
     };
     outln!(
-        "simulating {} RS frames of the built-in demo scene at {}×{} (readout 20 ms, blurry exposure 8 ms, noisy events) …",
+        "simulating {} RS frames of the built-in demo scene at {}×{} (readout 30 ms, blurry exposure 8 ms, noisy events) …",
         args.frames,
         scene.width,
         scene.height
