@@ -18,11 +18,13 @@ macro_rules! outln {
 }
 mod bench;
 mod bench_record;
+mod bench_render;
 mod convert;
 mod demo;
 mod info;
 mod inspect;
 mod record;
+mod render;
 mod replay;
 
 use std::process::ExitCode;
@@ -62,6 +64,10 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// Benchmark the simulator's renderer: frames/s of GS, RS, blurry RS and luminance renders.
+    BenchRender(bench_render::BenchRenderArgs),
+    /// Render one simulator image (GS, sharp or blurry RS) of a scene to a PNG.
+    Render(render::RenderArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -130,6 +136,8 @@ pub fn run() -> ExitCode {
         Command::Replay(args) => replay::run(args),
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
+        Command::BenchRender(args) => bench_render::run(args),
+        Command::Render(args) => render::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -15,6 +15,7 @@
 //! Readout and exposure are independent, so one scene gives sharp RS inputs, blurry RS inputs
 //! and GS ground truth at any reference time. Scenes come from a TOML spec ([`spec`]) or by name
 //! ([`builtin`]); [`output`] writes and reads simulated sequences (`docs/format.md` §9).
+pub mod bench;
 pub mod builtin;
 mod homography;
 mod motion;
@@ -30,7 +31,7 @@ pub use homography::Homography;
 pub use motion::{MotionPath, TILT_LIMIT, ZOOM_LIMIT_LOG2};
 pub use param::{fold, splitmix64, Param, Profile};
 pub use render::{render, render_gs, render_luma, render_rs, RenderStats, View};
-pub use scene::{Illumination, Layer, Object, Scene, Schedule, EV_LIMIT};
+pub use scene::{Illumination, Layer, Object, Region, Scene, Schedule, EV_LIMIT};
 pub use shape::Shape;
 pub use spec::SpecError;
 pub use texture::Texture;

@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use super::homography::Homography;
-use super::scene::{Object, Scene};
+use super::scene::{Object, Region, Scene};
 use super::texture::{Footprint, Texture};
 use super::SimError;
 use crate::image::FloatImage;
@@ -143,7 +143,19 @@ fn render_row<const C: usize>(
             max_spacing_px: 0.0,
         };
     }
-    let schedule = scene.schedule(start, end, BLUR_MAX_PX, MAX_SAMPLES_PER_ROW);
+    // On the scene's own grid, only this row's content matters; on another view, the whole
+    // scene's (its rows do not map to scene rows).
+    let region = if target.view.scene_from_view == Homography::IDENTITY {
+        Region {
+            x0: 0.0,
+            x1: scene.width as f64 - 1.0,
+            y0: y as f64,
+            y1: y as f64,
+        }
+    } else {
+        scene.full_region()
+    };
+    let schedule = scene.schedule_in(start, end, &region, BLUR_MAX_PX, MAX_SAMPLES_PER_ROW);
     row.fill(0.0);
     for &(t, w) in &schedule.samples {
         let p = Prepared::new(scene, target, t);
@@ -363,12 +375,16 @@ fn shade_plane<const C: usize>(
             dudy: m[0][1],
             dvdy: m[1][1],
         };
+        let filter = texture.filter(&fp);
         let u0 = m[0][1] * y + m[0][2];
         let v0 = m[1][1] * y + m[1][2];
-        for x in x0..x1 {
+        for (x, px) in out.chunks_exact_mut(C).enumerate().take(x1).skip(x0) {
             let xf = x as f64;
-            let px = texture.sample::<C>(u0 + m[0][0] * xf, v0 + m[1][0] * xf, &fp);
-            out[x * C..x * C + C].copy_from_slice(&px);
+            px.copy_from_slice(&texture.sample_filtered::<C>(
+                u0 + m[0][0] * xf,
+                v0 + m[1][0] * xf,
+                &filter,
+            ));
         }
         return;
     }

@@ -191,17 +191,36 @@ impl Scene {
         }
     }
 
+    /// The whole image as a [`Region`].
+    pub fn full_region(&self) -> Region {
+        Region {
+            x0: 0.0,
+            x1: self.width as f64 - 1.0,
+            y0: 0.0,
+            y1: self.height as f64 - 1.0,
+        }
+    }
+
     /// How far the content moves in the image between two times `ta`, `tb` (seconds): the
-    /// largest displacement of any probe point of any visible layer. For the background the
-    /// probes are a 3×3 grid over the image (exact for affine motion, whose displacement is
-    /// largest at a corner); for an object, its bounding box corners, edge midpoints and
-    /// centre, if it is near the image at either time.
+    /// largest displacement of any probe point of any visible layer. See
+    /// [`Scene::chord_px_in`].
     pub fn chord_px(&self, ta: f64, tb: f64) -> f64 {
-        let (w, h) = (self.width as f64 - 1.0, self.height as f64 - 1.0);
+        self.chord_px_in(ta, tb, &self.full_region())
+    }
+
+    /// [`Scene::chord_px`] for the pixels of `region` only (one row, for a row's blur). For
+    /// the background the probes are a 3×3 grid over the region (exact for affine motion, whose
+    /// displacement is largest at a corner); for an object, its bounding box corners, edge
+    /// midpoints and centre, if it is near the region at either time.
+    pub fn chord_px_in(&self, ta: f64, tb: f64, region: &Region) -> f64 {
+        let Region { x0, x1, y0, y1 } = *region;
         let grid = |f: &mut dyn FnMut(f64, f64)| {
             for j in 0..3 {
                 for i in 0..3 {
-                    f(w * i as f64 * 0.5, h * j as f64 * 0.5);
+                    f(
+                        x0 + (x1 - x0) * i as f64 * 0.5,
+                        y0 + (y1 - y0) * j as f64 * 0.5,
+                    );
                 }
             }
         };
@@ -261,13 +280,13 @@ impl Scene {
                             }
                         });
                     }
-                    bounds = [0.0, w, 0.0, h];
+                    bounds = [x0, x1, y0, y1];
                 }
             }
-            let near = bounds[0] <= w + 2.0
-                && bounds[1] >= -2.0
-                && bounds[2] <= h + 2.0
-                && bounds[3] >= -2.0;
+            let near = bounds[0] <= x1 + 2.0
+                && bounds[1] >= x0 - 2.0
+                && bounds[2] <= y1 + 2.0
+                && bounds[3] >= y0 - 2.0;
             if near {
                 best = best.max(disp);
             }
@@ -306,6 +325,19 @@ impl Scene {
     /// uniform grid. At most `max_samples` samples (the spacing grows beyond that;
     /// [`Schedule::spacing_px`] says by how much).
     pub fn schedule(&self, t0_us: i64, t1_us: i64, max_px: f64, max_samples: usize) -> Schedule {
+        self.schedule_in(t0_us, t1_us, &self.full_region(), max_px, max_samples)
+    }
+
+    /// [`Scene::schedule`] for the pixels of `region` only: a row far from a fast object
+    /// needs no more samples than its own content moves.
+    pub fn schedule_in(
+        &self,
+        t0_us: i64,
+        t1_us: i64,
+        region: &Region,
+        max_px: f64,
+        max_samples: usize,
+    ) -> Schedule {
         let t0 = self.seconds(t0_us);
         if t1_us <= t0_us {
             return Schedule {
@@ -320,8 +352,8 @@ impl Scene {
         let mut budget = MAX_STEPS;
         for i in 0..n {
             let (a, b) = (t0 + dt * i as f64, t0 + dt * (i + 1) as f64);
-            let d = self.chord_px(a, b);
-            self.refine(a, b, d, max_px, &mut budget, &mut pieces);
+            let d = self.chord_px_in(a, b, region);
+            self.refine(a, b, d, region, max_px, &mut budget, &mut pieces);
         }
         let total: f64 = pieces.iter().map(|p| p.1 - p.0).sum();
         let want = |limit: f64| -> Vec<usize> {
@@ -358,11 +390,13 @@ impl Scene {
 
     /// Pushes `[a, b]` (content moving `d` px) as one piece, or halves it while its halves
     /// differ in speed or direction (and it moves enough to matter, and budget remains).
+    #[allow(clippy::too_many_arguments)]
     fn refine(
         &self,
         a: f64,
         b: f64,
         d: f64,
+        region: &Region,
         max_px: f64,
         budget: &mut usize,
         out: &mut Vec<(f64, f64, f64)>,
@@ -372,21 +406,33 @@ impl Scene {
             return;
         }
         let m = 0.5 * (a + b);
-        let (d1, d2) = (self.chord_px(a, m), self.chord_px(m, b));
+        let (d1, d2) = (
+            self.chord_px_in(a, m, region),
+            self.chord_px_in(m, b, region),
+        );
         let uniform = d1.max(d2) <= UNIFORM_TOLERANCE * 0.5 * d && d1 + d2 <= UNIFORM_TOLERANCE * d;
         if uniform {
             out.push((a, b, d));
             return;
         }
         *budget -= 1;
-        self.refine(a, m, d1, max_px, budget, out);
-        self.refine(m, b, d2, max_px, budget, out);
+        self.refine(a, m, d1, region, max_px, budget, out);
+        self.refine(m, b, d2, region, max_px, budget, out);
     }
 }
 
 /// How far from uniform the motion inside one blur step may be: each half moves at most this
 /// fraction of half the step's chord, and the halves' path at most this fraction of the chord.
 pub const UNIFORM_TOLERANCE: f64 = 1.1;
+
+/// A rectangle of image pixels (inclusive bounds, pixel centres at integers).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    pub x0: f64,
+    pub x1: f64,
+    pub y0: f64,
+    pub y1: f64,
+}
 
 /// Where to sample a time window, from [`Scene::schedule`].
 #[derive(Clone, Debug, PartialEq)]

@@ -386,7 +386,6 @@ impl Builder<'_> {
         let background = self.layer(
             f.table_req("background")?,
             "background",
-            (width, height),
             &["texture", "texels_per_px", "texture_offset", "motion"],
         )?;
         let mut objects = Vec::new();
@@ -398,7 +397,7 @@ impl Builder<'_> {
                     let Value::Table(t) = item else {
                         return err(&key, format!("expected a table, got {}", type_name(item)));
                     };
-                    objects.push(self.object(t, &key, i, (width, height))?);
+                    objects.push(self.object(t, &key, i)?);
                 }
             }
             Some(v) => {
@@ -426,16 +425,17 @@ impl Builder<'_> {
         )
     }
 
-    fn layer(&self, t: &Table, path: &str, size: (usize, usize), allowed: &[&str]) -> Res<Layer> {
+    fn layer(&self, t: &Table, path: &str, allowed: &[&str]) -> Res<Layer> {
         let f = Fields::new(t, path, allowed)?;
-        let texture = self.texture(f.table_req("texture")?, &f.key("texture"))?;
-        let texels_per_px = f.positive("texels_per_px", Some(1.0))? / self.px;
+        let (texture, rescaled) = self.texture(f.table_req("texture")?, &f.key("texture"))?;
+        // A texture rasterised at the reduced size already shrank with the scene.
+        let texels_per_px =
+            f.positive("texels_per_px", Some(1.0))? / if rescaled { 1.0 } else { self.px };
         let texture_offset = f.pair("texture_offset", Some((0.0, 0.0)))?;
         let motion = match f.table_opt("motion")? {
             None => MotionPath::still(),
             Some(m) => self.motion(m, &f.key("motion"))?,
         };
-        let _ = size;
         Ok(Layer {
             texture: Arc::new(texture),
             texels_per_px,
@@ -444,7 +444,7 @@ impl Builder<'_> {
         })
     }
 
-    fn object(&self, t: &Table, path: &str, index: usize, size: (usize, usize)) -> Res<Object> {
+    fn object(&self, t: &Table, path: &str, index: usize) -> Res<Object> {
         const KEYS: [&str; 8] = [
             "texture",
             "texels_per_px",
@@ -455,7 +455,7 @@ impl Builder<'_> {
             "depth",
             "shape",
         ];
-        let layer = self.layer(t, path, size, &KEYS)?;
+        let layer = self.layer(t, path, &KEYS)?;
         let f = Fields::new(t, path, &KEYS)?;
         let name = f
             .str_opt("name")?
@@ -595,7 +595,10 @@ impl Builder<'_> {
         Ok(Param { start, profile })
     }
 
-    fn texture(&self, t: &Table, path: &str) -> Res<Texture> {
+    /// The texture, and whether it was rasterised at the reduced size of a size override
+    /// (noise only: it is the expensive one, and a small test scene need not build a large
+    /// texture).
+    fn texture(&self, t: &Table, path: &str) -> Res<(Texture, bool)> {
         let kind = match t.get("kind") {
             Some(Value::String(s)) => s.as_str(),
             Some(v) => {
@@ -634,7 +637,7 @@ impl Builder<'_> {
                 Some(v) => err(&f.key("colours"), format!("expected two colours, got {v}")),
             }
         };
-        Ok(match kind {
+        let texture = match kind {
             "noise" => {
                 let f = Fields::new(
                     t,
@@ -654,7 +657,7 @@ impl Builder<'_> {
                 let size = f.int_or("size", 512, 2, 8192)? as usize;
                 let cell = f.positive("cell", Some(64.0))?;
                 let octaves = f.int_or("octaves", 5, 1, 16)? as u32;
-                let persistence = f.positive("persistence", Some(0.5))?;
+                let persistence = f.positive("persistence", Some(0.6))?;
                 if persistence > 1.0 {
                     return err(
                         &f.key("persistence"),
@@ -668,6 +671,12 @@ impl Builder<'_> {
                         format!("[{lo}, {hi}]: need 0 ≤ low ≤ high"),
                     );
                 }
+                let (size, cell, rescaled) = if self.px < 1.0 {
+                    let small = ((size as f64 * self.px).round() as usize).max(16).min(size);
+                    (small, cell * small as f64 / size as f64, true)
+                } else {
+                    (size, cell, false)
+                };
                 let img = texture::noise(&NoiseParams {
                     size,
                     cell,
@@ -677,7 +686,10 @@ impl Builder<'_> {
                     range: [lo as f32, hi as f32],
                     seed: self.derive_seed(path, f.seed("seed")?),
                 });
-                Texture::Raster(Raster::new(&img, addressing(&f, Addressing::Wrap)?))
+                return Ok((
+                    Texture::Raster(Raster::new(&img, addressing(&f, Addressing::Wrap)?)),
+                    rescaled,
+                ));
             }
             "checker" => {
                 let f = Fields::new(t, path, &["kind", "size", "cell", "colours", "addressing"])?;
@@ -779,7 +791,8 @@ impl Builder<'_> {
                     format!("{other:?}: expected noise, checker, stripes, solid, waves or image"),
                 )
             }
-        })
+        };
+        Ok((texture, false))
     }
 }
 

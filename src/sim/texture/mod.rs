@@ -15,7 +15,7 @@ mod raster;
 mod waves;
 
 pub use procedural::{checker, noise, stripes, NoiseParams, StripeAxis};
-pub use raster::{Addressing, Raster};
+pub use raster::{Addressing, Lod, Raster};
 pub use waves::{Wave, Waves};
 
 /// The Jacobian of pixel → texel coordinates at a pixel: how far (in texels) one pixel step
@@ -54,6 +54,13 @@ impl Footprint {
     }
 }
 
+/// A footprint's decisions for one texture, from [`Texture::filter`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Filter {
+    Lod(Lod),
+    Attenuation(Vec<f64>),
+}
+
 /// A layer's texture.
 #[derive(Clone, Debug)]
 pub enum Texture {
@@ -69,6 +76,25 @@ impl Texture {
         match self {
             Texture::Raster(r) => r.sample::<C>(u, v, fp),
             Texture::Waves(w) => w.sample::<C>(u, v, fp),
+        }
+    }
+
+    /// What a footprint decides once for many samples (the mip levels of a raster, the
+    /// per-wave attenuations of waves): under affine motion, once per row.
+    pub fn filter(&self, fp: &Footprint) -> Filter {
+        match self {
+            Texture::Raster(r) => Filter::Lod(r.lod(fp)),
+            Texture::Waves(w) => Filter::Attenuation(w.attenuations(fp)),
+        }
+    }
+
+    /// [`Texture::sample`] with the footprint's decisions made by [`Texture::filter`].
+    #[inline]
+    pub fn sample_filtered<const C: usize>(&self, u: f64, v: f64, filter: &Filter) -> [f32; C] {
+        match (self, filter) {
+            (Texture::Raster(r), Filter::Lod(lod)) => r.sample_lod::<C>(u, v, *lod),
+            (Texture::Waves(w), Filter::Attenuation(a)) => w.sample_attenuated::<C>(u, v, a),
+            _ => unreachable!("a filter is made by its own texture"),
         }
     }
 

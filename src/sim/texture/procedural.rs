@@ -18,8 +18,8 @@ pub struct NoiseParams {
     pub persistence: f64,
     /// Colour noise (a shared luminance field plus one field per channel) or grey.
     pub colour: bool,
-    /// Linear-light range the texture is stretched to (exactly: min → `range[0]`,
-    /// max → `range[1]`).
+    /// Linear-light range the texture is stretched to (the 1st percentile → `range[0]`, the
+    /// 99th → `range[1]`, tails clamped).
     pub range: [f32; 2],
     pub seed: u64,
 }
@@ -61,7 +61,7 @@ pub fn noise(p: &NoiseParams) -> FloatImage {
                 }
                 if p.colour {
                     for c in 0..3 {
-                        row[x * 3 + c] = ((0.5 * f[0] + 0.5 * f[c + 1]) / total) as f32;
+                        row[x * 3 + c] = ((0.35 * f[0] + 0.65 * f[c + 1]) / total) as f32;
                     }
                 } else {
                     row[x] = (f[0] / total) as f32;
@@ -101,7 +101,7 @@ impl Lattice {
     #[inline]
     fn at(&self, x: f64, y: f64) -> f64 {
         let n = self.n;
-        let (xi, yi) = (x.floor(), y.floor());
+        let (xi, yi) = (super::raster::floor(x), super::raster::floor(y));
         let (fx, fy) = (fade(x - xi), fade(y - yi));
         // Texel coordinates stay inside one lattice period, so no modulo is needed.
         let (x0, y0) = ((xi as usize).min(n - 1), (yi as usize).min(n - 1));
@@ -122,16 +122,22 @@ fn fade(t: f64) -> f64 {
     t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
 }
 
-/// Maps the data's min..max onto `range`.
+/// Maps the data's 1st..99th percentile onto `range`, clamping the tails there: a sum of
+/// octaves is concentrated around its mean, and a plain min..max stretch would leave most of
+/// the texture at low contrast. The extremes of `range` are therefore reached exactly.
 fn stretch(data: &mut [f32], range: [f32; 2]) {
-    let (lo, hi) = data
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
+    let mut sorted = data.to_vec();
+    let n = sorted.len();
+    let (i_lo, i_hi) = (n / 100, n - 1 - n / 100);
+    let lo = *sorted.select_nth_unstable_by(i_lo, f32::total_cmp).1;
+    let hi = *sorted.select_nth_unstable_by(i_hi, f32::total_cmp).1;
     let span = hi - lo;
     for v in data.iter_mut() {
-        let t = if span > 0.0 { (*v - lo) / span } else { 0.5 };
+        let t = if span > 0.0 {
+            ((*v - lo) / span).clamp(0.0, 1.0)
+        } else {
+            0.5
+        };
         *v = range[0] + (range[1] - range[0]) * t;
     }
 }

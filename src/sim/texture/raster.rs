@@ -29,6 +29,15 @@ struct Level {
     pv: f64,
     inv_pu: f64,
     inv_pv: f64,
+    pu_n: usize,
+    pv_n: usize,
+}
+
+/// Which pyramid level(s) to read: `level`, blended towards `level + 1` by `blend`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lod {
+    pub level: usize,
+    pub blend: f32,
 }
 
 /// A raster texture (linear RGB) with its mip pyramid.
@@ -92,23 +101,44 @@ impl Raster {
     /// Bilinear where the footprint is at most a texel, trilinear between levels beyond.
     #[inline]
     pub fn sample<const C: usize>(&self, u: f64, v: f64, fp: &Footprint) -> [f32; C] {
+        self.sample_lod::<C>(u, v, self.lod(fp))
+    }
+
+    /// The pyramid levels a footprint reads (constant along a row under affine motion, so the
+    /// renderer chooses them once per row).
+    #[inline]
+    pub fn lod(&self, fp: &Footprint) -> Lod {
         let extent = fp.extent();
         if extent <= 1.0 || self.levels.len() == 1 {
-            return self.levels[0].bilinear::<C>(u, v, self.addressing);
+            return Lod {
+                level: 0,
+                blend: 0.0,
+            };
         }
         let top = (self.levels.len() - 1) as f64;
+        // NaN extents (a degenerate mapping) take the top level: `min` ignores NaN.
         let lambda = extent.log2().min(top);
-        let l0 = lambda.floor();
-        let f = (lambda - l0) as f32;
-        let l0 = l0 as usize;
-        let a = self.levels[l0].bilinear::<C>(u, v, self.addressing);
-        if f == 0.0 || l0 + 1 >= self.levels.len() {
+        let l0 = floor(lambda);
+        let level = l0 as usize;
+        let blend = if level + 1 >= self.levels.len() {
+            0.0
+        } else {
+            (lambda - l0) as f32
+        };
+        Lod { level, blend }
+    }
+
+    /// Samples the levels chosen by [`Raster::lod`].
+    #[inline]
+    pub fn sample_lod<const C: usize>(&self, u: f64, v: f64, lod: Lod) -> [f32; C] {
+        let a = self.levels[lod.level].bilinear::<C>(u, v, self.addressing);
+        if lod.blend == 0.0 {
             return a;
         }
-        let b = self.levels[l0 + 1].bilinear::<C>(u, v, self.addressing);
+        let b = self.levels[lod.level + 1].bilinear::<C>(u, v, self.addressing);
         let mut out = a;
         for c in 0..C {
-            out[c] += (b[c] - a[c]) * f;
+            out[c] += (b[c] - a[c]) * lod.blend;
         }
         out
     }
@@ -142,6 +172,8 @@ impl Level {
             pv,
             inv_pu: 1.0 / pu,
             inv_pv: 1.0 / pv,
+            pu_n: pu as usize,
+            pv_n: pv as usize,
         }
     }
 
@@ -150,16 +182,22 @@ impl Level {
         // Level-0 texel centres at integers → this level's texel centres at integers.
         let u = (u + 0.5) * self.sx - 0.5;
         let v = (v + 0.5) * self.sy - 0.5;
-        let (x0, x1, fx) = address(u, self.pu, self.inv_pu, self.w, addressing);
-        let (y0, y1, fy) = address(v, self.pv, self.inv_pv, self.h, addressing);
+        let (x0, x1, fx) = address(u, self.pu, self.inv_pu, self.pu_n, self.w, addressing);
+        let (y0, y1, fy) = address(v, self.pv, self.inv_pv, self.pv_n, self.h, addressing);
         let data: &[f32] = if C == 1 { &self.luma } else { &self.rgb };
         let (r0, r1) = (y0 * self.w, y1 * self.w);
+        let texel = |i: usize| -> &[f32] { &data[i * C..i * C + C] };
+        let (a, b, c, d) = (
+            texel(r0 + x0),
+            texel(r0 + x1),
+            texel(r1 + x0),
+            texel(r1 + x1),
+        );
         let mut out = [0.0f32; C];
-        for (c, o) in out.iter_mut().enumerate() {
-            let at = |i: usize| data[i * C + c];
-            let top = at(r0 + x0) + (at(r0 + x1) - at(r0 + x0)) * fx;
-            let bottom = at(r1 + x0) + (at(r1 + x1) - at(r1 + x0)) * fx;
-            *o = top + (bottom - top) * fy;
+        for k in 0..C {
+            let top = a[k] + (b[k] - a[k]) * fx;
+            let bottom = c[k] + (d[k] - c[k]) * fx;
+            out[k] = top + (bottom - top) * fy;
         }
         out
     }
@@ -173,24 +211,40 @@ fn address(
     u: f64,
     period: f64,
     inv_period: f64,
+    period_n: usize,
     n: usize,
     addressing: Addressing,
 ) -> (usize, usize, f32) {
-    let mut r = u - (u * inv_period).floor() * period;
+    let mut r = u - floor(u * inv_period) * period;
     if !(r >= 0.0 && r < period) {
         r = if r >= period { r - period } else { 0.0 };
         if !(r >= 0.0 && r < period) {
             r = 0.0;
         }
     }
-    let i = r.floor();
-    let f = (r - i) as f32;
-    let p = period as usize;
-    let i0 = i as usize;
-    let i1 = if i0 + 1 >= p { 0 } else { i0 + 1 };
+    // r ≥ 0, so truncation is the floor.
+    let i0 = (r as usize).min(period_n - 1);
+    let f = (r - i0 as f64) as f32;
+    let i1 = if i0 + 1 >= period_n { 0 } else { i0 + 1 };
     match addressing {
         Addressing::Wrap => (i0, i1, f),
         Addressing::Mirror => (mirror(i0, n), mirror(i1, n), f),
+    }
+}
+
+/// `x.floor()` without the libm call that baseline x86-64 (no SSE4.1 `roundsd`) makes of it:
+/// a truncating conversion, corrected below zero. Half the cost of a texel fetch otherwise.
+#[inline]
+pub(crate) fn floor(x: f64) -> f64 {
+    if x.abs() < 4.5e15 {
+        let t = x as i64 as f64;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x.floor()
     }
 }
 
@@ -236,6 +290,28 @@ mod tests {
         assert!((l - luma(mirror.sample::<3>(1.25, 0.5, &f))).abs() < 1e-6);
         // Non-finite coordinates do not panic.
         assert!(wrap.sample::<3>(f64::NAN, f64::INFINITY, &f)[0].is_finite());
+    }
+
+    #[test]
+    fn fast_floor_is_floor() {
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999,
+            -2.999,
+            1e15 + 0.5,
+            -1e15 - 0.5,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+        }
+        assert!(floor(f64::NAN).is_nan());
     }
 
     #[test]

@@ -55,6 +55,36 @@ impl Waves {
         out
     }
 
+    /// Each wave's box-filter response to footprint `fp`.
+    pub fn attenuations(&self, fp: &Footprint) -> Vec<f64> {
+        self.waves
+            .iter()
+            .map(|w| {
+                let (fu, fv) = w.freq;
+                sinc(fu * fp.dudx + fv * fp.dvdx) * sinc(fu * fp.dudy + fv * fp.dvdy)
+            })
+            .collect()
+    }
+
+    /// [`Waves::sample`] with the attenuations of [`Waves::attenuations`].
+    #[inline]
+    pub fn sample_attenuated<const C: usize>(&self, u: f64, v: f64, atten: &[f64]) -> [f32; C] {
+        let mut acc = [0.0f64; C];
+        for (w, &att) in self.waves.iter().zip(atten) {
+            let (fu, fv) = w.freq;
+            let wave = att * (2.0 * PI * (fu * u + fv * v) + w.phase).cos();
+            let a = channels::<C>(w.amplitude);
+            for c in 0..C {
+                acc[c] += a[c] as f64 * wave;
+            }
+        }
+        let mut out = channels::<C>(self.offset);
+        for c in 0..C {
+            out[c] += acc[c] as f32;
+        }
+        out
+    }
+
     pub fn mean<const C: usize>(&self) -> [f32; C] {
         channels::<C>(self.offset)
     }
