@@ -74,7 +74,7 @@ fn analytic(
     blur: impl Fn(usize) -> f64,
 ) -> FloatImage {
     FloatImage::from_fn(width, height, 3, |x, y, p| {
-        for c in 0..3 {
+        for (c, out) in p.iter_mut().enumerate() {
             let mut v = w.offset[c] as f64;
             for wave in &w.waves {
                 let (fu, fv) = wave.freq;
@@ -84,7 +84,7 @@ fn analytic(
                     * att
                     * (2.0 * PI * (fu * u + fv * y as f64) + wave.phase).cos();
             }
-            p[c] = v as f32;
+            *out = v as f32;
         }
     })
     .unwrap()

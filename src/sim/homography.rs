@@ -87,7 +87,7 @@ impl Homography {
     pub fn apply(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         let m = &self.0;
         let w = m[2][0] * x + m[2][1] * y + m[2][2];
-        if !(w > 0.0) {
+        if w.is_nan() || w <= 0.0 {
             return None;
         }
         Some((

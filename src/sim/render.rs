@@ -21,7 +21,9 @@ pub const MAX_SAMPLES_PER_ROW: usize = 4096;
 
 /// The pixel grid an image is rendered on. By default the scene's own; a different grid (an
 /// event sensor behind a misaligned beamsplitter) maps its pixels into the scene's image with
-/// `scene_from_view`.
+/// `scene_from_view` — the `[simulation] event_to_frame` homography of `docs/format.md` §9,
+/// row-major. Footprints and anti-aliasing follow the composed mapping, so a smaller event
+/// sensor sees the scene correctly filtered.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct View {
     pub width: usize,
@@ -63,6 +65,9 @@ impl RenderStats {
 }
 
 /// The sharp global-shutter RGB frame at `t_us` (the latent image).
+///
+/// # Panics
+/// On a scene of zero width or height (specs cannot make one).
 pub fn render_gs(scene: &Scene, t_us: i64) -> FloatImage {
     let timing = RowTiming::global(scene.height as u32, t_us, 0).expect("scene height ≥ 1");
     render::<3>(scene, &View::of(scene), &timing)
@@ -71,6 +76,9 @@ pub fn render_gs(scene: &Scene, t_us: i64) -> FloatImage {
 }
 
 /// The sharp luminance frame at `t_us` (linear light, one channel), for the event simulator.
+///
+/// # Panics
+/// On a scene of zero width or height (specs cannot make one).
 pub fn render_luma(scene: &Scene, t_us: i64) -> FloatImage {
     let timing = RowTiming::global(scene.height as u32, t_us, 0).expect("scene height ≥ 1");
     render::<1>(scene, &View::of(scene), &timing)
@@ -187,7 +195,7 @@ impl PlaneMap {
         let h = h.oriented_at(at.0, at.1);
         let m = h.0;
         let w = m[2][0] * at.0 + m[2][1] * at.1 + m[2][2];
-        if !(w > 0.0) || !h.is_finite() {
+        if w.is_nan() || w <= 0.0 || !h.is_finite() {
             return None;
         }
         let mut m = m;
@@ -201,7 +209,7 @@ impl PlaneMap {
     fn at(&self, x: f64, y: f64) -> Option<(f64, f64, Footprint)> {
         let m = &self.m;
         let w = m[2][0] * x + m[2][1] * y + m[2][2];
-        if !(w > HORIZON_W) {
+        if w.is_nan() || w <= HORIZON_W {
             return None;
         }
         let iw = 1.0 / w;

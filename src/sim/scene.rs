@@ -176,7 +176,7 @@ impl Scene {
 
     fn steps(&self, t0: f64, t1: f64, illumination: bool) -> usize {
         let span = t1 - t0;
-        if !(span > 0.0) {
+        if span.is_nan() || span <= 0.0 {
             return 1;
         }
         let step = self.max_step(t0, t1, illumination);

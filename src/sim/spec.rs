@@ -33,12 +33,21 @@
 //! ev = { profile = "oscillating", amplitude = 0.5, freq_hz = 2 }   # gain 2^ev
 //! ```
 //!
-//! Texture kinds: `noise` (size, cell, octaves, persistence, colour, range, seed), `checker`
-//! (size, cell, colours), `stripes` (size, period, axis = "x"/"y", colours), `solid` (colour),
-//! `waves` (offset, waves = [{ freq = [fu, fv] cycles/texel, amplitude, phase }]) and `image`
-//! (path relative to the spec file, transfer = "srgb"/"linear"); raster kinds take
-//! `addressing` = "wrap" (default for procedural textures) or "mirror" (default for images).
-//! Colours are linear RGB `[r, g, b]` or one grey number. Unknown keys are errors.
+//! Texture kinds (defaults in brackets):
+//! - `noise`: multi-octave value noise; size [512] texels square, cell [64] texels of the
+//!   coarsest octave, octaves [5], persistence [0.6], colour [true], range [[0.02, 0.8]] of
+//!   linear light (1st and 99th percentile), seed [derived from the scene seed and the key];
+//! - `checker`: size [256], cell [16], colours [[0.05, 0.8]] (size a multiple of 2·cell);
+//! - `stripes`: size [256], period [32], axis ["x"] (colour changes along it), colours;
+//! - `solid`: colour [0.5];
+//! - `waves`: offset [0.5], waves = [{ freq = [fu, fv] cycles/texel, amplitude [0.1],
+//!   phase [0] }]: analytic, exactly box-filtered;
+//! - `image`: path (relative to the spec file), transfer ["srgb"] or "linear".
+//!
+//! Raster kinds take `addressing` = "wrap" (default for procedural textures, which tile) or
+//! "mirror" (default for images). Colours are linear RGB `[r, g, b]` or one grey number.
+//! Unknown keys are errors. A size override ([`BuildOptions::width`]) scales every pixel
+//! quantity, so a small render of a scene looks like the full one.
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -695,7 +704,7 @@ impl Builder<'_> {
                 let f = Fields::new(t, path, &["kind", "size", "cell", "colours", "addressing"])?;
                 let size = f.int_or("size", 256, 2, 8192)? as usize;
                 let cell = f.int_or("cell", 16, 1, 4096)? as usize;
-                if size % (2 * cell) != 0 {
+                if !size.is_multiple_of(2 * cell) {
                     return err(
                         &f.key("size"),
                         format!(
@@ -718,7 +727,7 @@ impl Builder<'_> {
                 )?;
                 let size = f.int_or("size", 256, 2, 8192)? as usize;
                 let period = f.int_or("period", 32, 2, 8192)? as usize;
-                if size % period != 0 {
+                if !size.is_multiple_of(period) {
                     return err(
                         &f.key("size"),
                         format!("{size}: must be a multiple of period = {period} to tile"),
@@ -806,6 +815,26 @@ mod tests {
 
     const MINIMAL: &str =
         "width = 64\nheight = 32\n[background]\ntexture = { kind = \"solid\", colour = 0.25 }\n";
+
+    #[test]
+    fn the_documented_example_parses() {
+        let src = include_str!("spec.rs");
+        let start = src.find("//! ```toml\n").unwrap() + "//! ```toml\n".len();
+        let end = start + src[start..].find("//! ```\n").unwrap();
+        let text: String = src[start..end]
+            .lines()
+            .map(|l| {
+                l.strip_prefix("//!")
+                    .unwrap_or(l)
+                    .strip_prefix(' ')
+                    .unwrap_or("")
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let s = parse(&text).unwrap();
+        assert_eq!((s.width, s.height, s.objects.len()), (970, 625, 1));
+        assert!(!s.is_static());
+    }
 
     #[test]
     fn a_minimal_spec_builds() {

@@ -145,7 +145,7 @@ fn stretch(data: &mut [f32], range: [f32; 2]) {
 /// A checkerboard of `cell`-texel squares in two linear RGB colours.
 pub fn checker(size: usize, cell: usize, a: [f32; 3], b: [f32; 3]) -> FloatImage {
     FloatImage::from_fn(size, size, 3, |x, y, p| {
-        p.copy_from_slice(if (x / cell + y / cell) % 2 == 0 {
+        p.copy_from_slice(if (x / cell + y / cell).is_multiple_of(2) {
             &a
         } else {
             &b
