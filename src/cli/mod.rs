@@ -21,6 +21,7 @@ mod bench_flow;
 mod bench_correct;
 mod bench_record;
 mod calibrate;
+mod bench_render;
 mod convert;
 mod correct;
 mod demo;
@@ -28,6 +29,7 @@ mod eval;
 mod info;
 mod inspect;
 mod record;
+mod render;
 mod replay;
 mod simulate;
 
@@ -81,6 +83,10 @@ enum Command {
     /// Time each RS correction method on synthetic frames (dense, and mostly static with and
     /// without skipping).
     BenchCorrect(bench_correct::BenchCorrectArgs),
+    /// Benchmark the simulator's renderer: frames/s of GS, RS, blurry RS and luminance renders.
+    BenchRender(bench_render::BenchRenderArgs),
+    /// Render one simulator image (GS, sharp or blurry RS) of a scene to a PNG.
+    Render(render::RenderArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -155,6 +161,8 @@ pub fn run() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::BenchFlow(args) => bench_flow::run(args),
         Command::BenchCorrect(args) => bench_correct::run(args),
+        Command::BenchRender(args) => bench_render::run(args),
+        Command::Render(args) => render::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -17,6 +17,7 @@
 //! ([`builtin`]); [`output`] writes and reads simulated sequences (`docs/format.md` §9);
 //! [`events`] turns luminance frames into an event camera's output (ESIM-style);
 //! [`interpolate`] makes RS, blurry RS and GS ground truth from real GS frames.
+pub mod bench;
 pub mod builtin;
 pub mod events;
 mod homography;
@@ -35,7 +36,7 @@ pub use homography::Homography;
 pub use motion::{MotionPath, TILT_LIMIT, ZOOM_LIMIT_LOG2};
 pub use param::{fold, splitmix64, Param, Profile};
 pub use render::{render, render_gs, render_luma, render_rs, RenderStats, View};
-pub use scene::{Illumination, Layer, Object, Scene, Schedule, EV_LIMIT};
+pub use scene::{Illumination, Layer, Object, Region, Scene, Schedule, EV_LIMIT};
 pub use shape::Shape;
 pub use spec::SpecError;
 pub use texture::Texture;

@@ -33,12 +33,21 @@
 //! ev = { profile = "oscillating", amplitude = 0.5, freq_hz = 2 }   # gain 2^ev
 //! ```
 //!
-//! Texture kinds: `noise` (size, cell, octaves, persistence, colour, range, seed), `checker`
-//! (size, cell, colours), `stripes` (size, period, axis = "x"/"y", colours), `solid` (colour),
-//! `waves` (offset, waves = [{ freq = [fu, fv] cycles/texel, amplitude, phase }]) and `image`
-//! (path relative to the spec file, transfer = "srgb"/"linear"); raster kinds take
-//! `addressing` = "wrap" (default for procedural textures) or "mirror" (default for images).
-//! Colours are linear RGB `[r, g, b]` or one grey number. Unknown keys are errors.
+//! Texture kinds (defaults in brackets):
+//! - `noise`: multi-octave value noise; size [512] texels square, cell [64] texels of the
+//!   coarsest octave, octaves [5], persistence [0.6], colour [true], range [[0.02, 0.8]] of
+//!   linear light (1st and 99th percentile), seed [derived from the scene seed and the key];
+//! - `checker`: size [256], cell [16], colours [[0.05, 0.8]] (size a multiple of 2·cell);
+//! - `stripes`: size [256], period [32], axis ["x"] (colour changes along it), colours;
+//! - `solid`: colour [0.5];
+//! - `waves`: offset [0.5], waves = [{ freq = [fu, fv] cycles/texel, amplitude [0.1],
+//!   phase [0] }]: analytic, exactly box-filtered;
+//! - `image`: path (relative to the spec file), transfer ["srgb"] or "linear".
+//!
+//! Raster kinds take `addressing` = "wrap" (default for procedural textures, which tile) or
+//! "mirror" (default for images). Colours are linear RGB `[r, g, b]` or one grey number.
+//! Unknown keys are errors. A size override ([`BuildOptions::width`]) scales every pixel
+//! quantity, so a small render of a scene looks like the full one.
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -386,7 +395,6 @@ impl Builder<'_> {
         let background = self.layer(
             f.table_req("background")?,
             "background",
-            (width, height),
             &["texture", "texels_per_px", "texture_offset", "motion"],
         )?;
         let mut objects = Vec::new();
@@ -398,7 +406,7 @@ impl Builder<'_> {
                     let Value::Table(t) = item else {
                         return err(&key, format!("expected a table, got {}", type_name(item)));
                     };
-                    objects.push(self.object(t, &key, i, (width, height))?);
+                    objects.push(self.object(t, &key, i)?);
                 }
             }
             Some(v) => {
@@ -426,16 +434,17 @@ impl Builder<'_> {
         )
     }
 
-    fn layer(&self, t: &Table, path: &str, size: (usize, usize), allowed: &[&str]) -> Res<Layer> {
+    fn layer(&self, t: &Table, path: &str, allowed: &[&str]) -> Res<Layer> {
         let f = Fields::new(t, path, allowed)?;
-        let texture = self.texture(f.table_req("texture")?, &f.key("texture"))?;
-        let texels_per_px = f.positive("texels_per_px", Some(1.0))? / self.px;
+        let (texture, rescaled) = self.texture(f.table_req("texture")?, &f.key("texture"))?;
+        // A texture rasterised at the reduced size already shrank with the scene.
+        let texels_per_px =
+            f.positive("texels_per_px", Some(1.0))? / if rescaled { 1.0 } else { self.px };
         let texture_offset = f.pair("texture_offset", Some((0.0, 0.0)))?;
         let motion = match f.table_opt("motion")? {
             None => MotionPath::still(),
             Some(m) => self.motion(m, &f.key("motion"))?,
         };
-        let _ = size;
         Ok(Layer {
             texture: Arc::new(texture),
             texels_per_px,
@@ -444,7 +453,7 @@ impl Builder<'_> {
         })
     }
 
-    fn object(&self, t: &Table, path: &str, index: usize, size: (usize, usize)) -> Res<Object> {
+    fn object(&self, t: &Table, path: &str, index: usize) -> Res<Object> {
         const KEYS: [&str; 8] = [
             "texture",
             "texels_per_px",
@@ -455,7 +464,7 @@ impl Builder<'_> {
             "depth",
             "shape",
         ];
-        let layer = self.layer(t, path, size, &KEYS)?;
+        let layer = self.layer(t, path, &KEYS)?;
         let f = Fields::new(t, path, &KEYS)?;
         let name = f
             .str_opt("name")?
@@ -595,7 +604,10 @@ impl Builder<'_> {
         Ok(Param { start, profile })
     }
 
-    fn texture(&self, t: &Table, path: &str) -> Res<Texture> {
+    /// The texture, and whether it was rasterised at the reduced size of a size override
+    /// (noise only: it is the expensive one, and a small test scene need not build a large
+    /// texture).
+    fn texture(&self, t: &Table, path: &str) -> Res<(Texture, bool)> {
         let kind = match t.get("kind") {
             Some(Value::String(s)) => s.as_str(),
             Some(v) => {
@@ -634,7 +646,7 @@ impl Builder<'_> {
                 Some(v) => err(&f.key("colours"), format!("expected two colours, got {v}")),
             }
         };
-        Ok(match kind {
+        let texture = match kind {
             "noise" => {
                 let f = Fields::new(
                     t,
@@ -654,7 +666,7 @@ impl Builder<'_> {
                 let size = f.int_or("size", 512, 2, 8192)? as usize;
                 let cell = f.positive("cell", Some(64.0))?;
                 let octaves = f.int_or("octaves", 5, 1, 16)? as u32;
-                let persistence = f.positive("persistence", Some(0.5))?;
+                let persistence = f.positive("persistence", Some(0.6))?;
                 if persistence > 1.0 {
                     return err(
                         &f.key("persistence"),
@@ -668,6 +680,12 @@ impl Builder<'_> {
                         format!("[{lo}, {hi}]: need 0 ≤ low ≤ high"),
                     );
                 }
+                let (size, cell, rescaled) = if self.px < 1.0 {
+                    let small = ((size as f64 * self.px).round() as usize).max(16).min(size);
+                    (small, cell * small as f64 / size as f64, true)
+                } else {
+                    (size, cell, false)
+                };
                 let img = texture::noise(&NoiseParams {
                     size,
                     cell,
@@ -677,13 +695,16 @@ impl Builder<'_> {
                     range: [lo as f32, hi as f32],
                     seed: self.derive_seed(path, f.seed("seed")?),
                 });
-                Texture::Raster(Raster::new(&img, addressing(&f, Addressing::Wrap)?))
+                return Ok((
+                    Texture::Raster(Raster::new(&img, addressing(&f, Addressing::Wrap)?)),
+                    rescaled,
+                ));
             }
             "checker" => {
                 let f = Fields::new(t, path, &["kind", "size", "cell", "colours", "addressing"])?;
                 let size = f.int_or("size", 256, 2, 8192)? as usize;
                 let cell = f.int_or("cell", 16, 1, 4096)? as usize;
-                if size % (2 * cell) != 0 {
+                if !size.is_multiple_of(2 * cell) {
                     return err(
                         &f.key("size"),
                         format!(
@@ -706,7 +727,7 @@ impl Builder<'_> {
                 )?;
                 let size = f.int_or("size", 256, 2, 8192)? as usize;
                 let period = f.int_or("period", 32, 2, 8192)? as usize;
-                if size % period != 0 {
+                if !size.is_multiple_of(period) {
                     return err(
                         &f.key("size"),
                         format!("{size}: must be a multiple of period = {period} to tile"),
@@ -779,7 +800,8 @@ impl Builder<'_> {
                     format!("{other:?}: expected noise, checker, stripes, solid, waves or image"),
                 )
             }
-        })
+        };
+        Ok((texture, false))
     }
 }
 
@@ -793,6 +815,26 @@ mod tests {
 
     const MINIMAL: &str =
         "width = 64\nheight = 32\n[background]\ntexture = { kind = \"solid\", colour = 0.25 }\n";
+
+    #[test]
+    fn the_documented_example_parses() {
+        let src = include_str!("spec.rs");
+        let start = src.find("//! ```toml\n").unwrap() + "//! ```toml\n".len();
+        let end = start + src[start..].find("//! ```\n").unwrap();
+        let text: String = src[start..end]
+            .lines()
+            .map(|l| {
+                l.strip_prefix("//!")
+                    .unwrap_or(l)
+                    .strip_prefix(' ')
+                    .unwrap_or("")
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let s = parse(&text).unwrap();
+        assert_eq!((s.width, s.height, s.objects.len()), (970, 625, 1));
+        assert!(!s.is_static());
+    }
 
     #[test]
     fn a_minimal_spec_builds() {
