@@ -16,6 +16,9 @@ pub(crate) struct SearchParams {
     pub patch: usize,
     pub stride: usize,
     pub iterations: usize,
+    /// Integer displacements within ±radius (level pixels) of the start are tried before the
+    /// descent (0 = none); used at the coarsest level only.
+    pub scan_radius: usize,
 }
 
 /// Top-left corners of patches of `size` every `stride` along a side of `len` pixels, with a
@@ -196,7 +199,8 @@ impl<'a> Patch<'a> {
     /// Gauss–Newton from `start` (whose SSD is `start_ssd`); returns the result and its SSD.
     /// A patch that runs off (further than its own size) or gets worse keeps its start.
     fn descend(&self, start: (f32, f32), start_ssd: f32, iterations: usize) -> ((f32, f32), f32) {
-        if !(self.det > 0.0) {
+        // NaN-safe: a flat patch (det 0) or a NaN determinant has nothing to descend on.
+        if self.det.is_nan() || self.det <= 0.0 {
             return (start, start_ssd);
         }
         let nn = self.n * self.n;
@@ -234,13 +238,16 @@ impl<'a> Patch<'a> {
         }
     }
 
-    /// Tries a neighbour's displacement: adopts it (after descending from it) when that beats
-    /// the current one.
+    /// Tries another displacement (a neighbour's, a scanned one): adopts it, after descending
+    /// from it, when that beats the current one by more than rounding noise — on flat or
+    /// identical patches every candidate scores ~0, and a candidate that wins by 1e-12 must not
+    /// replace the zero motion.
     fn improve(&self, cur: &mut ((f32, f32), f32), cand: (f32, f32), iterations: usize) {
+        let margin = 1e-3 * (self.n * self.n) as f32;
         let s = self.ssd(cand);
-        if s < cur.1 {
+        if s + margin < cur.1 {
             let next = self.descend(cand, s, iterations);
-            if next.1 < cur.1 {
+            if next.1 + margin < cur.1 {
                 *cur = next;
             }
         }
@@ -278,6 +285,23 @@ pub(crate) fn search(
             let centre = init.sample(cx, cy);
             let mut cur = (centre, p.ssd(centre));
             cur = p.descend(cur.0, cur.1, it);
+            // Gauss–Newton only converges within about a texture correlation length, which
+            // for fine, noise-like texture (gravel, foliage) is a pixel or two even at the
+            // coarsest level; a scan there finds the basin of a large motion.
+            let r = params.scan_radius as i32;
+            if r > 0 {
+                let mut best = (centre, f32::INFINITY);
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let d = (centre.0 + dx as f32, centre.1 + dy as f32);
+                        let s = p.ssd(d);
+                        if s < best.1 {
+                            best = (d, s);
+                        }
+                    }
+                }
+                p.improve(&mut cur, best.0, it);
+            }
             if let Some(l) = left {
                 p.improve(&mut cur, l, it);
             }

@@ -65,6 +65,9 @@ pub struct FlowParams {
     pub patch_stride: usize,
     /// Gauss–Newton iterations per patch (stops early when the step is under 0.01 px).
     pub iterations: usize,
+    /// At the coarsest level each patch also scans the integer displacements within this
+    /// radius (coarsest-level pixels; ×2^levels at full resolution) for its start.
+    pub coarse_scan_radius: usize,
     /// Most pyramid levels; fewer are used when the coarsest would be smaller than
     /// 2 patches (or 16 px) on its short side.
     pub max_levels: usize,
@@ -80,6 +83,7 @@ impl Default for FlowParams {
             patch_size: 8,
             patch_stride: 4,
             iterations: 12,
+            coarse_scan_radius: 4,
             max_levels: 8,
             finest_level: 0,
             refine: RefineParams::default(),
@@ -224,6 +228,11 @@ pub fn estimate_flow_frames(
                 patch: params.patch_size,
                 stride: params.patch_stride,
                 iterations: params.iterations,
+                scan_radius: if l == coarsest {
+                    params.coarse_scan_radius
+                } else {
+                    0
+                },
             },
         );
         flow = inverse_search::densify(i0, i1, &patches);

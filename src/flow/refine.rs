@@ -202,7 +202,7 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut FlowField, p: &RefinePar
         });
         // Smoothness Ψ' of the total flow, forward differences.
         psi_s.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            for x in 0..w {
+            for (x, out) in row.iter_mut().enumerate() {
                 let i = y * w + x;
                 let (uc, vc) = (flow.u[i] + du[i], flow.v[i] + dv[i]);
                 let mut s2 = 0.0;
@@ -214,7 +214,7 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut FlowField, p: &RefinePar
                     let j = i + w;
                     s2 += (flow.u[j] + du[j] - uc).powi(2) + (flow.v[j] + dv[j] - vc).powi(2);
                 }
-                row[x] = psi_deriv(s2);
+                *out = psi_deriv(s2);
             }
         });
         // Everything the SOR sweeps need that does not change during them: edge weights
