@@ -185,3 +185,61 @@ fn planning_and_range_errors() {
     let r = simulate_rs_streaming(&seq, &s, |_| Err(SimError::Settings("sink full".into())));
     assert!(r.unwrap_err().to_string().contains("sink full"));
 }
+
+#[test]
+fn folder_sequence_end_to_end() {
+    use crate::image::io::save_png;
+    use crate::image::Transfer;
+    let dir = tempfile::tempdir().unwrap();
+    let mut times = String::from("# vid2e-style, seconds\n");
+    for k in 0..4 {
+        let img = waves(64, 40, 3.5 * k as f32).to_rgb();
+        save_png(
+            &dir.path().join(format!("{k:08}.png")),
+            &img,
+            16,
+            Transfer::Srgb,
+        )
+        .unwrap();
+        times += &format!("{:.9}\n", 1.0 + k as f64 * 0.00625);
+    }
+    std::fs::write(dir.path().join("timestamps.txt"), times).unwrap();
+    let seq = GsSequence::load_folder(dir.path(), &FolderOptions::default()).unwrap();
+    assert_eq!(
+        seq.times().collect::<Vec<_>>(),
+        vec![1_000_000, 1_006_250, 1_012_500, 1_018_750]
+    );
+    let mut s = settings(12_500, 3_000, RsFrames::Every { period_us: 2_000 });
+    s.t_refs = vec![
+        RefTime::MiddleRow,
+        RefTime::Row(0),
+        RefTime::OffsetUs(5_250),
+    ];
+    let sim = simulate_rs_from_gs(&seq, &s).unwrap();
+    // Span [m − 1500, m + 14 000): m from 1 001 500 while m + 14 000 ≤ 1 018 750.
+    let starts: Vec<i64> = sim
+        .frames
+        .iter()
+        .map(|f| f.sharp_timing.first_row_mid_us)
+        .collect();
+    assert_eq!(starts, vec![1_001_500, 1_003_500]);
+    let f = &sim.frames[1];
+    assert_eq!(f.sharp.dims(), (64, 40, 3));
+    assert_eq!(f.blurry_timing.exposure_us, 3_000);
+    // Row 19 of 40 is the middle: 1 003 500 + round(19 · 12 500 / 39).
+    assert_eq!(
+        f.gt.iter().map(|g| g.0).collect::<Vec<_>>(),
+        vec![1_009_590, 1_003_500, 1_008_750]
+    );
+    // Row 0 of the sharp RS image and row 0 of the GS image at row 0's time are the same
+    // samples of the latent video.
+    assert_eq!(f.sharp.row(0), f.gt[1].1.row(0));
+    // 3.5 px per frame: 4 steps per pair, 3 pairs.
+    assert!(
+        sim.stats.pairs.iter().all(|p| p.steps == 4),
+        "{:?}",
+        sim.stats.pairs
+    );
+    assert_eq!(sim.stats.interpolated_frames, 9);
+    assert!(sim.stats.synthesized_rows > 0);
+}
