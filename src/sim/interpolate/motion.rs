@@ -8,7 +8,10 @@ use crate::image::FloatImage;
 
 /// Fixed-point iterations that turn the first guess of the intermediate flows into the flows
 /// of a linear motion (see [`PairMotion::synthesize_rows`]).
-const FIXED_POINT_ITERATIONS: usize = 3;
+const FIXED_POINT_ITERATIONS: usize = 4;
+
+/// Largest residual of the trajectory equation for a fixed point to count as converged, px.
+const CONVERGED_PX: f32 = 0.5;
 
 /// Everything about one consecutive frame pair that interpolation needs: flows both ways and
 /// which pixels of each frame are occluded in (or leave) the other.
@@ -66,15 +69,21 @@ impl PairMotion {
     /// Per pixel x:
     /// 1. first guess of the flows from time t to the two frames, as in vid2e/Super SloMo
     ///    (`F_t→0 = −t(1−t)F_0→1 + t²F_1→0`, `F_t→1 = (1−t)²F_0→1 − t(1−t)F_1→0`);
-    /// 2. a few fixed-point steps `F_t→0 ← −t·F_0→1(x + F_t→0)`,
-    ///    `F_t→1 ← −(1−t)·F_1→0(x + F_t→1)`: the exact inverse of a linear motion along each
-    ///    frame's own flow. This stands in for Super SloMo's refinement network, and it matters
-    ///    where the flow varies (rotation, zoom, parallax). The first guess reads both flows at
-    ///    x, which is only right where the flow is locally constant;
-    /// 3. visibility from the occlusion masks at the two sample points: content that only frame
-    ///    0 sees (`occluded0` there) comes from frame 0, and the same for frame 1; a sample that
-    ///    falls outside its frame is not used;
-    /// 4. the vid2e blend `((1−t)V₀·I0(x+F_t→0) + t·V₁·I1(x+F_t→1)) / ((1−t)V₀ + t·V₁)`.
+    /// 2. fixed-point steps `F_t→0 ← −t·F_0→1(x + F_t→0)`, `F_t→1 ← −(1−t)·F_1→0(x + F_t→1)`:
+    ///    the points p0 of frame 0 and p1 of frame 1 whose linear trajectories pass through x
+    ///    at t. This stands in for Super SloMo's refinement network; the first guess reads
+    ///    both flows at x, which is only right where the flow is locally constant, and is
+    ///    badly wrong next to a moving object. A trajectory that does not converge (residual
+    ///    over half a pixel: no point of that frame passes through x) or leaves its frame is
+    ///    not used;
+    /// 3. visibility from forward–backward consistency at p0 and p1: a trajectory seen in
+    ///    both frames (`occluded0(p0)` or `occluded1(p1)` clear) is the content at x — it is in
+    ///    front — and is sampled in both frames, completing the other end along its own flow;
+    ///    content seen in one frame only (being covered or uncovered) comes from that frame
+    ///    alone. Where neither frame sees a trajectory through x both converged samples (or,
+    ///    failing that, the first guesses) are blended;
+    /// 4. the vid2e blend `((1−t)V₀·I0(x+F_t→0) + t·V₁·I1(x+F_t→1)) / ((1−t)V₀ + t·V₁)` with
+    ///    those visibilities (0 or 1) and sample points.
     pub fn synthesize_rows(
         &self,
         i0: &FloatImage,
@@ -107,16 +116,14 @@ impl PairMotion {
             .zip(rows.clone())
             .for_each(|(row, y)| {
                 let yf = y as f32;
+                let s = 1.0 - t;
                 for x in 0..w {
                     let xf = x as f32;
                     let (u01, v01) = f01.at(x, y);
                     let (u10, v10) = f10.at(x, y);
-                    let mut a = (
-                        -t * (1.0 - t) * u01 + t * t * u10,
-                        -t * (1.0 - t) * v01 + t * t * v10,
-                    );
-                    let s = 1.0 - t;
-                    let mut b = (s * s * u01 - t * s * u10, s * s * v01 - t * s * v10);
+                    let guess0 = (-t * s * u01 + t * t * u10, -t * s * v01 + t * t * v10);
+                    let guess1 = (s * s * u01 - t * s * u10, s * s * v01 - t * s * v10);
+                    let (mut a, mut b) = (guess0, guess1);
                     for _ in 0..FIXED_POINT_ITERATIONS {
                         let (fu, fv) = f01.sample(xf + a.0, yf + a.1);
                         a = (-t * fu, -t * fv);
@@ -125,27 +132,45 @@ impl PairMotion {
                     }
                     let (p0x, p0y) = (xf + a.0, yf + a.1);
                     let (p1x, p1y) = (xf + b.0, yf + b.1);
-                    let (in0, in1) = (inside(p0x, p0y), inside(p1x, p1y));
-                    let (v0, v1) = match (in0, in1) {
-                        (true, true) => {
-                            let only0 = sample_mask(&self.occluded0, p0x, p0y);
-                            let only1 = sample_mask(&self.occluded1, p1x, p1y);
-                            (0.5 * (1.0 + only0 - only1), 0.5 * (1.0 - only0 + only1))
+                    // Residual of the trajectory equations x = p0 + t·F_0→1(p0) and
+                    // x = p1 + (1−t)·F_1→0(p1) at the result.
+                    let (fu, fv) = f01.sample(p0x, p0y);
+                    let (gu, gv) = f10.sample(p1x, p1y);
+                    let r0 = (a.0 + t * fu).hypot(a.1 + t * fv);
+                    let r1 = (b.0 + s * gu).hypot(b.1 + s * gv);
+                    let conv0 = r0 < CONVERGED_PX && inside(p0x, p0y);
+                    let conv1 = r1 < CONVERGED_PX && inside(p1x, p1y);
+                    let seen0 = conv0 && sample_mask(&self.occluded0, p0x, p0y) < 0.5;
+                    let seen1 = conv1 && sample_mask(&self.occluded1, p1x, p1y) < 0.5;
+                    // (sample in frame 0, sample in frame 1, V0, V1)
+                    let (q0, q1, v0, v1) = match (seen0, seen1) {
+                        (true, true) => ((p0x, p0y), (p1x, p1y), 1.0, 1.0),
+                        (true, false) => {
+                            let q = (p0x + fu, p0y + fv);
+                            ((p0x, p0y), q, 1.0, if inside(q.0, q.1) { 1.0 } else { 0.0 })
                         }
-                        (true, false) => (1.0, 0.0),
-                        (false, true) => (0.0, 1.0),
-                        (false, false) => (0.5, 0.5),
+                        (false, true) => {
+                            let q = (p1x + gu, p1y + gv);
+                            (q, (p1x, p1y), if inside(q.0, q.1) { 1.0 } else { 0.0 }, 1.0)
+                        }
+                        (false, false) => match (conv0, conv1) {
+                            (true, false) => ((p0x, p0y), (p1x, p1y), 1.0, 0.0),
+                            (false, true) => ((p0x, p0y), (p1x, p1y), 0.0, 1.0),
+                            (true, true) => ((p0x, p0y), (p1x, p1y), 1.0, 1.0),
+                            (false, false) => (
+                                (xf + guess0.0, yf + guess0.1),
+                                (xf + guess1.0, yf + guess1.1),
+                                1.0,
+                                1.0,
+                            ),
+                        },
                     };
-                    let (mut k0, mut k1) = ((1.0 - t) * v0, t * v1);
-                    let den = k0 + k1;
-                    if den < 1e-6 {
-                        (k0, k1) = (1.0 - t, t);
-                    } else {
-                        (k0, k1) = (k0 / den, k1 / den);
-                    }
+                    let (k0, k1) = ((1.0 - t) * v0, t * v1);
+                    let inv = 1.0 / (k0 + k1);
+                    let (k0, k1) = (k0 * inv, k1 * inv);
                     for ch in 0..c {
-                        row[x * c + ch] = k0 * i0.sample_bilinear(p0x, p0y, ch)
-                            + k1 * i1.sample_bilinear(p1x, p1y, ch);
+                        row[x * c + ch] = k0 * i0.sample_bilinear(q0.0, q0.1, ch)
+                            + k1 * i1.sample_bilinear(q1.0, q1.1, ch);
                     }
                 }
             });

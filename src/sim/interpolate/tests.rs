@@ -243,3 +243,74 @@ fn folder_sequence_end_to_end() {
     assert_eq!(sim.stats.interpolated_frames, 9);
     assert!(sim.stats.synthesized_rows > 0);
 }
+
+#[test]
+fn visibility_blending_handles_occlusions() {
+    use crate::flow::bench::WaveTexture;
+    use crate::flow::FlowField;
+    use crate::image::Transfer;
+    // A textured square moves 16 px right over a background moving 1 px left; the middle
+    // frame is rendered exactly.
+    let (w, h) = (128usize, 96usize);
+    let (back, front) = (WaveTexture::new(3, 40), WaveTexture::new(11, 40));
+    let in_square =
+        |x: f32, y: f32, dx: f32| (30.0 + dx..70.0 + dx).contains(&x) && (28.0..68.0).contains(&y);
+    let render = |t: f32| {
+        FloatImage::from_fn(w, h, 1, |x, y, p| {
+            let (x, y) = (x as f32, y as f32);
+            let v = if in_square(x, y, 16.0 * t) {
+                front.eval(x - 16.0 * t, y)
+            } else {
+                back.eval(x + t, y)
+            };
+            p[0] = Transfer::Srgb.to_linear(v);
+        })
+        .unwrap()
+    };
+    let (i0, i1, truth) = (render(0.0), render(1.0), render(0.5));
+    let blind = |m: &PairMotion| {
+        let mut b = m.clone();
+        b.occluded0.iter_mut().for_each(|v| *v = 0.0);
+        b.occluded1.iter_mut().for_each(|v| *v = 0.0);
+        b
+    };
+
+    // With the true flows the scheme must get the occlusions right: the square's trajectories
+    // are seen in both frames and win; the background it uncovers comes from frame 1 only and
+    // the background it covers from frame 0 only.
+    let forward = FlowField::from_fn(w, h, |x, y| {
+        if in_square(x as f32, y as f32, 0.0) {
+            (16.0, 0.0)
+        } else {
+            (-1.0, 0.0)
+        }
+    });
+    let backward = FlowField::from_fn(w, h, |x, y| {
+        if in_square(x as f32, y as f32, 16.0) {
+            (-16.0, 0.0)
+        } else {
+            (1.0, 0.0)
+        }
+    });
+    let ideal = PairMotion::from_flows(forward, backward);
+    let with = psnr(&ideal.synthesize(&i0, &i1, 0.5), &truth, 4, w - 4);
+    let without = psnr(&blind(&ideal).synthesize(&i0, &i1, 0.5), &truth, 4, w - 4);
+    eprintln!("occluding square, true flows, t = 0.5: {with:.1} dB with visibility, {without:.1} dB without");
+    assert!(with > 35.0, "{with}");
+    assert!(with > without + 5.0, "{with} vs {without}");
+
+    // With estimated flows the bands the square uncovers and covers (seen in one frame only,
+    // so their flow is not measured, only extrapolated) are the weak spot; the rest is sharp.
+    let params = FlowParams::default();
+    let f0 = crate::flow::FlowFrame::new(&i0, &params);
+    let f1 = crate::flow::FlowFrame::new(&i1, &params);
+    let motion = PairMotion::estimate(&f0, &f1, &params).unwrap();
+    let mid = motion.synthesize(&i0, &i1, 0.5);
+    let all = psnr(&mid, &truth, 4, w - 4);
+    let away = psnr(&mid, &truth, 96, w - 4).min(psnr(&mid, &truth, 4, 24));
+    eprintln!(
+        "occluding square, estimated flows: {all:.1} dB overall, {away:.1} dB away from the square"
+    );
+    assert!(all > 20.0, "{all}");
+    assert!(away > 35.0, "{away}");
+}
