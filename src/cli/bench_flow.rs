@@ -44,7 +44,14 @@ pub fn run(a: BenchFlowArgs) -> Result<()> {
         "  prepare one frame (luma, pyramid)  {:8.1} ms",
         r.prepare_ms
     );
-    outln!("  one direction                      {:8.1} ms", r.flow_ms);
+    match r.flow_cpu_ms {
+        Some(cpu) => outln!(
+            "  one direction                      {:8.1} ms  (CPU {:.0} ms, all threads)",
+            r.flow_ms,
+            cpu
+        ),
+        None => outln!("  one direction                      {:8.1} ms", r.flow_ms),
+    }
     outln!(
         "  both directions from images        {:8.1} ms",
         r.bidirectional_ms

@@ -130,13 +130,28 @@ pub struct BenchFlowReport {
     pub flow_ms: f64,
     /// Both directions from raw images (what the simulator pays per frame pair), median ms.
     pub bidirectional_ms: f64,
+    /// Process CPU time (all threads) of one direction, median ms — unlike wall time this
+    /// barely moves when other processes share the cores. `None` off Linux.
+    pub flow_cpu_ms: Option<f64>,
     /// Mean endpoint error of the measured motion over the valid pixels, px.
     pub epe_mean: f64,
     /// Largest true displacement, px.
     pub max_motion_px: f32,
 }
 
-/// Times the estimator on a `width × height` textured pair moving by 24 px with a 2° rotation.
+/// User + system CPU time of this process so far, ms, from `/proc/self/stat` (10 ms ticks).
+fn process_cpu_ms() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let mut fields = rest.split_whitespace().skip(11);
+    let utime: f64 = fields.next()?.parse().ok()?;
+    let stime: f64 = fields.next()?.parse().ok()?;
+    Some((utime + stime) * 10.0)
+}
+
+/// Times the estimator on a `width × height` textured pair moving by 24 px with a 2° rotation
+/// about the centre (up to 41 px at the corners of 970×625).
 pub fn bench_flow(
     width: usize,
     height: usize,
@@ -159,15 +174,19 @@ pub fn bench_flow(
     let mut prep = Vec::new();
     let mut one = Vec::new();
     let mut both = Vec::new();
+    let mut cpu = Vec::new();
     let mut flow = FlowField::zeros(width, height);
     for _ in 0..repeats {
         let t = Instant::now();
         let f0 = FlowFrame::new(&i0, params);
         prep.push(t.elapsed().as_secs_f64() * 1e3);
         let f1 = FlowFrame::new(&i1, params);
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), process_cpu_ms());
         flow = estimate_flow_frames(&f0, &f1, params)?;
         one.push(t.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (c, process_cpu_ms()) {
+            cpu.push(b - a);
+        }
         let t = Instant::now();
         let _ = estimate_bidirectional(&i0, &i1, params)?;
         both.push(t.elapsed().as_secs_f64() * 1e3);
@@ -181,6 +200,7 @@ pub fn bench_flow(
         prepare_ms: median(prep),
         flow_ms: median(one),
         bidirectional_ms: median(both),
+        flow_cpu_ms: (!cpu.is_empty()).then(|| median(cpu)),
         epe_mean,
         max_motion_px: truth.max_magnitude(),
     })
