@@ -17,6 +17,7 @@ macro_rules! outln {
     }};
 }
 mod bench;
+mod bench_events;
 mod bench_record;
 mod convert;
 mod demo;
@@ -62,6 +63,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// Benchmark the event simulator (Mev/s) on a procedural moving texture.
+    BenchEvents(bench_events::BenchEventsArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -130,6 +133,7 @@ pub fn run() -> ExitCode {
         Command::Replay(args) => replay::run(args),
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
+        Command::BenchEvents(args) => bench_events::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -144,7 +144,7 @@ where
         None => {
             let mut log = Vec::new();
             sample(t0_us, &mut stats, sim, &mut log)?;
-            sim.reset_log(t0_us, &log);
+            sim.reset_log(t0_us, &mut log);
             spare.push(log);
         }
         Some(t) => {
@@ -162,7 +162,7 @@ where
     let mut step = config.max_step_us;
     let events_before = out.len();
     while t < t1_us {
-        let (tc, log) = match pending.pop() {
+        let (tc, mut log) = match pending.pop() {
             Some(p) => p,
             None => {
                 let tc = t.saturating_add(step).min(t1_us);
@@ -184,7 +184,7 @@ where
             pending.push((mid, mid_log));
             continue;
         }
-        sim.advance_log(tc, &log, out)?;
+        sim.advance_log(tc, &mut log, out)?;
         stats.sim_time += start.elapsed();
         spare.push(log);
         stats.steps += 1;

@@ -138,11 +138,11 @@ impl EventSimConfig {
                 );
             }
         }
-        if !self.log_eps.is_finite() || self.log_eps <= 0.0 || self.log_eps > 1.0 {
+        if !self.log_eps.is_finite() || !(1e-30..=1.0).contains(&self.log_eps) {
             return bad(
                 "log_eps",
                 self.log_eps.to_string(),
-                "must be in (0, 1]: it guards ln(0) for black pixels",
+                "must be in 1e-30 ..= 1: it guards ln(0) for black pixels",
             );
         }
         Ok(())

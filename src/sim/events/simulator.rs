@@ -6,8 +6,9 @@ use rayon::prelude::*;
 use super::config::{EventSimConfig, MIN_THRESHOLD};
 use super::error::EventSimError;
 use super::log::log_row;
-use super::pixel::{self, Interval, PixelState, RawEvent, NEVER};
-use super::random::{normal, pixel_stream, Stream};
+use super::pixel::{self, Interval, Pixel, RawEvent, NEVER};
+use super::random::{exponential_wait_us, normal, pixel_stream, uniform, Stream};
+use crate::synthetic::SplitMix64;
 use crate::image::FloatImage;
 
 /// Rows per parallel work item: enough pixels (≥ 5 000 at VGA) to amortise scheduling, and
@@ -33,11 +34,30 @@ const MAX_SIDE: usize = 2048;
 /// Output of one `advance` is sorted by time, then row, then column (a pixel's events at one µs
 /// in the order they happened), and appended after everything earlier, so the whole stream is
 /// time-sorted and fits [`evshutter_rig::sequence::SequenceWriter::write_events`] directly.
+///
+/// Pixel state is kept in columns, and the columns a config does not need (per-pixel
+/// thresholds without mismatch, leak rates without leak, shot times without shot noise) are
+/// empty: the common step of a pixel that does not fire then reads only its new log intensity
+/// and its reference.
 pub struct EventSimulator {
     width: usize,
     height: usize,
     config: EventSimConfig,
-    pixels: Vec<PixelState>,
+    /// Reference level per pixel (log units); f64 so that hours of leak and millions of events
+    /// do not drift it.
+    ref_log: Vec<f64>,
+    /// Time of each pixel's last event, for the refractory period.
+    last_event_us: Vec<i64>,
+    /// (ON, OFF) thresholds per pixel; empty without mismatch.
+    thresholds: Vec<[f32; 2]>,
+    /// Reference drift per pixel, log units per µs; empty without leak.
+    leak_per_us: Vec<f32>,
+    /// Next shot-noise time per pixel; empty without shot noise.
+    next_shot_us: Vec<i64>,
+    /// Noise stream per pixel (leak phase, shot noise); empty without either.
+    rng: Vec<SplitMix64>,
+    /// Log intensity of the last frame.
+    log_prev: Vec<f32>,
     time_us: Option<i64>,
     log_scratch: Vec<f32>,
     chunk_events: Vec<Vec<RawEvent>>,
@@ -63,15 +83,50 @@ impl EventSimulator {
                 reason: "exceeds 2048 pixels per side (EVT formats address 11-bit coordinates)",
             });
         }
-        let pixels = (0..width * height)
-            .into_par_iter()
-            .map(|i| initial_pixel(&config, i))
-            .collect();
+        let n = width * height;
+        let mismatch: Vec<([f32; 2], f32)> = if config.threshold_sigma > 0.0 || config.leak_hz > 0.0 {
+            (0..n)
+                .into_par_iter()
+                .map(|i| pixel_mismatch(&config, i))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let thresholds = if config.threshold_sigma > 0.0 {
+            mismatch.iter().map(|m| m.0).collect()
+        } else {
+            Vec::new()
+        };
+        let leak_per_us = if config.leak_hz > 0.0 {
+            mismatch.iter().map(|m| m.1).collect()
+        } else {
+            Vec::new()
+        };
+        let noise = config.leak_hz > 0.0 || config.shot_noise_hz > 0.0;
+        let rng = if noise {
+            (0..n)
+                .into_par_iter()
+                .map(|i| pixel_stream(config.seed, Stream::Noise, i))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let next_shot_us = if config.shot_noise_hz > 0.0 {
+            vec![i64::MAX; n]
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             width,
             height,
             config,
-            pixels,
+            ref_log: vec![0.0; n],
+            last_event_us: vec![NEVER; n],
+            thresholds,
+            leak_per_us,
+            next_shot_us,
+            rng,
+            log_prev: vec![0.0; n],
             time_us: None,
             log_scratch: Vec::new(),
             chunk_events: Vec::new(),
@@ -108,13 +163,18 @@ impl EventSimulator {
 
     /// The (ON, OFF) thresholds of pixel (x, y) after mismatch.
     pub fn thresholds(&self, x: usize, y: usize) -> (f64, f64) {
-        let p = &self.pixels[y * self.width + x];
-        (p.c_pos as f64, p.c_neg as f64)
+        match self.thresholds.get(y * self.width + x) {
+            Some(&[p, n]) => (p as f64, n as f64),
+            None => (
+                self.config.contrast_pos as f32 as f64,
+                self.config.contrast_neg as f32 as f64,
+            ),
+        }
     }
 
     /// The reference level of pixel (x, y), log units (for diagnostics and tests).
     pub fn reference_log(&self, x: usize, y: usize) -> f64 {
-        self.pixels[y * self.width + x].ref_log
+        self.ref_log[y * self.width + x]
     }
 
     /// Starts (or restarts) the simulation at `t_us`: every pixel's reference becomes its log
@@ -122,7 +182,7 @@ impl EventSimulator {
     pub fn reset(&mut self, t_us: i64, luma: &FloatImage) -> Result<(), EventSimError> {
         let mut log = std::mem::take(&mut self.log_scratch);
         let result = self.log_frame(t_us, luma, &mut log).map(|()| {
-            self.reset_log(t_us, &log);
+            self.reset_log(t_us, &mut log);
         });
         self.log_scratch = log;
         result
@@ -139,7 +199,7 @@ impl EventSimulator {
         let mut log = std::mem::take(&mut self.log_scratch);
         let result = self
             .log_frame(t_us, luma, &mut log)
-            .and_then(|()| self.advance_log(t_us, &log, out));
+            .and_then(|()| self.advance_log(t_us, &mut log, out));
         self.log_scratch = log;
         result
     }
@@ -176,32 +236,56 @@ impl EventSimulator {
         }
     }
 
-    pub(crate) fn reset_log(&mut self, t_us: i64, log: &[f32]) {
-        let shot = self.config.shot_noise_hz * 1e-6;
-        self.pixels
+    /// Resets to the log frame `log`, which becomes the simulator's; `log` gets the old one.
+    pub(crate) fn reset_log(&mut self, t_us: i64, log: &mut Vec<f32>) {
+        std::mem::swap(&mut self.log_prev, log);
+        let log = &self.log_prev;
+        self.ref_log
             .par_iter_mut()
             .zip(log.par_iter())
-            .for_each(|(p, &l)| pixel::reset(p, l, t_us, shot));
+            .for_each(|(r, &l)| *r = l as f64);
+        self.last_event_us.par_iter_mut().for_each(|t| *t = NEVER);
+        if !self.leak_per_us.is_empty() {
+            // A random phase below the level, so leak events of different pixels are not
+            // synchronised (v2e does the same).
+            let uniform_thresholds = self.config.contrast_pos;
+            let thresholds = &self.thresholds;
+            self.ref_log
+                .par_iter_mut()
+                .zip(self.rng.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (r, rng))| {
+                    let c_pos = thresholds.get(i).map_or(uniform_thresholds, |t| t[0] as f64);
+                    *r -= uniform(rng) * c_pos;
+                });
+        }
+        let shot = self.config.shot_noise_hz * 1e-6;
+        self.next_shot_us
+            .par_iter_mut()
+            .zip(self.rng.par_iter_mut())
+            .for_each(|(next, rng)| *next = t_us.saturating_add(exponential_wait_us(rng, shot)));
         self.time_us = Some(t_us);
     }
 
     /// Largest |Δ log intensity| of any pixel between the last frame and `log`.
     pub(crate) fn max_log_change(&self, log: &[f32]) -> f32 {
-        self.pixels
+        self.log_prev
             .par_chunks(self.width * CHUNK_ROWS)
             .zip(log.par_chunks(self.width * CHUNK_ROWS))
-            .map(|(px, lg)| {
-                px.iter()
-                    .zip(lg)
-                    .fold(0.0f32, |m, (p, &l)| m.max((l - p.log_prev).abs()))
+            .map(|(prev, cur)| {
+                prev.iter()
+                    .zip(cur)
+                    .fold(0.0f32, |m, (&p, &c)| m.max((c - p).abs()))
             })
             .reduce(|| 0.0, f32::max)
     }
 
+    /// Advances to the log frame `log` at `t_us`, which becomes the simulator's; `log` gets the
+    /// old one (so callers recycle buffers instead of copying frames).
     pub(crate) fn advance_log(
         &mut self,
         t_us: i64,
-        log: &[f32],
+        log: &mut Vec<f32>,
         out: &mut EventBuffer,
     ) -> Result<usize, EventSimError> {
         let t_prev = self.time_us.ok_or(EventSimError::NotReset { t_us })?;
@@ -223,24 +307,61 @@ impl EventSimulator {
             self.config.refractory_us,
             self.config.shot_noise_hz * 1e-6,
         );
+        // Chosen before the columns are lent out to the chunks.
+        let kernel = match (
+            !self.thresholds.is_empty(),
+            !self.leak_per_us.is_empty(),
+            !self.next_shot_us.is_empty(),
+        ) {
+            (false, false, false) => run_chunk::<false, false, false>,
+            (false, false, true) => run_chunk::<false, false, true>,
+            (false, true, false) => run_chunk::<false, true, false>,
+            (false, true, true) => run_chunk::<false, true, true>,
+            (true, false, false) => run_chunk::<true, false, false>,
+            (true, false, true) => run_chunk::<true, false, true>,
+            (true, true, false) => run_chunk::<true, true, false>,
+            (true, true, true) => run_chunk::<true, true, true>,
+        };
         let w = self.width;
-        let chunk_px = w * CHUNK_ROWS;
-        let chunks = self.pixels.len().div_ceil(chunk_px);
-        self.chunk_events.resize_with(chunks, Vec::new);
-        self.pixels
-            .par_chunks_mut(chunk_px)
-            .zip(log.par_chunks(chunk_px))
-            .zip(self.chunk_events.par_iter_mut())
+        let size = w * CHUNK_ROWS;
+        let n = self.ref_log.len().div_ceil(size);
+        self.chunk_events.resize_with(n, Vec::new);
+        let chunks: Vec<Chunk<'_>> = split_mut(&mut self.ref_log, size, n)
+            .into_iter()
+            .zip(split_mut(&mut self.last_event_us, size, n))
+            .zip(split_mut(&mut self.next_shot_us, size, n))
+            .zip(split_mut(&mut self.rng, size, n))
+            .zip(split(&self.thresholds, size, n))
+            .zip(split(&self.leak_per_us, size, n))
+            .zip(self.log_prev.chunks(size).zip(log.chunks(size)))
+            .zip(self.chunk_events.iter_mut())
             .enumerate()
-            .for_each(|(c, ((px, lg), events))| {
-                events.clear();
-                for (r, (prow, lrow)) in px.chunks_mut(w).zip(lg.chunks(w)).enumerate() {
-                    let y = (c * CHUNK_ROWS + r) as u16;
-                    for (x, (p, &l)) in prow.iter_mut().zip(lrow).enumerate() {
-                        pixel::step(p, l, &iv, x as u16, y, events);
+            .map(
+                |(c, (((((((ref_log, last), shot), rng), thr), leak), (prev, cur)), events))| {
+                    Chunk {
+                        y0: c * CHUNK_ROWS,
+                        width: w,
+                        ref_log,
+                        last_event_us: last,
+                        next_shot_us: shot,
+                        rng,
+                        thresholds: thr,
+                        leak_per_us: leak,
+                        log_prev: prev,
+                        log_cur: cur,
+                        events,
                     }
-                }
-            });
+                },
+            )
+            .collect();
+        let uniform = (
+            self.config.contrast_pos as f32 as f64,
+            self.config.contrast_neg as f32 as f64,
+        );
+        chunks
+            .into_par_iter()
+            .for_each(|chunk| kernel(chunk, &iv, uniform));
+        std::mem::swap(&mut self.log_prev, log);
         self.time_us = Some(t_us);
         Ok(place_sorted(
             &self.chunk_events,
@@ -252,8 +373,89 @@ impl EventSimulator {
     }
 }
 
-/// A pixel as `new` leaves it: thresholds and leak rate from its mismatch stream.
-fn initial_pixel(config: &EventSimConfig, index: usize) -> PixelState {
+/// `CHUNK_ROWS` rows of every pixel column, for one parallel work item. Columns a config does
+/// not use are empty slices.
+struct Chunk<'a> {
+    y0: usize,
+    width: usize,
+    ref_log: &'a mut [f64],
+    last_event_us: &'a mut [i64],
+    next_shot_us: &'a mut [i64],
+    rng: &'a mut [SplitMix64],
+    thresholds: &'a [[f32; 2]],
+    leak_per_us: &'a [f32],
+    log_prev: &'a [f32],
+    log_cur: &'a [f32],
+    events: &'a mut Vec<RawEvent>,
+}
+
+/// `n` chunks of `size` elements of `v`, or `n` empty slices when `v` is an unused column.
+fn split_mut<T>(v: &mut [T], size: usize, n: usize) -> Vec<&mut [T]> {
+    if v.is_empty() {
+        (0..n).map(|_| Default::default()).collect()
+    } else {
+        v.chunks_mut(size).collect()
+    }
+}
+
+fn split<T>(v: &[T], size: usize, n: usize) -> Vec<&[T]> {
+    if v.is_empty() {
+        vec![&[]; n]
+    } else {
+        v.chunks(size).collect()
+    }
+}
+
+/// One chunk of one step, specialised on which columns exist so the loop over pixels that do
+/// not fire carries no dead loads or branches.
+fn run_chunk<const MISMATCH: bool, const LEAK: bool, const SHOT: bool>(
+    ch: Chunk<'_>,
+    iv: &Interval,
+    uniform: (f64, f64),
+) {
+    ch.events.clear();
+    for i in 0..ch.ref_log.len() {
+        let (c_pos, c_neg) = if MISMATCH {
+            let [p, n] = ch.thresholds[i];
+            (p as f64, n as f64)
+        } else {
+            uniform
+        };
+        let leak = if LEAK { ch.leak_per_us[i] as f64 } else { 0.0 };
+        let log_b = ch.log_cur[i] as f64;
+        let ref_b = ch.ref_log[i] - leak * iv.dt;
+        let d_b = log_b - ref_b;
+        let shot_due = SHOT && ch.next_shot_us[i] <= iv.t_b;
+        if !shot_due && d_b < c_pos && d_b > -c_neg {
+            // D was inside the band at t_a and is at t_b, and it is linear in between.
+            if LEAK {
+                ch.ref_log[i] = ref_b;
+            }
+            continue;
+        }
+        let mut px = Pixel {
+            ref_log: ch.ref_log[i],
+            log_a: ch.log_prev[i] as f64,
+            log_b,
+            c_pos,
+            c_neg,
+            leak_per_us: leak,
+            last_event_us: ch.last_event_us[i],
+            next_shot_us: if SHOT { ch.next_shot_us[i] } else { i64::MAX },
+        };
+        let at = ((i % ch.width) as u16, (ch.y0 + i / ch.width) as u16);
+        let rng = if SHOT { ch.rng.get_mut(i) } else { None };
+        pixel::step(&mut px, rng, iv, at, ch.events);
+        ch.ref_log[i] = px.ref_log;
+        ch.last_event_us[i] = px.last_event_us;
+        if SHOT {
+            ch.next_shot_us[i] = px.next_shot_us;
+        }
+    }
+}
+
+/// Thresholds and leak rate of one pixel from its mismatch stream.
+fn pixel_mismatch(config: &EventSimConfig, index: usize) -> ([f32; 2], f32) {
     let mut rng = pixel_stream(config.seed, Stream::Mismatch, index);
     let sigma = config.threshold_sigma;
     let mut threshold = |nominal: f64| {
@@ -270,16 +472,10 @@ fn initial_pixel(config: &EventSimConfig, index: usize) -> PixelState {
     } else {
         0.0
     };
-    PixelState {
-        ref_log: 0.0,
-        last_event_us: NEVER,
-        next_shot_us: i64::MAX,
-        rng: pixel_stream(config.seed, Stream::Noise, index),
-        log_prev: 0.0,
-        c_pos: c_pos as f32,
-        c_neg: c_neg as f32,
-        leak_per_us: (leak_hz * 1e-6 * c_pos) as f32,
-    }
+    (
+        [c_pos as f32, c_neg as f32],
+        (leak_hz * 1e-6 * c_pos) as f32,
+    )
 }
 
 /// Appends the events of all chunks to `out` sorted by time. Chunks hold rows in order and each

@@ -1,0 +1,97 @@
+use anyhow::Result;
+use clap::Args;
+use evshutter::rig::Geometry;
+use evshutter::sim::events::bench::{run_case, EventBenchCase, EventBenchResult};
+use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};
+
+#[derive(Args)]
+pub struct BenchEventsArgs {
+    /// Event sensor size (default: Prophesee Gen4).
+    #[arg(long, default_value = "1280x720")]
+    size: Geometry,
+    /// Simulated time per case, ms.
+    #[arg(long, default_value_t = 200)]
+    duration_ms: i64,
+    /// Frame interval of the fixed-step cases, µs.
+    #[arg(long, default_value_t = 1000)]
+    step_us: i64,
+    /// Speed of the moving texture, pixels per second.
+    #[arg(long, default_value_t = 1500.0)]
+    speed: f64,
+    /// Thread counts to measure, comma-separated (default: 1 and all cores).
+    #[arg(long, value_delimiter = ',')]
+    threads: Vec<usize>,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: BenchEventsArgs) -> Result<()> {
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut threads = if args.threads.is_empty() {
+        vec![1, all]
+    } else {
+        args.threads.clone()
+    };
+    threads.dedup();
+    let (width, height) = (args.size.width as usize, args.size.height as usize);
+    let mut results: Vec<EventBenchResult> = Vec::new();
+    for &n in &threads {
+        for (name, config, step) in [
+            ("clean, fixed steps", EventSimConfig::clean(), Some(args.step_us)),
+            ("noisy, fixed steps", EventSimConfig::noisy(), Some(args.step_us)),
+            ("clean, adaptive (|Δlog| ≤ 0.1)", EventSimConfig::clean(), None),
+        ] {
+            let case = EventBenchCase {
+                name: name.to_string(),
+                width,
+                height,
+                config,
+                duration_us: args.duration_ms * 1000,
+                step_us: step,
+                adaptive: AdaptiveConfig::default(),
+                speed_px_per_s: args.speed,
+                threads: n,
+            };
+            let r = run_case(&case)?;
+            if args.json {
+                outln!("{}", serde_json::to_string(&r)?);
+            }
+            results.push(r);
+        }
+    }
+    if !args.json {
+        outln!(
+            "moving texture {}x{} at {} px/s, {} ms simulated; rendering not timed",
+            width,
+            height,
+            args.speed,
+            args.duration_ms
+        );
+        outln!(
+            "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>10}",
+            "case",
+            "threads",
+            "steps",
+            "events",
+            "ev/px/st",
+            "sim s",
+            "Mev/s",
+            "Mpx·st/s"
+        );
+        for r in &results {
+            outln!(
+                "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>10.0}",
+                r.name,
+                r.threads,
+                r.steps,
+                r.events,
+                r.events_per_pixel_step,
+                r.sim_s,
+                r.mev_per_s,
+                r.mpix_steps_per_s
+            );
+        }
+    }
+    Ok(())
+}
