@@ -73,7 +73,9 @@ impl Interval {
     /// `[lo, hi]` (the integer bounds of the current segment, so rounding never reorders).
     #[inline]
     fn time_at(&self, s: f64, lo: i64, hi: i64) -> i64 {
-        let t = self.t_a + (s * self.dt).round() as i64;
+        // s ≥ 0, so adding ½ and truncating rounds to nearest (without SSE4.1, `round` is a
+        // libm call per event).
+        let t = self.t_a + (s * self.dt + 0.5) as i64;
         t.clamp(lo, hi)
     }
 }
@@ -123,18 +125,21 @@ pub(crate) fn step(
             (1.0, iv.t_b)
         };
         let d1 = d0 + slope * (s1 - s0);
+        // Counts are floors of positive ratios: truncation (`as`) is the floor there.
         if slope > 0.0 && d1 >= c_pos {
-            let n = (d1 / c_pos).floor() as u64;
+            let n = (d1 / c_pos) as u64;
+            let inv = 1.0 / slope;
             for k in 1..=n {
-                let s = s0 + (k as f64 * c_pos - d0) / slope;
+                let s = s0 + (k as f64 * c_pos - d0) * inv;
                 let t = iv.time_at(s, t0, t1);
                 emit(px, t, true, at, iv, out);
             }
             d0 = d1 - n as f64 * c_pos;
         } else if slope < 0.0 && d1 <= -c_neg {
-            let n = (-d1 / c_neg).floor() as u64;
+            let n = (-d1 / c_neg) as u64;
+            let inv = 1.0 / slope;
             for k in 1..=n {
-                let s = s0 + (-(k as f64) * c_neg - d0) / slope;
+                let s = s0 + (-(k as f64) * c_neg - d0) * inv;
                 let t = iv.time_at(s, t0, t1);
                 emit(px, t, false, at, iv, out);
             }

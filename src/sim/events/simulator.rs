@@ -16,10 +16,6 @@ use crate::image::FloatImage;
 /// on it.
 const CHUNK_ROWS: usize = 8;
 
-/// Largest interval (µs) whose events are placed by a counting sort over its microseconds;
-/// longer intervals (hours-long steps) use a stable comparison sort instead.
-const COUNTING_SORT_MAX_SPAN: usize = 1 << 22;
-
 /// Largest sensor side: EVT formats address 11-bit coordinates.
 const MAX_SIDE: usize = 2048;
 
@@ -61,7 +57,6 @@ pub struct EventSimulator {
     time_us: Option<i64>,
     log_scratch: Vec<f32>,
     chunk_events: Vec<Vec<RawEvent>>,
-    counts: Vec<usize>,
 }
 
 impl EventSimulator {
@@ -130,7 +125,6 @@ impl EventSimulator {
             time_us: None,
             log_scratch: Vec::new(),
             chunk_events: Vec::new(),
-            counts: Vec::new(),
         })
     }
 
@@ -363,13 +357,7 @@ impl EventSimulator {
             .for_each(|chunk| kernel(chunk, &iv, uniform));
         std::mem::swap(&mut self.log_prev, log);
         self.time_us = Some(t_us);
-        Ok(place_sorted(
-            &self.chunk_events,
-            t_prev,
-            t_us,
-            &mut self.counts,
-            out,
-        ))
+        Ok(place_sorted(&mut self.chunk_events, t_prev, t_us, out))
     }
 }
 
@@ -478,53 +466,76 @@ fn pixel_mismatch(config: &EventSimConfig, index: usize) -> ([f32; 2], f32) {
     )
 }
 
-/// Appends the events of all chunks to `out` sorted by time. Chunks hold rows in order and each
-/// row its pixels in order, so a stable sort by time alone gives (t, y, x) order.
-fn place_sorted(
-    chunks: &[Vec<RawEvent>],
-    t_a: i64,
-    t_b: i64,
-    counts: &mut Vec<usize>,
-    out: &mut EventBuffer,
-) -> usize {
+/// Appends the events of all chunks to `out` sorted by time, then row, then column.
+///
+/// Chunks hold rows in order and each row its pixels in order, so sorting each chunk stably by
+/// time and then merging the chunks by time (ties in chunk order) gives (t, y, x) order, and a
+/// pixel's events at one µs stay in the order they happened. The merge runs in parallel over
+/// time ranges, each writing its own contiguous part of the output.
+fn place_sorted(chunks: &mut [Vec<RawEvent>], t_a: i64, t_b: i64, out: &mut EventBuffer) -> usize {
     let n: usize = chunks.iter().map(Vec::len).sum();
     if n == 0 {
         return 0;
     }
+    chunks
+        .par_iter_mut()
+        .for_each(|c| c.sort_by_key(|e| e.t));
+    // Event times lie in [t_a, t_b]; part r covers [bounds[r], bounds[r + 1]).
+    let parts = (rayon::current_num_threads() * 4).min(n.div_ceil(2048)).max(1);
+    let span = (t_b - t_a) as i128 + 1;
+    let bounds: Vec<i64> = (0..=parts)
+        .map(|r| (t_a as i128 + span * r as i128 / parts as i128) as i64)
+        .collect();
+    // cuts[c][r]: index of chunk c's first event at or after bounds[r].
+    let cuts: Vec<Vec<usize>> = chunks
+        .iter()
+        .map(|c| bounds.iter().map(|&b| c.partition_point(|e| e.t < b)).collect())
+        .collect();
     let base = out.len();
-    // Event times lie in [t_a, t_b].
-    let span = (t_b - t_a) as u64 + 1;
-    if span <= COUNTING_SORT_MAX_SPAN as u64 && span as usize <= 8 * n + 4096 {
-        counts.clear();
-        counts.resize(span as usize + 1, 0);
-        for e in chunks.iter().flatten() {
-            counts[(e.t - t_a) as usize + 1] += 1;
-        }
-        for i in 1..counts.len() {
-            counts[i] += counts[i - 1];
-        }
-        out.x.resize(base + n, 0);
-        out.y.resize(base + n, 0);
-        out.t.resize(base + n, 0);
-        out.on.resize(base + n, false);
-        for e in chunks.iter().flatten() {
-            let slot = &mut counts[(e.t - t_a) as usize];
-            let pos = base + *slot;
-            *slot += 1;
-            out.x[pos] = e.x;
-            out.y[pos] = e.y;
-            out.t[pos] = e.t;
-            out.on[pos] = e.on;
-        }
-    } else {
-        let mut all: Vec<RawEvent> = chunks.iter().flatten().copied().collect();
-        // Stable: keeps (y, x) order within one time.
-        all.par_sort_by_key(|e| e.t);
-        out.reserve(n);
-        for e in all {
-            out.push(e.x, e.y, e.t, e.on);
-        }
+    out.x.resize(base + n, 0);
+    out.y.resize(base + n, 0);
+    out.t.resize(base + n, 0);
+    out.on.resize(base + n, false);
+    let mut regions = Vec::with_capacity(parts);
+    let (mut xs, mut ys) = (&mut out.x[base..], &mut out.y[base..]);
+    let (mut ts, mut ons) = (&mut out.t[base..], &mut out.on[base..]);
+    for r in 0..parts {
+        let size: usize = cuts.iter().map(|c| c[r + 1] - c[r]).sum();
+        let (x, xr) = std::mem::take(&mut xs).split_at_mut(size);
+        let (y, yr) = std::mem::take(&mut ys).split_at_mut(size);
+        let (t, tr) = std::mem::take(&mut ts).split_at_mut(size);
+        let (on, onr) = std::mem::take(&mut ons).split_at_mut(size);
+        (xs, ys, ts, ons) = (xr, yr, tr, onr);
+        regions.push((r, x, y, t, on));
     }
+    let chunks: &[Vec<RawEvent>] = chunks;
+    regions.into_par_iter().for_each(|(r, x, y, t, on)| {
+        // Cursors of the chunks with events in this part.
+        let mut active: Vec<(usize, usize, usize)> = cuts
+            .iter()
+            .enumerate()
+            .filter(|(_, cut)| cut[r] < cut[r + 1])
+            .map(|(c, cut)| (c, cut[r], cut[r + 1]))
+            .collect();
+        let mut pos = 0;
+        while !active.is_empty() {
+            let now = active
+                .iter()
+                .map(|&(c, i, _)| chunks[c][i].t)
+                .min()
+                .unwrap_or(i64::MAX);
+            for (c, i, end) in active.iter_mut() {
+                let events = &chunks[*c];
+                while *i < *end && events[*i].t == now {
+                    let e = events[*i];
+                    (x[pos], y[pos], t[pos], on[pos]) = (e.x, e.y, e.t, e.on);
+                    pos += 1;
+                    *i += 1;
+                }
+            }
+            active.retain(|&(_, i, end)| i < end);
+        }
+    });
     n
 }
 
@@ -541,15 +552,54 @@ mod tests {
         ];
         let expected_t = vec![100, 101, 101, 105, 105, 105];
         let expected_yx = vec![(8, 0), (0, 5), (9, 2), (0, 3), (1, 1), (8, 0)];
-        // Short interval (counting sort) and an hours-long one (comparison sort) agree.
+        // A short interval and an hours-long one (parts of the merge far apart) agree.
         for t_b in [110, 10_000_000_000] {
             let mut out = EventBuffer::new();
             out.push(9, 9, 99, false);
-            let n = place_sorted(&chunks, 100, t_b, &mut Vec::new(), &mut out);
+            let n = place_sorted(&mut chunks.clone(), 100, t_b, &mut out);
             assert_eq!(n, 6);
             assert_eq!(&out.t[1..], &expected_t[..]);
             let yx: Vec<(u16, u16)> = (1..7).map(|i| (out.y[i], out.x[i])).collect();
             assert_eq!(yx, expected_yx);
+        }
+    }
+
+    #[test]
+    fn parallel_merge_equals_a_stable_sort_of_the_concatenation() {
+        // 60 000 events in 40 chunks, some empty, times clustered and spread: the merge runs in
+        // many parts, and must give exactly the stable sort by time of the chunks in order.
+        let mut rng = SplitMix64::new(5);
+        for (t_a, span) in [(1000i64, 999u64), (1i64 << 40, 7_200_000_000)] {
+            let chunks: Vec<Vec<RawEvent>> = (0..40)
+                .map(|c| {
+                    let n = if c % 7 == 3 { 0 } else { 1500 };
+                    (0..n)
+                        .map(|i| RawEvent {
+                            t: t_a + 1 + rng.below(if i % 3 == 0 { 10 } else { span }) as i64,
+                            x: (i % 100) as u16,
+                            y: (c * 8 + i / 200) as u16,
+                            on: rng.below(2) == 1,
+                        })
+                        .collect()
+                })
+                .collect();
+            let mut expected: Vec<RawEvent> = chunks.iter().flatten().copied().collect();
+            expected.sort_by_key(|e| e.t);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+            let mut out = EventBuffer::new();
+            let n = pool.install(|| {
+                place_sorted(&mut chunks.clone(), t_a, t_a + span as i64, &mut out)
+            });
+            assert_eq!(n, expected.len());
+            let got: Vec<RawEvent> = (0..n)
+                .map(|i| RawEvent {
+                    t: out.t[i],
+                    x: out.x[i],
+                    y: out.y[i],
+                    on: out.on[i],
+                })
+                .collect();
+            assert!(got == expected, "merge differs from the stable sort (t_a {t_a})");
         }
     }
 
