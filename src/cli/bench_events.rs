@@ -21,6 +21,9 @@ pub struct BenchEventsArgs {
     /// Thread counts to measure, comma-separated (default: 1 and all cores).
     #[arg(long, value_delimiter = ',')]
     threads: Vec<usize>,
+    /// Runs per case (best and median are reported).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -52,6 +55,7 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
                 adaptive: AdaptiveConfig::default(),
                 speed_px_per_s: args.speed,
                 threads: n,
+                repeats: args.repeats,
             };
             let r = run_case(&case)?;
             if args.json {
@@ -62,26 +66,28 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
     }
     if !args.json {
         outln!(
-            "moving texture {}x{} at {} px/s, {} ms simulated; rendering not timed",
+            "moving texture {}x{} at {} px/s, {} ms simulated, best of {} runs; rendering not timed",
             width,
             height,
             args.speed,
-            args.duration_ms
+            args.duration_ms,
+            args.repeats
         );
         outln!(
-            "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>10}",
+            "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>9} {:>10}",
             "case",
             "threads",
             "steps",
             "events",
             "ev/px/st",
-            "sim s",
+            "best s",
             "Mev/s",
+            "med Mev/s",
             "Mpx·st/s"
         );
         for r in &results {
             outln!(
-                "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>10.0}",
+                "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>9.1} {:>10.0}",
                 r.name,
                 r.threads,
                 r.steps,
@@ -89,6 +95,7 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
                 r.events_per_pixel_step,
                 r.sim_s,
                 r.mev_per_s,
+                r.mev_per_s_median,
                 r.mpix_steps_per_s
             );
         }

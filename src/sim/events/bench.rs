@@ -107,6 +107,9 @@ pub struct EventBenchCase {
     pub adaptive: AdaptiveConfig,
     pub speed_px_per_s: f64,
     pub threads: usize,
+    /// Runs of the case; the best and the median are reported (other load on the machine only
+    /// ever slows a run down).
+    pub repeats: usize,
 }
 
 /// What one case measured.
@@ -119,11 +122,13 @@ pub struct EventBenchResult {
     /// Intervals simulated.
     pub steps: u64,
     pub events: u64,
-    /// Seconds spent simulating (rendering excluded).
+    /// Seconds spent simulating in the best run (rendering excluded).
     pub sim_s: f64,
-    /// Million events per second of simulation time.
+    /// Million events per second of simulation time, best run.
     pub mev_per_s: f64,
-    /// Million pixel-steps per second (the cost that does not depend on activity).
+    /// The same, median run.
+    pub mev_per_s_median: f64,
+    /// Million pixel-steps per second (the cost that does not depend on activity), best run.
     pub mpix_steps_per_s: f64,
     /// Mean events per pixel per step: how busy the scene is.
     pub events_per_pixel_step: f64,
@@ -143,10 +148,33 @@ pub fn run_case(case: &EventBenchCase) -> Result<EventBenchResult, EventSimError
                 "cannot start a thread pool of that size"
             },
         })?;
-    pool.install(|| run_in_pool(case))
+    let mut runs = Vec::new();
+    for _ in 0..case.repeats.max(1) {
+        runs.push(pool.install(|| run_once(case))?);
+    }
+    // Same input every run, so the counts agree and only the time differs.
+    let (steps, events) = (runs[0].0, runs[0].1);
+    let mut times: Vec<f64> = runs.iter().map(|r| r.2.as_secs_f64().max(1e-9)).collect();
+    times.sort_by(f64::total_cmp);
+    let (best, median) = (times[0], times[times.len() / 2]);
+    let pixel_steps = (case.width * case.height) as f64 * steps as f64;
+    Ok(EventBenchResult {
+        name: case.name.clone(),
+        width: case.width,
+        height: case.height,
+        threads: case.threads,
+        steps,
+        events,
+        sim_s: best,
+        mev_per_s: events as f64 / best / 1e6,
+        mev_per_s_median: events as f64 / median / 1e6,
+        mpix_steps_per_s: pixel_steps / best / 1e6,
+        events_per_pixel_step: events as f64 / pixel_steps.max(1.0),
+    })
 }
 
-fn run_in_pool(case: &EventBenchCase) -> Result<EventBenchResult, EventSimError> {
+/// One run: (steps, events, simulation time).
+fn run_once(case: &EventBenchCase) -> Result<(u64, u64, Duration), EventSimError> {
     let texture = MovingTexture::new(case.width, case.height, case.speed_px_per_s, 42);
     let mut sim = EventSimulator::new(case.width, case.height, case.config.clone())?;
     // Consumers drain the buffer between frames; so does the benchmark.
@@ -182,20 +210,7 @@ fn run_in_pool(case: &EventBenchCase) -> Result<EventBenchResult, EventSimError>
             sim_time = stats.sim_time;
         }
     }
-    let secs = sim_time.as_secs_f64().max(1e-9);
-    let pixel_steps = (case.width * case.height) as f64 * steps as f64;
-    Ok(EventBenchResult {
-        name: case.name.clone(),
-        width: case.width,
-        height: case.height,
-        threads: case.threads,
-        steps,
-        events,
-        sim_s: secs,
-        mev_per_s: events as f64 / secs / 1e6,
-        mpix_steps_per_s: pixel_steps / secs / 1e6,
-        events_per_pixel_step: events as f64 / pixel_steps.max(1.0),
-    })
+    Ok((steps, events, sim_time))
 }
 
 #[cfg(test)]

@@ -466,6 +466,31 @@ fn pixel_mismatch(config: &EventSimConfig, index: usize) -> ([f32; 2], f32) {
     )
 }
 
+/// Sorts one chunk's events stably by time: a counting sort over the interval's microseconds
+/// when it is short against the number of events (the usual frame step), a comparison sort
+/// otherwise (hours-long steps).
+fn sort_by_time(events: &mut Vec<RawEvent>, t_a: i64, t_b: i64) {
+    let span = (t_b - t_a) as u64 + 1;
+    if events.len() < 64 || span > 4 * events.len() as u64 {
+        events.sort_by_key(|e| e.t);
+        return;
+    }
+    let mut starts = vec![0u32; span as usize + 1];
+    for e in events.iter() {
+        starts[(e.t - t_a) as usize + 1] += 1;
+    }
+    for i in 1..starts.len() {
+        starts[i] += starts[i - 1];
+    }
+    let mut sorted = vec![events[0]; events.len()];
+    for e in events.iter() {
+        let slot = &mut starts[(e.t - t_a) as usize];
+        sorted[*slot as usize] = *e;
+        *slot += 1;
+    }
+    *events = sorted;
+}
+
 /// Appends the events of all chunks to `out` sorted by time, then row, then column.
 ///
 /// Chunks hold rows in order and each row its pixels in order, so sorting each chunk stably by
@@ -479,7 +504,7 @@ fn place_sorted(chunks: &mut [Vec<RawEvent>], t_a: i64, t_b: i64, out: &mut Even
     }
     chunks
         .par_iter_mut()
-        .for_each(|c| c.sort_by_key(|e| e.t));
+        .for_each(|c| sort_by_time(c, t_a, t_b));
     // Event times lie in [t_a, t_b]; part r covers [bounds[r], bounds[r + 1]).
     let parts = (rayon::current_num_threads() * 4).min(n.div_ceil(2048)).max(1);
     let span = (t_b - t_a) as i128 + 1;
