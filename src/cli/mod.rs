@@ -19,6 +19,7 @@ macro_rules! outln {
 mod bench;
 mod bench_flow;
 mod bench_correct;
+mod bench_events;
 mod bench_record;
 mod calibrate;
 mod bench_render;
@@ -87,6 +88,8 @@ enum Command {
     BenchRender(bench_render::BenchRenderArgs),
     /// Render one simulator image (GS, sharp or blurry RS) of a scene to a PNG.
     Render(render::RenderArgs),
+    /// Benchmark the event simulator (Mev/s) on a procedural moving texture.
+    BenchEvents(bench_events::BenchEventsArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -163,6 +166,7 @@ pub fn run() -> ExitCode {
         Command::BenchCorrect(args) => bench_correct::run(args),
         Command::BenchRender(args) => bench_render::run(args),
         Command::Render(args) => render::run(args),
+        Command::BenchEvents(args) => bench_events::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,18 +6,15 @@ use rayon::prelude::*;
 use super::config::{EventSimConfig, MIN_THRESHOLD};
 use super::error::EventSimError;
 use super::log::log_row;
-use super::pixel::{self, Interval, PixelState, RawEvent, NEVER};
-use super::random::{normal, pixel_stream, Stream};
+use super::pixel::{self, Interval, Pixel, RawEvent, NEVER};
+use super::random::{exponential_wait_us, normal, pixel_stream, uniform, Stream};
+use crate::synthetic::SplitMix64;
 use crate::image::FloatImage;
 
 /// Rows per parallel work item: enough pixels (≥ 5 000 at VGA) to amortise scheduling, and
 /// enough items (90 at 720 rows) to balance two to sixteen threads. The output does not depend
 /// on it.
 const CHUNK_ROWS: usize = 8;
-
-/// Largest interval (µs) whose events are placed by a counting sort over its microseconds;
-/// longer intervals (hours-long steps) use a stable comparison sort instead.
-const COUNTING_SORT_MAX_SPAN: usize = 1 << 22;
 
 /// Largest sensor side: EVT formats address 11-bit coordinates.
 const MAX_SIDE: usize = 2048;
@@ -33,15 +30,33 @@ const MAX_SIDE: usize = 2048;
 /// Output of one `advance` is sorted by time, then row, then column (a pixel's events at one µs
 /// in the order they happened), and appended after everything earlier, so the whole stream is
 /// time-sorted and fits [`evshutter_rig::sequence::SequenceWriter::write_events`] directly.
+///
+/// Pixel state is kept in columns, and the columns a config does not need (per-pixel
+/// thresholds without mismatch, leak rates without leak, shot times without shot noise) are
+/// empty: the common step of a pixel that does not fire then reads only its new log intensity
+/// and its reference.
 pub struct EventSimulator {
     width: usize,
     height: usize,
     config: EventSimConfig,
-    pixels: Vec<PixelState>,
+    /// Reference level per pixel (log units); f64 so that hours of leak and millions of events
+    /// do not drift it.
+    ref_log: Vec<f64>,
+    /// Time of each pixel's last event, for the refractory period.
+    last_event_us: Vec<i64>,
+    /// (ON, OFF) thresholds per pixel; empty without mismatch.
+    thresholds: Vec<[f32; 2]>,
+    /// Reference drift per pixel, log units per µs; empty without leak.
+    leak_per_us: Vec<f32>,
+    /// Next shot-noise time per pixel; empty without shot noise.
+    next_shot_us: Vec<i64>,
+    /// Noise stream per pixel (leak phase, shot noise); empty without either.
+    rng: Vec<SplitMix64>,
+    /// Log intensity of the last frame.
+    log_prev: Vec<f32>,
     time_us: Option<i64>,
     log_scratch: Vec<f32>,
     chunk_events: Vec<Vec<RawEvent>>,
-    counts: Vec<usize>,
 }
 
 impl EventSimulator {
@@ -63,19 +78,53 @@ impl EventSimulator {
                 reason: "exceeds 2048 pixels per side (EVT formats address 11-bit coordinates)",
             });
         }
-        let pixels = (0..width * height)
-            .into_par_iter()
-            .map(|i| initial_pixel(&config, i))
-            .collect();
+        let n = width * height;
+        let mismatch: Vec<([f32; 2], f32)> = if config.threshold_sigma > 0.0 || config.leak_hz > 0.0 {
+            (0..n)
+                .into_par_iter()
+                .map(|i| pixel_mismatch(&config, i))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let thresholds = if config.threshold_sigma > 0.0 {
+            mismatch.iter().map(|m| m.0).collect()
+        } else {
+            Vec::new()
+        };
+        let leak_per_us = if config.leak_hz > 0.0 {
+            mismatch.iter().map(|m| m.1).collect()
+        } else {
+            Vec::new()
+        };
+        let noise = config.leak_hz > 0.0 || config.shot_noise_hz > 0.0;
+        let rng = if noise {
+            (0..n)
+                .into_par_iter()
+                .map(|i| pixel_stream(config.seed, Stream::Noise, i))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let next_shot_us = if config.shot_noise_hz > 0.0 {
+            vec![i64::MAX; n]
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             width,
             height,
             config,
-            pixels,
+            ref_log: vec![0.0; n],
+            last_event_us: vec![NEVER; n],
+            thresholds,
+            leak_per_us,
+            next_shot_us,
+            rng,
+            log_prev: vec![0.0; n],
             time_us: None,
             log_scratch: Vec::new(),
             chunk_events: Vec::new(),
-            counts: Vec::new(),
         })
     }
 
@@ -108,13 +157,18 @@ impl EventSimulator {
 
     /// The (ON, OFF) thresholds of pixel (x, y) after mismatch.
     pub fn thresholds(&self, x: usize, y: usize) -> (f64, f64) {
-        let p = &self.pixels[y * self.width + x];
-        (p.c_pos as f64, p.c_neg as f64)
+        match self.thresholds.get(y * self.width + x) {
+            Some(&[p, n]) => (p as f64, n as f64),
+            None => (
+                self.config.contrast_pos as f32 as f64,
+                self.config.contrast_neg as f32 as f64,
+            ),
+        }
     }
 
     /// The reference level of pixel (x, y), log units (for diagnostics and tests).
     pub fn reference_log(&self, x: usize, y: usize) -> f64 {
-        self.pixels[y * self.width + x].ref_log
+        self.ref_log[y * self.width + x]
     }
 
     /// Starts (or restarts) the simulation at `t_us`: every pixel's reference becomes its log
@@ -122,7 +176,7 @@ impl EventSimulator {
     pub fn reset(&mut self, t_us: i64, luma: &FloatImage) -> Result<(), EventSimError> {
         let mut log = std::mem::take(&mut self.log_scratch);
         let result = self.log_frame(t_us, luma, &mut log).map(|()| {
-            self.reset_log(t_us, &log);
+            self.reset_log(t_us, &mut log);
         });
         self.log_scratch = log;
         result
@@ -139,7 +193,7 @@ impl EventSimulator {
         let mut log = std::mem::take(&mut self.log_scratch);
         let result = self
             .log_frame(t_us, luma, &mut log)
-            .and_then(|()| self.advance_log(t_us, &log, out));
+            .and_then(|()| self.advance_log(t_us, &mut log, out));
         self.log_scratch = log;
         result
     }
@@ -176,32 +230,56 @@ impl EventSimulator {
         }
     }
 
-    pub(crate) fn reset_log(&mut self, t_us: i64, log: &[f32]) {
-        let shot = self.config.shot_noise_hz * 1e-6;
-        self.pixels
+    /// Resets to the log frame `log`, which becomes the simulator's; `log` gets the old one.
+    pub(crate) fn reset_log(&mut self, t_us: i64, log: &mut Vec<f32>) {
+        std::mem::swap(&mut self.log_prev, log);
+        let log = &self.log_prev;
+        self.ref_log
             .par_iter_mut()
             .zip(log.par_iter())
-            .for_each(|(p, &l)| pixel::reset(p, l, t_us, shot));
+            .for_each(|(r, &l)| *r = l as f64);
+        self.last_event_us.par_iter_mut().for_each(|t| *t = NEVER);
+        if !self.leak_per_us.is_empty() {
+            // A random phase below the level, so leak events of different pixels are not
+            // synchronised (v2e does the same).
+            let uniform_thresholds = self.config.contrast_pos;
+            let thresholds = &self.thresholds;
+            self.ref_log
+                .par_iter_mut()
+                .zip(self.rng.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (r, rng))| {
+                    let c_pos = thresholds.get(i).map_or(uniform_thresholds, |t| t[0] as f64);
+                    *r -= uniform(rng) * c_pos;
+                });
+        }
+        let shot = self.config.shot_noise_hz * 1e-6;
+        self.next_shot_us
+            .par_iter_mut()
+            .zip(self.rng.par_iter_mut())
+            .for_each(|(next, rng)| *next = t_us.saturating_add(exponential_wait_us(rng, shot)));
         self.time_us = Some(t_us);
     }
 
     /// Largest |Δ log intensity| of any pixel between the last frame and `log`.
     pub(crate) fn max_log_change(&self, log: &[f32]) -> f32 {
-        self.pixels
+        self.log_prev
             .par_chunks(self.width * CHUNK_ROWS)
             .zip(log.par_chunks(self.width * CHUNK_ROWS))
-            .map(|(px, lg)| {
-                px.iter()
-                    .zip(lg)
-                    .fold(0.0f32, |m, (p, &l)| m.max((l - p.log_prev).abs()))
+            .map(|(prev, cur)| {
+                prev.iter()
+                    .zip(cur)
+                    .fold(0.0f32, |m, (&p, &c)| m.max((c - p).abs()))
             })
             .reduce(|| 0.0, f32::max)
     }
 
+    /// Advances to the log frame `log` at `t_us`, which becomes the simulator's; `log` gets the
+    /// old one (so callers recycle buffers instead of copying frames).
     pub(crate) fn advance_log(
         &mut self,
         t_us: i64,
-        log: &[f32],
+        log: &mut Vec<f32>,
         out: &mut EventBuffer,
     ) -> Result<usize, EventSimError> {
         let t_prev = self.time_us.ok_or(EventSimError::NotReset { t_us })?;
@@ -223,37 +301,149 @@ impl EventSimulator {
             self.config.refractory_us,
             self.config.shot_noise_hz * 1e-6,
         );
+        // Chosen before the columns are lent out to the chunks.
+        let kernel = match (
+            !self.thresholds.is_empty(),
+            !self.leak_per_us.is_empty(),
+            !self.next_shot_us.is_empty(),
+        ) {
+            (false, false, false) => run_chunk::<false, false, false>,
+            (false, false, true) => run_chunk::<false, false, true>,
+            (false, true, false) => run_chunk::<false, true, false>,
+            (false, true, true) => run_chunk::<false, true, true>,
+            (true, false, false) => run_chunk::<true, false, false>,
+            (true, false, true) => run_chunk::<true, false, true>,
+            (true, true, false) => run_chunk::<true, true, false>,
+            (true, true, true) => run_chunk::<true, true, true>,
+        };
         let w = self.width;
-        let chunk_px = w * CHUNK_ROWS;
-        let chunks = self.pixels.len().div_ceil(chunk_px);
-        self.chunk_events.resize_with(chunks, Vec::new);
-        self.pixels
-            .par_chunks_mut(chunk_px)
-            .zip(log.par_chunks(chunk_px))
-            .zip(self.chunk_events.par_iter_mut())
+        let size = w * CHUNK_ROWS;
+        let n = self.ref_log.len().div_ceil(size);
+        self.chunk_events.resize_with(n, Vec::new);
+        let chunks: Vec<Chunk<'_>> = split_mut(&mut self.ref_log, size, n)
+            .into_iter()
+            .zip(split_mut(&mut self.last_event_us, size, n))
+            .zip(split_mut(&mut self.next_shot_us, size, n))
+            .zip(split_mut(&mut self.rng, size, n))
+            .zip(split(&self.thresholds, size, n))
+            .zip(split(&self.leak_per_us, size, n))
+            .zip(self.log_prev.chunks(size).zip(log.chunks(size)))
+            .zip(self.chunk_events.iter_mut())
             .enumerate()
-            .for_each(|(c, ((px, lg), events))| {
-                events.clear();
-                for (r, (prow, lrow)) in px.chunks_mut(w).zip(lg.chunks(w)).enumerate() {
-                    let y = (c * CHUNK_ROWS + r) as u16;
-                    for (x, (p, &l)) in prow.iter_mut().zip(lrow).enumerate() {
-                        pixel::step(p, l, &iv, x as u16, y, events);
+            .map(
+                |(c, (((((((ref_log, last), shot), rng), thr), leak), (prev, cur)), events))| {
+                    Chunk {
+                        y0: c * CHUNK_ROWS,
+                        width: w,
+                        ref_log,
+                        last_event_us: last,
+                        next_shot_us: shot,
+                        rng,
+                        thresholds: thr,
+                        leak_per_us: leak,
+                        log_prev: prev,
+                        log_cur: cur,
+                        events,
                     }
-                }
-            });
+                },
+            )
+            .collect();
+        let uniform = (
+            self.config.contrast_pos as f32 as f64,
+            self.config.contrast_neg as f32 as f64,
+        );
+        chunks
+            .into_par_iter()
+            .for_each(|chunk| kernel(chunk, &iv, uniform));
+        std::mem::swap(&mut self.log_prev, log);
         self.time_us = Some(t_us);
-        Ok(place_sorted(
-            &self.chunk_events,
-            t_prev,
-            t_us,
-            &mut self.counts,
-            out,
-        ))
+        Ok(place_sorted(&mut self.chunk_events, t_prev, t_us, out))
     }
 }
 
-/// A pixel as `new` leaves it: thresholds and leak rate from its mismatch stream.
-fn initial_pixel(config: &EventSimConfig, index: usize) -> PixelState {
+/// `CHUNK_ROWS` rows of every pixel column, for one parallel work item. Columns a config does
+/// not use are empty slices.
+struct Chunk<'a> {
+    y0: usize,
+    width: usize,
+    ref_log: &'a mut [f64],
+    last_event_us: &'a mut [i64],
+    next_shot_us: &'a mut [i64],
+    rng: &'a mut [SplitMix64],
+    thresholds: &'a [[f32; 2]],
+    leak_per_us: &'a [f32],
+    log_prev: &'a [f32],
+    log_cur: &'a [f32],
+    events: &'a mut Vec<RawEvent>,
+}
+
+/// `n` chunks of `size` elements of `v`, or `n` empty slices when `v` is an unused column.
+fn split_mut<T>(v: &mut [T], size: usize, n: usize) -> Vec<&mut [T]> {
+    if v.is_empty() {
+        (0..n).map(|_| Default::default()).collect()
+    } else {
+        v.chunks_mut(size).collect()
+    }
+}
+
+fn split<T>(v: &[T], size: usize, n: usize) -> Vec<&[T]> {
+    if v.is_empty() {
+        vec![&[]; n]
+    } else {
+        v.chunks(size).collect()
+    }
+}
+
+/// One chunk of one step, specialised on which columns exist so the loop over pixels that do
+/// not fire carries no dead loads or branches.
+fn run_chunk<const MISMATCH: bool, const LEAK: bool, const SHOT: bool>(
+    ch: Chunk<'_>,
+    iv: &Interval,
+    uniform: (f64, f64),
+) {
+    ch.events.clear();
+    for i in 0..ch.ref_log.len() {
+        let (c_pos, c_neg) = if MISMATCH {
+            let [p, n] = ch.thresholds[i];
+            (p as f64, n as f64)
+        } else {
+            uniform
+        };
+        let leak = if LEAK { ch.leak_per_us[i] as f64 } else { 0.0 };
+        let log_b = ch.log_cur[i] as f64;
+        let ref_b = ch.ref_log[i] - leak * iv.dt;
+        let d_b = log_b - ref_b;
+        let shot_due = SHOT && ch.next_shot_us[i] <= iv.t_b;
+        if !shot_due && d_b < c_pos && d_b > -c_neg {
+            // D was inside the band at t_a and is at t_b, and it is linear in between.
+            if LEAK {
+                ch.ref_log[i] = ref_b;
+            }
+            continue;
+        }
+        let mut px = Pixel {
+            ref_log: ch.ref_log[i],
+            log_a: ch.log_prev[i] as f64,
+            log_b,
+            c_pos,
+            c_neg,
+            leak_per_us: leak,
+            last_event_us: ch.last_event_us[i],
+            next_shot_us: if SHOT { ch.next_shot_us[i] } else { i64::MAX },
+        };
+        let at = ((i % ch.width) as u16, (ch.y0 + i / ch.width) as u16);
+        let rng = if SHOT { ch.rng.get_mut(i) } else { None };
+        pixel::step(&mut px, rng, iv, at, ch.events);
+        ch.ref_log[i] = px.ref_log;
+        ch.last_event_us[i] = px.last_event_us;
+        if SHOT {
+            ch.next_shot_us[i] = px.next_shot_us;
+        }
+    }
+}
+
+/// Thresholds and leak rate of one pixel from its mismatch stream.
+fn pixel_mismatch(config: &EventSimConfig, index: usize) -> ([f32; 2], f32) {
     let mut rng = pixel_stream(config.seed, Stream::Mismatch, index);
     let sigma = config.threshold_sigma;
     let mut threshold = |nominal: f64| {
@@ -270,65 +460,107 @@ fn initial_pixel(config: &EventSimConfig, index: usize) -> PixelState {
     } else {
         0.0
     };
-    PixelState {
-        ref_log: 0.0,
-        last_event_us: NEVER,
-        next_shot_us: i64::MAX,
-        rng: pixel_stream(config.seed, Stream::Noise, index),
-        log_prev: 0.0,
-        c_pos: c_pos as f32,
-        c_neg: c_neg as f32,
-        leak_per_us: (leak_hz * 1e-6 * c_pos) as f32,
-    }
+    (
+        [c_pos as f32, c_neg as f32],
+        (leak_hz * 1e-6 * c_pos) as f32,
+    )
 }
 
-/// Appends the events of all chunks to `out` sorted by time. Chunks hold rows in order and each
-/// row its pixels in order, so a stable sort by time alone gives (t, y, x) order.
-fn place_sorted(
-    chunks: &[Vec<RawEvent>],
-    t_a: i64,
-    t_b: i64,
-    counts: &mut Vec<usize>,
-    out: &mut EventBuffer,
-) -> usize {
+/// Sorts one chunk's events stably by time: a counting sort over the interval's microseconds
+/// when it is short against the number of events (the usual frame step), a comparison sort
+/// otherwise (hours-long steps).
+fn sort_by_time(events: &mut Vec<RawEvent>, t_a: i64, t_b: i64) {
+    let span = (t_b - t_a) as u64 + 1;
+    if events.len() < 64 || span > 4 * events.len() as u64 {
+        events.sort_by_key(|e| e.t);
+        return;
+    }
+    let mut starts = vec![0u32; span as usize + 1];
+    for e in events.iter() {
+        starts[(e.t - t_a) as usize + 1] += 1;
+    }
+    for i in 1..starts.len() {
+        starts[i] += starts[i - 1];
+    }
+    let mut sorted = vec![events[0]; events.len()];
+    for e in events.iter() {
+        let slot = &mut starts[(e.t - t_a) as usize];
+        sorted[*slot as usize] = *e;
+        *slot += 1;
+    }
+    *events = sorted;
+}
+
+/// Appends the events of all chunks to `out` sorted by time, then row, then column.
+///
+/// Chunks hold rows in order and each row its pixels in order, so sorting each chunk stably by
+/// time and then merging the chunks by time (ties in chunk order) gives (t, y, x) order, and a
+/// pixel's events at one µs stay in the order they happened. The merge runs in parallel over
+/// time ranges, each writing its own contiguous part of the output.
+fn place_sorted(chunks: &mut [Vec<RawEvent>], t_a: i64, t_b: i64, out: &mut EventBuffer) -> usize {
     let n: usize = chunks.iter().map(Vec::len).sum();
     if n == 0 {
         return 0;
     }
+    chunks
+        .par_iter_mut()
+        .for_each(|c| sort_by_time(c, t_a, t_b));
+    // Event times lie in [t_a, t_b]; part r covers [bounds[r], bounds[r + 1]).
+    let parts = (rayon::current_num_threads() * 4).min(n.div_ceil(2048)).max(1);
+    let span = (t_b - t_a) as i128 + 1;
+    let bounds: Vec<i64> = (0..=parts)
+        .map(|r| (t_a as i128 + span * r as i128 / parts as i128) as i64)
+        .collect();
+    // cuts[c][r]: index of chunk c's first event at or after bounds[r].
+    let cuts: Vec<Vec<usize>> = chunks
+        .iter()
+        .map(|c| bounds.iter().map(|&b| c.partition_point(|e| e.t < b)).collect())
+        .collect();
     let base = out.len();
-    // Event times lie in [t_a, t_b].
-    let span = (t_b - t_a) as u64 + 1;
-    if span <= COUNTING_SORT_MAX_SPAN as u64 && span as usize <= 8 * n + 4096 {
-        counts.clear();
-        counts.resize(span as usize + 1, 0);
-        for e in chunks.iter().flatten() {
-            counts[(e.t - t_a) as usize + 1] += 1;
-        }
-        for i in 1..counts.len() {
-            counts[i] += counts[i - 1];
-        }
-        out.x.resize(base + n, 0);
-        out.y.resize(base + n, 0);
-        out.t.resize(base + n, 0);
-        out.on.resize(base + n, false);
-        for e in chunks.iter().flatten() {
-            let slot = &mut counts[(e.t - t_a) as usize];
-            let pos = base + *slot;
-            *slot += 1;
-            out.x[pos] = e.x;
-            out.y[pos] = e.y;
-            out.t[pos] = e.t;
-            out.on[pos] = e.on;
-        }
-    } else {
-        let mut all: Vec<RawEvent> = chunks.iter().flatten().copied().collect();
-        // Stable: keeps (y, x) order within one time.
-        all.par_sort_by_key(|e| e.t);
-        out.reserve(n);
-        for e in all {
-            out.push(e.x, e.y, e.t, e.on);
-        }
+    out.x.resize(base + n, 0);
+    out.y.resize(base + n, 0);
+    out.t.resize(base + n, 0);
+    out.on.resize(base + n, false);
+    let mut regions = Vec::with_capacity(parts);
+    let (mut xs, mut ys) = (&mut out.x[base..], &mut out.y[base..]);
+    let (mut ts, mut ons) = (&mut out.t[base..], &mut out.on[base..]);
+    for r in 0..parts {
+        let size: usize = cuts.iter().map(|c| c[r + 1] - c[r]).sum();
+        let (x, xr) = std::mem::take(&mut xs).split_at_mut(size);
+        let (y, yr) = std::mem::take(&mut ys).split_at_mut(size);
+        let (t, tr) = std::mem::take(&mut ts).split_at_mut(size);
+        let (on, onr) = std::mem::take(&mut ons).split_at_mut(size);
+        (xs, ys, ts, ons) = (xr, yr, tr, onr);
+        regions.push((r, x, y, t, on));
     }
+    let chunks: &[Vec<RawEvent>] = chunks;
+    regions.into_par_iter().for_each(|(r, x, y, t, on)| {
+        // Cursors of the chunks with events in this part.
+        let mut active: Vec<(usize, usize, usize)> = cuts
+            .iter()
+            .enumerate()
+            .filter(|(_, cut)| cut[r] < cut[r + 1])
+            .map(|(c, cut)| (c, cut[r], cut[r + 1]))
+            .collect();
+        let mut pos = 0;
+        while !active.is_empty() {
+            let now = active
+                .iter()
+                .map(|&(c, i, _)| chunks[c][i].t)
+                .min()
+                .unwrap_or(i64::MAX);
+            for (c, i, end) in active.iter_mut() {
+                let events = &chunks[*c];
+                while *i < *end && events[*i].t == now {
+                    let e = events[*i];
+                    (x[pos], y[pos], t[pos], on[pos]) = (e.x, e.y, e.t, e.on);
+                    pos += 1;
+                    *i += 1;
+                }
+            }
+            active.retain(|&(_, i, end)| i < end);
+        }
+    });
     n
 }
 
@@ -345,15 +577,54 @@ mod tests {
         ];
         let expected_t = vec![100, 101, 101, 105, 105, 105];
         let expected_yx = vec![(8, 0), (0, 5), (9, 2), (0, 3), (1, 1), (8, 0)];
-        // Short interval (counting sort) and an hours-long one (comparison sort) agree.
+        // A short interval and an hours-long one (parts of the merge far apart) agree.
         for t_b in [110, 10_000_000_000] {
             let mut out = EventBuffer::new();
             out.push(9, 9, 99, false);
-            let n = place_sorted(&chunks, 100, t_b, &mut Vec::new(), &mut out);
+            let n = place_sorted(&mut chunks.clone(), 100, t_b, &mut out);
             assert_eq!(n, 6);
             assert_eq!(&out.t[1..], &expected_t[..]);
             let yx: Vec<(u16, u16)> = (1..7).map(|i| (out.y[i], out.x[i])).collect();
             assert_eq!(yx, expected_yx);
+        }
+    }
+
+    #[test]
+    fn parallel_merge_equals_a_stable_sort_of_the_concatenation() {
+        // 60 000 events in 40 chunks, some empty, times clustered and spread: the merge runs in
+        // many parts, and must give exactly the stable sort by time of the chunks in order.
+        let mut rng = SplitMix64::new(5);
+        for (t_a, span) in [(1000i64, 999u64), (1i64 << 40, 7_200_000_000)] {
+            let chunks: Vec<Vec<RawEvent>> = (0..40)
+                .map(|c| {
+                    let n = if c % 7 == 3 { 0 } else { 1500 };
+                    (0..n)
+                        .map(|i| RawEvent {
+                            t: t_a + 1 + rng.below(if i % 3 == 0 { 10 } else { span }) as i64,
+                            x: (i % 100) as u16,
+                            y: (c * 8 + i / 200) as u16,
+                            on: rng.below(2) == 1,
+                        })
+                        .collect()
+                })
+                .collect();
+            let mut expected: Vec<RawEvent> = chunks.iter().flatten().copied().collect();
+            expected.sort_by_key(|e| e.t);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+            let mut out = EventBuffer::new();
+            let n = pool.install(|| {
+                place_sorted(&mut chunks.clone(), t_a, t_a + span as i64, &mut out)
+            });
+            assert_eq!(n, expected.len());
+            let got: Vec<RawEvent> = (0..n)
+                .map(|i| RawEvent {
+                    t: out.t[i],
+                    x: out.x[i],
+                    y: out.y[i],
+                    on: out.on[i],
+                })
+                .collect();
+            assert!(got == expected, "merge differs from the stable sort (t_a {t_a})");
         }
     }
 
