@@ -52,7 +52,11 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
         let (with, a) = time_method(&still, m, true, repeats)?;
         let (without, b) = time_method(&still, m, false, repeats)?;
         ensure!(a == b, "{m}: skipping changed the output");
-        speedups.push((m, without.median_ms / with.median_ms));
+        let cpu = with
+            .cpu_best_ms
+            .zip(without.cpu_best_ms)
+            .map(|(a, b)| b / a);
+        speedups.push((m, without.best_ms / with.best_ms, cpu));
         rows.push(with);
         rows.push(without);
     }
@@ -63,32 +67,38 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
         return Ok(());
     }
     outln!(
-        "{:<14} {:<10} {:>5} {:>9} {:>10} {:>10} {:>12} {:>9}",
+        "{:<14} {:<10} {:>5} {:>8} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
         "scene",
         "method",
         "skip",
         "events",
         "best ms",
-        "median ms",
+        "median",
+        "cpu best",
+        "cpu med",
         "tiles skip",
         "changed"
     );
+    let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
     for r in &rows {
         outln!(
-            "{:<14} {:<10} {:>5} {:>9} {:>10.2} {:>10.2} {:>12} {:>9}",
+            "{:<14} {:<10} {:>5} {:>8} {:>9.2} {:>9.2} {:>9} {:>9} {:>10} {:>8}",
             r.scene,
             r.method.name(),
             if r.skip { "on" } else { "off" },
             r.events,
             r.best_ms,
             r.median_ms,
+            ms(r.cpu_best_ms),
+            ms(r.cpu_median_ms),
             format!("{}/{}", r.tiles_skipped, r.tiles),
             r.pixels_changed
         );
     }
-    outln!("skipping on the mostly static scene (median without / with, identical output):");
-    for (m, s) in speedups {
-        outln!("  {:<10} {s:.1}x", m.name());
+    outln!("wall ms per frame on {} threads; cpu = on-CPU time of all threads (robust to other load)", rayon::current_num_threads());
+    outln!("skipping on the mostly static scene (without / with; identical output checked):");
+    for (m, wall, cpu) in speedups {
+        outln!("  {:<10} wall best {wall:.1}x, cpu best {}", m.name(), cpu.map_or("-".into(), |c: f64| format!("{c:.1}x")));
     }
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! The one pass over a frame's events that `integrate` and `edi` need: per-pixel FnF sums and
+//! The pass over a frame's events that `integrate` and `edi` need: per-pixel FnF sums and
 //! per-pixel exposure integrals, with per-tile activity for skipping.
 //!
 //! FnF sums are kept per pixel as two signed fixed-point counts, `[ON, OFF]` by the sensor's
@@ -8,9 +8,17 @@
 //! stream, but it still crossed the ON threshold C+. Integer sums make the result independent of
 //! the order events are added in, so a GS sweep that moves t_ref incrementally
 //! ([`Workspace::shift_t_ref`]) gives bit-identical images to separate corrections.
+//!
+//! Parallelism is by row bands (one per rayon thread, whole tile rows): each band reads only
+//! the time slice its rows' windows can hold (rows are time-ordered, so that is a contiguous
+//! slice of the sorted events) and writes only its own pixels. With t_ref in the middle the
+//! bands' slices do not overlap, so the frame's events are read once in total; with t_ref at an
+//! end they overlap by about half. No event is copied and nothing is allocated per event.
+use rayon::prelude::*;
+
 use super::tiles::Tiling;
 use super::Contrast;
-use crate::fnf::{FnfFrame, PassCounts, RowClock, Side};
+use crate::fnf::{FnfFrame, MappedEvent, PassCounts, RowClock, Side};
 
 /// Fixed-point unit of one event (bilinear weights are rounded to 1/SCALE).
 pub(crate) const SCALE: i32 = 1024;
@@ -44,6 +52,12 @@ impl EdiPixel {
         self.cur += step;
     }
 
+    /// Whether an event reached this pixel (otherwise its blur factor is exactly 1).
+    #[inline(always)]
+    pub(crate) fn touched(&self) -> bool {
+        self.last != 0
+    }
+
     /// `M = (1/T)∫ exp(L(t) − L(t_y)) dt`: the blur factor relative to the mid-exposure.
     #[inline(always)]
     pub(crate) fn blur_factor(&self, exposure: i64) -> f32 {
@@ -64,6 +78,20 @@ pub(crate) struct PassReport {
     pub exposure: usize,
 }
 
+impl PassReport {
+    fn add(self, o: PassReport) -> PassReport {
+        PassReport {
+            pass: PassCounts {
+                in_span: self.pass.in_span + o.pass.in_span,
+                outside_frame: self.pass.outside_frame + o.pass.outside_frame,
+            },
+            fnf: self.fnf + o.fnf,
+            flipped: self.flipped + o.flipped,
+            exposure: self.exposure + o.exposure,
+        }
+    }
+}
+
 /// Per-pixel buffers reused across corrections. Between uses every buffer is zero; a use
 /// clears only the tiles it touched.
 #[derive(Debug, Default)]
@@ -73,6 +101,86 @@ pub(crate) struct Workspace {
     pub fnf_tiles: Vec<u32>,
     pub edi: Vec<EdiPixel>,
     pub edi_tiles: Vec<u32>,
+}
+
+/// One row band's share of the workspace.
+struct Band<'a> {
+    y0: usize,
+    y1: usize,
+    tiling: Tiling,
+    /// First tile index of the band.
+    tile0: usize,
+    sums: &'a mut [[i32; 2]],
+    fnf_tiles: &'a mut [u32],
+    edi: &'a mut [EdiPixel],
+    edi_tiles: &'a mut [u32],
+}
+
+impl Band<'_> {
+    #[inline(always)]
+    fn owns(&self, y: usize) -> bool {
+        y >= self.y0 && y < self.y1
+    }
+
+    #[inline(always)]
+    fn index(&self, x: usize, y: usize) -> usize {
+        (y - self.y0) * self.tiling.width + x
+    }
+
+    #[inline(always)]
+    fn tile(&self, x: usize, y: usize) -> usize {
+        self.tiling.of(x, y) - self.tile0
+    }
+
+    /// Adds `sign` event(s) of polarity channel `p` (0 = ON, 1 = OFF); the band's own pixels
+    /// only.
+    #[inline(always)]
+    fn add_sum(&mut self, e: &MappedEvent, p: usize, sign: i32) {
+        if let Some((x, y)) = e.pixel {
+            let (x, y) = (x as usize, y as usize);
+            if self.owns(y) {
+                let i = self.index(x, y);
+                self.sums[i][p] += sign * SCALE;
+                let t = self.tile(x, y);
+                self.fnf_tiles[t] += 1;
+            }
+            return;
+        }
+        for (x, y, wt) in corners(&self.tiling, e.x, e.y) {
+            let q = (wt * SCALE as f32).round() as i32;
+            if q != 0 && self.owns(y) {
+                let i = self.index(x, y);
+                self.sums[i][p] += sign * q;
+                let t = self.tile(x, y);
+                self.fnf_tiles[t] += 1;
+            }
+        }
+    }
+
+    /// Adds an exposure event of log step `step` to the pixels' integrals.
+    #[inline(always)]
+    fn add_edi(&mut self, e: &MappedEvent, clock: &RowClock, step: f32) {
+        let exposure = clock.exposure_us();
+        let one = |band: &mut Self, x: usize, y: usize, wt: f32| {
+            let mid = clock.mid(y);
+            let (start, _) = clock.window(mid);
+            let i = band.index(x, y);
+            band.edi[i].add(e.t, start, mid, exposure, step * wt);
+            let t = band.tile(x, y);
+            band.edi_tiles[t] += 1;
+        };
+        if let Some((x, y)) = e.pixel {
+            if self.owns(y as usize) {
+                one(self, x as usize, y as usize, 1.0);
+            }
+            return;
+        }
+        for (x, y, wt) in corners(&self.tiling, e.x, e.y) {
+            if wt > 0.0 && self.owns(y) {
+                one(self, x, y, wt);
+            }
+        }
+    }
 }
 
 impl Workspace {
@@ -98,87 +206,128 @@ impl Workspace {
     /// Zeroes the tiles the last use touched.
     fn clear(&mut self) {
         let Some(tiling) = self.tiling else { return };
+        let w = tiling.width;
         for i in 0..tiling.count() {
             let (xs, ys) = tiling.bounds(i);
             if self.fnf_tiles[i] > 0 {
                 for y in ys.clone() {
-                    self.sums[y * tiling.width + xs.start..y * tiling.width + xs.end].fill([0; 2]);
+                    self.sums[y * w + xs.start..y * w + xs.end].fill([0; 2]);
                 }
                 self.fnf_tiles[i] = 0;
             }
             if self.edi_tiles[i] > 0 {
                 for y in ys {
-                    self.edi[y * tiling.width + xs.start..y * tiling.width + xs.end]
-                        .fill(EdiPixel::default());
+                    self.edi[y * w + xs.start..y * w + xs.end].fill(EdiPixel::default());
                 }
                 self.edi_tiles[i] = 0;
             }
         }
     }
 
-    fn tiling(&self) -> Tiling {
-        self.tiling.expect("prepare() first")
+    /// The workspace split into row bands, one per rayon thread (whole tile rows).
+    fn bands(&mut self) -> Vec<Band<'_>> {
+        let tiling = self.tiling.expect("prepare() first");
+        let n = rayon::current_num_threads().clamp(1, tiling.rows);
+        let w = tiling.width;
+        let mut out = Vec::with_capacity(n);
+        let (mut sums, mut fnf_tiles) = (&mut self.sums[..], &mut self.fnf_tiles[..]);
+        let (mut edi, mut edi_tiles) = (&mut self.edi[..], &mut self.edi_tiles[..]);
+        let mut tile_row = 0;
+        for b in 0..n {
+            let rows_of_tiles = (tiling.rows * (b + 1)) / n - tile_row;
+            let y0 = tile_row * tiling.size;
+            let y1 = ((tile_row + rows_of_tiles) * tiling.size).min(tiling.height);
+            let px = (y1 - y0) * w;
+            let tl = rows_of_tiles * tiling.cols;
+            let (s, rest) = std::mem::take(&mut sums).split_at_mut(px);
+            sums = rest;
+            let (ft, rest) = std::mem::take(&mut fnf_tiles).split_at_mut(tl);
+            fnf_tiles = rest;
+            let edi_px = px.min(edi.len());
+            let (e, rest) = std::mem::take(&mut edi).split_at_mut(edi_px);
+            edi = rest;
+            let (et, rest) = std::mem::take(&mut edi_tiles).split_at_mut(tl);
+            edi_tiles = rest;
+            out.push(Band {
+                y0,
+                y1,
+                tiling,
+                tile0: tile_row * tiling.cols,
+                sums: s,
+                fnf_tiles: ft,
+                edi: e,
+                edi_tiles: et,
+            });
+            tile_row += rows_of_tiles;
+        }
+        out
     }
 
-    /// FnF sums for the frame's t_ref and, with `deblur`, the exposure integrals: one pass.
-    pub fn accumulate(&mut self, frame: &FnfFrame<'_>, contrast: Contrast, deblur: bool) -> PassReport {
-        let tiling = self.tiling();
+    /// FnF sums for the frame's t_ref and, with `deblur`, the exposure integrals.
+    pub fn accumulate(
+        &mut self,
+        frame: &FnfFrame<'_>,
+        contrast: Contrast,
+        deblur: bool,
+    ) -> PassReport {
         let clock = frame.clock();
         let t_ref = frame.t_ref_us();
-        let exposure = clock.exposure_us();
-        let deblur = deblur && exposure > 0;
-        let (lo, hi) = if deblur {
+        let deblur = deblur && clock.exposure_us() > 0 && !self.edi.is_empty();
+        let span = if deblur {
             clock.exposure_span()
         } else {
             clock.fnf_span(t_ref)
         };
-        let (mut fnf, mut flipped, mut in_exposure) = (0, 0, 0);
-        let Self {
-            sums,
-            fnf_tiles,
-            edi,
-            edi_tiles,
-            ..
-        } = self;
-        let pass = frame.for_each_mapped(lo, hi, |e| {
-            if let Some(side) = Side::of(e.t, e.row_mid, t_ref) {
-                fnf += 1;
-                let sign = match side {
-                    Side::After => 1,
-                    Side::Before => {
-                        flipped += 1;
-                        -1
-                    }
-                };
-                splat_sums(sums, fnf_tiles, &tiling, e.x, e.y, e.on as usize ^ 1, sign);
-            }
-            if deblur {
-                let (start, end) = clock.window(e.row_mid);
-                if e.t >= start && e.t < end {
-                    in_exposure += 1;
-                    let step = contrast.step(e.on);
-                    splat_edi(edi, edi_tiles, &tiling, clock, e.x, e.y, e.t, step);
+        let mut report: PassReport = self
+            .bands()
+            .into_par_iter()
+            .map(|mut band| {
+                // Rows one beyond the band too: a sub-pixel event there can reach its pixels.
+                let first = band.y0.saturating_sub(1);
+                let last = band.y1.min(clock.height() - 1);
+                let (a, b) = (clock.mid(first), clock.mid(last));
+                let (mut lo, mut hi) = (a.min(t_ref), b.max(t_ref));
+                if deblur {
+                    lo = lo.min(clock.window(a).0);
+                    hi = hi.max(clock.window(b).1);
                 }
-            }
-        });
-        PassReport {
-            pass,
-            fnf,
-            flipped,
-            exposure: in_exposure,
-        }
+                let mut r = PassReport::default();
+                frame.for_each_mapped(lo, hi, |e| {
+                    // Counted by the band of the event's own row, so each is counted once.
+                    let own = match e.pixel {
+                        Some((_, y)) => band.owns(y as usize),
+                        None => band.owns((e.y + 0.5).max(0.0) as usize),
+                    };
+                    if let Some(side) = Side::of(e.t, e.row_mid, t_ref) {
+                        let sign = if side == Side::After { 1 } else { -1 };
+                        band.add_sum(&e, e.on as usize ^ 1, sign);
+                        if own {
+                            r.fnf += 1;
+                            r.flipped += (side == Side::Before) as usize;
+                        }
+                    }
+                    if deblur {
+                        let (start, end) = clock.window(e.row_mid);
+                        if e.t >= start && e.t < end {
+                            band.add_edi(&e, clock, contrast.step(e.on));
+                            r.exposure += own as usize;
+                        }
+                    }
+                });
+                r
+            })
+            .reduce(PassReport::default, PassReport::add);
+        report.pass = frame.count_span(span.0, span.1);
+        report
     }
 
     /// Moves the FnF sums from t_ref `from` to `to` (`from <= to`): every pixel's log change
     /// `L(t_y) − L(t_ref)` loses the events of `[from, to)`, whatever its row.
     pub fn shift_t_ref(&mut self, frame: &FnfFrame<'_>, from: i64, to: i64) -> PassCounts {
-        let tiling = self.tiling();
-        let Self {
-            sums, fnf_tiles, ..
-        } = self;
-        frame.for_each_mapped(from, to, |e| {
-            splat_sums(sums, fnf_tiles, &tiling, e.x, e.y, e.on as usize ^ 1, -1);
-        })
+        self.bands().into_par_iter().for_each(|mut band| {
+            frame.for_each_mapped(from, to, |e| band.add_sum(&e, e.on as usize ^ 1, -1));
+        });
+        frame.count_span(from, to)
     }
 
     /// The log change `L(t_y) − L(t_ref)` at pixel `i`.
@@ -189,67 +338,9 @@ impl Workspace {
     }
 }
 
-/// Adds `sign` event(s) of polarity channel `p` (0 = ON, 1 = OFF) at frame position (x, y).
-#[inline(always)]
-fn splat_sums(
-    sums: &mut [[i32; 2]],
-    tiles: &mut [u32],
-    tiling: &Tiling,
-    x: f32,
-    y: f32,
-    p: usize,
-    sign: i32,
-) {
-    let w = tiling.width;
-    if x.fract() == 0.0 && y.fract() == 0.0 {
-        let (xi, yi) = (x as usize, y as usize);
-        sums[yi * w + xi][p] += sign * SCALE;
-        tiles[tiling.of(xi, yi)] += 1;
-        return;
-    }
-    for (xi, yi, wt) in corners(tiling, x, y) {
-        let q = (wt * SCALE as f32).round() as i32;
-        if q != 0 {
-            sums[yi * w + xi][p] += sign * q;
-            tiles[tiling.of(xi, yi)] += 1;
-        }
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn splat_edi(
-    edi: &mut [EdiPixel],
-    tiles: &mut [u32],
-    tiling: &Tiling,
-    clock: &RowClock,
-    x: f32,
-    y: f32,
-    t: i64,
-    step: f32,
-) {
-    let w = tiling.width;
-    let exposure = clock.exposure_us();
-    let mut one = |xi: usize, yi: usize, wt: f32| {
-        let mid = clock.mid(yi);
-        let (start, _) = clock.window(mid);
-        edi[yi * w + xi].add(t, start, mid, exposure, step * wt);
-        tiles[tiling.of(xi, yi)] += 1;
-    };
-    if x.fract() == 0.0 && y.fract() == 0.0 {
-        one(x as usize, y as usize, 1.0);
-        return;
-    }
-    for (xi, yi, wt) in corners(tiling, x, y) {
-        if wt > 0.0 {
-            one(xi, yi, wt);
-        }
-    }
-}
-
 /// The four bilinear corners of a real position (clamped to the frame) and their weights.
 #[inline(always)]
-fn corners(tiling: &Tiling, x: f32, y: f32) -> [(usize, usize, f32); 4] {
+pub(crate) fn corners(tiling: &Tiling, x: f32, y: f32) -> [(usize, usize, f32); 4] {
     let x = x.clamp(0.0, (tiling.width - 1) as f32);
     let y = y.clamp(0.0, (tiling.height - 1) as f32);
     let (x0, y0) = (x as usize, y as usize);

@@ -125,6 +125,11 @@ pub struct MethodTiming {
     pub repeats: usize,
     pub best_ms: f64,
     pub median_ms: f64,
+    /// On-CPU time of all the process's threads per run (best and median): unlike wall time it
+    /// does not grow when other processes share the cores. Idle rayon workers spin briefly
+    /// before sleeping, which counts here too.
+    pub cpu_best_ms: Option<f64>,
+    pub cpu_median_ms: Option<f64>,
     pub tiles: usize,
     pub tiles_skipped: usize,
     pub pixels_changed: usize,
@@ -145,13 +150,20 @@ pub fn time_method(
     let input = scene.input();
     let first = corrector.correct(method, &input)?;
     let mut times = Vec::with_capacity(repeats);
+    let mut cpu = Vec::with_capacity(repeats);
     for _ in 0..repeats.max(1) {
+        let cpu_start = process_cpu_ns();
         let start = Instant::now();
         let c = corrector.correct(method, &input)?;
         times.push(start.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (cpu_start, process_cpu_ns()) {
+            cpu.push(b.saturating_sub(a) as f64 / 1e6);
+        }
         assert!(c.image == first.image, "{method}: output changed between runs");
     }
     times.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
+    let complete = cpu.len() == times.len();
     let (w, h, _) = scene.rs.dims();
     Ok((
         MethodTiming {
@@ -164,10 +176,23 @@ pub fn time_method(
             repeats: times.len(),
             best_ms: times[0],
             median_ms: times[times.len() / 2],
+            cpu_best_ms: complete.then(|| cpu[0]),
+            cpu_median_ms: complete.then(|| cpu[cpu.len() / 2]),
             tiles: first.stats.tiles,
             tiles_skipped: first.stats.tiles_skipped,
             pixels_changed: first.stats.pixels_changed,
         },
         first.image,
     ))
+}
+
+/// Nanoseconds all threads of this process have run on a CPU (`CLOCK_PROCESS_CPUTIME_ID`).
+fn process_cpu_ns() -> Option<u64> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer and reads nothing else.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
 }

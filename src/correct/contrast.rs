@@ -32,8 +32,9 @@ pub fn estimate_contrast(
     options: &Options,
 ) -> Result<ContrastEstimate, CorrectError> {
     options.check()?;
+    let copy = input.checked_copy()?;
     let frame = input.frame()?;
-    let warped = warp::correct(input, &frame, options, Method::Warp).image;
+    let warped = warp::correct(input, &frame, options, Method::Warp, copy).image;
     let (w, h, ch) = input.rs.dims();
     let mut ws = Workspace::default();
     ws.prepare(w, h, options.tile, false);

@@ -15,16 +15,18 @@ use super::accumulate::Workspace;
 use super::integrate::render;
 use super::{Correction, CorrectionInput, Method, Options};
 use crate::fnf::FnfFrame;
+use crate::image::FloatImage;
 
 pub(crate) fn correct(
     ws: &mut Workspace,
     input: &CorrectionInput<'_>,
     frame: &FnfFrame<'_>,
     options: &Options,
+    image: FloatImage,
 ) -> Correction {
     let (w, h, _) = input.rs.dims();
     let deblur = input.timing.exposure_us > 0;
     ws.prepare(w, h, options.tile, deblur);
     let report = ws.accumulate(frame, input.contrast, deblur);
-    render(ws, input, frame.t_ref_us(), options, &report, Method::Edi)
+    render(ws, input, image, frame.t_ref_us(), options, &report, Method::Edi)
 }

@@ -119,8 +119,8 @@ pub struct CorrectionInput<'a> {
 }
 
 impl<'a> CorrectionInput<'a> {
-    /// Checks everything but the events (enough for `none`).
-    pub fn check_image(&self) -> Result<(), CorrectError> {
+    /// Checks everything but the events and the pixel values: sizes, thresholds, ε.
+    fn check_shape(&self) -> Result<(), CorrectError> {
         let (w, h, _) = self.rs.dims();
         let (fw, fh) = self.alignment.frame_size();
         if (fw, fh) != (w, h) {
@@ -141,9 +141,6 @@ impl<'a> CorrectionInput<'a> {
                 height: self.timing.height as usize,
             });
         }
-        if let Some((x, y, c, value)) = self.rs.first_non_finite() {
-            return Err(CorrectError::NonFinite { x, y, c, value });
-        }
         self.contrast.check()?;
         if !(self.log_eps >= 0.0 && self.log_eps.is_finite()) {
             return Err(CorrectError::BadLogEps(self.log_eps));
@@ -151,9 +148,42 @@ impl<'a> CorrectionInput<'a> {
         Ok(())
     }
 
-    /// Checks everything and returns the validated frame.
+    /// Checks everything but the events (enough for `none`).
+    pub fn check_image(&self) -> Result<(), CorrectError> {
+        self.check_shape()?;
+        if !all_finite(self.rs.data()) {
+            return Err(self.non_finite());
+        }
+        Ok(())
+    }
+
+    fn non_finite(&self) -> CorrectError {
+        let (x, y, c, value) = self.rs.first_non_finite().expect("a non-finite sample");
+        CorrectError::NonFinite { x, y, c, value }
+    }
+
+    /// [`Self::check_image`] and a copy of the RS image (every method's output starts as one),
+    /// in one pass: each block is checked while it is in cache from the copy.
+    pub fn checked_copy(&self) -> Result<FloatImage, CorrectError> {
+        self.check_shape()?;
+        let src = self.rs.data();
+        let mut data = Vec::with_capacity(src.len());
+        let mut ok = true;
+        for block in src.chunks(1 << 14) {
+            data.extend_from_slice(block);
+            ok &= all_finite(block);
+        }
+        if !ok {
+            return Err(self.non_finite());
+        }
+        let (w, h, ch) = self.rs.dims();
+        Ok(FloatImage::from_vec(w, h, ch, data).expect("same size as the input"))
+    }
+
+    /// Checks the sizes, thresholds and events (not the pixel values: see
+    /// [`Self::checked_copy`]) and returns the validated frame.
     pub fn frame(&self) -> Result<FnfFrame<'a>, CorrectError> {
-        self.check_image()?;
+        self.check_shape()?;
         Ok(FnfFrame::new(
             self.events,
             &self.timing,
@@ -161,4 +191,11 @@ impl<'a> CorrectionInput<'a> {
             self.t_ref_us,
         )?)
     }
+}
+
+/// No NaN or infinity, in a loop without early exit per sample so it vectorises; the position
+/// is searched only when there is one.
+fn all_finite(data: &[f32]) -> bool {
+    data.iter()
+        .fold(true, |ok, v| ok & (v.to_bits() & 0x7f80_0000 != 0x7f80_0000))
 }

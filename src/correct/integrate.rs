@@ -10,38 +10,32 @@ use super::accumulate::{PassReport, Workspace};
 use super::photometric::apply_gains;
 use super::{Correction, CorrectionInput, CorrectionStats, DeblurStats, Method, Options};
 use crate::fnf::FnfFrame;
+use crate::image::FloatImage;
 
 pub(crate) fn correct(
     ws: &mut Workspace,
     input: &CorrectionInput<'_>,
     frame: &FnfFrame<'_>,
     options: &Options,
+    image: FloatImage,
 ) -> Correction {
     let (w, h, _) = input.rs.dims();
-    let t0 = std::time::Instant::now();
     ws.prepare(w, h, options.tile, false);
-    let t1 = t0.elapsed();
     let report = ws.accumulate(frame, input.contrast, false);
-    let t2 = t0.elapsed();
-    let r = render(ws, input, frame.t_ref_us(), options, &report, Method::Integrate);
-    if std::env::var("PROFILE").is_ok() { eprintln!("prepare {t1:?} accumulate {:?} render {:?} in_span {}", t2 - t1, t0.elapsed() - t2, report.pass.in_span); }
-    return r;
-    #[allow(unreachable_code)]
-    render(ws, input, frame.t_ref_us(), options, &report, Method::Integrate)
+    render(ws, input, image, frame.t_ref_us(), options, &report, Method::Integrate)
 }
 
-/// The corrected image from the workspace's sums (and, for `edi`, its exposure integrals).
+/// The corrected image from the workspace's sums (and, for `edi`, its exposure integrals);
+/// `image` is a copy of the RS image.
 pub(crate) fn render(
     ws: &Workspace,
     input: &CorrectionInput<'_>,
+    mut image: FloatImage,
     t_ref_us: i64,
     options: &Options,
     report: &PassReport,
     method: Method,
 ) -> Correction {
-    let t0 = std::time::Instant::now();
-    let mut image = input.rs.clone();
-    if std::env::var("PROFILE").is_ok() { eprintln!("clone {:?}", t0.elapsed()); }
     let tiling = ws.tiling.expect("prepared");
     let contrast = input.contrast;
     let eps = input.log_eps;
@@ -52,6 +46,7 @@ pub(crate) fn render(
             &mut image,
             &tiling,
             |t| ws.fnf_tiles[t] > 0 || ws.edi_tiles[t] > 0,
+            |i| ws.sums[i] != [0; 2] || ws.edi[i].touched(),
             options.skip,
             eps,
             |i| (-ws.delta(i, contrast)).exp() / ws.edi[i].blur_factor(exposure),
@@ -61,6 +56,7 @@ pub(crate) fn render(
             &mut image,
             &tiling,
             |t| ws.fnf_tiles[t] > 0,
+            |i| ws.sums[i] != [0; 2],
             options.skip,
             eps,
             |i| (-ws.delta(i, contrast)).exp(),

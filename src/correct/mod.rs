@@ -109,7 +109,7 @@ impl Default for MotionOptions {
         Self {
             max_displacement_px: 24.0,
             min_events: 32,
-            max_events: 3000,
+            max_events: 2000,
         }
     }
 }
@@ -196,16 +196,17 @@ impl Corrector {
         method: Method,
         input: &CorrectionInput<'_>,
     ) -> Result<Correction, CorrectError> {
+        let image = input.checked_copy()?;
         if method == Method::None {
-            return none(input);
+            return none(input, image);
         }
         let frame = input.frame()?;
         let o = &self.options;
         Ok(match method {
             Method::None => unreachable!("handled above"),
-            Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o),
-            Method::Edi => edi::correct(&mut self.workspace, input, &frame, o),
-            Method::Warp | Method::Linear => warp::correct(input, &frame, o, method),
+            Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
+            Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
+            Method::Warp | Method::Linear => warp::correct(input, &frame, o, method, image),
         })
     }
 
@@ -236,6 +237,7 @@ impl Corrector {
                 })
                 .collect();
         }
+        let image = input.checked_copy()?;
         let frame = CorrectionInput {
             t_ref_us: first,
             ..*input
@@ -266,7 +268,15 @@ impl Corrector {
                 };
                 current = t_ref;
             }
-            let mut c = integrate::render(ws, input, t_ref, &self.options, &report, method);
+            let mut c = integrate::render(
+                ws,
+                input,
+                image.clone(),
+                t_ref,
+                &self.options,
+                &report,
+                method,
+            );
             c.stats.incremental = k > 0;
             out[i] = Some(c);
         }
@@ -288,8 +298,7 @@ pub fn correct(
 
 /// `none`: the RS image as it is (its input is still checked, so `none` fails where the
 /// others would on bad images or timing).
-fn none(input: &CorrectionInput<'_>) -> Result<Correction, CorrectError> {
-    input.check_image()?;
+fn none(input: &CorrectionInput<'_>, image: FloatImage) -> Result<Correction, CorrectError> {
     let clock = RowClock::new(&input.timing);
     let (start, end) = clock.t_ref_window();
     let t_ref = input.t_ref_us;
@@ -297,7 +306,7 @@ fn none(input: &CorrectionInput<'_>) -> Result<Correction, CorrectError> {
         return Err(FnfError::TrefOutside { t_ref, start, end }.into());
     }
     Ok(Correction {
-        image: input.rs.clone(),
+        image,
         stats: CorrectionStats {
             method: Some(Method::None),
             t_ref_us: t_ref,

@@ -21,6 +21,13 @@
 /// test: 21.8 vs 26.3 dB); the search still moves in 1/8 px steps.
 const FINE_CELL: f32 = 1.0;
 
+/// Events the coarse levels evaluate (thinned evenly).
+const COARSE_EVENTS: usize = 600;
+
+/// Coarse-grid optima refined to the end (a second candidate rescues tiles whose coarse best
+/// was an aliased alignment of a periodic-looking texture).
+const CANDIDATES: usize = 2;
+
 /// Displacement of content from t_ref to t_ref + τ: `d(τ) = b·τ + c·τ²`, τ in ms.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Trajectory {
@@ -71,6 +78,8 @@ pub(crate) struct Estimator {
     x: Vec<f32>,
     y: Vec<f32>,
     t: Vec<f32>,
+    /// Every `stride`-th event enters the objective (coarse stages).
+    stride: usize,
     pub evaluations: usize,
 }
 
@@ -121,55 +130,81 @@ impl Estimator {
                 gh: ((y1 - y0 + 2.0 * margin) / scale).ceil() as usize + 3,
             }
         };
-        // Stage 1: constant velocity (b = displacement at τn = 1).
+        // Stage 1: constant velocity (b = displacement at τn = 1). For the quadratic model it
+        // looks at the nearer half of the time range only, where a bend has displaced little:
+        // the straight line found there starts stage 2 in the right basin (a texture has many
+        // displacements that align some of its edges; tracking outward from t_ref avoids them).
+        let mut stashed = None;
+        if model == Model::Quadratic {
+            let near: Vec<usize> = (0..self.t.len()).filter(|&i| self.t[i].abs() <= 0.5).collect();
+            if near.len() >= 64 {
+                let pick = |v: &[f32]| near.iter().map(|&i| v[i]).collect::<Vec<f32>>();
+                let (x, y, t) = (pick(&self.x), pick(&self.y), pick(&self.t));
+                stashed = Some((
+                    std::mem::replace(&mut self.x, x),
+                    std::mem::replace(&mut self.y, y),
+                    std::mem::replace(&mut self.t, t),
+                ));
+            }
+        }
         let mut scale = FINE_CELL;
-        while scale * 16.0 <= range {
+        while scale * 8.0 <= range {
             scale *= 2.0;
         }
+        // The coarse levels need the gist of the tile, not every event.
+        let coarse_stride = self.x.len().div_ceil(COARSE_EVENTS).max(1);
+        self.stride = coarse_stride;
         let f = frame_at(scale);
         let m = (range / scale).ceil() as i32;
-        let mut best = [0f32; 2];
-        let mut best_score = self.score(f, |_| [0.0, 0.0]);
+        let mut grid: Vec<(f64, [f32; 2])> = Vec::with_capacity(((2 * m + 1) * (2 * m + 1)) as usize);
         for j in -m..=m {
             for i in -m..=m {
-                if i == 0 && j == 0 {
-                    continue;
-                }
                 let b = [i as f32 * scale, j as f32 * scale];
-                let s = self.score(f, |t| [b[0] * t, b[1] * t]);
-                if s > best_score || (s == best_score && norm(b) < norm(best)) {
-                    best_score = s;
-                    best = b;
-                }
+                grid.push((self.score(f, |t| [b[0] * t, b[1] * t]), b));
             }
         }
-        let mut steps = Vec::new();
+        // Best first; among equals the smaller displacement (flat directions of the objective,
+        // e.g. along an edge, then stay at rest).
+        grid.sort_by(|a, b| b.0.total_cmp(&a.0).then(norm(a.1).total_cmp(&norm(b.1))));
+        let mut levels = Vec::new();
         let mut s = scale / 2.0;
-        while s >= FINE_CELL {
-            steps.push((s, s, 2));
+        while s > FINE_CELL {
+            levels.push((s, s, 2));
             s /= 2.0;
         }
-        steps.extend([(1.0, FINE_CELL, 1), (0.5, FINE_CELL, 1), (0.25, FINE_CELL, 1)]);
-        for (step, cell, reach) in steps {
-            let f = frame_at(cell);
-            let centre = best;
-            best_score = self.score(f, |t| [centre[0] * t, centre[1] * t]);
-            for j in -reach..=reach {
-                for i in -reach..=reach {
-                    if i == 0 && j == 0 {
-                        continue;
-                    }
-                    let b = [
-                        centre[0] + i as f32 * step,
-                        centre[1] + j as f32 * step,
-                    ];
-                    let s = self.score(f, |t| [b[0] * t, b[1] * t]);
-                    if s > best_score {
-                        best_score = s;
-                        best = b;
+        levels.extend([(FINE_CELL, FINE_CELL, 2), (0.5, FINE_CELL, 1), (0.25, FINE_CELL, 1)]);
+        let mut best = [0f32; 2];
+        let mut best_score = f64::NEG_INFINITY;
+        for &(_, start) in grid.iter().take(CANDIDATES) {
+            let mut b = start;
+            let mut score = 0.0;
+            for &(step, cell, reach) in &levels {
+                self.stride = if cell > FINE_CELL { coarse_stride } else { 1 };
+                let f = frame_at(cell);
+                let centre = b;
+                score = self.score(f, |t| [centre[0] * t, centre[1] * t]);
+                for j in -reach..=reach {
+                    for i in -reach..=reach {
+                        if i == 0 && j == 0 {
+                            continue;
+                        }
+                        let c = [centre[0] + i as f32 * step, centre[1] + j as f32 * step];
+                        let s = self.score(f, |t| [c[0] * t, c[1] * t]);
+                        if s > score {
+                            score = s;
+                            b = c;
+                        }
                     }
                 }
             }
+            if score > best_score {
+                best_score = score;
+                best = b;
+            }
+        }
+        self.stride = 1;
+        if let Some((x, y, t)) = stashed {
+            (self.x, self.y, self.t) = (x, y, t);
         }
         if model == Model::Constant {
             return Trajectory {
@@ -202,11 +237,9 @@ impl Estimator {
             est.score(f, |t| [b[0] * t + c[0] * t * t, b[1] * t + c[1] * t * t])
         };
         let limit = 1.5 * range;
-        // Coarse to fine, so the bend can be found far from the straight-line start.
-        let mut step = 1.0f32;
-        while step * 4.0 <= range {
-            step *= 2.0;
-        }
+        // From the near-half line, steps of 2 px down to 1/8 px: the bend is found within a
+        // few pixels of the line's extrapolation, larger steps jump to aliased optima.
+        let mut step = 2.0f32;
         while step >= 0.125 {
             let f = frame_at(step.max(FINE_CELL));
             let mut score = eval(self, f, &p);
@@ -246,7 +279,7 @@ impl Estimator {
         }
         self.cells.clear();
         let mut self_term = 0f64;
-        for i in 0..self.x.len() {
+        for i in (0..self.x.len()).step_by(self.stride.max(1)) {
             let dd = d(self.t[i]);
             let gx = (self.x[i] - dd[0] - f.ox) * f.inv;
             let gy = (self.y[i] - dd[1] - f.oy) * f.inv;

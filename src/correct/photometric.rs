@@ -23,13 +23,18 @@ pub(crate) fn apply(c: f32, g: f32, eps: f32) -> f32 {
     }
 }
 
-/// Applies `gain(pixel index)` to `img` in place, by bands of tile rows in parallel. Tiles with
-/// `active[tile] == false` are skipped when `skip` is set (their gain must be 1 — the caller
-/// guarantees it). Returns (pixels changed, tiles skipped).
+/// Applies `gain(pixel index)` to `img` in place, band by band (tile rows) in parallel.
+///
+/// With `skip`, tiles with `active_tile(tile) == false` and pixels with
+/// `active_pixel(i) == false` are left as they are — the caller guarantees their gain is
+/// exactly 1, so the image is the same as without `skip`, which evaluates the gain everywhere.
+/// (`img` starts as a copy of the input: one `memcpy` is the cheapest way to produce the
+/// untouched majority of a frame.) Returns the pixels changed and the tiles skipped.
 pub(crate) fn apply_gains(
     img: &mut FloatImage,
     tiling: &Tiling,
-    active: impl Fn(usize) -> bool + Sync,
+    active_tile: impl Fn(usize) -> bool + Sync,
+    active_pixel: impl Fn(usize) -> bool + Sync,
     skip: bool,
     eps: f32,
     gain: impl Fn(usize) -> f32 + Sync,
@@ -44,7 +49,7 @@ pub(crate) fn apply_gains(
             let n_rows = rows.len() / (w * ch);
             for tx in 0..tiling.cols {
                 let tile = ty * tiling.cols + tx;
-                if skip && !active(tile) {
+                if skip && !active_tile(tile) {
                     skipped += 1;
                     continue;
                 }
@@ -53,12 +58,14 @@ pub(crate) fn apply_gains(
                     let y = ty * tiling.size + r;
                     let row = &mut rows[r * w * ch..(r + 1) * w * ch];
                     for x in xs.clone() {
-                        let g = gain(y * w + x);
-                        if g != 1.0 {
-                            changed += 1;
-                            for c in &mut row[x * ch..(x + 1) * ch] {
-                                *c = apply(*c, g, eps);
-                            }
+                        let i = y * w + x;
+                        if skip && !active_pixel(i) {
+                            continue;
+                        }
+                        let g = gain(i);
+                        changed += (g != 1.0) as usize;
+                        for c in &mut row[x * ch..(x + 1) * ch] {
+                            *c = apply(*c, g, eps);
                         }
                     }
                 }

@@ -397,3 +397,40 @@ fn contrast_is_estimated_from_the_data() {
     assert!((est.contrast.neg - 0.15).abs() < 0.03, "{est:?}");
 }
 
+
+#[test]
+fn row_bands_do_not_change_the_result() {
+    // Sub-pixel events (half a pixel down and right) on a frame of 8 tile rows: any split into
+    // row bands must give the same image as one band.
+    let timing = RowTiming::new(64, 10_000, 3_000, 1_000).unwrap();
+    let scene = Scene::translating(48, 64, 17, moving([900.0, 700.0], [0.0; 2], 11_500));
+    let mut case = Case::new(scene, timing, Contrast { pos: 0.15, neg: 0.2 });
+    case.align = EventToFrame::homography(
+        Geometry::new(48, 64),
+        48,
+        64,
+        [1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0],
+    )
+    .unwrap();
+    let opts = Options {
+        tile: 8,
+        ..Options::default()
+    };
+    for m in [Method::Integrate, Method::Edi] {
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| correct(m, &case.input(11_000), &opts).unwrap())
+        };
+        let one = run(1);
+        assert!(one.stats.pixels_changed > 1000, "{}", one.stats);
+        for threads in [2, 3, 8] {
+            let c = run(threads);
+            assert!(c.image == one.image, "{m}: {threads} bands differ from one");
+            assert_eq!(c.stats.events_fnf, one.stats.events_fnf, "{m}");
+            assert_eq!(c.stats.events_exposure, one.stats.events_exposure, "{m}");
+        }
+    }
+}

@@ -22,6 +22,7 @@ use super::motion::{Estimator, Model, TileEvents, Trajectory};
 use super::tiles::Tiling;
 use super::{Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
 use crate::fnf::{FnfFrame, Side};
+use crate::image::FloatImage;
 
 /// Events grouped by tile.
 struct Buckets {
@@ -83,6 +84,7 @@ pub(crate) fn correct(
     frame: &FnfFrame<'_>,
     options: &Options,
     method: Method,
+    mut image: FloatImage,
 ) -> Correction {
     let (w, h, ch) = input.rs.dims();
     let tiling = Tiling::new(w, h, options.tile);
@@ -173,6 +175,16 @@ pub(crate) fn correct(
         })
         .collect();
     let tiles: Vec<Option<Trajectory>> = estimates.iter().map(|e| e.0).collect();
+    if std::env::var("WARP_DEBUG").is_ok() {
+        for (k, t) in tiles.iter().enumerate() {
+            let (_, ys) = tiling.bounds(k);
+            if let Some(t) = t {
+                let a = t.at((clock.mid(ys.start) - t_ref) as f32 / 1000.0);
+                let b = t.at((clock.mid(ys.end - 1) - t_ref) as f32 / 1000.0);
+                eprintln!("tile {k} n {} {t:?} d(top) {a:?} d(bottom) {b:?}", buckets.count(k));
+            }
+        }
+    }
     let mut motion = MotionStats {
         evaluations: estimates.iter().map(|e| e.1).sum(),
         ..Default::default()
@@ -202,7 +214,6 @@ pub(crate) fn correct(
 
     let field = Field::new(&tiling, &tiles);
     let rs = input.rs;
-    let mut image = rs.clone();
     let changed: usize = image
         .data_mut()
         .par_chunks_mut(w * ch)

@@ -16,6 +16,9 @@ pub struct MappedEvent {
     pub on: bool,
     /// Mid-exposure of the event's frame row, µs (interpolated between rows when `y` is real).
     pub row_mid: i64,
+    /// The frame pixel when the position is one exactly (the identity alignment), so
+    /// accumulations need no float-to-index work; `None` for sub-pixel positions.
+    pub pixel: Option<(u16, u16)>,
 }
 
 /// What one pass saw.
@@ -113,12 +116,34 @@ impl<'a> FnfFrame<'a> {
     }
 
     /// Calls `f` for every event with `lo <= t < hi` that lands in the frame, in time order:
-    /// one pass, no allocation. The loop is compiled once per mapping kind.
+    /// one pass, no allocation. The loop is compiled once per mapping kind. `integer_rows`
+    /// says the mapping is the identity (event pixel = frame pixel).
     pub fn for_each_mapped(&self, lo: i64, hi: i64, f: impl FnMut(MappedEvent)) -> PassCounts {
         let slice = self.events.time_range(lo, hi);
         let outside_frame = match self.alignment.mapping() {
             Mapping::Identity => run(&Identity, true, slice, &self.clock, f),
             Mapping::Homography(h) => run::<Homography, _>(h, false, slice, &self.clock, f),
+        };
+        PassCounts {
+            in_span: slice.len(),
+            outside_frame,
+        }
+    }
+}
+
+impl FnfFrame<'_> {
+    /// The counts a pass over `[lo, hi)` would report, without visiting the events under the
+    /// identity alignment (nothing maps outside the frame; the count is a binary search).
+    pub fn count_span(&self, lo: i64, hi: i64) -> PassCounts {
+        let slice = self.events.time_range(lo, hi);
+        let outside_frame = match self.alignment.mapping() {
+            Mapping::Identity => 0,
+            Mapping::Homography(h) => slice
+                .x
+                .iter()
+                .zip(slice.y)
+                .filter(|(&x, &y)| h.map(x, y).is_none())
+                .count(),
         };
         PassCounts {
             in_span: slice.len(),
@@ -146,10 +171,10 @@ fn run<M: MapPoint, F: FnMut(MappedEvent)>(
             outside += 1;
             continue;
         };
-        let row_mid = if integer_rows {
-            clock.mid(ey as usize)
+        let (row_mid, pixel) = if integer_rows {
+            (clock.mid(ey as usize), Some((ex, ey)))
         } else {
-            clock.mid_at(y)
+            (clock.mid_at(y), None)
         };
         f(MappedEvent {
             x,
@@ -157,6 +182,7 @@ fn run<M: MapPoint, F: FnMut(MappedEvent)>(
             t,
             on,
             row_mid,
+            pixel,
         });
     }
     outside
@@ -176,7 +202,13 @@ fn check_events(events: EventSlice<'_>, alignment: &EventToFrame) -> Result<(), 
     if n == 0 {
         return Err(FnfError::NoEvents);
     }
-    if let Some(index) = events.first_unsorted() {
+    let sorted = events.t.chunks(4096).enumerate().all(|(k, chunk)| {
+        // Compare across the chunk boundary too; no early exit inside a chunk, so it vectorises.
+        let prev = if k == 0 { chunk[0] } else { events.t[k * 4096 - 1] };
+        prev <= chunk[0] && chunk.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
+    });
+    if !sorted {
+        let index = events.first_unsorted().expect("an unsorted pair");
         return Err(FnfError::Unsorted {
             index,
             t: events.t[index],
