@@ -156,9 +156,10 @@ impl Default for CameraOptions {
 
 /// How the stream ended, kept so every later call says the same.
 #[derive(Clone, Debug)]
-enum End {
+enum StreamEnd {
     Stopped,
-    EndOfStream,
+    /// An emulated camera played its whole recording.
+    RecordingOver,
     Disconnected(String),
     Failed(String),
 }
@@ -183,7 +184,7 @@ pub struct PropheseeCamera {
     ring: Option<Ring>,
     /// A packet held back while the overflow before it is reported.
     pending: Option<RawPacket>,
-    end: Option<End>,
+    end: Option<StreamEnd>,
     running: bool,
     closed: bool,
     stats: PacketStats,
@@ -373,7 +374,7 @@ impl PropheseeCamera {
         }
         let stopped = self.stop();
         self.closed = true;
-        if matches!(self.end, Some(End::Disconnected(_))) {
+        if matches!(self.end, Some(StreamEnd::Disconnected(_))) {
             return stopped;
         }
         stopped.and(self.run(registers::ISSD_DESTROY))
@@ -381,7 +382,7 @@ impl PropheseeCamera {
 
     fn check_live(&self) -> Result<(), DeviceError> {
         match &self.end {
-            Some(End::Disconnected(reason)) => Err(DeviceError::Disconnected {
+            Some(StreamEnd::Disconnected(reason)) => Err(DeviceError::Disconnected {
                 device: self.info.name.clone(),
                 reason: reason.clone(),
             }),
@@ -585,20 +586,20 @@ impl PropheseeCamera {
         }
     }
 
-    fn end_error(&self, end: &End) -> DeviceError {
+    fn end_error(&self, end: &StreamEnd) -> DeviceError {
         let device = self.info.name.clone();
         match end {
-            End::Stopped => DeviceError::InvalidState {
+            StreamEnd::Stopped => DeviceError::InvalidState {
                 device,
                 action: "read packets",
                 state: "stopped",
             },
-            End::EndOfStream => DeviceError::EndOfStream { device },
-            End::Disconnected(reason) => DeviceError::Disconnected {
+            StreamEnd::RecordingOver => DeviceError::EndOfStream { device },
+            StreamEnd::Disconnected(reason) => DeviceError::Disconnected {
                 device,
                 reason: reason.clone(),
             },
-            End::Failed(m) => io_error(&self.info.name, std::io::ErrorKind::Other, m.clone()),
+            StreamEnd::Failed(m) => io_error(&self.info.name, std::io::ErrorKind::Other, m.clone()),
         }
     }
 
@@ -669,7 +670,7 @@ impl Acquisition for PropheseeCamera {
             return Ok(());
         }
         self.running = false;
-        let result = if matches!(self.end, Some(End::Disconnected(_))) {
+        let result = if matches!(self.end, Some(StreamEnd::Disconnected(_))) {
             Ok(())
         } else {
             self.run(&registers::issd_stop(self.clock))
@@ -743,13 +744,13 @@ impl EventCamera for PropheseeCamera {
             }
             Ok(RingItem::End { lost_before, error }) => {
                 let end = match error {
-                    None => End::Stopped,
-                    Some(UsbError::EndOfStream) => End::EndOfStream,
+                    None => StreamEnd::Stopped,
+                    Some(UsbError::EndOfStream) => StreamEnd::RecordingOver,
                     Some(UsbError::Disconnected) => {
                         self.running = false;
-                        End::Disconnected("the data transfer reported a disconnect".into())
+                        StreamEnd::Disconnected("the data transfer reported a disconnect".into())
                     }
-                    Some(e) => End::Failed(format!("data endpoint 0x81: {e}")),
+                    Some(e) => StreamEnd::Failed(format!("data endpoint 0x81: {e}")),
                 };
                 self.end = Some(end.clone());
                 match lost_before {
@@ -765,7 +766,7 @@ impl EventCamera for PropheseeCamera {
                 })
             }
             Err(RecvTimeoutError::Disconnected) => {
-                let end = End::Failed("the transfer thread ended without a reason".into());
+                let end = StreamEnd::Failed("the transfer thread ended without a reason".into());
                 self.end = Some(end.clone());
                 Err(self.end_error(&end))
             }
