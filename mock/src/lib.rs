@@ -13,6 +13,9 @@
 //!   and repeated trigger edges (→ counted by trigger sync), dropped frames (→ frame-id gaps and
 //!   `frames_lost`), clock drift and offset of the GS camera (→ the fitted clock model).
 //!
+//! - [`prophesee`]: an emulated EVK4 on USB (register file, streaming, USB faults) for the real
+//!   driver of `evshutter_rig::prophesee`.
+//!
 //! Timestamps a mock reports are the recorded ones (host times shifted by injected stalls), so a
 //! replay is reproducible; pacing only decides when they are delivered.
 mod event_camera;
@@ -20,6 +23,7 @@ mod faults;
 mod frame_camera;
 mod mock_rig;
 mod pacing;
+pub mod prophesee;
 mod rng;
 mod source;
 mod trigger_edit;
