@@ -17,9 +17,11 @@ macro_rules! outln {
     }};
 }
 mod bench;
+mod bench_driver;
 mod bench_record;
 mod convert;
 mod demo;
+mod devices;
 mod info;
 mod inspect;
 mod record;
@@ -54,7 +56,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run the main pipeline on built-in synthetic data (no files or hardware needed).
     Demo(demo::DemoArgs),
-    /// Record devices (mock replays for now) into a sequence, with trigger sync at the end.
+    /// Record devices (mock replays, an EVK4 over USB or emulated) into a sequence, with trigger
+    /// sync at the end.
     Record(record::RecordArgs),
     /// Play a sequence back through the mock devices; print counts, digests and trigger stats.
     Replay(replay::ReplayArgs),
@@ -62,6 +65,10 @@ enum Command {
     Info(info::InfoArgs),
     /// Benchmark recording to disk (vs. dd) and window reads from a long recording.
     BenchRecord(bench_record::BenchRecordArgs),
+    /// List the Prophesee cameras connected over USB.
+    Devices(devices::DevicesArgs),
+    /// Benchmark the EVK4 driver path: emulated camera → transfer ring → decoder (no disk).
+    BenchDriver(bench_driver::BenchDriverArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -130,6 +137,8 @@ pub fn run() -> ExitCode {
         Command::Replay(args) => replay::run(args),
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
+        Command::Devices(args) => devices::run(args),
+        Command::BenchDriver(args) => bench_driver::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,17 +1,56 @@
 //! `evshutter record`: record devices into a sequence. Device selection is one group of flags
-//! (`--mock`, `--mock-stream`; real cameras add theirs here), mapped to a library `DeviceSpec`.
-use std::path::PathBuf;
+//! (`--mock`, `--mock-stream`, `--event-camera`), mapped to a library `DeviceSpec`; the EVK4's
+//! settings (biases, trigger-in, ERC, ROI, clock) map to the driver's `CameraOptions`.
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{bail, Context as _, Result};
 use clap::Args;
-use evshutter::mock::{EventFaults, ReplayOptions};
-use evshutter::recorder::{pacing_for_speed, record, DeviceSpec, RecordConfig};
+use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
+use evshutter::mock::{EventFaults, Pacing, ReplayOptions};
+use evshutter::recorder::{chunks_beside, pacing_for_speed, record, DeviceSpec, RecordConfig};
+use evshutter::rig::prophesee::biases::parse_bias_file;
+use evshutter::rig::prophesee::{CameraOptions, ClockMode, Roi};
 use evshutter::rig::sequence::{Durability, WriterOptions};
 use evshutter::rig::Geometry;
 
 #[derive(Args)]
-#[command(group(clap::ArgGroup::new("devices").required(true).args(["mock", "mock_stream"])))]
+#[command(group(clap::ArgGroup::new("devices").required(true).args(["mock", "mock_stream", "event_camera"])))]
 pub struct RecordArgs {
+    /// The event camera: `usb` (the only Prophesee camera connected), `usb:SERIAL`, or
+    /// `emulated:FILE` (the EVK4 driver on an emulated camera streaming the EVT 3.0 FILE; a
+    /// `NAME.chunks.txt` beside `NAME.evt3` gives its packet sizes and times).
+    #[arg(long, value_name = "usb[:SERIAL]|emulated:FILE")]
+    event_camera: Option<String>,
+    /// Bias offset from the factory value, NAME=OFFSET (repeatable; fo, hpf, diff_on, diff,
+    /// diff_off, refr).
+    #[arg(long = "bias", value_name = "NAME=OFFSET", requires = "event_camera")]
+    biases: Vec<String>,
+    /// Bias offsets from a Metavision `.bias` file (`value % name` lines); --bias overrides.
+    #[arg(long, value_name = "FILE.bias", requires = "event_camera")]
+    bias_file: Option<PathBuf>,
+    /// Trigger-in channels to enable (IMX636: 0 = main, the GS strobe input), or `none`
+    /// [default: 0].
+    #[arg(long, value_name = "CHANNEL|none", requires = "event_camera")]
+    trigger_in: Vec<String>,
+    /// Event-rate controller limit, CD events per second (e.g. 20e6) [default: off].
+    #[arg(long, value_name = "EV/S", requires = "event_camera")]
+    erc_rate: Option<f64>,
+    /// Region of interest X0,Y0,X1,Y1 (inclusive pixel bounds) [default: the whole sensor].
+    #[arg(long, value_name = "X0,Y0,X1,Y1", requires = "event_camera")]
+    roi: Option<Roi>,
+    /// Time-base clock: internal, master (drives Sync Out) or slave (follows Sync In).
+    #[arg(
+        long,
+        value_name = "MODE",
+        default_value = "internal",
+        requires = "event_camera"
+    )]
+    clock: ClockMode,
+    /// Byte rate of an `emulated:` camera, MB/s [default: its recorded packet times scaled by
+    /// --speed; as fast as possible with --fast].
+    #[arg(long, value_name = "MB/S", requires = "event_camera")]
+    emulated_rate: Option<f64>,
     /// Replay this sequence through the mock event and frame cameras.
     #[arg(long, value_name = "SEQ")]
     mock: Option<PathBuf>,
@@ -67,7 +106,12 @@ pub fn run(args: RecordArgs) -> Result<()> {
             pacing,
             faults: EventFaults::none(),
         },
-        _ => anyhow::bail!("choose the devices: --mock SEQ, or --mock-stream FILE --chunks FILE"),
+        _ => match &args.event_camera {
+            Some(spec) => event_camera_spec(spec, &args, pacing)?,
+            None => bail!(
+                "choose the devices: --mock SEQ, --mock-stream FILE --chunks FILE, or --event-camera"
+            ),
+        },
     };
     let duration_us = match args.duration {
         None => None,
@@ -113,4 +157,85 @@ pub fn run(args: RecordArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The `--event-camera` device and its settings.
+fn event_camera_spec(spec: &str, args: &RecordArgs, pacing: Pacing) -> Result<DeviceSpec> {
+    let options = camera_options(args)?;
+    if spec == "usb" || spec.starts_with("usb:") {
+        let serial = spec.strip_prefix("usb:").filter(|s| !s.is_empty());
+        if args.emulated_rate.is_some() {
+            bail!("--emulated-rate is for an emulated: camera, not {spec}");
+        }
+        return Ok(DeviceSpec::UsbCamera {
+            serial: serial.map(str::to_string),
+            options,
+        });
+    }
+    let Some(file) = spec.strip_prefix("emulated:").filter(|f| !f.is_empty()) else {
+        bail!("--event-camera {spec}: expected usb, usb:SERIAL or emulated:FILE");
+    };
+    let file = PathBuf::from(file);
+    let chunks = chunks_beside(&file);
+    let pacing = match (args.emulated_rate, pacing) {
+        (Some(r), _) if r.is_finite() && r > 0.0 => EmulatedPacing::BytesPerSecond(r * 1e6),
+        (Some(r), _) => bail!("--emulated-rate {r}: must be a positive number of MB/s"),
+        (None, Pacing::AsFastAsPossible) => EmulatedPacing::Unlimited,
+        (None, Pacing::RealTime { speed }) => EmulatedPacing::Recorded { speed },
+    };
+    Ok(DeviceSpec::EmulatedCamera {
+        file,
+        chunks,
+        config: EmulatedConfig {
+            pacing,
+            ..EmulatedConfig::default()
+        },
+        options,
+    })
+}
+
+fn camera_options(args: &RecordArgs) -> Result<CameraOptions> {
+    let mut options = CameraOptions {
+        clock: args.clock,
+        roi: args.roi,
+        ..CameraOptions::default()
+    };
+    let mut biases: BTreeMap<String, i32> = match &args.bias_file {
+        Some(path) => read_bias_file(path)?,
+        None => BTreeMap::new(),
+    };
+    for b in &args.biases {
+        let (name, value) = b
+            .split_once('=')
+            .with_context(|| format!("--bias {b}: expected NAME=OFFSET, e.g. diff_on=10"))?;
+        let v: i32 = value
+            .trim()
+            .parse()
+            .with_context(|| format!("--bias {b}: offset `{value}` is not an integer"))?;
+        biases.insert(name.trim().to_string(), v);
+    }
+    options.settings.biases = biases;
+    if !args.trigger_in.is_empty() {
+        options.trigger_in = Vec::new();
+        for t in &args.trigger_in {
+            if t == "none" {
+                continue;
+            }
+            options.trigger_in.push(t.parse().with_context(|| {
+                format!("--trigger-in {t}: expected a channel number or `none`")
+            })?);
+        }
+    }
+    options.settings.event_rate_limit = match args.erc_rate {
+        None => None,
+        Some(r) if r.is_finite() && r >= 1.0 => Some(r.round() as u64),
+        Some(r) => bail!("--erc-rate {r}: must be a positive number of events per second"),
+    };
+    Ok(options)
+}
+
+fn read_bias_file(path: &Path) -> Result<BTreeMap<String, i32>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    parse_bias_file(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }

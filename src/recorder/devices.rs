@@ -2,17 +2,20 @@
 //!
 //! The recorder only sees the [`EventCamera`] and [`FrameCamera`] traits; this module turns a
 //! user's choice ([`DeviceSpec`]) into boxed devices. Real drivers (EVK4 over USB, an Aravis GS
-//! camera) become further variants here and nothing else changes: the CLI maps its flags to a
+//! camera) become further variants here (the EVK4 is: [`DeviceSpec::UsbCamera`], and on an
+//! emulated camera [`DeviceSpec::EmulatedCamera`]) and nothing else changes: the CLI maps its flags to a
 //! `DeviceSpec`, the pipeline records whatever the traits deliver.
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
+use evshutter_mock::prophesee::{EmulatedCamera, EmulatedConfig};
 use evshutter_mock::{ChunkedStream, MockEventCamera, MockRig, Pacing, ReplayClock, ReplayOptions};
 use evshutter_rig::device::{
     host_now_ns, EventCamera, EventCameraInfo, FrameCamera, TriggerChannel,
 };
 use evshutter_rig::formats::date::utc_now_string;
+use evshutter_rig::prophesee::{self, CameraOptions, PropheseeCamera};
 use evshutter_rig::sequence::{EventSensor, Manifest};
 use evshutter_rig::Geometry;
 
@@ -28,6 +31,19 @@ pub enum DeviceSpec {
         geometry: Option<Geometry>,
         pacing: Pacing,
         faults: evshutter_mock::EventFaults,
+    },
+    /// A Prophesee EVK4 over USB (nusb): the one with this serial, or the only one connected.
+    UsbCamera {
+        serial: Option<String>,
+        options: CameraOptions,
+    },
+    /// The EVK4 driver on an emulated camera streaming a recorded EVT 3.0 file (cut at the
+    /// packet sizes of `chunks`, or at 128 KiB without one).
+    EmulatedCamera {
+        file: PathBuf,
+        chunks: Option<PathBuf>,
+        config: EmulatedConfig,
+        options: CameraOptions,
     },
 }
 
@@ -76,8 +92,59 @@ impl DeviceSpec {
                     manifest,
                 })
             }
+            Self::UsbCamera { serial, options } => {
+                let backend = prophesee::default_backend();
+                let cam = prophesee::open_camera(&*backend, serial.as_deref(), options.clone())?;
+                let manifest = manifest_for(
+                    cam.info(),
+                    format!("{} over USB ({})", cam.info().model, backend.name()),
+                );
+                Ok(Devices {
+                    events: Box::new(cam),
+                    frames: None,
+                    manifest,
+                })
+            }
+            Self::EmulatedCamera {
+                file,
+                chunks,
+                config,
+                options,
+            } => {
+                let emulated = EmulatedCamera::from_file(file, chunks.as_deref(), config.clone())
+                    .with_context(|| {
+                    format!("loading the emulated camera's {}", file.display())
+                })?;
+                let cam = PropheseeCamera::open(
+                    emulated.transport(),
+                    "emulated camera",
+                    options.clone(),
+                )?;
+                let cut = chunks.as_ref().map_or_else(
+                    || "128 KiB transfers".to_string(),
+                    |c| format!("the packet sizes of {}", c.display()),
+                );
+                let manifest = manifest_for(
+                    cam.info(),
+                    format!(
+                        "EVK4 driver on an emulated camera streaming {} at {cut}",
+                        file.display()
+                    ),
+                );
+                Ok(Devices {
+                    events: Box::new(cam),
+                    frames: None,
+                    manifest,
+                })
+            }
         }
     }
+}
+
+/// The packet list beside an emulated camera's file: `NAME.chunks.txt` for `NAME.evt3`.
+pub fn chunks_beside(file: &std::path::Path) -> Option<PathBuf> {
+    let c = file.with_extension("chunks.txt");
+    (c != file && c.is_file()).then_some(c)
 }
 
 /// The mock event camera of a raw stream; every EVT 3.0 trigger channel (0..=15) is an input,

@@ -2,7 +2,8 @@
 //! (`docs/format.md`), with back-pressure accounting, live counters and trigger sync.
 //!
 //! - [`record`] (`pipeline`): the threads and queues; returns a [`RecordReport`].
-//! - [`DeviceSpec`] (`devices`): which devices to open (mock replays now, real drivers later).
+//! - [`DeviceSpec`] (`devices`): which devices to open (mock replays, the EVK4 over USB or
+//!   on an emulated camera).
 //! - [`replay_sequence`] (`replay`): plays a sequence through the mock devices and counts it.
 //! - [`sequence_info`] (`info`): what a sequence holds, for `evshutter info`.
 //! - [`bench`]: recorder throughput against the disk, and window-read latency.
@@ -29,7 +30,9 @@ mod watermark;
 mod writers;
 
 pub use counters::{CounterSnapshot, QueueSnapshot};
-pub use devices::{manifest_for, open_stream, pacing_for_speed, DeviceSpec, Devices};
+pub use devices::{
+    chunks_beside, manifest_for, open_stream, pacing_for_speed, DeviceSpec, Devices,
+};
 pub use exposures::{ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport};
 pub use info::{sequence_info, SequenceInfo};
 pub use pipeline::{record, RecordConfig, Recording};
