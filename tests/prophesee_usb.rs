@@ -44,7 +44,7 @@ fn record_emulated(
     let devices = DeviceSpec::EmulatedCamera {
         file: stream.to_path_buf(),
         chunks: Some(chunks.to_path_buf()),
-        config: emulated,
+        config: Box::new(emulated),
         options,
     }
     .open()

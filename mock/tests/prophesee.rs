@@ -9,7 +9,6 @@ use evshutter_mock::prophesee::{EmulatedCamera, EmulatedConfig, EmulatedPacing, 
 use evshutter_mock::ChunkedStream;
 use evshutter_rig::device::{
     Acquisition, DeviceError, EventCamera, EventSettings, EventStream, TransferSettings,
-    TriggerInput,
 };
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};

@@ -186,10 +186,10 @@ fn event_camera_spec(spec: &str, args: &RecordArgs, pacing: Pacing) -> Result<De
     Ok(DeviceSpec::EmulatedCamera {
         file,
         chunks,
-        config: EmulatedConfig {
+        config: Box::new(EmulatedConfig {
             pacing,
             ..EmulatedConfig::default()
-        },
+        }),
         options,
     })
 }

@@ -42,7 +42,7 @@ pub enum DeviceSpec {
     EmulatedCamera {
         file: PathBuf,
         chunks: Option<PathBuf>,
-        config: EmulatedConfig,
+        config: Box<EmulatedConfig>,
         options: CameraOptions,
     },
 }
@@ -111,10 +111,11 @@ impl DeviceSpec {
                 config,
                 options,
             } => {
-                let emulated = EmulatedCamera::from_file(file, chunks.as_deref(), config.clone())
-                    .with_context(|| {
-                    format!("loading the emulated camera's {}", file.display())
-                })?;
+                let emulated =
+                    EmulatedCamera::from_file(file, chunks.as_deref(), (**config).clone())
+                        .with_context(|| {
+                            format!("loading the emulated camera's {}", file.display())
+                        })?;
                 let cam = PropheseeCamera::open(
                     emulated.transport(),
                     "emulated camera",

@@ -466,7 +466,11 @@ impl EmulatedQueue {
             st.fired.timeout = true;
             n = split(n);
             status = Err(UsbError::Timeout);
-        } else if f.short_every.is_some_and(|e| e > 0 && (k + 1) % e == 0) && n >= 4 {
+        } else if f
+            .short_every
+            .is_some_and(|e| e > 0 && (k + 1).is_multiple_of(e))
+            && n >= 4
+        {
             n = split(n);
         }
         let at = start + st.offset;
@@ -544,7 +548,7 @@ impl BulkInQueue for EmulatedQueue {
                     buffer.clear();
                     let bytes = &shared.stream.bytes[at..at + len];
                     let mut filtered = 0;
-                    if filter_triggers && at % 2 == 0 {
+                    if filter_triggers && at.is_multiple_of(2) {
                         for w in bytes.chunks_exact(2) {
                             // EVT 3.0 EXT_TRIGGER words (type 0xA) are left out.
                             if w[1] >> 4 == 0xA {
