@@ -24,32 +24,27 @@ pub struct RecordArgs {
     event_camera: Option<String>,
     /// Bias offset from the factory value, NAME=OFFSET (repeatable; fo, hpf, diff_on, diff,
     /// diff_off, refr).
-    #[arg(long = "bias", value_name = "NAME=OFFSET", requires = "event_camera")]
+    #[arg(long = "bias", value_name = "NAME=OFFSET")]
     biases: Vec<String>,
     /// Bias offsets from a Metavision `.bias` file (`value % name` lines); --bias overrides.
-    #[arg(long, value_name = "FILE.bias", requires = "event_camera")]
+    #[arg(long, value_name = "FILE.bias")]
     bias_file: Option<PathBuf>,
     /// Trigger-in channels to enable (IMX636: 0 = main, the GS strobe input), or `none`
     /// [default: 0].
-    #[arg(long, value_name = "CHANNEL|none", requires = "event_camera")]
+    #[arg(long, value_name = "CHANNEL|none")]
     trigger_in: Vec<String>,
     /// Event-rate controller limit, CD events per second (e.g. 20e6) [default: off].
-    #[arg(long, value_name = "EV/S", requires = "event_camera")]
+    #[arg(long, value_name = "EV/S")]
     erc_rate: Option<f64>,
     /// Region of interest X0,Y0,X1,Y1 (inclusive pixel bounds) [default: the whole sensor].
-    #[arg(long, value_name = "X0,Y0,X1,Y1", requires = "event_camera")]
+    #[arg(long, value_name = "X0,Y0,X1,Y1")]
     roi: Option<Roi>,
     /// Time-base clock: internal, master (drives Sync Out) or slave (follows Sync In).
-    #[arg(
-        long,
-        value_name = "MODE",
-        default_value = "internal",
-        requires = "event_camera"
-    )]
+    #[arg(long, value_name = "MODE", default_value = "internal")]
     clock: ClockMode,
     /// Byte rate of an `emulated:` camera, MB/s [default: its recorded packet times scaled by
     /// --speed; as fast as possible with --fast].
-    #[arg(long, value_name = "MB/S", requires = "event_camera")]
+    #[arg(long, value_name = "MB/S")]
     emulated_rate: Option<f64>,
     /// Replay this sequence through the mock event and frame cameras.
     #[arg(long, value_name = "SEQ")]
@@ -90,6 +85,20 @@ pub struct RecordArgs {
 }
 
 pub fn run(args: RecordArgs) -> Result<()> {
+    if args.event_camera.is_none() {
+        let camera_only = [
+            ("--bias", !args.biases.is_empty()),
+            ("--bias-file", args.bias_file.is_some()),
+            ("--trigger-in", !args.trigger_in.is_empty()),
+            ("--erc-rate", args.erc_rate.is_some()),
+            ("--roi", args.roi.is_some()),
+            ("--clock", args.clock != ClockMode::Internal),
+            ("--emulated-rate", args.emulated_rate.is_some()),
+        ];
+        if let Some((flag, _)) = camera_only.iter().find(|f| f.1) {
+            bail!("{flag} sets up an --event-camera; the mock devices replay what was recorded");
+        }
+    }
     let pacing = pacing_for_speed(if args.fast { 0.0 } else { args.speed })?;
     let spec = match (&args.mock, &args.mock_stream, &args.chunks) {
         (Some(dir), _, _) => DeviceSpec::MockSequence {
