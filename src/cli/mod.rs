@@ -20,6 +20,7 @@ mod bench;
 mod bench_flow;
 mod bench_correct;
 mod bench_events;
+mod bench_driver;
 mod bench_record;
 mod calibrate;
 mod bench_render;
@@ -27,6 +28,7 @@ mod convert;
 mod correct;
 mod demo;
 mod eval;
+mod devices;
 mod info;
 mod inspect;
 mod record;
@@ -63,7 +65,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run the main pipeline on built-in synthetic data (no files or hardware needed).
     Demo(demo::DemoArgs),
-    /// Record devices (mock replays for now) into a sequence, with trigger sync at the end.
+    /// Record devices (mock replays, an EVK4 over USB or emulated) into a sequence, with trigger
+    /// sync at the end.
     Record(record::RecordArgs),
     /// Play a sequence back through the mock devices; print counts, digests and trigger stats.
     Replay(replay::ReplayArgs),
@@ -90,6 +93,10 @@ enum Command {
     Render(render::RenderArgs),
     /// Benchmark the event simulator (Mev/s) on a procedural moving texture.
     BenchEvents(bench_events::BenchEventsArgs),
+    /// List the Prophesee cameras connected over USB.
+    Devices(devices::DevicesArgs),
+    /// Benchmark the EVK4 driver path: emulated camera → transfer ring → decoder (no disk).
+    BenchDriver(bench_driver::BenchDriverArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -167,6 +174,8 @@ pub fn run() -> ExitCode {
         Command::BenchRender(args) => bench_render::run(args),
         Command::Render(args) => render::run(args),
         Command::BenchEvents(args) => bench_events::run(args),
+        Command::Devices(args) => devices::run(args),
+        Command::BenchDriver(args) => bench_driver::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
