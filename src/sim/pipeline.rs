@@ -230,7 +230,7 @@ pub fn simulate_scene(
             &mut events,
         )
         .with_context(|| format!("simulating events for frame {k}"))?;
-        report.samples_rendered += stats.samples_rendered as u64;
+        report.samples_rendered += stats.samples_rendered;
         report.render_time += stats.render_time;
         report.event_time += stats.sim_time;
         t_events = end;
