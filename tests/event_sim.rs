@@ -24,10 +24,18 @@ fn run(sim: &mut EventSimulator, frames: &[(i64, FloatImage)]) -> EventBuffer {
 /// The stream is time-sorted, inside the sensor and inside `[t0, t1]`.
 fn assert_valid(events: &EventBuffer, g: Geometry, t0: i64, t1: i64) {
     events.check_consistent().unwrap();
-    assert_eq!(events.as_slice().first_unsorted(), None, "backward timestamp");
+    assert_eq!(
+        events.as_slice().first_unsorted(),
+        None,
+        "backward timestamp"
+    );
     for i in 0..events.len() {
         assert!(g.contains(events.x[i], events.y[i]));
-        assert!((t0..=t1).contains(&events.t[i]), "t {} outside", events.t[i]);
+        assert!(
+            (t0..=t1).contains(&events.t[i]),
+            "t {} outside",
+            events.t[i]
+        );
     }
 }
 
@@ -40,7 +48,14 @@ fn per_pixel(events: &EventBuffer, width: usize, height: usize) -> Vec<Vec<(i64,
     px
 }
 
-fn texture_frames(w: usize, h: usize, speed: f64, n: usize, step: i64, t0: i64) -> Vec<(i64, FloatImage)> {
+fn texture_frames(
+    w: usize,
+    h: usize,
+    speed: f64,
+    n: usize,
+    step: i64,
+    t0: i64,
+) -> Vec<(i64, FloatImage)> {
     let tex = MovingTexture::new(w, h, speed, 9);
     (0..=n as i64)
         .map(|k| (t0 + k * step, tex.frame(k * step)))
@@ -94,7 +109,10 @@ fn summed_events_reproduce_the_log_change_within_one_threshold() {
     let ups = (0..=40).filter(|k| k % 3 == 1).count() as f64;
     let per_up = (jump / c_pos).floor();
     let on = px[1].iter().filter(|e| e.1).count() as f64;
-    assert!(on <= ups * per_up && on >= ups * (per_up - 1.0), "{on} ON events");
+    assert!(
+        on <= ups * per_up && on >= ups * (per_up - 1.0),
+        "{on} ON events"
+    );
 }
 
 #[test]
@@ -111,7 +129,7 @@ fn linear_ramps_give_the_analytic_counts_and_times() {
     let eps = config.log_eps;
     let total = 10_000i64;
     let times = [0i64, 137, 1000, 2345, 2346, 5000, 7777, 9001, 10_000];
-    let plan = |p: usize| -> (usize, bool) { (p % 13 + 1, p % 2 == 0) };
+    let plan = |p: usize| -> (usize, bool) { (p % 13 + 1, p.is_multiple_of(2)) };
     let log_at = |p: usize, t: i64| -> f64 {
         let (n, up) = plan(p);
         let c = if up { c_pos } else { c_neg };
@@ -144,7 +162,10 @@ fn linear_ramps_give_the_analytic_counts_and_times() {
                 assert_eq!(on, up);
                 let exact = (k + 1) as f64 * total as f64 / (n as f64 + 0.5);
                 let got = (t - offset) as f64;
-                assert!((got - exact).abs() <= 1.0, "pixel {p} event {k}: {got} vs {exact}");
+                assert!(
+                    (got - exact).abs() <= 1.0,
+                    "pixel {p} event {k}: {got} vs {exact}"
+                );
             }
         }
     }
@@ -164,7 +185,8 @@ fn output_is_deterministic_per_seed_and_independent_of_threads() {
     let frames = texture_frames(w, h, 2000.0, 30, 1000, 5_000);
     let simulate = |seed: u64, threads: usize| {
         on_pool(threads, || {
-            let mut sim = EventSimulator::new(w, h, EventSimConfig::noisy().with_seed(seed)).unwrap();
+            let mut sim =
+                EventSimulator::new(w, h, EventSimConfig::noisy().with_seed(seed)).unwrap();
             run(&mut sim, &frames)
         })
     };
@@ -205,7 +227,10 @@ fn no_pixel_fires_twice_within_the_refractory_period() {
     let (n, closest) = count(refractory(EventSimConfig::clean()));
     assert!(closest >= 300, "events {closest} µs apart");
     // About 7 % of this scene's events come less than 300 µs after the previous one.
-    assert!(n < free * 97 / 100, "refractory dropped too little: {n} vs {free}");
+    assert!(
+        n < free * 97 / 100,
+        "refractory dropped too little: {n} vs {free}"
+    );
     let noisy = EventSimConfig {
         shot_noise_hz: 50.0,
         ..EventSimConfig::noisy()
@@ -231,7 +256,10 @@ fn three_channel_frames_are_simulated_by_their_luminance() {
         .collect();
     let lum: Vec<(i64, FloatImage)> = rgb.iter().map(|(t, f)| (*t, f.luminance())).collect();
     let config = EventSimConfig::noisy();
-    let a = run(&mut EventSimulator::new(w, h, config.clone()).unwrap(), &rgb);
+    let a = run(
+        &mut EventSimulator::new(w, h, config.clone()).unwrap(),
+        &rgb,
+    );
     let b = run(&mut EventSimulator::new(w, h, config).unwrap(), &lum);
     assert!(!a.is_empty());
     assert_eq!(a, b);
@@ -242,7 +270,18 @@ fn extreme_values_and_contrast_stay_finite_and_ordered() {
     // Each pixel cycles through black, negative, denormal, f32::MAX and ordinary values, with
     // steps of 1 µs and of hours.
     let (w, h) = (8, 4);
-    let values = [0.0f32, -5.0, 1e-42, f32::MIN_POSITIVE, 1e-30, 1.0, 1e30, f32::MAX, 0.0, 0.5];
+    let values = [
+        0.0f32,
+        -5.0,
+        1e-42,
+        f32::MIN_POSITIVE,
+        1e-30,
+        1.0,
+        1e30,
+        f32::MAX,
+        0.0,
+        0.5,
+    ];
     let times = [
         1i64 << 40,
         (1 << 40) + 1,
@@ -305,7 +344,10 @@ fn hours_long_sequences_with_noise_and_large_steps_stay_ordered() {
     assert_valid(&events, sim.geometry(), t0, t0 + n * step);
     // Noise over 3 h: 0.2 Hz shot + 0.1 Hz leak per pixel is about 1 000 events per pixel.
     let per_pixel_mean = events.len() as f64 / (w * h) as f64;
-    assert!((500.0..5000.0).contains(&per_pixel_mean), "{per_pixel_mean}");
+    assert!(
+        (500.0..5000.0).contains(&per_pixel_mean),
+        "{per_pixel_mean}"
+    );
     for y in 0..h {
         for x in 0..w {
             assert!(sim.reference_log(x, y).is_finite());
@@ -333,7 +375,11 @@ fn shot_noise_and_leak_have_their_configured_rates() {
     });
     // 2 Hz × 100 s × 1024 pixels = 204 800 (Poisson σ 0.2 %).
     let expected = 2.0 * 100.0 * pixels;
-    assert!((shot.len() as f64 / expected - 1.0).abs() < 0.02, "{} shot events", shot.len());
+    assert!(
+        (shot.len() as f64 / expected - 1.0).abs() < 0.02,
+        "{} shot events",
+        shot.len()
+    );
     let on = shot.on.iter().filter(|&&o| o).count() as f64 / shot.len() as f64;
     assert!((on - 0.5).abs() < 0.01, "ON fraction {on}");
     let leak = simulate(EventSimConfig {
@@ -342,7 +388,11 @@ fn shot_noise_and_leak_have_their_configured_rates() {
     });
     // 1 Hz × 100 s per pixel, rates spread log-normally by 0.1 decades (mean factor 1.027).
     let expected = 100.0 * pixels * 1.027;
-    assert!((leak.len() as f64 / expected - 1.0).abs() < 0.04, "{} leak events", leak.len());
+    assert!(
+        (leak.len() as f64 / expected - 1.0).abs() < 0.04,
+        "{} leak events",
+        leak.len()
+    );
     assert!(leak.on.iter().all(|&o| o), "leak events are ON");
 }
 
@@ -378,9 +428,10 @@ fn adaptive_sampling_gives_exact_times_under_fast_motion() {
     let worst_error = |events: &EventBuffer| {
         let px = per_pixel(events, w, h);
         let mut worst = 0.0f64;
-        for x in 3..32 {
-            assert_eq!(px[x].len(), n_expected, "pixel {x}");
-            for (k, &(t, on)) in px[x].iter().enumerate() {
+        // Pixels the edge crosses completely (row 0).
+        for (x, list) in px.iter().enumerate().take(32).skip(3) {
+            assert_eq!(list.len(), n_expected, "pixel {x}");
+            for (k, &(t, on)) in list.iter().enumerate() {
                 assert!(on);
                 worst = worst.max((t as f64 - analytic(x, k + 1)).abs());
             }
@@ -410,7 +461,10 @@ fn adaptive_sampling_gives_exact_times_under_fast_motion() {
     let frames: Vec<(i64, FloatImage)> = (0..=3)
         .map(|k| (k * 1000, edge_frame(w, h, lo, hi, e0, speed, k * 1000)))
         .collect();
-    let fixed = run(&mut EventSimulator::new(w, h, config.clone()).unwrap(), &frames);
+    let fixed = run(
+        &mut EventSimulator::new(w, h, config.clone()).unwrap(),
+        &frames,
+    );
     let err = worst_error(&fixed);
     assert!(err > 100.0, "fixed 1 ms frames: worst error only {err} µs");
 
@@ -439,8 +493,16 @@ fn evt3_file_round_trips_the_simulated_stream() {
         .iter()
         .flat_map(|(t, _)| {
             [
-                TriggerEvent { t: *t, channel: 0, rising: true },
-                TriggerEvent { t: *t + 300, channel: 0, rising: false },
+                TriggerEvent {
+                    t: *t,
+                    channel: 0,
+                    rising: true,
+                },
+                TriggerEvent {
+                    t: *t + 300,
+                    channel: 0,
+                    rising: false,
+                },
             ]
         })
         .collect();
@@ -486,5 +548,8 @@ fn misaligned_event_sensor_sees_the_frame_through_its_homography() {
     let ey = events.y.iter().map(|&y| y as f64).sum::<f64>() / n;
     let u = hm[0][0] * ex + hm[0][1] * ey + hm[0][2];
     let v = hm[1][0] * ex + hm[1][1] * ey + hm[1][2];
-    assert!((u - bu).abs() < 0.5 && (v - bv).abs() < 0.5, "centroid maps to ({u}, {v})");
+    assert!(
+        (u - bu).abs() < 0.5 && (v - bv).abs() < 0.5,
+        "centroid maps to ({u}, {v})"
+    );
 }

@@ -41,9 +41,21 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
     let mut results: Vec<EventBenchResult> = Vec::new();
     for &n in &threads {
         for (name, config, step) in [
-            ("clean, fixed steps", EventSimConfig::clean(), Some(args.step_us)),
-            ("noisy, fixed steps", EventSimConfig::noisy(), Some(args.step_us)),
-            ("clean, adaptive (|Δlog| ≤ 0.1)", EventSimConfig::clean(), None),
+            (
+                "clean, fixed steps",
+                EventSimConfig::clean(),
+                Some(args.step_us),
+            ),
+            (
+                "noisy, fixed steps",
+                EventSimConfig::noisy(),
+                Some(args.step_us),
+            ),
+            (
+                "clean, adaptive (|Δlog| ≤ 0.1)",
+                EventSimConfig::clean(),
+                None,
+            ),
         ] {
             let case = EventBenchCase {
                 name: name.to_string(),

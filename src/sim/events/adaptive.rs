@@ -125,19 +125,20 @@ where
         smallest_step_us: i64::MAX,
         ..AdaptiveStats::default()
     };
-    let mut sample = |t: i64, stats: &mut AdaptiveStats, sim: &EventSimulator, log: &mut Vec<f32>| {
-        let start = Instant::now();
-        let frame = render(t).map_err(|e| EventSimError::Render {
-            t_us: t,
-            cause: e.into(),
-        })?;
-        stats.render_time += start.elapsed();
-        stats.samples_rendered += 1;
-        let start = Instant::now();
-        let result = sim.log_frame(t, &frame, log);
-        stats.sim_time += start.elapsed();
-        result
-    };
+    let mut sample =
+        |t: i64, stats: &mut AdaptiveStats, sim: &EventSimulator, log: &mut Vec<f32>| {
+            let start = Instant::now();
+            let frame = render(t).map_err(|e| EventSimError::Render {
+                t_us: t,
+                cause: e.into(),
+            })?;
+            stats.render_time += start.elapsed();
+            stats.samples_rendered += 1;
+            let start = Instant::now();
+            let result = sim.log_frame(t, &frame, log);
+            stats.sim_time += start.elapsed();
+            result
+        };
     let mut spare: Vec<Vec<f32>> = Vec::new();
     match sim.time_us() {
         Some(t) if t == t0_us => {}

@@ -102,12 +102,18 @@ mod tests {
     #[test]
     fn rows_guard_black_negative_and_non_finite_samples() {
         let mut dst = [0.0f32; 4];
-        assert_eq!(log_row(&[0.0, -3.0, 1.0, f32::MAX], 1, 1e-3, &mut dst), None);
+        assert_eq!(
+            log_row(&[0.0, -3.0, 1.0, f32::MAX], 1, 1e-3, &mut dst),
+            None
+        );
         assert!((dst[0] - (1e-3f32).ln()).abs() < 1e-6);
         assert_eq!(dst[0], dst[1]);
         assert!((dst[2] - 1.001f32.ln()).abs() < 1e-7);
         assert!((dst[3] - 88.72284).abs() < 1e-4);
-        assert_eq!(log_row(&[0.5, f32::INFINITY, f32::NAN, 1.0], 1, 1e-3, &mut dst), Some((1, f32::INFINITY)));
+        assert_eq!(
+            log_row(&[0.5, f32::INFINITY, f32::NAN, 1.0], 1, 1e-3, &mut dst),
+            Some((1, f32::INFINITY))
+        );
         let rgb = [0.5, 0.5, 0.5, 1.0, f32::NAN, 1.0];
         let bad = log_row(&rgb, 3, 1e-3, &mut dst[..2]);
         assert!(matches!(bad, Some((1, v)) if v.is_nan()));

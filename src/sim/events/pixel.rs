@@ -182,7 +182,13 @@ mod tests {
     fn run(p: &mut Pixel, log_b: f64, t_a: i64, t_b: i64, refr: i64) -> Vec<RawEvent> {
         let mut out = Vec::new();
         p.log_b = log_b;
-        step(p, None, &Interval::new(t_a, t_b, refr, 0.0), (0, 0), &mut out);
+        step(
+            p,
+            None,
+            &Interval::new(t_a, t_b, refr, 0.0),
+            (0, 0),
+            &mut out,
+        );
         p.log_a = log_b;
         out
     }
@@ -253,7 +259,13 @@ mod tests {
         let mut rng = SplitMix64::new(3);
         let mut out = Vec::new();
         // Rate 1e-9 per µs: the next shot lies far beyond the interval.
-        step(&mut p, Some(&mut rng), &Interval::new(0, 1000, 0, 1e-9), (4, 5), &mut out);
+        step(
+            &mut p,
+            Some(&mut rng),
+            &Interval::new(0, 1000, 0, 1e-9),
+            (4, 5),
+            &mut out,
+        );
         assert_eq!(times(&out), vec![300, 700]);
         assert!(out[1].on);
         assert!(p.next_shot_us > 1000);

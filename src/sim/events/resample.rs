@@ -29,16 +29,14 @@ pub fn resample_to_event_sensor(
 ) -> Result<FloatImage, EventSimError> {
     let h = checked_homography(homography_event_to_frame, event_w, event_h)?;
     let luma = luma_rgb_grid.luminance();
-    let mut out = FloatImage::zeros(event_w, event_h, 1).map_err(|e| {
-        EventSimError::Geometry {
-            width: event_w,
-            height: event_h,
-            reason: if matches!(e, crate::image::ImageSizeError::Empty { .. }) {
-                "is empty"
-            } else {
-                "cannot make an image"
-            },
-        }
+    let mut out = FloatImage::zeros(event_w, event_h, 1).map_err(|e| EventSimError::Geometry {
+        width: event_w,
+        height: event_h,
+        reason: if matches!(e, crate::image::ImageSizeError::Empty { .. }) {
+            "is empty"
+        } else {
+            "cannot make an image"
+        },
     })?;
     out.data_mut()
         .par_chunks_mut(event_w)
@@ -168,7 +166,10 @@ mod tests {
         assert_eq!(out, frame);
         // The same homography scaled by −2 is the same map.
         let neg = id.map(|r| r.map(|v| -2.0 * v));
-        assert_eq!(resample_to_event_sensor(&frame, neg, 40, 30).unwrap(), frame);
+        assert_eq!(
+            resample_to_event_sensor(&frame, neg, 40, 30).unwrap(),
+            frame
+        );
     }
 
     #[test]
@@ -201,7 +202,13 @@ mod tests {
 
     #[test]
     fn rotation_maps_centres_as_designed() {
-        let h = centred_homography((11, 11), (21, 21), 1.0, std::f64::consts::FRAC_PI_2, (1.0, 0.0));
+        let h = centred_homography(
+            (11, 11),
+            (21, 21),
+            1.0,
+            std::f64::consts::FRAC_PI_2,
+            (1.0, 0.0),
+        );
         // The event centre (5, 5) lands on frame (10 + 1, 10); event +x maps to frame +y.
         let (u, v, _) = project(&h, 5.0, 5.0);
         assert!((u - 11.0).abs() < 1e-12 && (v - 10.0).abs() < 1e-12);

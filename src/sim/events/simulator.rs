@@ -8,8 +8,8 @@ use super::error::EventSimError;
 use super::log::log_row;
 use super::pixel::{self, Interval, Pixel, RawEvent, NEVER};
 use super::random::{exponential_wait_us, normal, pixel_stream, uniform, Stream};
-use crate::synthetic::SplitMix64;
 use crate::image::FloatImage;
+use crate::synthetic::SplitMix64;
 
 /// Rows per parallel work item: enough pixels (≥ 5 000 at VGA) to amortise scheduling, and
 /// enough items (90 at 720 rows) to balance two to sixteen threads. The output does not depend
@@ -32,9 +32,9 @@ const MAX_SIDE: usize = 2048;
 /// time-sorted and fits [`evshutter_rig::sequence::SequenceWriter::write_events`] directly.
 ///
 /// Pixel state is kept in columns, and the columns a config does not need (per-pixel
-/// thresholds without mismatch, leak rates without leak, shot times without shot noise) are
-/// empty: the common step of a pixel that does not fire then reads only its new log intensity
-/// and its reference.
+/// thresholds without mismatch, leak rates without leak, shot times without shot noise, event
+/// times without a refractory period) are empty: the common step of a pixel that does not fire
+/// then reads only its new log intensity and its reference.
 pub struct EventSimulator {
     width: usize,
     height: usize,
@@ -42,7 +42,7 @@ pub struct EventSimulator {
     /// Reference level per pixel (log units); f64 so that hours of leak and millions of events
     /// do not drift it.
     ref_log: Vec<f64>,
-    /// Time of each pixel's last event, for the refractory period.
+    /// Time of each pixel's last event, for the refractory period; empty without one.
     last_event_us: Vec<i64>,
     /// (ON, OFF) thresholds per pixel; empty without mismatch.
     thresholds: Vec<[f32; 2]>,
@@ -79,7 +79,8 @@ impl EventSimulator {
             });
         }
         let n = width * height;
-        let mismatch: Vec<([f32; 2], f32)> = if config.threshold_sigma > 0.0 || config.leak_hz > 0.0 {
+        let mismatch: Vec<([f32; 2], f32)> = if config.threshold_sigma > 0.0 || config.leak_hz > 0.0
+        {
             (0..n)
                 .into_par_iter()
                 .map(|i| pixel_mismatch(&config, i))
@@ -111,12 +112,17 @@ impl EventSimulator {
         } else {
             Vec::new()
         };
+        let last_event_us = if config.refractory_us > 0 {
+            vec![NEVER; n]
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             width,
             height,
             config,
             ref_log: vec![0.0; n],
-            last_event_us: vec![NEVER; n],
+            last_event_us,
             thresholds,
             leak_per_us,
             next_shot_us,
@@ -249,7 +255,9 @@ impl EventSimulator {
                 .zip(self.rng.par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (r, rng))| {
-                    let c_pos = thresholds.get(i).map_or(uniform_thresholds, |t| t[0] as f64);
+                    let c_pos = thresholds
+                        .get(i)
+                        .map_or(uniform_thresholds, |t| t[0] as f64);
                     *r -= uniform(rng) * c_pos;
                 });
         }
@@ -428,14 +436,16 @@ fn run_chunk<const MISMATCH: bool, const LEAK: bool, const SHOT: bool>(
             c_pos,
             c_neg,
             leak_per_us: leak,
-            last_event_us: ch.last_event_us[i],
+            last_event_us: ch.last_event_us.get(i).copied().unwrap_or(NEVER),
             next_shot_us: if SHOT { ch.next_shot_us[i] } else { i64::MAX },
         };
         let at = ((i % ch.width) as u16, (ch.y0 + i / ch.width) as u16);
         let rng = if SHOT { ch.rng.get_mut(i) } else { None };
         pixel::step(&mut px, rng, iv, at, ch.events);
         ch.ref_log[i] = px.ref_log;
-        ch.last_event_us[i] = px.last_event_us;
+        if let Some(last) = ch.last_event_us.get_mut(i) {
+            *last = px.last_event_us;
+        }
         if SHOT {
             ch.next_shot_us[i] = px.next_shot_us;
         }
@@ -506,7 +516,9 @@ fn place_sorted(chunks: &mut [Vec<RawEvent>], t_a: i64, t_b: i64, out: &mut Even
         .par_iter_mut()
         .for_each(|c| sort_by_time(c, t_a, t_b));
     // Event times lie in [t_a, t_b]; part r covers [bounds[r], bounds[r + 1]).
-    let parts = (rayon::current_num_threads() * 4).min(n.div_ceil(2048)).max(1);
+    let parts = (rayon::current_num_threads() * 4)
+        .min(n.div_ceil(2048))
+        .max(1);
     let span = (t_b - t_a) as i128 + 1;
     let bounds: Vec<i64> = (0..=parts)
         .map(|r| (t_a as i128 + span * r as i128 / parts as i128) as i64)
@@ -514,7 +526,12 @@ fn place_sorted(chunks: &mut [Vec<RawEvent>], t_a: i64, t_b: i64, out: &mut Even
     // cuts[c][r]: index of chunk c's first event at or after bounds[r].
     let cuts: Vec<Vec<usize>> = chunks
         .iter()
-        .map(|c| bounds.iter().map(|&b| c.partition_point(|e| e.t < b)).collect())
+        .map(|c| {
+            bounds
+                .iter()
+                .map(|&b| c.partition_point(|e| e.t < b))
+                .collect()
+        })
         .collect();
     let base = out.len();
     out.x.resize(base + n, 0);
@@ -575,8 +592,8 @@ mod tests {
             vec![ev(105, 3, 0), ev(101, 5, 0), ev(105, 1, 1)],
             vec![ev(100, 0, 8), ev(105, 0, 8), ev(101, 2, 9)],
         ];
-        let expected_t = vec![100, 101, 101, 105, 105, 105];
-        let expected_yx = vec![(8, 0), (0, 5), (9, 2), (0, 3), (1, 1), (8, 0)];
+        let expected_t = [100, 101, 101, 105, 105, 105];
+        let expected_yx = [(8, 0), (0, 5), (9, 2), (0, 3), (1, 1), (8, 0)];
         // A short interval and an hours-long one (parts of the merge far apart) agree.
         for t_b in [110, 10_000_000_000] {
             let mut out = EventBuffer::new();
@@ -610,11 +627,13 @@ mod tests {
                 .collect();
             let mut expected: Vec<RawEvent> = chunks.iter().flatten().copied().collect();
             expected.sort_by_key(|e| e.t);
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(4)
+                .build()
+                .unwrap();
             let mut out = EventBuffer::new();
-            let n = pool.install(|| {
-                place_sorted(&mut chunks.clone(), t_a, t_a + span as i64, &mut out)
-            });
+            let n = pool
+                .install(|| place_sorted(&mut chunks.clone(), t_a, t_a + span as i64, &mut out));
             assert_eq!(n, expected.len());
             let got: Vec<RawEvent> = (0..n)
                 .map(|i| RawEvent {
@@ -624,7 +643,10 @@ mod tests {
                     on: out.on[i],
                 })
                 .collect();
-            assert!(got == expected, "merge differs from the stable sort (t_a {t_a})");
+            assert!(
+                got == expected,
+                "merge differs from the stable sort (t_a {t_a})"
+            );
         }
     }
 
@@ -689,7 +711,15 @@ mod tests {
         nan.pixel_mut(2, 1)[0] = f32::NAN;
         let err = s.advance(20, &nan, &mut out).unwrap_err();
         assert!(
-            matches!(err, EventSimError::NonFinite { x: 2, y: 1, t_us: 20, .. }),
+            matches!(
+                err,
+                EventSimError::NonFinite {
+                    x: 2,
+                    y: 1,
+                    t_us: 20,
+                    ..
+                }
+            ),
             "{err}"
         );
         // A refused frame changes nothing: the next good frame continues from t = 10.
