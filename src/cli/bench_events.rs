@@ -78,7 +78,8 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
     }
     if !args.json {
         outln!(
-            "moving texture {}x{} at {} px/s, {} ms simulated, best of {} runs; rendering not timed",
+            "moving texture {}x{} at {} px/s, {} ms simulated, best of {} runs; rendering not timed; \
+             CPU Mev/s: per second of the simulating thread's CPU time (1 thread)",
             width,
             height,
             args.speed,
@@ -86,7 +87,7 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
             args.repeats
         );
         outln!(
-            "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>9} {:>10}",
+            "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>9} {:>10} {:>9}",
             "case",
             "threads",
             "steps",
@@ -95,11 +96,12 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
             "best s",
             "Mev/s",
             "med Mev/s",
-            "Mpx·st/s"
+            "Mpx·st/s",
+            "CPU Mev/s"
         );
         for r in &results {
             outln!(
-                "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>9.1} {:>10.0}",
+                "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>9.1} {:>10.0} {:>9}",
                 r.name,
                 r.threads,
                 r.steps,
@@ -108,7 +110,9 @@ pub fn run(args: BenchEventsArgs) -> Result<()> {
                 r.sim_s,
                 r.mev_per_s,
                 r.mev_per_s_median,
-                r.mpix_steps_per_s
+                r.mpix_steps_per_s,
+                r.cpu_mev_per_s
+                    .map_or_else(|| "-".to_string(), |v| format!("{v:.1}"))
             );
         }
     }

@@ -132,6 +132,10 @@ pub struct EventBenchResult {
     pub mpix_steps_per_s: f64,
     /// Mean events per pixel per step: how busy the scene is.
     pub events_per_pixel_step: f64,
+    /// Million events per second of the simulating thread's CPU time (single-thread cases,
+    /// best run): what the simulation costs when other processes share the cores, which
+    /// wall-clock figures hide.
+    pub cpu_mev_per_s: Option<f64>,
 }
 
 /// Runs one case on a pool of `case.threads` threads.
@@ -139,24 +143,29 @@ pub fn run_case(case: &EventBenchCase) -> Result<EventBenchResult, EventSimError
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(case.threads)
         .build()
-        .map_err(|e| EventSimError::Config {
+        .map_err(|_| EventSimError::Config {
             field: "threads",
             value: case.threads.to_string(),
-            reason: if e.to_string().is_empty() {
-                "cannot start a thread pool"
-            } else {
-                "cannot start a thread pool of that size"
-            },
+            reason: "cannot start a thread pool of that size",
         })?;
     let mut runs = Vec::new();
     for _ in 0..case.repeats.max(1) {
         runs.push(pool.install(|| run_once(case))?);
     }
     // Same input every run, so the counts agree and only the time differs.
-    let (steps, events) = (runs[0].0, runs[0].1);
-    let mut times: Vec<f64> = runs.iter().map(|r| r.2.as_secs_f64().max(1e-9)).collect();
+    let (steps, events) = (runs[0].steps, runs[0].events);
+    let mut times: Vec<f64> = runs
+        .iter()
+        .map(|r| r.wall.as_secs_f64().max(1e-9))
+        .collect();
     times.sort_by(f64::total_cmp);
     let (best, median) = (times[0], times[times.len() / 2]);
+    // With one thread all simulation runs on the pool's only worker, whose CPU clock then
+    // measures exactly the simulation.
+    let cpu_mev_per_s = (case.threads == 1)
+        .then(|| runs.iter().filter_map(|r| r.cpu).min())
+        .flatten()
+        .map(|d| events as f64 / d.as_secs_f64().max(1e-9) / 1e6);
     let pixel_steps = (case.width * case.height) as f64 * steps as f64;
     Ok(EventBenchResult {
         name: case.name.clone(),
@@ -170,18 +179,56 @@ pub fn run_case(case: &EventBenchCase) -> Result<EventBenchResult, EventSimError
         mev_per_s_median: events as f64 / median / 1e6,
         mpix_steps_per_s: pixel_steps / best / 1e6,
         events_per_pixel_step: events as f64 / pixel_steps.max(1.0),
+        cpu_mev_per_s,
     })
 }
 
-/// One run: (steps, events, simulation time).
-fn run_once(case: &EventBenchCase) -> Result<(u64, u64, Duration), EventSimError> {
+/// What one run measured.
+struct Run {
+    steps: u64,
+    events: u64,
+    /// Wall-clock simulation time.
+    wall: Duration,
+    /// CPU time of this thread spent simulating (`None` where the clock is unavailable).
+    cpu: Option<Duration>,
+}
+
+/// CPU time consumed so far by the calling thread.
+#[cfg(unix)]
+fn thread_cpu_time() -> Option<Duration> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
+}
+
+#[cfg(not(unix))]
+fn thread_cpu_time() -> Option<Duration> {
+    None
+}
+
+/// Adds the thread CPU time since `since` to `total` (when both clocks read).
+fn add_cpu_since(total: &mut Option<Duration>, since: Option<Duration>) {
+    if let (Some(t), Some(a), Some(b)) = (total.as_mut(), since, thread_cpu_time()) {
+        *t += b.saturating_sub(a);
+    }
+}
+
+/// One run of a case.
+fn run_once(case: &EventBenchCase) -> Result<Run, EventSimError> {
     let texture = MovingTexture::new(case.width, case.height, case.speed_px_per_s, 42);
     let mut sim = EventSimulator::new(case.width, case.height, case.config.clone())?;
     // Consumers drain the buffer between frames; so does the benchmark.
     let mut out = EventBuffer::new();
-    let mut events = 0u64;
-    let mut steps = 0u64;
-    let mut sim_time = Duration::ZERO;
+    let mut run = Run {
+        steps: 0,
+        events: 0,
+        wall: Duration::ZERO,
+        cpu: thread_cpu_time().map(|_| Duration::ZERO),
+    };
     match case.step_us {
         Some(step) => {
             sim.reset(0, &texture.frame(0))?;
@@ -190,27 +237,40 @@ fn run_once(case: &EventBenchCase) -> Result<(u64, u64, Duration), EventSimError
                 t = (t + step.max(1)).min(case.duration_us);
                 let frame = texture.frame(t);
                 out.clear();
-                let start = Instant::now();
-                events += sim.advance(t, &frame, &mut out)? as u64;
-                sim_time += start.elapsed();
-                steps += 1;
+                let (start, cpu) = (Instant::now(), thread_cpu_time());
+                run.events += sim.advance(t, &frame, &mut out)? as u64;
+                run.wall += start.elapsed();
+                add_cpu_since(&mut run.cpu, cpu);
+                run.steps += 1;
             }
         }
         None => {
+            // The driver renders as it goes: its CPU time minus the renders' is the simulation's.
+            let mut render_cpu = thread_cpu_time().map(|_| Duration::ZERO);
+            let cpu = thread_cpu_time();
             let stats = simulate_adaptive(
                 &mut sim,
-                |t| Ok::<_, std::convert::Infallible>(texture.frame(t)),
+                |t| {
+                    let since = thread_cpu_time();
+                    let frame = texture.frame(t);
+                    add_cpu_since(&mut render_cpu, since);
+                    Ok::<_, std::convert::Infallible>(frame)
+                },
                 0,
                 case.duration_us,
                 &case.adaptive,
                 &mut out,
             )?;
-            events = stats.events;
-            steps = stats.steps;
-            sim_time = stats.sim_time;
+            add_cpu_since(&mut run.cpu, cpu);
+            if let (Some(total), Some(render)) = (run.cpu.as_mut(), render_cpu) {
+                *total = total.saturating_sub(render);
+            }
+            run.events = stats.events;
+            run.steps = stats.steps;
+            run.wall = stats.sim_time;
         }
     }
-    Ok((steps, events, sim_time))
+    Ok(run)
 }
 
 #[cfg(test)]
