@@ -14,7 +14,7 @@
 //! - [`resample`]: an event sensor with its own resolution, seeing the RGB camera's image
 //!   through a homography (a misaligned beamsplitter).
 //! - [`output`]: writing the events as EVT 3.0 `.raw`.
-//! - [`bench`]: the procedural moving texture and throughput measurement behind
+//! - [`bench`](mod@bench): the procedural moving texture and throughput measurement behind
 //!   `evshutter bench-events`.
 pub mod adaptive;
 pub mod bench;

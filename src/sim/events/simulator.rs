@@ -1,4 +1,4 @@
-//! [`EventSimulator`]: a whole sensor of [`pixel`](super::pixel) models, advanced frame by frame
+//! [`EventSimulator`]: a whole sensor of pixel models (`pixel.rs`), advanced frame by frame
 //! in parallel, with time-sorted, deterministic output.
 use evshutter_rig::{EventBuffer, Geometry};
 use rayon::prelude::*;
