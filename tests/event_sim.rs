@@ -129,7 +129,7 @@ fn linear_ramps_give_the_analytic_counts_and_times() {
     let eps = config.log_eps;
     let total = 10_000i64;
     let times = [0i64, 137, 1000, 2345, 2346, 5000, 7777, 9001, 10_000];
-    let plan = |p: usize| -> (usize, bool) { (p % 13 + 1, p % 2 == 0) };
+    let plan = |p: usize| -> (usize, bool) { (p % 13 + 1, p.is_multiple_of(2)) };
     let log_at = |p: usize, t: i64| -> f64 {
         let (n, up) = plan(p);
         let c = if up { c_pos } else { c_neg };
@@ -428,9 +428,10 @@ fn adaptive_sampling_gives_exact_times_under_fast_motion() {
     let worst_error = |events: &EventBuffer| {
         let px = per_pixel(events, w, h);
         let mut worst = 0.0f64;
-        for x in 3..32 {
-            assert_eq!(px[x].len(), n_expected, "pixel {x}");
-            for (k, &(t, on)) in px[x].iter().enumerate() {
+        // Pixels the edge crosses completely (row 0).
+        for (x, list) in px.iter().enumerate().take(32).skip(3) {
+            assert_eq!(list.len(), n_expected, "pixel {x}");
+            for (k, &(t, on)) in list.iter().enumerate() {
                 assert!(on);
                 worst = worst.max((t as f64 - analytic(x, k + 1)).abs());
             }
