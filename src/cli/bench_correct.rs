@@ -20,6 +20,9 @@ pub struct BenchCorrectArgs {
     /// Methods to time (comma-separated names); default all.
     #[arg(long, value_delimiter = ',')]
     methods: Vec<Method>,
+    /// Only the dense scene (no skipping comparison).
+    #[arg(long)]
+    dense_only: bool,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -40,7 +43,11 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     let dense = dense_scene(args.width, args.height, args.events);
-    let still = static_scene(args.width, args.height);
+    let still = if args.dense_only {
+        static_scene(16, 16)
+    } else {
+        static_scene(args.width, args.height)
+    };
     let mut rows: Vec<MethodTiming> = Vec::new();
     let mut speedups = Vec::new();
     for &m in &methods {
@@ -49,6 +56,9 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
             _ => args.repeats,
         };
         rows.push(time_method(&dense, m, true, repeats)?.0);
+        if args.dense_only {
+            continue;
+        }
         let (with, a) = time_method(&still, m, true, repeats)?;
         let (without, b) = time_method(&still, m, false, repeats)?;
         ensure!(a == b, "{m}: skipping changed the output");
@@ -95,10 +105,17 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
             r.pixels_changed
         );
     }
-    outln!("wall ms per frame on {} threads; cpu = on-CPU time of all threads (robust to other load)", rayon::current_num_threads());
+    outln!(
+        "wall ms per frame on {} threads; cpu = on-CPU time of all threads (robust to other load)",
+        rayon::current_num_threads()
+    );
     outln!("skipping on the mostly static scene (without / with; identical output checked):");
     for (m, wall, cpu) in speedups {
-        outln!("  {:<10} wall best {wall:.1}x, cpu best {}", m.name(), cpu.map_or("-".into(), |c: f64| format!("{c:.1}x")));
+        outln!(
+            "  {:<10} wall best {wall:.1}x, cpu best {}",
+            m.name(),
+            cpu.map_or("-".into(), |c: f64| format!("{c:.1}x"))
+        );
     }
     Ok(())
 }

@@ -52,12 +52,6 @@ impl EdiPixel {
         self.cur += step;
     }
 
-    /// Whether an event reached this pixel (otherwise its blur factor is exactly 1).
-    #[inline(always)]
-    pub(crate) fn touched(&self) -> bool {
-        self.last != 0
-    }
-
     /// `M = (1/T)∫ exp(L(t) − L(t_y)) dt`: the blur factor relative to the mid-exposure.
     #[inline(always)]
     pub(crate) fn blur_factor(&self, exposure: i64) -> f32 {
@@ -101,6 +95,13 @@ pub(crate) struct Workspace {
     pub fnf_tiles: Vec<u32>,
     pub edi: Vec<EdiPixel>,
     pub edi_tiles: Vec<u32>,
+    /// Whether a pixel is in its band's `touched` list.
+    listed: Vec<bool>,
+    /// Per row band, the pixels an event reached (each once): what rendering visits and
+    /// clearing resets, so neither scans the untouched majority of a frame.
+    pub touched: Vec<Vec<u32>>,
+    /// Row range of each band of `touched`.
+    pub band_rows: Vec<(usize, usize)>,
 }
 
 /// One row band's share of the workspace.
@@ -114,9 +115,20 @@ struct Band<'a> {
     fnf_tiles: &'a mut [u32],
     edi: &'a mut [EdiPixel],
     edi_tiles: &'a mut [u32],
+    listed: &'a mut [bool],
+    touched: &'a mut Vec<u32>,
 }
 
 impl Band<'_> {
+    /// Records band-local pixel `i` as touched (once).
+    #[inline(always)]
+    fn mark(&mut self, i: usize) {
+        if !self.listed[i] {
+            self.listed[i] = true;
+            self.touched.push((self.y0 * self.tiling.width + i) as u32);
+        }
+    }
+
     #[inline(always)]
     fn owns(&self, y: usize) -> bool {
         y >= self.y0 && y < self.y1
@@ -141,6 +153,7 @@ impl Band<'_> {
             if self.owns(y) {
                 let i = self.index(x, y);
                 self.sums[i][p] += sign * SCALE;
+                self.mark(i);
                 let t = self.tile(x, y);
                 self.fnf_tiles[t] += 1;
             }
@@ -151,6 +164,7 @@ impl Band<'_> {
             if q != 0 && self.owns(y) {
                 let i = self.index(x, y);
                 self.sums[i][p] += sign * q;
+                self.mark(i);
                 let t = self.tile(x, y);
                 self.fnf_tiles[t] += 1;
             }
@@ -166,6 +180,7 @@ impl Band<'_> {
             let (start, _) = clock.window(mid);
             let i = band.index(x, y);
             band.edi[i].add(e.t, start, mid, exposure, step * wt);
+            band.mark(i);
             let t = band.tile(x, y);
             band.edi_tiles[t] += 1;
         };
@@ -194,6 +209,9 @@ impl Workspace {
                 fnf_tiles: vec![0; tiling.count()],
                 edi: Vec::new(),
                 edi_tiles: vec![0; tiling.count()],
+                listed: vec![false; width * height],
+                touched: Vec::new(),
+                band_rows: Vec::new(),
             };
         } else {
             self.clear();
@@ -203,25 +221,22 @@ impl Workspace {
         }
     }
 
-    /// Zeroes the tiles the last use touched.
+    /// Zeroes what the last use touched.
     fn clear(&mut self) {
-        let Some(tiling) = self.tiling else { return };
-        let w = tiling.width;
-        for i in 0..tiling.count() {
-            let (xs, ys) = tiling.bounds(i);
-            if self.fnf_tiles[i] > 0 {
-                for y in ys.clone() {
-                    self.sums[y * w + xs.start..y * w + xs.end].fill([0; 2]);
+        let has_edi = !self.edi.is_empty();
+        for list in &mut self.touched {
+            for &i in list.iter() {
+                let i = i as usize;
+                self.sums[i] = [0; 2];
+                if has_edi {
+                    self.edi[i] = EdiPixel::default();
                 }
-                self.fnf_tiles[i] = 0;
+                self.listed[i] = false;
             }
-            if self.edi_tiles[i] > 0 {
-                for y in ys {
-                    self.edi[y * w + xs.start..y * w + xs.end].fill(EdiPixel::default());
-                }
-                self.edi_tiles[i] = 0;
-            }
+            list.clear();
         }
+        self.fnf_tiles.fill(0);
+        self.edi_tiles.fill(0);
     }
 
     /// The workspace split into row bands, one per rayon thread (whole tile rows).
@@ -229,16 +244,40 @@ impl Workspace {
         let tiling = self.tiling.expect("prepare() first");
         let n = rayon::current_num_threads().clamp(1, tiling.rows);
         let w = tiling.width;
+        let mut rows = Vec::with_capacity(n);
+        let mut tile_row = 0;
+        for b in 0..n {
+            let next = (tiling.rows * (b + 1)) / n;
+            rows.push((tile_row, next));
+            tile_row = next;
+        }
+        let band_rows: Vec<(usize, usize)> = rows
+            .iter()
+            .map(|&(a, b)| (a * tiling.size, (b * tiling.size).min(tiling.height)))
+            .collect();
+        if band_rows != self.band_rows {
+            // Another split than last time (another thread pool): move the listed pixels to
+            // the bands that now own their rows.
+            let all: Vec<u32> = self.touched.iter_mut().flat_map(std::mem::take).collect();
+            self.touched = vec![Vec::new(); n];
+            for i in all {
+                let y = i as usize / w;
+                let b = band_rows
+                    .iter()
+                    .position(|&(y0, y1)| y >= y0 && y < y1)
+                    .expect("a band owns every row");
+                self.touched[b].push(i);
+            }
+            self.band_rows = band_rows.clone();
+        }
         let mut out = Vec::with_capacity(n);
         let (mut sums, mut fnf_tiles) = (&mut self.sums[..], &mut self.fnf_tiles[..]);
         let (mut edi, mut edi_tiles) = (&mut self.edi[..], &mut self.edi_tiles[..]);
-        let mut tile_row = 0;
-        for b in 0..n {
-            let rows_of_tiles = (tiling.rows * (b + 1)) / n - tile_row;
-            let y0 = tile_row * tiling.size;
-            let y1 = ((tile_row + rows_of_tiles) * tiling.size).min(tiling.height);
+        let mut listed = &mut self.listed[..];
+        for ((&(t0, t1), &(y0, y1)), touched) in rows.iter().zip(&band_rows).zip(&mut self.touched)
+        {
             let px = (y1 - y0) * w;
-            let tl = rows_of_tiles * tiling.cols;
+            let tl = (t1 - t0) * tiling.cols;
             let (s, rest) = std::mem::take(&mut sums).split_at_mut(px);
             sums = rest;
             let (ft, rest) = std::mem::take(&mut fnf_tiles).split_at_mut(tl);
@@ -248,17 +287,20 @@ impl Workspace {
             edi = rest;
             let (et, rest) = std::mem::take(&mut edi_tiles).split_at_mut(tl);
             edi_tiles = rest;
+            let (l, rest) = std::mem::take(&mut listed).split_at_mut(px);
+            listed = rest;
             out.push(Band {
                 y0,
                 y1,
                 tiling,
-                tile0: tile_row * tiling.cols,
+                tile0: t0 * tiling.cols,
                 sums: s,
                 fnf_tiles: ft,
                 edi: e,
                 edi_tiles: et,
+                listed: l,
+                touched,
             });
-            tile_row += rows_of_tiles;
         }
         out
     }

@@ -159,7 +159,10 @@ pub fn time_method(
         if let (Some(a), Some(b)) = (cpu_start, process_cpu_ns()) {
             cpu.push(b.saturating_sub(a) as f64 / 1e6);
         }
-        assert!(c.image == first.image, "{method}: output changed between runs");
+        assert!(
+            c.image == first.image,
+            "{method}: output changed between runs"
+        );
     }
     times.sort_by(f64::total_cmp);
     cpu.sort_by(f64::total_cmp);

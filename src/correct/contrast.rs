@@ -60,7 +60,11 @@ pub fn estimate_contrast(
             continue; // not moved by the warp: no estimate there
         }
         let target = (lum(b).max(0.0) + eps).ln() - (lum(a).max(0.0) + eps).ln();
-        rows.push((on as f32 / SCALE as f32, -(off as f32) / SCALE as f32, target));
+        rows.push((
+            on as f32 / SCALE as f32,
+            -(off as f32) / SCALE as f32,
+            target,
+        ));
     }
     const MIN_PIXELS: usize = 64;
     if rows.len() < MIN_PIXELS {

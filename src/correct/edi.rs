@@ -28,5 +28,13 @@ pub(crate) fn correct(
     let deblur = input.timing.exposure_us > 0;
     ws.prepare(w, h, options.tile, deblur);
     let report = ws.accumulate(frame, input.contrast, deblur);
-    render(ws, input, image, frame.t_ref_us(), options, &report, Method::Edi)
+    render(
+        ws,
+        input,
+        image,
+        frame.t_ref_us(),
+        options,
+        &report,
+        Method::Edi,
+    )
 }

@@ -23,7 +23,9 @@ pub enum CorrectError {
         c: usize,
         value: f32,
     },
-    #[error("contrast threshold {name} = {value}: must be positive and finite (log-intensity units)")]
+    #[error(
+        "contrast threshold {name} = {value}: must be positive and finite (log-intensity units)"
+    )]
     BadContrast { name: &'static str, value: f32 },
     #[error("log_eps = {0}: must be finite and ≥ 0 (ε in log(I + ε) of linear intensity)")]
     BadLogEps(f32),
@@ -35,7 +37,9 @@ pub enum CorrectError {
         value: String,
         why: String,
     },
-    #[error("unknown correction method {0:?} (expected one of: none, integrate, edi, warp, linear)")]
+    #[error(
+        "unknown correction method {0:?} (expected one of: none, integrate, edi, warp, linear)"
+    )]
     UnknownMethod(String),
     #[error("option {name} = {value}: {why}")]
     BadOption {

@@ -196,6 +196,7 @@ impl<'a> CorrectionInput<'a> {
 /// No NaN or infinity, in a loop without early exit per sample so it vectorises; the position
 /// is searched only when there is one.
 fn all_finite(data: &[f32]) -> bool {
-    data.iter()
-        .fold(true, |ok, v| ok & (v.to_bits() & 0x7f80_0000 != 0x7f80_0000))
+    data.iter().fold(true, |ok, v| {
+        ok & (v.to_bits() & 0x7f80_0000 != 0x7f80_0000)
+    })
 }

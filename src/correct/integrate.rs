@@ -7,7 +7,7 @@
 //! threshold quantisation (each pixel's error is below one threshold). It cannot move
 //! structure that makes no events (textureless motion) and accumulates noise events.
 use super::accumulate::{PassReport, Workspace};
-use super::photometric::apply_gains;
+use super::photometric::{apply_all, apply_listed};
 use super::{Correction, CorrectionInput, CorrectionStats, DeblurStats, Method, Options};
 use crate::fnf::FnfFrame;
 use crate::image::FloatImage;
@@ -22,7 +22,15 @@ pub(crate) fn correct(
     let (w, h, _) = input.rs.dims();
     ws.prepare(w, h, options.tile, false);
     let report = ws.accumulate(frame, input.contrast, false);
-    render(ws, input, image, frame.t_ref_us(), options, &report, Method::Integrate)
+    render(
+        ws,
+        input,
+        image,
+        frame.t_ref_us(),
+        options,
+        &report,
+        Method::Integrate,
+    )
 }
 
 /// The corrected image from the workspace's sums (and, for `edi`, its exposure integrals);
@@ -41,26 +49,24 @@ pub(crate) fn render(
     let eps = input.log_eps;
     let exposure = input.timing.exposure_us;
     let deblur = method == Method::Edi && exposure > 0;
-    let (changed, skipped) = if deblur {
-        apply_gains(
-            &mut image,
-            &tiling,
-            |t| ws.fnf_tiles[t] > 0 || ws.edi_tiles[t] > 0,
-            |i| ws.sums[i] != [0; 2] || ws.edi[i].touched(),
-            options.skip,
-            eps,
-            |i| (-ws.delta(i, contrast)).exp() / ws.edi[i].blur_factor(exposure),
-        )
+    let changed = match (deblur, options.skip) {
+        (true, true) => apply_listed(&mut image, &ws.band_rows, &ws.touched, eps, |i| {
+            (-ws.delta(i, contrast)).exp() / ws.edi[i].blur_factor(exposure)
+        }),
+        (true, false) => apply_all(&mut image, eps, |i| {
+            (-ws.delta(i, contrast)).exp() / ws.edi[i].blur_factor(exposure)
+        }),
+        (false, true) => apply_listed(&mut image, &ws.band_rows, &ws.touched, eps, |i| {
+            (-ws.delta(i, contrast)).exp()
+        }),
+        (false, false) => apply_all(&mut image, eps, |i| (-ws.delta(i, contrast)).exp()),
+    };
+    let active_tile = |t: usize| ws.fnf_tiles[t] > 0 || (deblur && ws.edi_tiles[t] > 0);
+    let active = (0..tiling.count()).filter(|&t| active_tile(t)).count();
+    let skipped = if options.skip {
+        tiling.count() - active
     } else {
-        apply_gains(
-            &mut image,
-            &tiling,
-            |t| ws.fnf_tiles[t] > 0,
-            |i| ws.sums[i] != [0; 2],
-            options.skip,
-            eps,
-            |i| (-ws.delta(i, contrast)).exp(),
-        )
+        0
     };
     let deblur_stats = (method == Method::Edi).then(|| {
         let deblurred = ws.edi_tiles.iter().filter(|&&n| n > 0).count();
@@ -76,9 +82,6 @@ pub(crate) fn render(
             tiles_sharp: tiling.count() - if deblur { deblurred } else { 0 },
         }
     });
-    let active = (0..tiling.count())
-        .filter(|&t| ws.fnf_tiles[t] > 0 || (deblur && ws.edi_tiles[t] > 0))
-        .count();
     Correction {
         image,
         stats: CorrectionStats {

@@ -226,15 +226,7 @@ impl Corrector {
         if !matches!(method, Method::Integrate | Method::Edi) {
             return t_refs_us
                 .iter()
-                .map(|&t_ref_us| {
-                    self.correct(
-                        method,
-                        &CorrectionInput {
-                            t_ref_us,
-                            ..*input
-                        },
-                    )
-                })
+                .map(|&t_ref_us| self.correct(method, &CorrectionInput { t_ref_us, ..*input }))
                 .collect();
         }
         let image = input.checked_copy()?;

@@ -136,7 +136,9 @@ impl Estimator {
         // displacements that align some of its edges; tracking outward from t_ref avoids them).
         let mut stashed = None;
         if model == Model::Quadratic {
-            let near: Vec<usize> = (0..self.t.len()).filter(|&i| self.t[i].abs() <= 0.5).collect();
+            let near: Vec<usize> = (0..self.t.len())
+                .filter(|&i| self.t[i].abs() <= 0.5)
+                .collect();
             if near.len() >= 64 {
                 let pick = |v: &[f32]| near.iter().map(|&i| v[i]).collect::<Vec<f32>>();
                 let (x, y, t) = (pick(&self.x), pick(&self.y), pick(&self.t));
@@ -156,7 +158,8 @@ impl Estimator {
         self.stride = coarse_stride;
         let f = frame_at(scale);
         let m = (range / scale).ceil() as i32;
-        let mut grid: Vec<(f64, [f32; 2])> = Vec::with_capacity(((2 * m + 1) * (2 * m + 1)) as usize);
+        let mut grid: Vec<(f64, [f32; 2])> =
+            Vec::with_capacity(((2 * m + 1) * (2 * m + 1)) as usize);
         for j in -m..=m {
             for i in -m..=m {
                 let b = [i as f32 * scale, j as f32 * scale];
@@ -172,7 +175,11 @@ impl Estimator {
             levels.push((s, s, 2));
             s /= 2.0;
         }
-        levels.extend([(FINE_CELL, FINE_CELL, 2), (0.5, FINE_CELL, 1), (0.25, FINE_CELL, 1)]);
+        levels.extend([
+            (FINE_CELL, FINE_CELL, 2),
+            (0.5, FINE_CELL, 1),
+            (0.25, FINE_CELL, 1),
+        ]);
         let mut best = [0f32; 2];
         let mut best_score = f64::NEG_INFINITY;
         for &(_, start) in grid.iter().take(CANDIDATES) {
@@ -367,21 +374,35 @@ mod tests {
             c: [0.0, 0.0],
         };
         let (x, y, t) = edge_events(|tau| truth.at(tau));
-        let ev = TileEvents { x: &x, y: &y, tau_ms: &t };
+        let ev = TileEvents {
+            x: &x,
+            y: &y,
+            tau_ms: &t,
+        };
         let got = est.estimate(&ev, bounds, 12.0, Model::Constant, 10_000);
         let d = got.at(4.0);
-        assert!((d[0] - 6.0).abs() < 0.3 && (d[1] + 3.0).abs() < 0.3, "{got:?}");
+        assert!(
+            (d[0] - 6.0).abs() < 0.3 && (d[1] + 3.0).abs() < 0.3,
+            "{got:?}"
+        );
 
         let truth = Trajectory {
             b: [0.5, 0.25],
             c: [0.5, -0.2],
         };
         let (x, y, t) = edge_events(|tau| truth.at(tau));
-        let ev = TileEvents { x: &x, y: &y, tau_ms: &t };
+        let ev = TileEvents {
+            x: &x,
+            y: &y,
+            tau_ms: &t,
+        };
         let q = est.estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000);
         for tau in [1.0, 2.0, 4.0] {
             let (a, b) = (q.at(tau), truth.at(tau));
-            assert!((a[0] - b[0]).abs() < 0.35 && (a[1] - b[1]).abs() < 0.35, "τ {tau}: {q:?}");
+            assert!(
+                (a[0] - b[0]).abs() < 0.35 && (a[1] - b[1]).abs() < 0.35,
+                "τ {tau}: {q:?}"
+            );
         }
         // The constant model cannot follow the bend: it misses the midpoint.
         let c = est.estimate(&ev, bounds, 12.0, Model::Constant, 10_000);
@@ -389,4 +410,3 @@ mod tests {
         assert!((a[0] - b[0]).abs() > 0.5, "{c:?}");
     }
 }
-

@@ -10,7 +10,6 @@
 //! pixel and processing it give the same image.
 use rayon::prelude::*;
 
-use super::tiles::Tiling;
 use crate::image::FloatImage;
 
 /// The new value of one channel under gain `g`.
@@ -23,56 +22,68 @@ pub(crate) fn apply(c: f32, g: f32, eps: f32) -> f32 {
     }
 }
 
-/// Applies `gain(pixel index)` to `img` in place, band by band (tile rows) in parallel.
-///
-/// With `skip`, tiles with `active_tile(tile) == false` and pixels with
-/// `active_pixel(i) == false` are left as they are — the caller guarantees their gain is
-/// exactly 1, so the image is the same as without `skip`, which evaluates the gain everywhere.
-/// (`img` starts as a copy of the input: one `memcpy` is the cheapest way to produce the
-/// untouched majority of a frame.) Returns the pixels changed and the tiles skipped.
-pub(crate) fn apply_gains(
+/// Applies `gain(pixel index)` in place to the listed pixels only: `lists[b]` holds pixel
+/// indices of the rows `band_rows[b]`, each band in parallel. The caller guarantees every
+/// other pixel's gain is exactly 1 — so the result equals [`apply_all`]'s. Returns the pixels
+/// changed.
+pub(crate) fn apply_listed(
     img: &mut FloatImage,
-    tiling: &Tiling,
-    active_tile: impl Fn(usize) -> bool + Sync,
-    active_pixel: impl Fn(usize) -> bool + Sync,
-    skip: bool,
+    band_rows: &[(usize, usize)],
+    lists: &[Vec<u32>],
     eps: f32,
     gain: impl Fn(usize) -> f32 + Sync,
-) -> (usize, usize) {
+) -> usize {
     let (w, _, ch) = img.dims();
-    let band = tiling.size * w * ch;
-    img.data_mut()
-        .par_chunks_mut(band)
-        .enumerate()
-        .map(|(ty, rows)| {
-            let (mut changed, mut skipped) = (0, 0);
-            let n_rows = rows.len() / (w * ch);
-            for tx in 0..tiling.cols {
-                let tile = ty * tiling.cols + tx;
-                if skip && !active_tile(tile) {
-                    skipped += 1;
-                    continue;
-                }
-                let (xs, _) = tiling.bounds(tile);
-                for r in 0..n_rows {
-                    let y = ty * tiling.size + r;
-                    let row = &mut rows[r * w * ch..(r + 1) * w * ch];
-                    for x in xs.clone() {
-                        let i = y * w + x;
-                        if skip && !active_pixel(i) {
-                            continue;
-                        }
-                        let g = gain(i);
-                        changed += (g != 1.0) as usize;
-                        for c in &mut row[x * ch..(x + 1) * ch] {
-                            *c = apply(*c, g, eps);
-                        }
+    let mut chunks = Vec::with_capacity(band_rows.len());
+    let mut rest = img.data_mut();
+    for &(y0, y1) in band_rows {
+        let (band, tail) = std::mem::take(&mut rest).split_at_mut((y1 - y0) * w * ch);
+        chunks.push((y0, band));
+        rest = tail;
+    }
+    chunks
+        .into_par_iter()
+        .zip(lists)
+        .map(|((y0, band), list)| {
+            let mut changed = 0;
+            for &i in list {
+                let i = i as usize;
+                let g = gain(i);
+                if g != 1.0 {
+                    changed += 1;
+                    let at = (i - y0 * w) * ch;
+                    for c in &mut band[at..at + ch] {
+                        *c = apply(*c, g, eps);
                     }
                 }
             }
-            (changed, skipped)
+            changed
         })
-        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        .sum()
+}
+
+/// Applies `gain(pixel index)` to every pixel (what skipping avoids), rows in parallel.
+pub(crate) fn apply_all(
+    img: &mut FloatImage,
+    eps: f32,
+    gain: impl Fn(usize) -> f32 + Sync,
+) -> usize {
+    let (w, _, ch) = img.dims();
+    img.data_mut()
+        .par_chunks_mut(w * ch)
+        .enumerate()
+        .map(|(y, row)| {
+            let mut changed = 0;
+            for (x, px) in row.chunks_exact_mut(ch).enumerate() {
+                let g = gain(y * w + x);
+                changed += (g != 1.0) as usize;
+                for c in px {
+                    *c = apply(*c, g, eps);
+                }
+            }
+            changed
+        })
+        .sum()
 }
 
 #[cfg(test)]

@@ -54,7 +54,11 @@ impl Texture {
     pub fn new(seed: u64) -> Self {
         let mut rng = SplitMix64::new(seed);
         let mut unit = move || rng.next_u64() as f64 / u64::MAX as f64;
-        let base = [0.12 + 0.06 * unit(), 0.12 + 0.06 * unit(), 0.12 + 0.06 * unit()];
+        let base = [
+            0.12 + 0.06 * unit(),
+            0.12 + 0.06 * unit(),
+            0.12 + 0.06 * unit(),
+        ];
         let log_contrast = [1.0 + 0.4 * unit(), 1.0 + 0.4 * unit(), 1.0 + 0.4 * unit()];
         let gratings = (0..4)
             .map(|_| {
@@ -145,11 +149,7 @@ impl Scene {
 
     fn luminance(&self, x: f64, y: f64, t_us: f64) -> f64 {
         let c = self.rgb(x, y, t_us);
-        LUMA_WEIGHTS
-            .iter()
-            .zip(c)
-            .map(|(&w, v)| w as f64 * v)
-            .sum()
+        LUMA_WEIGHTS.iter().zip(c).map(|(&w, v)| w as f64 * v).sum()
     }
 
     /// The global-shutter image at `t_us`.
@@ -166,7 +166,9 @@ impl Scene {
                 return vec![timing.row_mid_us(y as u32) as f64];
             }
             let dt = (e - s) as f64 / samples as f64;
-            (0..samples).map(|i| s as f64 + (i as f64 + 0.5) * dt).collect()
+            (0..samples)
+                .map(|i| s as f64 + (i as f64 + 0.5) * dt)
+                .collect()
         })
     }
 
@@ -223,9 +225,8 @@ impl Scene {
                         let l1 = (self.luminance(x as f64, y as f64, t1) + eps).ln();
                         let l0 = prev[x];
                         let r = &mut reference[x];
-                        let at = |level: f64| {
-                            (t0 + (level - l0) / (l1 - l0) * (t1 - t0)).floor() as i64
-                        };
+                        let at =
+                            |level: f64| (t0 + (level - l0) / (l1 - l0) * (t1 - t0)).floor() as i64;
                         while l1 >= *r + cp {
                             *r += cp;
                             out.push(x as u16, y as u16, at(*r).min(win[1] - 1), true);

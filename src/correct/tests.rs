@@ -52,7 +52,10 @@ fn methods_parse_by_name() {
     }
     assert_eq!("EDI".parse::<Method>().unwrap(), Method::Edi);
     let e = "flow".parse::<Method>().unwrap_err();
-    assert!(e.to_string().contains("\"flow\"") && e.to_string().contains("integrate"), "{e}");
+    assert!(
+        e.to_string().contains("\"flow\"") && e.to_string().contains("integrate"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -60,28 +63,64 @@ fn integrate_applies_the_fnf_log_change_per_pixel() {
     let rs = FloatImage::filled(2, 3, 1, 0.5).unwrap();
     let ev = hand_events();
     let align = EventToFrame::identity(Geometry::new(2, 3), 2, 3).unwrap();
-    let c = correct(Method::Integrate, &hand_input(&rs, &ev, &align, 110), &Options::default()).unwrap();
+    let c = correct(
+        Method::Integrate,
+        &hand_input(&rs, &ev, &align, 110),
+        &Options::default(),
+    )
+    .unwrap();
     // t_ref = 110: row 0 keeps e0 (ON, flipped) and e3 (OFF, flipped); row 2 keeps e4, e7 (ON).
     // Δ = L(t_y) − L(t_ref): (0,0) −C+ = −0.2, (1,0) +C− = +0.3, (0,2) and (1,2) +0.2.
     let v = |g: f32| (0.5 + 0.01) * g - 0.01;
-    let expect = [v(0.2f32.exp()), v((-0.3f32).exp()), 0.5, 0.5, v((-0.2f32).exp()), v((-0.2f32).exp())];
+    let expect = [
+        v(0.2f32.exp()),
+        v((-0.3f32).exp()),
+        0.5,
+        0.5,
+        v((-0.2f32).exp()),
+        v((-0.2f32).exp()),
+    ];
     for (got, want) in c.image.data().iter().zip(expect) {
-        assert!((got - want).abs() < 1e-6, "{:?} vs {expect:?}", c.image.data());
+        assert!(
+            (got - want).abs() < 1e-6,
+            "{:?} vs {expect:?}",
+            c.image.data()
+        );
     }
     assert_eq!(c.stats.events_fnf, 4);
     assert_eq!(c.stats.events_flipped, 2);
     assert_eq!(c.stats.pixels_changed, 4);
     // t_ref at the first row: row 1 keeps e2 (ON), row 2 keeps e1 (OFF), e4, e7 (ON):
     // (0,1) +0.2; (1,2) −0.3 + 0.2; (0,2) +0.2.
-    let c = correct(Method::Integrate, &hand_input(&rs, &ev, &align, 100), &Options::default()).unwrap();
-    let expect = [0.5, 0.5, v((-0.2f32).exp()), 0.5, v((-0.2f32).exp()), v(0.1f32.exp())];
+    let c = correct(
+        Method::Integrate,
+        &hand_input(&rs, &ev, &align, 100),
+        &Options::default(),
+    )
+    .unwrap();
+    let expect = [
+        0.5,
+        0.5,
+        v((-0.2f32).exp()),
+        0.5,
+        v((-0.2f32).exp()),
+        v(0.1f32.exp()),
+    ];
     for (got, want) in c.image.data().iter().zip(expect) {
         assert!((got - want).abs() < 1e-6, "{:?}", c.image.data());
     }
     // With no exposure, edi is integrate.
-    let e = correct(Method::Edi, &hand_input(&rs, &ev, &align, 100), &Options::default()).unwrap();
+    let e = correct(
+        Method::Edi,
+        &hand_input(&rs, &ev, &align, 100),
+        &Options::default(),
+    )
+    .unwrap();
     assert_eq!(e.image, c.image);
-    assert_eq!(e.stats.deblur.unwrap().decision, "sharp input (zero exposure)");
+    assert_eq!(
+        e.stats.deblur.unwrap().decision,
+        "sharp input (zero exposure)"
+    );
 }
 
 #[test]
@@ -107,7 +146,10 @@ fn bad_input_gives_clear_errors() {
         assert!(e.contains("inf") && e.contains("(1, 2)"), "{m}: {e}");
         // t_ref outside the frame's window.
         let e = msg(m, &hand_input(&rs, &ev, &align, 130));
-        assert!(e.contains("t_ref 130") && e.contains("[100, 120]"), "{m}: {e}");
+        assert!(
+            e.contains("t_ref 130") && e.contains("[100, 120]"),
+            "{m}: {e}"
+        );
         // Bad thresholds and ε.
         let mut i = hand_input(&rs, &ev, &align, 110);
         i.contrast.neg = 0.0;
@@ -118,11 +160,17 @@ fn bad_input_gives_clear_errors() {
     }
     for m in [Method::Integrate, Method::Edi, Method::Warp, Method::Linear] {
         let empty = EventBuffer::new();
-        assert!(msg(m, &hand_input(&rs, &empty, &align, 110)).contains("empty"), "{m}");
+        assert!(
+            msg(m, &hand_input(&rs, &empty, &align, 110)).contains("empty"),
+            "{m}"
+        );
         let mut outside = hand_events();
         outside.x[2] = 2;
         let e = msg(m, &hand_input(&rs, &outside, &align, 110));
-        assert!(e.contains("event 2 at (2, 1)") && e.contains("2x3"), "{m}: {e}");
+        assert!(
+            e.contains("event 2 at (2, 1)") && e.contains("2x3"),
+            "{m}: {e}"
+        );
         let mut unsorted = hand_events();
         unsorted.t.swap(0, 1);
         assert!(msg(m, &hand_input(&rs, &unsorted, &align, 110)).contains("not sorted"));
@@ -132,21 +180,37 @@ fn bad_input_gives_clear_errors() {
     let c = correct(Method::None, &hand_input(&rs, &empty, &align, 110), &opts).unwrap();
     assert_eq!(c.image, rs);
     // Options.
-    assert!(Corrector::new(Options { tile: 0, ..Options::default() }).is_err());
+    assert!(Corrector::new(Options {
+        tile: 0,
+        ..Options::default()
+    })
+    .is_err());
 }
 
 #[test]
 fn missing_metadata_is_named() {
-    let t: toml::Table = toml::from_str("contrast_pos = 0.2\ncontrast_neg = 0.25\nlog_eps = 0.001").unwrap();
+    let t: toml::Table =
+        toml::from_str("contrast_pos = 0.2\ncontrast_neg = 0.25\nlog_eps = 0.001").unwrap();
     let m = EventModel::from_simulation(&t).unwrap();
-    assert_eq!(m.contrast, Contrast { pos: 0.2, neg: 0.25 });
+    assert_eq!(
+        m.contrast,
+        Contrast {
+            pos: 0.2,
+            neg: 0.25
+        }
+    );
     assert_eq!(m.log_eps, 0.001);
     let t: toml::Table = toml::from_str("contrast_pos = 0.2\nlog_eps = 0.001").unwrap();
     let e = EventModel::from_simulation(&t).unwrap_err().to_string();
     assert!(e.contains("simulation.contrast_neg"), "{e}");
-    let t: toml::Table = toml::from_str("contrast_pos = 0.2\ncontrast_neg = \"x\"\nlog_eps = 0").unwrap();
-    assert!(EventModel::from_simulation(&t).unwrap_err().to_string().contains("not a number"));
-    let t: toml::Table = toml::from_str("contrast_pos = -0.2\ncontrast_neg = 0.2\nlog_eps = 0").unwrap();
+    let t: toml::Table =
+        toml::from_str("contrast_pos = 0.2\ncontrast_neg = \"x\"\nlog_eps = 0").unwrap();
+    assert!(EventModel::from_simulation(&t)
+        .unwrap_err()
+        .to_string()
+        .contains("not a number"));
+    let t: toml::Table =
+        toml::from_str("contrast_pos = -0.2\ncontrast_neg = 0.2\nlog_eps = 0").unwrap();
     assert!(EventModel::from_simulation(&t).is_err());
 
     use evshutter_rig::sequence::{FrameSensor, Manifest};
@@ -155,11 +219,17 @@ fn missing_metadata_is_named() {
     )
     .unwrap_or_else(|e| panic!("manifest: {e}"));
     let e = frame_transfer(&manifest).unwrap_err().to_string();
-    assert!(e.contains("frame_sensor.transfer") && e.contains("unknown transfer"), "{e}");
+    assert!(
+        e.contains("frame_sensor.transfer") && e.contains("unknown transfer"),
+        "{e}"
+    );
     let mut fs = FrameSensor::new(2, 3, evshutter_rig::device::PixelFormat::Rgb8);
     fs.transfer = Some("gamma".into());
     manifest.frame_sensor = Some(fs.clone());
-    assert!(frame_transfer(&manifest).unwrap_err().to_string().contains("gamma"));
+    assert!(frame_transfer(&manifest)
+        .unwrap_err()
+        .to_string()
+        .contains("gamma"));
     fs.transfer = Some("srgb".into());
     manifest.frame_sensor = Some(fs);
     assert_eq!(frame_transfer(&manifest).unwrap(), Transfer::Srgb);
@@ -212,7 +282,10 @@ impl Case {
     fn score(&self, method: Method, t_ref: i64, opts: &Options) -> (f64, Correction) {
         let c = correct(method, &self.input(t_ref), opts).unwrap();
         let truth = for_metrics(&self.scene.render_gs(t_ref), Transfer::Srgb);
-        (psnr(&for_metrics(&c.image, Transfer::Srgb), &truth, 1.0).unwrap(), c)
+        (
+            psnr(&for_metrics(&c.image, Transfer::Srgb), &truth, 1.0).unwrap(),
+            c,
+        )
     }
 }
 
@@ -230,7 +303,11 @@ fn integrate_and_warp_correct_a_translating_texture() {
     let scene = Scene::translating(96, 64, 7, moving([1500.0, 500.0], [0.0; 2], 12_000));
     let case = Case::new(scene, timing, Contrast::symmetric(0.15));
     let opts = Options::default();
-    for t_ref in [timing.row_mid_us(0), timing.middle_mid_us(), timing.last_row_mid_us()] {
+    for t_ref in [
+        timing.row_mid_us(0),
+        timing.middle_mid_us(),
+        timing.last_row_mid_us(),
+    ] {
         let (none, _) = case.score(Method::None, t_ref, &opts);
         let (integ, c) = case.score(Method::Integrate, t_ref, &opts);
         let (warp, w) = case.score(Method::Warp, t_ref, &opts);
@@ -255,7 +332,10 @@ fn warp_follows_acceleration_that_linear_cannot() {
     let (none, _) = case.score(Method::None, t_ref, &opts);
     let (warp, w) = case.score(Method::Warp, t_ref, &opts);
     let (lin, l) = case.score(Method::Linear, t_ref, &opts);
-    eprintln!("none {none:.2} warp {warp:.2} linear {lin:.2}\n{}\n{}", w.stats, l.stats);
+    eprintln!(
+        "none {none:.2} warp {warp:.2} linear {lin:.2}\n{}\n{}",
+        w.stats, l.stats
+    );
     assert!(warp > lin + 3.0, "warp {warp} vs linear {lin}");
     assert!(warp > none + 6.0);
 }
@@ -271,7 +351,10 @@ fn edi_deblurs_a_blurry_rs_image() {
     let (none, _) = case.score(Method::None, t_ref, &opts);
     let (integ, _) = case.score(Method::Integrate, t_ref, &opts);
     let (edi, e) = case.score(Method::Edi, t_ref, &opts);
-    eprintln!("blurry: none {none:.2} integrate {integ:.2} edi {edi:.2}; {}", e.stats);
+    eprintln!(
+        "blurry: none {none:.2} integrate {integ:.2} edi {edi:.2}; {}",
+        e.stats
+    );
     assert!(edi > integ + 4.0, "edi {edi} vs integrate {integ}");
     assert!(edi > none + 6.0);
     let d = e.stats.deblur.unwrap();
@@ -318,23 +401,40 @@ fn skipping_changes_nothing_but_the_work() {
         assert!(a.image == b.image, "{m}: skipping changed the output");
         if m != Method::None {
             eprintln!("{}", a.stats);
-            assert!(a.stats.tiles_skipped > a.stats.tiles / 2, "{m}: {}", a.stats);
+            assert!(
+                a.stats.tiles_skipped > a.stats.tiles / 2,
+                "{m}: {}",
+                a.stats
+            );
             assert_eq!(b.stats.tiles_skipped, 0, "{m}");
-            assert!(a.stats.pixels_changed > 0 && a.stats.pixels_changed == b.stats.pixels_changed, "{m}");
+            assert!(
+                a.stats.pixels_changed > 0 && a.stats.pixels_changed == b.stats.pixels_changed,
+                "{m}"
+            );
         }
     }
     // Static pixels far from the disc are untouched.
     let c = correct(Method::Edi, &case.input(t_ref), &skip).unwrap();
     assert_eq!(c.image.pixel(120, 5), case.rs.pixel(120, 5));
     let d = c.stats.deblur.unwrap();
-    assert!(d.tiles_deblurred > 0 && d.tiles_sharp > d.tiles_deblurred, "{d:?}");
+    assert!(
+        d.tiles_deblurred > 0 && d.tiles_sharp > d.tiles_deblurred,
+        "{d:?}"
+    );
 }
 
 #[test]
 fn a_sweep_equals_separate_corrections() {
     let timing = RowTiming::new(48, 10_000, 3_000, 1_500).unwrap();
     let scene = Scene::translating(64, 48, 9, moving([1200.0, -400.0], [0.0; 2], 11_000));
-    let case = Case::new(scene, timing, Contrast { pos: 0.15, neg: 0.2 });
+    let case = Case::new(
+        scene,
+        timing,
+        Contrast {
+            pos: 0.15,
+            neg: 0.2,
+        },
+    );
     let t_refs = [12_500, 10_000, 11_000, 13_000, 11_000, 9_400];
     for m in [Method::Integrate, Method::Edi, Method::Linear] {
         let mut corrector = Corrector::new(Options::default()).unwrap();
@@ -347,7 +447,9 @@ fn a_sweep_equals_separate_corrections() {
         }
     }
     let mut corrector = Corrector::default();
-    let e = corrector.sweep(Method::Integrate, &case.input(0), &[11_000, 20_000]).unwrap_err();
+    let e = corrector
+        .sweep(Method::Integrate, &case.input(0), &[11_000, 20_000])
+        .unwrap_err();
     assert!(e.to_string().contains("t_ref 20000"), "{e}");
 }
 
@@ -385,7 +487,10 @@ fn homography_alignment_splats_sub_pixel() {
 fn contrast_is_estimated_from_the_data() {
     let timing = RowTiming::new(64, 10_000, 6_000, 0).unwrap();
     let scene = Scene::translating(96, 64, 13, moving([1500.0, 600.0], [0.0; 2], 13_000));
-    let truth = Contrast { pos: 0.15, neg: 0.15 };
+    let truth = Contrast {
+        pos: 0.15,
+        neg: 0.15,
+    };
     let case = Case::new(scene, timing, truth);
     let mut input = case.input(timing.middle_mid_us());
     input.contrast = Contrast::symmetric(1.0); // not used
@@ -397,14 +502,20 @@ fn contrast_is_estimated_from_the_data() {
     assert!((est.contrast.neg - 0.15).abs() < 0.03, "{est:?}");
 }
 
-
 #[test]
 fn row_bands_do_not_change_the_result() {
     // Sub-pixel events (half a pixel down and right) on a frame of 8 tile rows: any split into
     // row bands must give the same image as one band.
     let timing = RowTiming::new(64, 10_000, 3_000, 1_000).unwrap();
     let scene = Scene::translating(48, 64, 17, moving([900.0, 700.0], [0.0; 2], 11_500));
-    let mut case = Case::new(scene, timing, Contrast { pos: 0.15, neg: 0.2 });
+    let mut case = Case::new(
+        scene,
+        timing,
+        Contrast {
+            pos: 0.15,
+            neg: 0.2,
+        },
+    );
     case.align = EventToFrame::homography(
         Geometry::new(48, 64),
         48,

@@ -9,6 +9,9 @@ pub struct Tiling {
     pub size: usize,
     pub cols: usize,
     pub rows: usize,
+    /// log2 of `size` when it is a power of two: tile lookups in per-event loops then shift
+    /// instead of dividing.
+    shift: Option<u32>,
 }
 
 impl Tiling {
@@ -20,6 +23,7 @@ impl Tiling {
             size,
             cols: width.div_ceil(size),
             rows: height.div_ceil(size),
+            shift: size.is_power_of_two().then(|| size.trailing_zeros()),
         }
     }
 
@@ -30,7 +34,10 @@ impl Tiling {
     /// Tile of integer pixel (x, y).
     #[inline(always)]
     pub fn of(&self, x: usize, y: usize) -> usize {
-        (y / self.size) * self.cols + x / self.size
+        match self.shift {
+            Some(s) => (y >> s) * self.cols + (x >> s),
+            None => (y / self.size) * self.cols + x / self.size,
+        }
     }
 
     /// Pixel ranges `(x0..x1, y0..y1)` of tile `i`.

@@ -171,7 +171,10 @@ pub(crate) fn correct(
                 model,
                 mo.max_events,
             );
-            ((n >= mo.min_events).then_some(traj), est.evaluations - before)
+            (
+                (n >= mo.min_events).then_some(traj),
+                est.evaluations - before,
+            )
         })
         .collect();
     let tiles: Vec<Option<Trajectory>> = estimates.iter().map(|e| e.0).collect();
@@ -181,7 +184,10 @@ pub(crate) fn correct(
             if let Some(t) = t {
                 let a = t.at((clock.mid(ys.start) - t_ref) as f32 / 1000.0);
                 let b = t.at((clock.mid(ys.end - 1) - t_ref) as f32 / 1000.0);
-                eprintln!("tile {k} n {} {t:?} d(top) {a:?} d(bottom) {b:?}", buckets.count(k));
+                eprintln!(
+                    "tile {k} n {} {t:?} d(top) {a:?} d(bottom) {b:?}",
+                    buckets.count(k)
+                );
             }
         }
     }
@@ -246,10 +252,7 @@ pub(crate) fn correct(
         })
         .sum();
     stats.pixels_changed = changed;
-    Correction {
-        image,
-        stats,
-    }
+    Correction { image, stats }
 }
 
 /// Tile trajectories interpolated between tile centres.

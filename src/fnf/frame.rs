@@ -204,7 +204,11 @@ fn check_events(events: EventSlice<'_>, alignment: &EventToFrame) -> Result<(), 
     }
     let sorted = events.t.chunks(4096).enumerate().all(|(k, chunk)| {
         // Compare across the chunk boundary too; no early exit inside a chunk, so it vectorises.
-        let prev = if k == 0 { chunk[0] } else { events.t[k * 4096 - 1] };
+        let prev = if k == 0 {
+            chunk[0]
+        } else {
+            events.t[k * 4096 - 1]
+        };
         prev <= chunk[0] && chunk.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
     });
     if !sorted {
