@@ -160,7 +160,7 @@ impl Band<'_> {
             return;
         }
         for (x, y, wt) in corners(&self.tiling, e.x, e.y) {
-            let q = (wt * SCALE as f32).round() as i32;
+            let q = (wt * SCALE as f32 + 0.5) as i32; // wt ≥ 0: rounds without libm
             if q != 0 && self.owns(y) {
                 let i = self.index(x, y);
                 self.sums[i][p] += sign * q;

@@ -34,9 +34,10 @@ pub fn estimate_contrast(
     options.check()?;
     let copy = input.checked_copy()?;
     let frame = input.frame()?;
-    let warped = warp::correct(input, &frame, options, Method::Warp, copy).image;
-    let (w, h, ch) = input.rs.dims();
     let mut ws = Workspace::default();
+    // No integrate fallback: it would use the contrast being estimated.
+    let warped = warp::correct(&mut ws, input, &frame, options, Method::Warp, copy, false).image;
+    let (w, h, ch) = input.rs.dims();
     ws.prepare(w, h, options.tile, false);
     ws.accumulate(&frame, input.contrast, false);
     let eps = input.log_eps.max(1e-6);

@@ -206,7 +206,9 @@ impl Corrector {
             Method::None => unreachable!("handled above"),
             Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
             Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
-            Method::Warp | Method::Linear => warp::correct(input, &frame, o, method, image),
+            Method::Warp | Method::Linear => {
+                warp::correct(&mut self.workspace, input, &frame, o, method, image, true)
+            }
         })
     }
 

@@ -250,7 +250,7 @@ impl Estimator {
         while step >= 0.125 {
             let f = frame_at(step.max(FINE_CELL));
             let mut score = eval(self, f, &p);
-            for _ in 0..8 {
+            for _ in 0..4 {
                 let mut improved = false;
                 for k in 0..4 {
                     for dir in [-1.0f32, 1.0] {
@@ -290,8 +290,13 @@ impl Estimator {
             let dd = d(self.t[i]);
             let gx = (self.x[i] - dd[0] - f.ox) * f.inv;
             let gy = (self.y[i] - dd[1] - f.oy) * f.inv;
-            let (cx, cy) = (gx.round(), gy.round());
-            if !(cx >= 1.0 && cy >= 1.0 && (cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
+            // Nearest cell by truncation (no libm call on baseline x86-64; `round` is one):
+            // exact for the cells that matter, which are ≥ 1.
+            if !(gx >= 0.5 && gy >= 0.5) {
+                continue;
+            }
+            let (cx, cy) = ((gx + 0.5) as usize as f32, (gy + 0.5) as usize as f32);
+            if !((cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
                 continue;
             }
             let (u, v) = (gx - cx, gy - cy);

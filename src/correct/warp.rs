@@ -18,10 +18,12 @@
 //! changes — `integrate` can.
 use rayon::prelude::*;
 
+use super::accumulate::Workspace;
 use super::motion::{Estimator, Model, TileEvents, Trajectory};
+use super::photometric::apply;
 use super::tiles::Tiling;
-use super::{Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
-use crate::fnf::{FnfFrame, Side};
+use super::{Contrast, Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
+use crate::fnf::{FnfFrame, RowClock, Side};
 use crate::image::FloatImage;
 
 /// Events grouped by tile.
@@ -35,8 +37,8 @@ struct Buckets {
 impl Buckets {
     fn of(tiling: &Tiling, x: Vec<f32>, y: Vec<f32>, tau: Vec<f32>) -> Self {
         let tile_of = |i: usize| {
-            let xi = (x[i].round().max(0.0) as usize).min(tiling.width - 1);
-            let yi = (y[i].round().max(0.0) as usize).min(tiling.height - 1);
+            let xi = ((x[i] + 0.5).max(0.0) as usize).min(tiling.width - 1);
+            let yi = ((y[i] + 0.5).max(0.0) as usize).min(tiling.height - 1);
             tiling.of(xi, yi)
         };
         let mut start = vec![0usize; tiling.count() + 1];
@@ -79,14 +81,18 @@ impl Buckets {
     }
 }
 
+/// `fill`: pixels whose RS sample lies outside the image (content that entered the view
+/// during the readout) take `integrate`'s value instead of a replicated border.
 pub(crate) fn correct(
+    ws: &mut Workspace,
     input: &CorrectionInput<'_>,
     frame: &FnfFrame<'_>,
     options: &Options,
     method: Method,
     mut image: FloatImage,
+    fill: bool,
 ) -> Correction {
-    let (w, h, ch) = input.rs.dims();
+    let (w, h, _) = input.rs.dims();
     let tiling = Tiling::new(w, h, options.tile);
     let t_ref = frame.t_ref_us();
     let clock = frame.clock();
@@ -125,7 +131,7 @@ pub(crate) fn correct(
                 }
                 None => {}
             }
-            let yi = (e.y.round().max(0.0) as usize).min(h - 1);
+            let yi = ((e.y + 0.5).max(0.0) as usize).min(h - 1);
             let (a, b) = windows[yi / tiling.size];
             if e.t >= a && e.t < b {
                 x.push(e.x);
@@ -218,41 +224,97 @@ pub(crate) fn correct(
     };
     stats.motion = Some(motion);
 
-    let field = Field::new(&tiling, &tiles);
-    let rs = input.rs;
-    let changed: usize = image
+    let fallback = fill.then(|| {
+        ws.prepare(w, h, options.tile, false);
+        ws.accumulate(frame, input.contrast, false);
+        Fallback {
+            ws,
+            contrast: input.contrast,
+            eps: input.log_eps,
+        }
+    });
+    stats.pixels_changed = backward_warp(
+        &mut image,
+        input.rs,
+        &tiling,
+        &tiles,
+        clock,
+        t_ref,
+        options.skip,
+        fallback.as_ref(),
+    );
+    Correction { image, stats }
+}
+
+/// `integrate` for the pixels warping cannot fill.
+struct Fallback<'a> {
+    ws: &'a Workspace,
+    contrast: Contrast,
+    eps: f32,
+}
+
+/// Writes into `image` (a copy of `rs`) the RS image sampled at `q = p + d(t(q_y) − t_ref)`
+/// for every pixel p whose tile has a trajectory (every pixel when not skipping: the others
+/// then sample at q = p, which is the same value). Returns the pixels changed.
+#[allow(clippy::too_many_arguments)]
+fn backward_warp(
+    image: &mut FloatImage,
+    rs: &FloatImage,
+    tiling: &Tiling,
+    tiles: &[Option<Trajectory>],
+    clock: &RowClock,
+    t_ref: i64,
+    skip: bool,
+    fallback: Option<&Fallback<'_>>,
+) -> usize {
+    let (w, h, ch) = rs.dims();
+    let (xmax, ymax) = ((w - 1) as f32, (h - 1) as f32);
+    let field = Field::new(tiling, tiles);
+    image
         .data_mut()
         .par_chunks_mut(w * ch)
         .enumerate()
         .map(|(py, row)| {
             let mut changed = 0;
             for px in 0..w {
-                let own = tiles[tiling.of(px, py)];
-                if own.is_none() && options.skip {
+                if skip && tiles[tiling.of(px, py)].is_none() {
                     continue;
                 }
                 let traj = field.at(px, py).unwrap_or_default();
                 let (fx, fy) = (px as f32, py as f32);
+                // The RS row q lies in sets the time, and the time sets q: three fixed-point
+                // steps converge for any vertical speed below one row per row time.
                 let mut q = (fx, fy);
                 for _ in 0..3 {
                     let tau = (clock.mid_at(q.1) - t_ref) as f32 / 1000.0;
                     let d = traj.at(tau);
                     q = (fx + d[0], fy + d[1]);
                 }
-                for c in 0..ch {
-                    let v = rs.sample_bilinear(q.0, q.1, c);
-                    let slot = &mut row[px * ch + c];
-                    if v != *slot {
-                        changed += (c == 0) as usize;
-                        *slot = v;
+                let outside = !(q.0 >= 0.0 && q.0 <= xmax && q.1 >= 0.0 && q.1 <= ymax);
+                let pixel = &mut row[px * ch..(px + 1) * ch];
+                let mut differs = false;
+                match fallback {
+                    Some(f) if outside => {
+                        let g = (-f.ws.delta(py * w + px, f.contrast)).exp();
+                        for slot in pixel {
+                            let v = apply(*slot, g, f.eps);
+                            differs |= v != *slot;
+                            *slot = v;
+                        }
+                    }
+                    _ => {
+                        for (c, slot) in pixel.iter_mut().enumerate() {
+                            let v = rs.sample_bilinear(q.0, q.1, c);
+                            differs |= v != *slot;
+                            *slot = v;
+                        }
                     }
                 }
+                changed += differs as usize;
             }
             changed
         })
-        .sum();
-    stats.pixels_changed = changed;
-    Correction { image, stats }
+        .sum()
 }
 
 /// Tile trajectories interpolated between tile centres.
@@ -316,5 +378,57 @@ impl<'a> Field<'a> {
             return Some(own);
         }
         Some(Trajectory::default().scaled_add(&acc, 1.0 / total))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::correct::scene::{Motion, Scene};
+    use crate::image::Transfer;
+    use crate::metrics::{for_metrics, psnr};
+    use crate::timing::RowTiming;
+
+    /// With the true trajectory the warp is limited only by bilinear resampling: this is the
+    /// ceiling the estimated trajectories are compared with.
+    #[test]
+    fn the_true_trajectory_reconstructs_the_gs_image() {
+        let timing = RowTiming::new(64, 10_000, 4_000, 0).unwrap();
+        let t_ref = timing.row_mid_us(0);
+        let motion = Motion {
+            velocity: [1500.0, 500.0],
+            acceleration: [4e5, 0.0],
+            t0_us: t_ref,
+        };
+        let scene = Scene::translating(96, 64, 7, motion);
+        let rs = scene.render_rs(&timing, 1);
+        let truth = for_metrics(&scene.render_gs(t_ref), Transfer::Srgb);
+        let tiling = Tiling::new(96, 64, 32);
+        // d(τ) = v·τ + a·τ²/2 in px/ms and px/ms².
+        let traj = Trajectory {
+            b: [1.5, 0.5],
+            c: [0.2, 0.0],
+        };
+        let tiles = vec![Some(traj); tiling.count()];
+        let mut image = rs.clone();
+        let clock = RowClock::new(&timing);
+        let changed = backward_warp(&mut image, &rs, &tiling, &tiles, &clock, t_ref, true, None);
+        let before = psnr(&for_metrics(&rs, Transfer::Srgb), &truth, 1.0).unwrap();
+        let after = psnr(&for_metrics(&image, Transfer::Srgb), &truth, 1.0).unwrap();
+        let crop = |img: &FloatImage| {
+            FloatImage::from_fn(80, 48, 3, |x, y, p| {
+                p.copy_from_slice(img.pixel(x + 8, y + 8))
+            })
+            .unwrap()
+        };
+        let inner = psnr(
+            &crop(&for_metrics(&image, Transfer::Srgb)),
+            &crop(&truth),
+            1.0,
+        )
+        .unwrap();
+        eprintln!("true-trajectory warp: {before:.2} → {after:.2} dB (interior {inner:.2})");
+        assert!(after > before + 10.0, "{before} → {after}");
+        assert!(changed > 96 * 60);
     }
 }

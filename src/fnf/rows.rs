@@ -48,7 +48,8 @@ impl RowClock {
             return self.mids[y0];
         }
         let (a, b) = (self.mids[y0], self.mids[y0 + 1]);
-        a + ((b - a) as f32 * f).round() as i64
+        // b ≥ a (rows are time-ordered): +0.5 and truncation round without a libm call.
+        a + ((b - a) as f32 * f + 0.5) as i64
     }
 
     pub fn exposure_us(&self) -> i64 {
