@@ -206,7 +206,9 @@ impl Corrector {
             Method::None => unreachable!("handled above"),
             Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
             Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
-            Method::Warp | Method::Linear => warp::correct(input, &frame, o, method, image),
+            Method::Warp | Method::Linear => {
+                warp::correct(&mut self.workspace, input, &frame, o, method, image, true)
+            }
         })
     }
 
@@ -226,15 +228,7 @@ impl Corrector {
         if !matches!(method, Method::Integrate | Method::Edi) {
             return t_refs_us
                 .iter()
-                .map(|&t_ref_us| {
-                    self.correct(
-                        method,
-                        &CorrectionInput {
-                            t_ref_us,
-                            ..*input
-                        },
-                    )
-                })
+                .map(|&t_ref_us| self.correct(method, &CorrectionInput { t_ref_us, ..*input }))
                 .collect();
         }
         let image = input.checked_copy()?;
