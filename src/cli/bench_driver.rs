@@ -67,6 +67,28 @@ struct Run {
     packets: u64,
     overflows: u64,
     lost_bytes: u64,
+    /// CPU time of the consuming thread (packet hand-over + decoder), s.
+    consumer_cpu_s: Option<f64>,
+    /// CPU time of the rest of the process (ring thread, emulated camera's copies), s.
+    other_cpu_s: Option<f64>,
+    /// Delivered bytes per CPU-second of the consumer: the rate one free core sustains.
+    consumer_mb_per_cpu_s: Option<f64>,
+}
+
+/// CPU time of the calling thread, ns (Linux `schedstat`; `None` elsewhere).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// CPU time of the whole process (all threads, also finished ones), s, at clock-tick resolution.
+fn process_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which is in parentheses): utime and stime are 14 and 15.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 fn stream(args: &BenchDriverArgs) -> Result<(String, Vec<u8>)> {
@@ -124,6 +146,7 @@ fn run_once(
     let (mut events, mut triggers) = (EventBuffer::new(), Vec::new());
     cam.start()?;
     let started = Instant::now();
+    let (cpu0, proc0) = (thread_cpu_ns(), process_cpu_s());
     let mut n_events = 0u64;
     let stats = if args.no_decode {
         loop {
@@ -150,6 +173,13 @@ fn run_once(
         stream.camera().stats()
     };
     let seconds = started.elapsed().as_secs_f64();
+    let consumer_cpu_s = cpu0
+        .zip(thread_cpu_ns())
+        .map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9);
+    let other_cpu_s = proc0
+        .zip(process_cpu_s())
+        .zip(consumer_cpu_s)
+        .map(|((a, b), c)| (b - a - c).max(0.0));
     Ok(Run {
         name: match pacing {
             EmulatedPacing::Unlimited => "unlimited camera (delivered = sustained)".into(),
@@ -167,6 +197,11 @@ fn run_once(
         packets: stats.packets,
         overflows: stats.overflows,
         lost_bytes: stats.bytes_lost,
+        consumer_cpu_s,
+        other_cpu_s,
+        consumer_mb_per_cpu_s: consumer_cpu_s
+            .filter(|&c| c > 0.0)
+            .map(|c| stats.bytes as f64 / c / 1e6),
     })
 }
 
@@ -215,6 +250,17 @@ pub fn run(args: BenchDriverArgs) -> Result<()> {
                 r.overflows,
                 r.lost_bytes
             );
+            if let (Some(c), Some(o), Some(rate)) =
+                (r.consumer_cpu_s, r.other_cpu_s, r.consumer_mb_per_cpu_s)
+            {
+                outln!(
+                    "  {:<42} consumer {:.2} CPU-s = {:.0} MB per CPU-second; ring + emulated camera {:.2} CPU-s",
+                    "",
+                    c,
+                    rate,
+                    o
+                );
+            }
         }
     }
     if let Some(r) = runs.get(1).filter(|r| r.lost_bytes > 0) {
