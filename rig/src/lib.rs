@@ -4,12 +4,14 @@
 //!   per-field digests used to prove that two files hold the same events.
 //! - [`formats`]: streaming Prophesee codecs (EVT 2.0, EVT 2.1, EVT 3.0), the `.raw` header,
 //!   `.dat` and CSV files, and one entry point that opens any of them.
+//! - [`pixels`]: camera pixel formats (Bayer, YUYV, MJPEG, GREY) converted to stored frames.
 //!
 //! Timestamps are integer microseconds (`i64`) everywhere in this crate. This crate depends on no
 //! other evshutter crate.
 pub mod device;
 pub mod events;
 pub mod formats;
+pub mod pixels;
 pub mod sequence;
 pub mod sync;
 
