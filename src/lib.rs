@@ -10,6 +10,7 @@
 //! - [`convert`]: lossless conversion between event formats, verified by digests.
 //! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
+//! - [`rigfile`]: the rig description (`rig.toml`) that `evshutter capture` records from.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
@@ -19,6 +20,7 @@ pub mod convert;
 pub mod image;
 pub mod inspect;
 pub mod recorder;
+pub mod rigfile;
 pub mod synthetic;
 pub mod timing;
 

@@ -59,3 +59,24 @@ pub trait StrobeOutput {
     fn set_strobe(&mut self, settings: Option<&StrobeSettings>) -> Result<(), DeviceError>;
     fn strobe(&self) -> Option<StrobeSettings>;
 }
+
+/// What starts a frame camera's exposures.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FrameTrigger {
+    /// The camera's own frame rate (the usual master mode: the GS camera clocks the rig).
+    FreeRun,
+    /// One frame per [`FrameTriggerInput::software_trigger`] call.
+    Software,
+    /// An input line (GenICam `TriggerSource`, e.g. `Line3`) with its `TriggerActivation`
+    /// (`RisingEdge`, `FallingEdge`, `AnyEdge`, `LevelHigh`, `LevelLow`).
+    Line { line: String, activation: String },
+}
+
+/// Frame-start triggering of a frame camera (GenICam `TriggerSelector = FrameStart`).
+pub trait FrameTriggerInput {
+    /// Fails with [`DeviceError::InvalidSetting`] for a line or activation the camera lacks.
+    fn set_frame_trigger(&mut self, trigger: &FrameTrigger) -> Result<(), DeviceError>;
+    fn frame_trigger(&self) -> FrameTrigger;
+    /// Starts one exposure (in [`FrameTrigger::Software`] mode).
+    fn software_trigger(&mut self) -> Result<(), DeviceError>;
+}

@@ -2,7 +2,7 @@
 use std::time::Duration;
 
 use super::{Acquisition, DeviceError, ImageError, ImageLayout, ImageView, PixelFormat};
-use super::{PooledBuffer, StrobeOutput};
+use super::{FrameTriggerInput, PooledBuffer, StrobeOutput};
 
 /// Facts about a frame camera, fixed while it is open.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -114,6 +114,11 @@ pub trait FrameCamera: Acquisition + Send {
     fn strobe_output(&mut self) -> Option<&mut dyn StrobeOutput> {
         None
     }
+
+    /// Frame-start triggering, if the camera can be triggered.
+    fn frame_trigger_input(&mut self) -> Option<&mut dyn FrameTriggerInput> {
+        None
+    }
 }
 
 impl<T: FrameCamera + ?Sized> FrameCamera for Box<T> {
@@ -134,6 +139,9 @@ impl<T: FrameCamera + ?Sized> FrameCamera for Box<T> {
     }
     fn strobe_output(&mut self) -> Option<&mut dyn StrobeOutput> {
         (**self).strobe_output()
+    }
+    fn frame_trigger_input(&mut self) -> Option<&mut dyn FrameTriggerInput> {
+        (**self).frame_trigger_input()
     }
 }
 

@@ -11,7 +11,7 @@
 //! - [`FrameCamera`]: exposure, frame rate, pixel format ([`FrameSettings`]), frames lent from a
 //!   buffer pool ([`Frame`], [`BufferPool`]), counters ([`FrameStats`]).
 //! - Capabilities, each its own small trait handed out by an accessor: [`TriggerInput`]
-//!   (event camera) and [`StrobeOutput`] (frame camera).
+//!   (event camera), [`StrobeOutput`] and [`FrameTriggerInput`] (frame camera).
 //!
 //! Every call that waits takes a timeout and blocks at most that long, which fits both a bulk
 //! ring drained by a consumer thread and Aravis's `timeout_pop_buffer`. Errors are one typed
@@ -26,7 +26,8 @@ mod stream;
 
 pub use buffer::{BufferPool, PooledBuffer};
 pub use capability::{
-    Acquisition, StrobeOutput, StrobeSettings, StrobeSource, TriggerChannel, TriggerInput,
+    Acquisition, FrameTrigger, FrameTriggerInput, StrobeOutput, StrobeSettings, StrobeSource,
+    TriggerChannel, TriggerInput,
 };
 pub use error::DeviceError;
 pub use event_camera::{
