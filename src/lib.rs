@@ -5,6 +5,7 @@
 //! [`evshutter_rig`], calibration in [`evshutter_calibration`], mock devices in
 //! [`evshutter_mock`].
 //!
+//! - [`capture`]: a rig description in, a synchronised sequence out (`evshutter capture`).
 //! - [`calibrate`]: event sensor ↔ frame camera calibration of a recorded sequence.
 //! - [`inspect`]: what an event file holds (counts, time range, triggers, digests).
 //! - [`convert`]: lossless conversion between event formats, verified by digests.
@@ -16,6 +17,7 @@
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod bench;
 pub mod calibrate;
+pub mod capture;
 pub mod convert;
 pub mod image;
 pub mod inspect;

@@ -19,6 +19,7 @@ macro_rules! outln {
 mod bench;
 mod bench_record;
 mod calibrate;
+mod capture;
 mod convert;
 mod demo;
 mod info;
@@ -65,6 +66,8 @@ enum Command {
     BenchRecord(bench_record::BenchRecordArgs),
     /// Calibrate a sequence: event→frame homography from a chessboard, clock offset and drift.
     Calibrate(calibrate::CalibrateArgs),
+    /// Capture a synchronised sequence from a rig description (or mock devices with --mock).
+    Capture(capture::CaptureArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -134,6 +137,7 @@ pub fn run() -> ExitCode {
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::Capture(args) => capture::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -158,7 +158,7 @@ fn frame_camera(s: &mut Section<'_>) -> Option<FrameCameraSpec> {
     let id = s.string("id", "the device id, address or path");
     let pixel_format: Option<CameraFormat> = s.parsed("pixel_format", CameraFormat::NAMES);
     let pixel_format = s.required("pixel_format", CameraFormat::NAMES, pixel_format);
-    let store: Option<PixelFormat> = s.parsed("store", "Mono8 or RGB8");
+    let store: Option<PixelFormat> = s.parsed("store", "Mono8, Mono16 or RGB8");
     let exposure = s.positive("exposure_us", "µs");
     let exposure = s.required("exposure_us", "a positive number (µs)", exposure);
     let rate = s.positive("frame_rate_hz", "frames per second");
@@ -235,7 +235,9 @@ fn frame_camera(s: &mut Section<'_>) -> Option<FrameCameraSpec> {
         match b {
             FrameBackend::Aravis if v4l2_only => s.problem(
                 "pixel_format",
-                format!("{f} is a V4L2 format; a GenICam camera sends Mono8, RGB8 or Bayer*8"),
+                format!(
+                    "{f} is a V4L2 format; a GenICam camera sends Mono8, Mono16, RGB8 or Bayer*8"
+                ),
             ),
             FrameBackend::V4l2 if !v4l2_ok => s.problem(
                 "pixel_format",

@@ -105,6 +105,13 @@ pub trait FrameCamera: Acquisition + Send {
     /// The settings in force.
     fn settings(&self) -> FrameSettings;
 
+    /// Size and format of the frames it delivers with the settings in force. The default is the
+    /// full sensor; cameras with a region of interest say what it is.
+    fn frame_layout(&self) -> ImageLayout {
+        let info = self.info();
+        ImageLayout::new(info.width, info.height, self.settings().pixel_format)
+    }
+
     /// The next frame, waiting at most `timeout` ([`DeviceError::Timeout`]).
     fn next_frame(&mut self, timeout: Duration) -> Result<Frame, DeviceError>;
 
@@ -130,6 +137,9 @@ impl<T: FrameCamera + ?Sized> FrameCamera for Box<T> {
     }
     fn settings(&self) -> FrameSettings {
         (**self).settings()
+    }
+    fn frame_layout(&self) -> ImageLayout {
+        (**self).frame_layout()
     }
     fn next_frame(&mut self, timeout: Duration) -> Result<Frame, DeviceError> {
         (**self).next_frame(timeout)

@@ -14,6 +14,8 @@ use crate::device::PixelFormat;
 pub enum CameraFormat {
     /// `Mono8` (GenICam) = `GREY` (V4L2): one byte per pixel.
     Mono8,
+    /// `Mono16`: two little-endian bytes per pixel (10–16 significant bits).
+    Mono16,
     /// `RGB8`: three bytes per pixel, R first.
     Rgb8,
     /// An 8-bit Bayer mosaic (`BayerRG8`, …).
@@ -27,12 +29,13 @@ pub enum CameraFormat {
 impl CameraFormat {
     /// Every name [`CameraFormat::from_str`] accepts, for messages.
     pub const NAMES: &'static str =
-        "Mono8 (or GREY), RGB8, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG";
+        "Mono8 (or GREY), Mono16, RGB8, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG";
 
     /// The PFNC name, or the V4L2 fourcc for the V4L2-only formats.
     pub fn name(self) -> &'static str {
         match self {
             Self::Mono8 => "Mono8",
+            Self::Mono16 => "Mono16",
             Self::Rgb8 => "RGB8",
             Self::Bayer8(p) => p.pfnc_name(),
             Self::Yuyv => "YUYV",
@@ -44,7 +47,7 @@ impl CameraFormat {
     pub fn bytes_per_pixel(self) -> Option<usize> {
         match self {
             Self::Mono8 | Self::Bayer8(_) => Some(1),
-            Self::Yuyv => Some(2),
+            Self::Yuyv | Self::Mono16 => Some(2),
             Self::Rgb8 => Some(3),
             Self::Mjpeg => None,
         }
@@ -56,6 +59,7 @@ impl CameraFormat {
     pub fn storable(self) -> &'static [PixelFormat] {
         match self {
             Self::Mono8 => &[PixelFormat::Mono8],
+            Self::Mono16 => &[PixelFormat::Mono16],
             Self::Rgb8 => &[PixelFormat::Rgb8],
             Self::Bayer8(_) | Self::Yuyv | Self::Mjpeg => &[PixelFormat::Rgb8, PixelFormat::Mono8],
         }
@@ -92,6 +96,8 @@ impl FromStr for CameraFormat {
         let is = |name: &str| t.eq_ignore_ascii_case(name);
         if is("Mono8") || is("GREY") {
             Ok(Self::Mono8)
+        } else if is("Mono16") {
+            Ok(Self::Mono16)
         } else if is("RGB8") || is("RGB8Packed") {
             Ok(Self::Rgb8)
         } else if is("YUYV") || is("YUY2") {
@@ -116,6 +122,23 @@ fn unsupported(from: CameraFormat, to: PixelFormat) -> ConvertError {
     }
 }
 
+/// Packed rows of an already-stored format (only row padding is removed).
+fn copy_rows(
+    name: &'static str,
+    src: &[u8],
+    layout: PackedLayout,
+    bytes_per_pixel: usize,
+    out: &mut Vec<u8>,
+) -> Result<(), ConvertError> {
+    let row = super::check_layout(name, src, layout, bytes_per_pixel)?;
+    out.clear();
+    out.reserve(row * layout.height as usize);
+    for r in super::rows(src, layout, row) {
+        out.extend_from_slice(r);
+    }
+    Ok(())
+}
+
 /// Converts one camera buffer of `format` and `layout` into packed `store` pixels in `out`.
 /// For MJPEG, `layout`'s size is the size the frame must have (its stride is ignored).
 pub fn convert(
@@ -130,14 +153,8 @@ pub fn convert(
         (CameraFormat::Mono8, Mono8) | (CameraFormat::Bayer8(_), Mono8) => {
             grey_to_mono8(src, layout, out)
         }
-        (CameraFormat::Rgb8, Rgb8) => {
-            let row = super::check_layout("RGB8", src, layout, 3)?;
-            out.clear();
-            for r in super::rows(src, layout, row) {
-                out.extend_from_slice(r);
-            }
-            Ok(())
-        }
+        (CameraFormat::Rgb8, Rgb8) => copy_rows("RGB8", src, layout, 3, out),
+        (CameraFormat::Mono16, PixelFormat::Mono16) => copy_rows("Mono16", src, layout, 2, out),
         (CameraFormat::Bayer8(p), Rgb8) => demosaic_bilinear(src, layout, p, out),
         (CameraFormat::Yuyv, Rgb8) => yuyv_to_rgb8(src, layout, out),
         (CameraFormat::Yuyv, Mono8) => yuyv_to_mono8(src, layout, out),
@@ -160,6 +177,7 @@ mod tests {
     fn names_round_trip() {
         for f in [
             CameraFormat::Mono8,
+            CameraFormat::Mono16,
             CameraFormat::Rgb8,
             CameraFormat::Yuyv,
             CameraFormat::Mjpeg,
@@ -198,6 +216,22 @@ mod tests {
         )
         .unwrap();
         assert_eq!(out, [7; 12]);
+        // Mono16 with a padded stride: 2 pixels of 2 bytes, stride 6.
+        let src = [1, 2, 3, 4, 0xEE, 0xEE, 5, 6, 7, 8];
+        let l16 = PackedLayout {
+            width: 2,
+            height: 2,
+            stride: 6,
+        };
+        convert(
+            &src,
+            CameraFormat::Mono16,
+            l16,
+            PixelFormat::Mono16,
+            &mut out,
+        )
+        .unwrap();
+        assert_eq!(out, [1, 2, 3, 4, 5, 6, 7, 8]);
         let e = convert(&[0; 4], CameraFormat::Mono8, l, PixelFormat::Rgb8, &mut out).unwrap_err();
         assert_eq!(e.to_string(), "Mono8 frames cannot be stored as RGB8");
         assert_eq!(
