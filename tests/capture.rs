@@ -150,10 +150,9 @@ fn capture_on_mock_devices_matches_every_frame_to_its_window() {
     assert_eq!(m.rig.strobe_channel, Some(0));
     assert!(!m.rig.strobe_active_low);
     let fs = m.frame_sensor.unwrap();
-    assert_eq!(
-        (fs.exposure_us, fs.frame_rate_hz),
-        (Some(5000.0), Some(30.0))
-    );
+    assert_eq!(fs.exposure_us, Some(5000.0));
+    // The recording's rate: a 33 333 µs period.
+    assert!((fs.frame_rate_hz.unwrap() - 30.0003).abs() < 1e-3, "{fs:?}");
     assert!(
         m.provenance.source.contains("mock devices"),
         "{}",
