@@ -15,12 +15,16 @@ use crate::device::{
 };
 use crate::pixels::{convert, CameraFormat, PackedLayout};
 
-/// Lost frames, counted two ways that overlap: ids the camera skipped (GigE block ids also
-/// skip what the host dropped) and frames the host had no buffer for (Aravis's underruns; a
-/// fake camera numbers only the frames it fills). The larger of the two running totals counts
-/// each lost frame once on every transport.
+/// Lost frames. A real camera numbers every frame it sends (GigE block ids, USB3 Vision
+/// block ids), so id gaps count the frames lost anywhere on the way — in the camera, on the
+/// link, or on the host for want of a buffer — and broken buffers add their own id. The fake
+/// camera numbers only the frames it fills, so there Aravis's underruns (frames with no free
+/// buffer) count what the ids miss. (On GigE streams the underrun counter counts packets, not
+/// frames, so it cannot serve there.)
 #[derive(Clone, Copy, Debug, Default)]
 struct LossCount {
+    /// The camera assigns the ids (not the host-side fake).
+    ids_from_camera: bool,
     /// Ids skipped, plus buffers that arrived broken.
     id_lost: u64,
     failed_buffers: u64,
@@ -31,7 +35,11 @@ struct LossCount {
 
 impl LossCount {
     fn update(&mut self, underruns: u64, stats: &mut FrameStats) {
-        let total = self.id_lost.max(underruns + self.failed_buffers);
+        let total = if self.ids_from_camera {
+            self.id_lost
+        } else {
+            self.id_lost.max(underruns + self.failed_buffers)
+        };
         let new = total.saturating_sub(self.reported);
         self.reported += new;
         self.since_delivery += new;
@@ -254,7 +262,10 @@ impl AravisCamera {
             config: config.clone(),
             layout,
             ids: FrameIdTracker::new(wrap),
-            loss: LossCount::default(),
+            loss: LossCount {
+                ids_from_camera: camera.is_uv_device() || camera.is_gv_device(),
+                ..LossCount::default()
+            },
             last_chunks: ChunkValues::default(),
             last_stream_stats: StreamStats::default(),
             strobe: None,
