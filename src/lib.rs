@@ -5,11 +5,13 @@
 //! [`evshutter_rig`], calibration in [`evshutter_calibration`], mock devices in
 //! [`evshutter_mock`].
 //!
+//! - [`capture`]: a rig description in, a synchronised sequence out (`evshutter capture`).
 //! - [`calibrate`]: event sensor ↔ frame camera calibration of a recorded sequence.
 //! - [`inspect`]: what an event file holds (counts, time range, triggers, digests).
 //! - [`convert`]: lossless conversion between event formats, verified by digests.
 //! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
 //! - [`recorder`]: recording devices into sequences, replaying and describing them.
+//! - [`rigfile`]: the rig description (`rig.toml`) that `evshutter capture` records from.
 //! - [`image`]: float images in linear light, transfer functions, image files.
 //! - [`timing`]: rolling-shutter row timing on the event clock.
 //! - [`flow`]: dense optical flow (coarse-to-fine DIS), warping, occlusion masks.
@@ -26,6 +28,7 @@
 pub mod alignment;
 pub mod bench;
 pub mod calibrate;
+pub mod capture;
 pub mod convert;
 pub mod correct;
 pub mod evaluate;
@@ -37,6 +40,7 @@ pub mod metrics;
 pub mod recorder;
 pub mod representation;
 pub mod sim;
+pub mod rigfile;
 pub mod synthetic;
 pub mod timing;
 

@@ -24,6 +24,7 @@ mod bench_driver;
 mod bench_record;
 mod calibrate;
 mod bench_render;
+mod capture;
 mod convert;
 mod correct;
 mod demo;
@@ -97,6 +98,8 @@ enum Command {
     Devices(devices::DevicesArgs),
     /// Benchmark the EVK4 driver path: emulated camera → transfer ring → decoder (no disk).
     BenchDriver(bench_driver::BenchDriverArgs),
+    /// Capture a synchronised sequence from a rig description (or mock devices with --mock).
+    Capture(capture::CaptureArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -176,6 +179,7 @@ pub fn run() -> ExitCode {
         Command::BenchEvents(args) => bench_events::run(args),
         Command::Devices(args) => devices::run(args),
         Command::BenchDriver(args) => bench_driver::run(args),
+        Command::Capture(args) => capture::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,7 +2,7 @@
 use std::time::Duration;
 
 use super::{Acquisition, DeviceError, ImageError, ImageLayout, ImageView, PixelFormat};
-use super::{PooledBuffer, StrobeOutput};
+use super::{FrameTriggerInput, PooledBuffer, StrobeOutput};
 
 /// Facts about a frame camera, fixed while it is open.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -105,6 +105,13 @@ pub trait FrameCamera: Acquisition + Send {
     /// The settings in force.
     fn settings(&self) -> FrameSettings;
 
+    /// Size and format of the frames it delivers with the settings in force. The default is the
+    /// full sensor; cameras with a region of interest say what it is.
+    fn frame_layout(&self) -> ImageLayout {
+        let info = self.info();
+        ImageLayout::new(info.width, info.height, self.settings().pixel_format)
+    }
+
     /// The next frame, waiting at most `timeout` ([`DeviceError::Timeout`]).
     fn next_frame(&mut self, timeout: Duration) -> Result<Frame, DeviceError>;
 
@@ -112,6 +119,11 @@ pub trait FrameCamera: Acquisition + Send {
 
     /// The strobe output, if the camera has one.
     fn strobe_output(&mut self) -> Option<&mut dyn StrobeOutput> {
+        None
+    }
+
+    /// Frame-start triggering, if the camera can be triggered.
+    fn frame_trigger_input(&mut self) -> Option<&mut dyn FrameTriggerInput> {
         None
     }
 }
@@ -126,6 +138,9 @@ impl<T: FrameCamera + ?Sized> FrameCamera for Box<T> {
     fn settings(&self) -> FrameSettings {
         (**self).settings()
     }
+    fn frame_layout(&self) -> ImageLayout {
+        (**self).frame_layout()
+    }
     fn next_frame(&mut self, timeout: Duration) -> Result<Frame, DeviceError> {
         (**self).next_frame(timeout)
     }
@@ -134,6 +149,9 @@ impl<T: FrameCamera + ?Sized> FrameCamera for Box<T> {
     }
     fn strobe_output(&mut self) -> Option<&mut dyn StrobeOutput> {
         (**self).strobe_output()
+    }
+    fn frame_trigger_input(&mut self) -> Option<&mut dyn FrameTriggerInput> {
+        (**self).frame_trigger_input()
     }
 }
 
