@@ -13,7 +13,7 @@ use evshutter_rig::events::EventBuffer;
 use serde::Serialize;
 
 use crate::alignment::EventToFrame;
-use crate::correct::{Corrector, CorrectionInput, CorrectionStats, EventModel, Method, Options};
+use crate::correct::{CorrectionInput, CorrectionStats, Corrector, EventModel, Method, Options};
 use crate::image::FloatImage;
 use crate::metrics::{for_metrics, ImageScores};
 use crate::sim::output::SimSequence;
@@ -52,7 +52,12 @@ impl EvalCase {
 /// The cases `eval` runs by default: every method that applies to each input (`edi` is the
 /// deblurring one; the others assume sharp rows).
 pub fn default_cases() -> Vec<EvalCase> {
-    let sharp = [Method::None, Method::Integrate, Method::Warp, Method::Linear];
+    let sharp = [
+        Method::None,
+        Method::Integrate,
+        Method::Warp,
+        Method::Linear,
+    ];
     let blurry = [Method::None, Method::Edi];
     sharp
         .into_iter()
@@ -102,12 +107,8 @@ pub fn evaluate(
         let sharp = seq.read_sharp(i)?;
         let blurry = seq.read_blurry(i)?;
         let (w, h, _) = sharp.dims();
-        let alignment = EventToFrame::from_table(
-            &manifest.simulation,
-            seq.sequence().geometry(),
-            w,
-            h,
-        )?;
+        let alignment =
+            EventToFrame::from_table(&manifest.simulation, seq.sequence().geometry(), w, h)?;
         let gts: Vec<(i64, FloatImage)> = (0..record.gt.len())
             .map(|j| seq.read_gt(i, j))
             .collect::<Result<_, _>>()?;
@@ -128,9 +129,9 @@ pub fn evaluate(
                     alignment: &alignment,
                 };
                 let start = Instant::now();
-                let corrected = corrector
-                    .correct(case.method, &input)
-                    .with_context(|| format!("frame {i}, {} at t_ref {t_ref_us} µs", case.label()))?;
+                let corrected = corrector.correct(case.method, &input).with_context(|| {
+                    format!("frame {i}, {} at t_ref {t_ref_us} µs", case.label())
+                })?;
                 let runtime_ms = start.elapsed().as_secs_f64() * 1e3;
                 let scores = ImageScores::compute(
                     case.label(),

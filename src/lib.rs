@@ -39,8 +39,8 @@ pub mod inspect;
 pub mod metrics;
 pub mod recorder;
 pub mod representation;
-pub mod sim;
 pub mod rigfile;
+pub mod sim;
 pub mod synthetic;
 pub mod timing;
 

@@ -15,8 +15,8 @@ pub mod aravis;
 pub mod device;
 pub mod events;
 pub mod formats;
-pub mod prophesee;
 pub mod pixels;
+pub mod prophesee;
 pub mod sequence;
 pub mod sync;
 #[cfg(unix)]

@@ -6,7 +6,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use evshutter::alignment::EventToFrame;
 use evshutter::calibrate::{CalibrationFile, CALIBRATION_FILE};
-use evshutter::correct::{frame_transfer, Contrast, Corrector, CorrectionInput, EventModel, Method, Options};
+use evshutter::correct::{
+    frame_transfer, Contrast, CorrectionInput, Corrector, EventModel, Method, Options,
+};
 use evshutter::image::{io, FloatImage, Transfer};
 use evshutter::rig::events::EventBuffer;
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
@@ -70,12 +72,12 @@ pub struct CorrectArgs {
 fn t_refs(a: &CorrectArgs, timing: &RowTiming) -> Vec<i64> {
     match a.video {
         Some(n) if n >= 2 => (0..n)
-            .map(|k| {
-                timing.first_row_mid_us + (timing.readout_us * k as i64) / (n as i64 - 1)
-            })
+            .map(|k| timing.first_row_mid_us + (timing.readout_us * k as i64) / (n as i64 - 1))
             .collect(),
         Some(_) => vec![timing.middle_mid_us()],
-        None => vec![a.t_ref.time_us(timing.first_row_mid_us, timing.readout_us, timing.height)],
+        None => vec![a
+            .t_ref
+            .time_us(timing.first_row_mid_us, timing.readout_us, timing.height)],
     }
 }
 
@@ -135,9 +137,16 @@ pub fn run(a: CorrectArgs) -> Result<()> {
         );
     }
     let readout = fs.readout_us.with_context(|| {
-        format!("{}: frame_sensor.readout_us is missing", dir.join("sequence.toml").display())
+        format!(
+            "{}: frame_sensor.readout_us is missing",
+            dir.join("sequence.toml").display()
+        )
     })?;
-    let sim = if a.blurry { Some(SimSequence::open(&dir)?) } else { None };
+    let sim = if a.blurry {
+        Some(SimSequence::open(&dir)?)
+    } else {
+        None
+    };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let align = alignment(&dir, &manifest, fs.width as usize, fs.height as usize)?;
     for (i, record) in reader.frames().iter().enumerate() {
@@ -145,7 +154,10 @@ pub fn run(a: CorrectArgs) -> Result<()> {
             Some(s) => (s.read_blurry(i)?, s.frames()[i].blurry),
             None => {
                 let w = record.exposure.with_context(|| {
-                    format!("{}: frame {i} has no exposure window on the event clock", record.file)
+                    format!(
+                        "{}: frame {i} has no exposure window on the event clock",
+                        record.file
+                    )
                 })?;
                 let img = io::from_rig_image(&reader.read_frame(i)?, transfer)
                     .map_err(anyhow::Error::msg)?;
@@ -155,8 +167,12 @@ pub fn run(a: CorrectArgs) -> Result<()> {
         };
         let refs = t_refs(&a, &timing);
         let (s0, s1) = timing.span_us();
-        let lo = s0.min(timing.first_row_mid_us).min(*refs.iter().min().unwrap_or(&s0));
-        let hi = s1.max(timing.last_row_mid_us()).max(*refs.iter().max().unwrap_or(&s1));
+        let lo = s0
+            .min(timing.first_row_mid_us)
+            .min(*refs.iter().min().unwrap_or(&s0));
+        let hi = s1
+            .max(timing.last_row_mid_us())
+            .max(*refs.iter().max().unwrap_or(&s1));
         let mut events = EventBuffer::new();
         reader.read_window(lo, hi + 1, &mut events, &mut Vec::new())?;
         let input = CorrectionInput {
@@ -201,9 +217,12 @@ fn single(a: &CorrectArgs, corrector: &mut Corrector, rs: &Path, events: &Path) 
             ..OpenOptions::default()
         },
     )?;
-    let geometry = reader
-        .geometry()
-        .with_context(|| format!("{}: no sensor geometry; give --geometry WxH", events.display()))?;
+    let geometry = reader.geometry().with_context(|| {
+        format!(
+            "{}: no sensor geometry; give --geometry WxH",
+            events.display()
+        )
+    })?;
     let (ev, _) = reader.read_all()?;
     let (w, h, _) = image.dims();
     let align = EventToFrame::identity(geometry, w, h)
@@ -227,7 +246,10 @@ fn single(a: &CorrectArgs, corrector: &mut Corrector, rs: &Path, events: &Path) 
         } else {
             a.out.with_file_name(format!(
                 "{}_{k:03}.png",
-                a.out.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()
+                a.out
+                    .file_stem()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or_default()
             ))
         };
         io::save_png(&path, &c.image, 16, transfer)?;

@@ -134,7 +134,10 @@ pub fn run(args: DemoArgs) -> Result<()> {
         strip.push((im.row.case.label(), im.output.clone()));
     })?;
     let summary = summarise(&rows, &cases);
-    outln!("\nframe 0 … {} corrected to the mid-exposure of the central row:", args.frames - 1);
+    outln!(
+        "\nframe 0 … {} corrected to the mid-exposure of the central row:",
+        args.frames - 1
+    );
     out!("{}", summary_table(&summary));
 
     // Side by side: sharp RS, integrate, warp, blurry RS, edi, ground truth.
@@ -158,7 +161,11 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let metrics = args.out.join("metrics.json");
     std::fs::write(&metrics, serde_json::to_string_pretty(&json)?)
         .with_context(|| format!("writing {}", metrics.display()))?;
-    outln!("per-method images of frame 0: {} files in {}", saved.len(), args.out.display());
+    outln!(
+        "per-method images of frame 0: {} files in {}",
+        saved.len(),
+        args.out.display()
+    );
     outln!("metrics: {}", metrics.display());
     Ok(())
 }

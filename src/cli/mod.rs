@@ -17,19 +17,19 @@ macro_rules! outln {
     }};
 }
 mod bench;
-mod bench_flow;
 mod bench_correct;
-mod bench_events;
 mod bench_driver;
+mod bench_events;
+mod bench_flow;
 mod bench_record;
-mod calibrate;
 mod bench_render;
+mod calibrate;
 mod capture;
 mod convert;
 mod correct;
 mod demo;
-mod eval;
 mod devices;
+mod eval;
 mod info;
 mod inspect;
 mod record;

@@ -120,6 +120,8 @@ pub fn ssim_plane(
     let c1 = (0.01 * data_range).powi(2);
     let c2 = (0.03 * data_range).powi(2);
     let mut sum = 0.0;
+    // Five statistics planes are read at the same index; a zip of five would hide that.
+    #[allow(clippy::needless_range_loop)]
     for i in 0..ow * oh {
         let (ux, uy) = (stats[0][i], stats[1][i]);
         let vx = cov_norm * (stats[2][i] - ux * ux);
