@@ -87,8 +87,8 @@ pub fn dense_scene(width: usize, height: usize, events: usize) -> BenchScene {
     )
 }
 
-/// A still background with a disc of radius height/10 moving across it: most tiles see no
-/// event at all.
+/// A still background with a small disc (radius height/16) moving across it at 800 px/s: most
+/// tiles see no event at all, and the events are those of the few moving pixels.
 pub fn static_scene(width: usize, height: usize) -> BenchScene {
     let scene = Scene {
         width,
@@ -101,13 +101,13 @@ pub fn static_scene(width: usize, height: usize) -> BenchScene {
             layer: Layer {
                 texture: Texture::new(23),
                 motion: Motion {
-                    velocity: [1500.0, 300.0],
+                    velocity: [800.0, 200.0],
                     acceleration: [0.0; 2],
                     t0_us: T0_US + READOUT_US / 2,
                 },
             },
             centre: [width as f64 * 0.3, height as f64 * 0.4],
-            radius: height as f64 / 10.0,
+            radius: height as f64 / 16.0,
         }),
     };
     build("mostly static", scene, None)
@@ -149,6 +149,9 @@ pub fn time_method(
     })?;
     let input = scene.input();
     let first = corrector.correct(method, &input)?;
+    if std::env::var("BENCH_STATS").is_ok() {
+        eprintln!("{}", first.stats);
+    }
     let mut times = Vec::with_capacity(repeats);
     let mut cpu = Vec::with_capacity(repeats);
     for _ in 0..repeats.max(1) {

@@ -2,6 +2,7 @@
 //! event sensor's photometric model.
 use evshutter_rig::events::EventSlice;
 use evshutter_rig::sequence::Manifest;
+use rayon::prelude::*;
 
 use super::CorrectError;
 use crate::alignment::EventToFrame;
@@ -162,17 +163,16 @@ impl<'a> CorrectionInput<'a> {
         CorrectError::NonFinite { x, y, c, value }
     }
 
-    /// [`Self::check_image`] and a copy of the RS image (every method's output starts as one),
-    /// in one pass: each block is checked while it is in cache from the copy.
+    /// [`Self::check_image`] and a copy of the RS image (every method's output starts as one).
+    /// Both are memory-bound passes, run by all threads: rayon's indexed collect writes the
+    /// copy into uninitialised memory (no zeroing pass).
     pub fn checked_copy(&self) -> Result<FloatImage, CorrectError> {
         self.check_shape()?;
         let src = self.rs.data();
-        let mut data = Vec::with_capacity(src.len());
-        let mut ok = true;
-        for block in src.chunks(1 << 14) {
-            data.extend_from_slice(block);
-            ok &= all_finite(block);
-        }
+        let (data, ok) = rayon::join(
+            || src.par_iter().copied().collect::<Vec<f32>>(),
+            || src.par_chunks(1 << 15).all(all_finite),
+        );
         if !ok {
             return Err(self.non_finite());
         }

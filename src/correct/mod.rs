@@ -196,11 +196,12 @@ impl Corrector {
         method: Method,
         input: &CorrectionInput<'_>,
     ) -> Result<Correction, CorrectError> {
-        let image = input.checked_copy()?;
         if method == Method::None {
-            return none(input, image);
+            return none(input, input.checked_copy()?);
         }
-        let frame = input.frame()?;
+        // Copying the image and checking the events are independent full passes.
+        let (image, frame) = rayon::join(|| input.checked_copy(), || input.frame());
+        let (image, frame) = (image?, frame?);
         let o = &self.options;
         Ok(match method {
             Method::None => unreachable!("handled above"),

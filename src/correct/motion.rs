@@ -24,6 +24,10 @@ const FINE_CELL: f32 = 1.0;
 /// Events the coarse levels evaluate (thinned evenly).
 const COARSE_EVENTS: usize = 600;
 
+/// How much sharper (relative objective) the quadratic must make a tile's events than the
+/// best straight line to be used.
+const QUADRATIC_MARGIN: f64 = 0.03;
+
 /// Coarse-grid optima refined to the end (a second candidate rescues tiles whose coarse best
 /// was an aliased alignment of a periodic-looking texture).
 const CANDIDATES: usize = 2;
@@ -93,6 +97,20 @@ struct Frame {
     gh: usize,
 }
 
+impl Frame {
+    fn new(bounds: (f32, f32, f32, f32), range: f32, scale: f32) -> Self {
+        let margin = range + 2.0 * scale;
+        let (x0, y0, x1, y1) = bounds;
+        Frame {
+            ox: x0 - margin,
+            oy: y0 - margin,
+            inv: 1.0 / scale,
+            gw: ((x1 - x0 + 2.0 * margin) / scale).ceil() as usize + 3,
+            gh: ((y1 - y0 + 2.0 * margin) / scale).ceil() as usize + 3,
+        }
+    }
+}
+
 impl Estimator {
     /// Estimates the tile's trajectory; `bounds = (x0, y0, x1, y1)` in pixels, `range` the
     /// largest displacement searched (px). Events beyond `max_events` are thinned evenly.
@@ -104,32 +122,11 @@ impl Estimator {
         model: Model,
         max_events: usize,
     ) -> Trajectory {
-        let n = ev.x.len();
-        let stride = n.div_ceil(max_events.max(1)).max(1);
-        self.x.clear();
-        self.y.clear();
-        self.t.clear();
-        let tau_max = ev.tau_ms.iter().fold(0f32, |m, t| m.max(t.abs()));
-        if n == 0 || tau_max <= 0.0 {
+        let Some(tau_max) = self.load(ev, max_events) else {
             return Trajectory::default();
-        }
-        for i in (0..n).step_by(stride) {
-            self.x.push(ev.x[i]);
-            self.y.push(ev.y[i]);
-            self.t.push(ev.tau_ms[i] / tau_max);
-        }
-        let range = range.max(1.0);
-        let frame_at = |scale: f32| {
-            let margin = range + 2.0 * scale;
-            let (x0, y0, x1, y1) = bounds;
-            Frame {
-                ox: x0 - margin,
-                oy: y0 - margin,
-                inv: 1.0 / scale,
-                gw: ((x1 - x0 + 2.0 * margin) / scale).ceil() as usize + 3,
-                gh: ((y1 - y0 + 2.0 * margin) / scale).ceil() as usize + 3,
-            }
         };
+        let range = range.max(1.0);
+        let frame_at = |scale: f32| Frame::new(bounds, range, scale);
         // Stage 1: constant velocity (b = displacement at τn = 1). For the quadratic model it
         // looks at the nearer half of the time range only, where a bend has displaced little:
         // the straight line found there starts stage 2 in the right basin (a texture has many
@@ -169,41 +166,10 @@ impl Estimator {
         // Best first; among equals the smaller displacement (flat directions of the objective,
         // e.g. along an edge, then stay at rest).
         grid.sort_by(|a, b| b.0.total_cmp(&a.0).then(norm(a.1).total_cmp(&norm(b.1))));
-        let mut levels = Vec::new();
-        let mut s = scale / 2.0;
-        while s > FINE_CELL {
-            levels.push((s, s, 2));
-            s /= 2.0;
-        }
-        levels.extend([
-            (FINE_CELL, FINE_CELL, 2),
-            (0.5, FINE_CELL, 1),
-            (0.25, FINE_CELL, 1),
-        ]);
         let mut best = [0f32; 2];
         let mut best_score = f64::NEG_INFINITY;
         for &(_, start) in grid.iter().take(CANDIDATES) {
-            let mut b = start;
-            let mut score = 0.0;
-            for &(step, cell, reach) in &levels {
-                self.stride = if cell > FINE_CELL { coarse_stride } else { 1 };
-                let f = frame_at(cell);
-                let centre = b;
-                score = self.score(f, |t| [centre[0] * t, centre[1] * t]);
-                for j in -reach..=reach {
-                    for i in -reach..=reach {
-                        if i == 0 && j == 0 {
-                            continue;
-                        }
-                        let c = [centre[0] + i as f32 * step, centre[1] + j as f32 * step];
-                        let s = self.score(f, |t| [c[0] * t, c[1] * t]);
-                        if s > score {
-                            score = s;
-                            b = c;
-                        }
-                    }
-                }
-            }
+            let (b, score) = self.refine_constant(start, bounds, range, scale / 2.0, coarse_stride);
             if score > best_score {
                 best_score = score;
                 best = b;
@@ -243,7 +209,7 @@ impl Estimator {
             let (b, c) = coeffs(p);
             est.score(f, |t| [b[0] * t + c[0] * t * t, b[1] * t + c[1] * t * t])
         };
-        let limit = 1.5 * range;
+        let limit = range;
         // From the near-half line, steps of 2 px down to 1/8 px: the bend is found within a
         // few pixels of the line's extrapolation, larger steps jump to aliased optima.
         let mut step = 2.0f32;
@@ -270,11 +236,113 @@ impl Estimator {
             }
             step /= 2.0;
         }
+        // Model selection: the bend must earn its two extra parameters. A straight line over
+        // the whole range, refined from the near-half line, competes; the quadratic wins only
+        // if it sharpens the events by a clear margin (with few events the extra freedom
+        // otherwise fits chance alignments).
+        let f = frame_at(FINE_CELL);
+        let score_q = eval(self, f, &p);
+        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL * 2.0, 1);
+        if score_q <= score_c * (1.0 + QUADRATIC_MARGIN) {
+            return Trajectory {
+                b: [line[0] / tau_max, line[1] / tau_max],
+                c: [0.0; 2],
+            };
+        }
         let (b, c) = coeffs(&p);
         Trajectory {
             b: [b[0] / tau_max, b[1] / tau_max],
             c: [c[0] / (tau_max * tau_max), c[1] / (tau_max * tau_max)],
         }
+    }
+
+    /// Coarse-to-fine local search of a constant velocity from `start`: ±2 steps at cells
+    /// from `first_cell` down to the finest, then ½ and ¼ px steps. Levels coarser than the
+    /// finest cell use every `coarse_stride`-th event. Returns the velocity and its score at
+    /// the finest cell.
+    fn refine_constant(
+        &mut self,
+        start: [f32; 2],
+        bounds: (f32, f32, f32, f32),
+        range: f32,
+        first_cell: f32,
+        coarse_stride: usize,
+    ) -> ([f32; 2], f64) {
+        let mut levels = Vec::new();
+        let mut s = first_cell;
+        while s > FINE_CELL {
+            levels.push((s, s, 2));
+            s /= 2.0;
+        }
+        levels.extend([
+            (FINE_CELL, FINE_CELL, 2),
+            (0.5, FINE_CELL, 1),
+            (0.25, FINE_CELL, 1),
+        ]);
+        let mut b = start;
+        let mut score = 0.0;
+        for &(step, cell, reach) in &levels {
+            self.stride = if cell > FINE_CELL { coarse_stride } else { 1 };
+            let f = Frame::new(bounds, range, cell);
+            let centre = b;
+            score = self.score(f, |t| [centre[0] * t, centre[1] * t]);
+            for j in -reach..=reach {
+                for i in -reach..=reach {
+                    if i == 0 && j == 0 {
+                        continue;
+                    }
+                    let c = [centre[0] + i as f32 * step, centre[1] + j as f32 * step];
+                    let s = self.score(f, |t| [c[0] * t, c[1] * t]);
+                    if s > score {
+                        score = s;
+                        b = c;
+                    }
+                }
+            }
+        }
+        self.stride = 1;
+        (b, score)
+    }
+
+    /// Loads a tile's events (thinned to `max_events`) with times normalised by the largest
+    /// |τ|, which it returns; `None` when there is nothing to estimate from.
+    fn load(&mut self, ev: &TileEvents<'_>, max_events: usize) -> Option<f32> {
+        let n = ev.x.len();
+        let stride = n.div_ceil(max_events.max(1)).max(1);
+        self.x.clear();
+        self.y.clear();
+        self.t.clear();
+        self.stride = 1;
+        let tau_max = ev.tau_ms.iter().fold(0f32, |m, t| m.max(t.abs()));
+        if n == 0 || tau_max <= 0.0 {
+            return None;
+        }
+        for i in (0..n).step_by(stride) {
+            self.x.push(ev.x[i]);
+            self.y.push(ev.y[i]);
+            self.t.push(ev.tau_ms[i] / tau_max);
+        }
+        Some(tau_max)
+    }
+
+    /// The objective of each of `candidates` on this tile's events (at the finest cell);
+    /// `None` when the tile has nothing to judge by.
+    pub fn scores(
+        &mut self,
+        ev: &TileEvents<'_>,
+        bounds: (f32, f32, f32, f32),
+        range: f32,
+        max_events: usize,
+        candidates: &[Trajectory],
+    ) -> Option<Vec<f64>> {
+        let tau_max = self.load(ev, max_events)?;
+        let f = Frame::new(bounds, range.max(1.0), FINE_CELL);
+        Some(
+            candidates
+                .iter()
+                .map(|traj| self.score(f, |t| traj.at(t * tau_max)))
+                .collect(),
+        )
     }
 
     /// The objective for displacement `d(τn)`.
@@ -314,15 +382,18 @@ impl Estimator {
             self_term += (sx * sy) as f64;
             self.cells.push(base as u32);
         }
+        // Read back and clear the cells voted into; per event, three independent row sums in
+        // f32 feed one f64 add (a single f64 chain over all 9 cells was latency-bound).
         let mut sum = 0f64;
         for &base in &self.cells {
             let base = base as usize;
-            for r in 0..3 {
-                for g in &mut self.grid[base + r * f.gw..base + r * f.gw + 3] {
-                    sum += (*g as f64) * (*g as f64);
-                    *g = 0.0;
-                }
+            let mut rows = [0f32; 3];
+            for (r, acc) in rows.iter_mut().enumerate() {
+                let cells = &mut self.grid[base + r * f.gw..base + r * f.gw + 3];
+                *acc = cells[0] * cells[0] + cells[1] * cells[1] + cells[2] * cells[2];
+                cells.fill(0.0);
             }
+            sum += (rows[0] + rows[1] + rows[2]) as f64;
         }
         sum - self_term
     }

@@ -545,3 +545,37 @@ fn row_bands_do_not_change_the_result() {
         }
     }
 }
+
+#[test]
+fn warp_copes_with_sparse_events() {
+    // Every sixth event only (as if the sensor missed most threshold crossings) of a slow
+    // motion: integrate's per-pixel counts are wrong now, but the motion is still there to be
+    // found — from about four tiles' worth of events per estimate.
+    let timing = RowTiming::new(128, 10_000, 6_000, 0).unwrap();
+    let t_ref = timing.middle_mid_us();
+    let scene = Scene::translating(192, 128, 21, moving([400.0, 150.0], [0.0; 2], t_ref));
+    let mut case = Case::new(scene, timing, Contrast::symmetric(0.2));
+    let keep = case.events.len() / 6;
+    let mut thin = EventBuffer::new();
+    for k in 0..keep {
+        let i = k * 6;
+        thin.push(
+            case.events.x[i],
+            case.events.y[i],
+            case.events.t[i],
+            case.events.on[i],
+        );
+    }
+    case.events = thin;
+    let opts = Options::default();
+    let (none, _) = case.score(Method::None, t_ref, &opts);
+    let (integ, _) = case.score(Method::Integrate, t_ref, &opts);
+    let (warp, w) = case.score(Method::Warp, t_ref, &opts);
+    let (lin, _) = case.score(Method::Linear, t_ref, &opts);
+    eprintln!("sparse ({keep} events): none {none:.2} integrate {integ:.2} warp {warp:.2} linear {lin:.2}; {}", w.stats);
+    assert!(
+        warp > none + 6.0 && warp > integ + 6.0,
+        "warp {warp}, none {none}, integrate {integ}"
+    );
+    assert!(lin > none + 6.0);
+}

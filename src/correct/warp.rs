@@ -35,26 +35,22 @@ struct Buckets {
 }
 
 impl Buckets {
-    fn of(tiling: &Tiling, x: Vec<f32>, y: Vec<f32>, tau: Vec<f32>) -> Self {
-        let tile_of = |i: usize| {
-            let xi = ((x[i] + 0.5).max(0.0) as usize).min(tiling.width - 1);
-            let yi = ((y[i] + 0.5).max(0.0) as usize).min(tiling.height - 1);
-            tiling.of(xi, yi)
-        };
-        let mut start = vec![0usize; tiling.count() + 1];
-        for i in 0..x.len() {
-            start[tile_of(i) + 1] += 1;
+    /// Groups entries `(tile, x, y, τ)` by tile (a counting sort; order kept within a tile).
+    fn of(tiles: usize, k: Vec<u32>, x: Vec<f32>, y: Vec<f32>, tau: Vec<f32>) -> Self {
+        let mut start = vec![0usize; tiles + 1];
+        for &t in &k {
+            start[t as usize + 1] += 1;
         }
-        for k in 0..tiling.count() {
-            start[k + 1] += start[k];
+        for t in 0..tiles {
+            start[t + 1] += start[t];
         }
         let mut fill = start.clone();
-        let n = x.len();
+        let n = k.len();
         let (mut bx, mut by, mut bt) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for i in 0..n {
-            let k = tile_of(i);
-            let j = fill[k];
-            fill[k] += 1;
+            let t = k[i] as usize;
+            let j = fill[t];
+            fill[t] += 1;
             bx[j] = x[i];
             by[j] = y[i];
             bt[j] = tau[i];
@@ -101,59 +97,59 @@ pub(crate) fn correct(
     } else {
         Model::Quadratic
     };
-    let (mut x, mut y, mut tau) = (Vec::new(), Vec::new(), Vec::new());
     let mut stats = CorrectionStats {
         method: Some(method),
         t_ref_us: t_ref,
         tiles: tiling.count(),
         ..Default::default()
     };
-    if model == Model::Quadratic {
-        // FnF at tile resolution: a tile keeps the events between t_ref and its rows' times
-        // (the union of its rows' FnF windows). Per-row windows would make the event density
-        // grow towards the row farthest from t_ref, and contrast maximisation rewards moving
-        // events into denser rows whatever the motion (see docs/correction.md).
-        let windows: Vec<(i64, i64)> = (0..tiling.rows)
-            .map(|ty| {
-                let (_, ys) = tiling.bounds(ty * tiling.cols);
-                let (a, b) = (clock.mid(ys.start), clock.mid(ys.end - 1));
-                (a.min(t_ref), b.max(t_ref))
-            })
-            .collect();
-        let (lo, hi) = clock.fnf_span(t_ref);
-        let (mut kept, mut flipped) = (0, 0);
-        let pass = frame.for_each_mapped(lo, hi, |e| {
-            match Side::of(e.t, e.row_mid, t_ref) {
-                Some(Side::After) => kept += 1,
-                Some(Side::Before) => {
-                    kept += 1;
-                    flipped += 1;
+    let supports = supports(&tiling, clock, t_ref, model);
+    let lo = supports.iter().map(|s| s.lo).min().unwrap_or(t_ref);
+    let hi = supports.iter().map(|s| s.hi).max().unwrap_or(t_ref);
+    let half = (tiling.size / 2) as f32;
+    let size = tiling.size as f32;
+    let (mut ks, mut x, mut y, mut tau) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut kept, mut flipped) = (0, 0);
+    let pass = frame.for_each_mapped(lo, hi, |e| {
+        match Side::of(e.t, e.row_mid, t_ref) {
+            Some(Side::After) => kept += 1,
+            Some(Side::Before) => {
+                kept += 1;
+                flipped += 1;
+            }
+            None => {}
+        }
+        // The (at most 2×2) tiles whose support holds the event and whose window its time.
+        let tx0 = ((e.x - half).max(0.0) / size) as usize;
+        let ty0 = ((e.y - half).max(0.0) / size) as usize;
+        let tx1 = (((e.x + half).max(0.0) / size) as usize).min(tiling.cols - 1);
+        let ty1 = (((e.y + half).max(0.0) / size) as usize).min(tiling.rows - 1);
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                let k = ty * tiling.cols + tx;
+                let sp = &supports[k];
+                if e.x >= sp.x0
+                    && e.x < sp.x1
+                    && e.y >= sp.y0
+                    && e.y < sp.y1
+                    && e.t >= sp.lo
+                    && e.t < sp.hi
+                {
+                    ks.push(k as u32);
+                    x.push(e.x);
+                    y.push(e.y);
+                    tau.push((e.t - t_ref) as f32 / 1000.0);
                 }
-                None => {}
             }
-            let yi = ((e.y + 0.5).max(0.0) as usize).min(h - 1);
-            let (a, b) = windows[yi / tiling.size];
-            if e.t >= a && e.t < b {
-                x.push(e.x);
-                y.push(e.y);
-                tau.push((e.t - t_ref) as f32 / 1000.0);
-            }
-        });
-        stats.events_in_span = pass.in_span;
-        stats.events_outside_frame = pass.outside_frame;
+        }
+    });
+    stats.events_in_span = pass.in_span;
+    stats.events_outside_frame = pass.outside_frame;
+    if model == Model::Quadratic {
         stats.events_fnf = kept;
         stats.events_flipped = flipped;
-    } else {
-        let (first, last) = (clock.mid(0), clock.mid(h - 1));
-        let pass = frame.for_each_mapped(first, last + 1, |e| {
-            x.push(e.x);
-            y.push(e.y);
-            tau.push((e.t - t_ref) as f32 / 1000.0);
-        });
-        stats.events_in_span = pass.in_span;
-        stats.events_outside_frame = pass.outside_frame;
     }
-    let buckets = Buckets::of(&tiling, x, y, tau);
+    let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let mo = &options.motion;
     let estimates: Vec<(Option<Trajectory>, usize)> = (0..tiling.count())
         .into_par_iter()
@@ -162,14 +158,8 @@ pub(crate) fn correct(
             if options.skip && n < mo.min_events {
                 return (None, 0);
             }
-            let (xs, ys) = tiling.bounds(k);
-            let bounds = (
-                xs.start as f32,
-                ys.start as f32,
-                xs.end as f32,
-                ys.end as f32,
-            );
             let before = est.evaluations;
+            let bounds = supports[k].bounds();
             let traj = est.estimate(
                 &buckets.tile(k),
                 bounds,
@@ -183,20 +173,7 @@ pub(crate) fn correct(
             )
         })
         .collect();
-    let tiles: Vec<Option<Trajectory>> = estimates.iter().map(|e| e.0).collect();
-    if std::env::var("WARP_DEBUG").is_ok() {
-        for (k, t) in tiles.iter().enumerate() {
-            let (_, ys) = tiling.bounds(k);
-            if let Some(t) = t {
-                let a = t.at((clock.mid(ys.start) - t_ref) as f32 / 1000.0);
-                let b = t.at((clock.mid(ys.end - 1) - t_ref) as f32 / 1000.0);
-                eprintln!(
-                    "tile {k} n {} {t:?} d(top) {a:?} d(bottom) {b:?}",
-                    buckets.count(k)
-                );
-            }
-        }
-    }
+    let tiles = consensus(&tiling, &supports, &buckets, &estimates, mo, clock, t_ref);
     let mut motion = MotionStats {
         evaluations: estimates.iter().map(|e| e.1).sum(),
         ..Default::default()
@@ -316,6 +293,128 @@ fn backward_warp(
         })
         .sum()
 }
+
+/// Where a tile's motion is estimated from: the tile grown by half a tile on every side
+/// (clipped to the frame), so neighbouring supports overlap and each estimate rests on about
+/// four tiles' worth of events; and the time window its events come from.
+struct Support {
+    x0: f32,
+    y0: f32,
+    x1: f32,
+    y1: f32,
+    lo: i64,
+    hi: i64,
+}
+
+impl Support {
+    fn bounds(&self) -> (f32, f32, f32, f32) {
+        (self.x0, self.y0, self.x1, self.y1)
+    }
+}
+
+/// Supports of every tile. `warp` (quadratic) takes FnF at support resolution: the events
+/// between t_ref and the times of the support's rows, i.e. the union of those rows' FnF
+/// windows. (Per-row windows would make the event density grow towards the row farthest from
+/// t_ref, and contrast maximisation rewards moving events into denser rows whatever the
+/// motion.) `linear` takes the whole readout, as the constant-velocity baseline does.
+fn supports(tiling: &Tiling, clock: &RowClock, t_ref: i64, model: Model) -> Vec<Support> {
+    let half = tiling.size / 2;
+    let h = tiling.height;
+    (0..tiling.count())
+        .map(|k| {
+            let (xs, ys) = tiling.bounds(k);
+            let (y0, y1) = (ys.start.saturating_sub(half), (ys.end + half).min(h));
+            let (lo, hi) = match model {
+                Model::Quadratic => (clock.mid(y0).min(t_ref), clock.mid(y1 - 1).max(t_ref)),
+                Model::Constant => (clock.mid(0), clock.mid(h - 1) + 1),
+            };
+            Support {
+                x0: xs.start.saturating_sub(half) as f32 - 0.5,
+                y0: y0 as f32 - 0.5,
+                x1: (xs.end + half).min(tiling.width) as f32 - 0.5,
+                y1: y1 as f32 - 0.5,
+                lo,
+                hi,
+            }
+        })
+        .collect()
+}
+
+/// One round of neighbourhood consensus on the independent estimates. Each estimated tile
+/// scores its own trajectory, its 8 neighbours' and zero motion on its own events; of those
+/// within [`CONSENSUS_TOLERANCE`] of the best score it keeps the one closest to the median of
+/// the neighbourhood's displacements (at the tile's farthest row time). Where the tile's events
+/// decide clearly (an object moving on its own) only its own trajectory is within tolerance
+/// and it stays; where they barely decide (few events, small motion, a texture that aligns
+/// with itself at another shift) the neighbourhood's agreement does.
+fn consensus(
+    tiling: &Tiling,
+    supports: &[Support],
+    buckets: &Buckets,
+    estimates: &[(Option<Trajectory>, usize)],
+    mo: &super::MotionOptions,
+    clock: &RowClock,
+    t_ref: i64,
+) -> Vec<Option<Trajectory>> {
+    (0..tiling.count())
+        .into_par_iter()
+        .map_init(Estimator::default, |est, k| {
+            let own = estimates[k].0?;
+            let (tx, ty) = ((k % tiling.cols) as i64, (k / tiling.cols) as i64);
+            let mut candidates = vec![own];
+            for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
+                let (nx, ny) = (tx + dx, ty + dy);
+                if (dx, dy) == (0, 0) || nx < 0 || ny < 0 {
+                    continue;
+                }
+                let (nx, ny) = (nx as usize, ny as usize);
+                if nx < tiling.cols && ny < tiling.rows {
+                    if let Some(t) = estimates[ny * tiling.cols + nx].0 {
+                        candidates.push(t);
+                    }
+                }
+            }
+            let neighbourhood = candidates.len();
+            candidates.push(Trajectory::default());
+            let (_, ys) = tiling.bounds(k);
+            let bounds = supports[k].bounds();
+            let Some(scores) = est.scores(
+                &buckets.tile(k),
+                bounds,
+                mo.max_displacement_px,
+                mo.max_events,
+                &candidates,
+            ) else {
+                return Some(own);
+            };
+            let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            // Displacements at the tile's row farthest from t_ref.
+            let far = [ys.start, ys.end - 1]
+                .into_iter()
+                .map(|r| (clock.mid(r) - t_ref) as f32 / 1000.0)
+                .fold(0f32, |m, t| if t.abs() > m.abs() { t } else { m });
+            let at: Vec<[f32; 2]> = candidates.iter().map(|c| c.at(far)).collect();
+            let median = |axis: usize| {
+                let mut v: Vec<f32> = at[..neighbourhood].iter().map(|d| d[axis]).collect();
+                v.sort_by(f32::total_cmp);
+                v[v.len() / 2]
+            };
+            let m = [median(0), median(1)];
+            let pick = (0..candidates.len())
+                .filter(|&i| scores[i] >= best - CONSENSUS_TOLERANCE * best.abs())
+                .min_by(|&a, &b| {
+                    let da = (at[a][0] - m[0]).hypot(at[a][1] - m[1]);
+                    let db = (at[b][0] - m[0]).hypot(at[b][1] - m[1]);
+                    da.total_cmp(&db)
+                })
+                .unwrap_or(0);
+            Some(candidates[pick])
+        })
+        .collect()
+}
+
+/// Relative score margin within which a tile defers to its neighbourhood ([`consensus`]).
+const CONSENSUS_TOLERANCE: f64 = 0.05;
 
 /// Tile trajectories interpolated between tile centres.
 struct Field<'a> {

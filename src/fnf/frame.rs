@@ -1,5 +1,6 @@
 //! One RS frame's events, validated, and the single pass over them that every consumer shares.
 use evshutter_rig::events::EventSlice;
+use rayon::prelude::*;
 
 use super::{FnfError, RowClock};
 use crate::alignment::{EventToFrame, Homography, Identity, MapPoint, Mapping};
@@ -202,12 +203,13 @@ fn check_events(events: EventSlice<'_>, alignment: &EventToFrame) -> Result<(), 
     if n == 0 {
         return Err(FnfError::NoEvents);
     }
-    let sorted = events.t.chunks(4096).enumerate().all(|(k, chunk)| {
-        // Compare across the chunk boundary too; no early exit inside a chunk, so it vectorises.
+    // Chunks in parallel, each compared across its start too; no early exit inside a chunk,
+    // so the comparisons vectorise.
+    let sorted = events.t.par_chunks(1 << 14).enumerate().all(|(k, chunk)| {
         let prev = if k == 0 {
             chunk[0]
         } else {
-            events.t[k * 4096 - 1]
+            events.t[k * (1 << 14) - 1]
         };
         prev <= chunk[0] && chunk.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
     });
@@ -221,8 +223,23 @@ fn check_events(events: EventSlice<'_>, alignment: &EventToFrame) -> Result<(), 
     }
     let geometry = alignment.event_geometry();
     // Column maxima vectorise; the offending index is searched only when there is one.
-    let max_x = events.x.iter().copied().max().unwrap_or(0);
-    let max_y = events.y.iter().copied().max().unwrap_or(0);
+    let (max_x, max_y) = rayon::join(
+        || {
+            events
+                .x
+                .par_chunks(1 << 15)
+                .map(|c| c.iter().copied().max().unwrap_or(0))
+                .max()
+        },
+        || {
+            events
+                .y
+                .par_chunks(1 << 15)
+                .map(|c| c.iter().copied().max().unwrap_or(0))
+                .max()
+        },
+    );
+    let (max_x, max_y) = (max_x.unwrap_or(0), max_y.unwrap_or(0));
     if max_x >= geometry.width || max_y >= geometry.height {
         let index = (0..n)
             .find(|&i| !geometry.contains(events.x[i], events.y[i]))
