@@ -109,7 +109,7 @@ impl Default for MotionOptions {
         Self {
             max_displacement_px: 24.0,
             min_events: 32,
-            max_events: 2000,
+            max_events: 1200,
         }
     }
 }

@@ -22,7 +22,7 @@
 const FINE_CELL: f32 = 1.0;
 
 /// Events the coarse levels evaluate (thinned evenly).
-const COARSE_EVENTS: usize = 600;
+const COARSE_EVENTS: usize = 400;
 
 /// How much sharper (relative objective) the quadratic must make a tile's events than the
 /// best straight line to be used.

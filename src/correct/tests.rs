@@ -313,10 +313,10 @@ fn integrate_and_warp_correct_a_translating_texture() {
         let (warp, w) = case.score(Method::Warp, t_ref, &opts);
         let (lin, _) = case.score(Method::Linear, t_ref, &opts);
         eprintln!("t_ref {t_ref}: none {none:.2} integrate {integ:.2} warp {warp:.2} linear {lin:.2}; {}; {}", c.stats, w.stats);
-        assert!(integ > none + 6.0, "integrate {integ} vs none {none}");
-        assert!(warp > none + 6.0, "warp {warp} vs none {none}");
+        assert!(integ > none + 12.0, "integrate {integ} vs none {none}");
+        assert!(warp > none + 12.0, "warp {warp} vs none {none}");
         // Constant velocity is the truth here: the baseline does as well.
-        assert!(lin > none + 6.0, "linear {lin} vs none {none}");
+        assert!(lin > none + 12.0, "linear {lin} vs none {none}");
     }
 }
 
@@ -336,8 +336,8 @@ fn warp_follows_acceleration_that_linear_cannot() {
         "none {none:.2} warp {warp:.2} linear {lin:.2}\n{}\n{}",
         w.stats, l.stats
     );
-    assert!(warp > lin + 3.0, "warp {warp} vs linear {lin}");
-    assert!(warp > none + 6.0);
+    assert!(warp > lin + 8.0, "warp {warp} vs linear {lin}");
+    assert!(warp > none + 15.0, "warp {warp} vs none {none}");
 }
 
 #[test]
@@ -355,8 +355,8 @@ fn edi_deblurs_a_blurry_rs_image() {
         "blurry: none {none:.2} integrate {integ:.2} edi {edi:.2}; {}",
         e.stats
     );
-    assert!(edi > integ + 4.0, "edi {edi} vs integrate {integ}");
-    assert!(edi > none + 6.0);
+    assert!(edi > integ + 8.0, "edi {edi} vs integrate {integ}");
+    assert!(edi > none + 12.0, "edi {edi} vs none {none}");
     let d = e.stats.deblur.unwrap();
     assert_eq!(d.tiles_deblurred, e.stats.tiles);
 }
