@@ -23,6 +23,9 @@ pub struct BenchCorrectArgs {
     /// Only the dense scene (no skipping comparison).
     #[arg(long)]
     dense_only: bool,
+    /// Also print each correction's statistics (events, tiles, deblur and motion decisions).
+    #[arg(long)]
+    stats: bool,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -55,13 +58,21 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
             Method::Warp | Method::Linear => (args.repeats / 5).max(2),
             _ => args.repeats,
         };
-        rows.push(time_method(&dense, m, true, repeats)?.0);
+        let (timing, c) = time_method(&dense, m, true, repeats)?;
+        if args.stats {
+            eprintln!("dense: {}", c.stats);
+        }
+        rows.push(timing);
         if args.dense_only {
             continue;
         }
         let (with, a) = time_method(&still, m, true, repeats)?;
         let (without, b) = time_method(&still, m, false, repeats)?;
-        ensure!(a == b, "{m}: skipping changed the output");
+        if args.stats {
+            eprintln!("mostly static, skipping: {}", a.stats);
+            eprintln!("mostly static, not skipping: {}", b.stats);
+        }
+        ensure!(a.image == b.image, "{m}: skipping changed the output");
         let cpu = with
             .cpu_best_ms
             .zip(without.cpu_best_ms)

@@ -8,7 +8,7 @@ use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
 
 use super::scene::{Disc, Layer, Motion, Scene, Texture};
-use super::{Contrast, CorrectError, CorrectionInput, Corrector, Method, Options};
+use super::{Contrast, CorrectError, Correction, CorrectionInput, Corrector, Method, Options};
 use crate::alignment::EventToFrame;
 use crate::image::FloatImage;
 use crate::timing::RowTiming;
@@ -136,22 +136,20 @@ pub struct MethodTiming {
 }
 
 /// Runs `method` `repeats` times (after one warm-up) on a reused [`Corrector`]; the output of
-/// every run is compared with the first so a timing never hides a changing result.
+/// every run is compared with the first so a timing never hides a changing result. Returns
+/// the timings and the first correction.
 pub fn time_method(
     scene: &BenchScene,
     method: Method,
     skip: bool,
     repeats: usize,
-) -> Result<(MethodTiming, FloatImage), CorrectError> {
+) -> Result<(MethodTiming, Correction), CorrectError> {
     let mut corrector = Corrector::new(Options {
         skip,
         ..Options::default()
     })?;
     let input = scene.input();
     let first = corrector.correct(method, &input)?;
-    if std::env::var("BENCH_STATS").is_ok() {
-        eprintln!("{}", first.stats);
-    }
     let mut times = Vec::with_capacity(repeats);
     let mut cpu = Vec::with_capacity(repeats);
     for _ in 0..repeats.max(1) {
@@ -188,7 +186,7 @@ pub fn time_method(
             tiles_skipped: first.stats.tiles_skipped,
             pixels_changed: first.stats.pixels_changed,
         },
-        first.image,
+        first,
     ))
 }
 

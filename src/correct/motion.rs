@@ -242,7 +242,7 @@ impl Estimator {
         // otherwise fits chance alignments).
         let f = frame_at(FINE_CELL);
         let score_q = eval(self, f, &p);
-        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL * 2.0, 1);
+        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1);
         if score_q <= score_c * (1.0 + QUADRATIC_MARGIN) {
             return Trajectory {
                 b: [line[0] / tau_max, line[1] / tau_max],

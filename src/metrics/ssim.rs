@@ -119,12 +119,14 @@ pub fn ssim_plane(
     }
     let c1 = (0.01 * data_range).powi(2);
     let c2 = (0.03 * data_range).powi(2);
+    let [mx, my, mxx, myy, mxy] = &stats[..] else {
+        unreachable!("five statistics")
+    };
     let mut sum = 0.0;
-    for i in 0..ow * oh {
-        let (ux, uy) = (stats[0][i], stats[1][i]);
-        let vx = cov_norm * (stats[2][i] - ux * ux);
-        let vy = cov_norm * (stats[3][i] - uy * uy);
-        let vxy = cov_norm * (stats[4][i] - ux * uy);
+    for ((((&ux, &uy), &xx), &yy), &xy) in mx.iter().zip(my).zip(mxx).zip(myy).zip(mxy) {
+        let vx = cov_norm * (xx - ux * ux);
+        let vy = cov_norm * (yy - uy * uy);
+        let vxy = cov_norm * (xy - ux * uy);
         let num = (2.0 * ux * uy + c1) * (2.0 * vxy + c2);
         let den = (ux * ux + uy * uy + c1) * (vx + vy + c2);
         sum += num / den;
