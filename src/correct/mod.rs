@@ -38,9 +38,7 @@ use serde::Serialize;
 pub use contrast::{estimate_contrast, ContrastEstimate};
 pub use error::CorrectError;
 pub use input::{frame_transfer, Contrast, CorrectionInput, EventModel};
-pub use motion::Trajectory;
 pub use stats::{CorrectionStats, DeblurStats, MotionStats};
-pub use tiles::Tiling;
 
 use crate::fnf::{FnfError, RowClock};
 use crate::image::FloatImage;
