@@ -8,7 +8,7 @@ use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
 
 use super::scene::{Disc, Layer, Motion, Scene, Texture};
-use super::{Contrast, CorrectError, CorrectionInput, Corrector, Method, Options};
+use super::{Contrast, CorrectError, Correction, CorrectionInput, Corrector, Method, Options};
 use crate::alignment::EventToFrame;
 use crate::image::FloatImage;
 use crate::timing::RowTiming;
@@ -87,8 +87,8 @@ pub fn dense_scene(width: usize, height: usize, events: usize) -> BenchScene {
     )
 }
 
-/// A still background with a disc of radius height/10 moving across it: most tiles see no
-/// event at all.
+/// A still background with a small disc (radius height/16) moving across it at 800 px/s: most
+/// tiles see no event at all, and the events are those of the few moving pixels.
 pub fn static_scene(width: usize, height: usize) -> BenchScene {
     let scene = Scene {
         width,
@@ -101,13 +101,13 @@ pub fn static_scene(width: usize, height: usize) -> BenchScene {
             layer: Layer {
                 texture: Texture::new(23),
                 motion: Motion {
-                    velocity: [1500.0, 300.0],
+                    velocity: [800.0, 200.0],
                     acceleration: [0.0; 2],
                     t0_us: T0_US + READOUT_US / 2,
                 },
             },
             centre: [width as f64 * 0.3, height as f64 * 0.4],
-            radius: height as f64 / 10.0,
+            radius: height as f64 / 16.0,
         }),
     };
     build("mostly static", scene, None)
@@ -136,13 +136,14 @@ pub struct MethodTiming {
 }
 
 /// Runs `method` `repeats` times (after one warm-up) on a reused [`Corrector`]; the output of
-/// every run is compared with the first so a timing never hides a changing result.
+/// every run is compared with the first so a timing never hides a changing result. Returns
+/// the timings and the first correction.
 pub fn time_method(
     scene: &BenchScene,
     method: Method,
     skip: bool,
     repeats: usize,
-) -> Result<(MethodTiming, FloatImage), CorrectError> {
+) -> Result<(MethodTiming, Correction), CorrectError> {
     let mut corrector = Corrector::new(Options {
         skip,
         ..Options::default()
@@ -185,7 +186,7 @@ pub fn time_method(
             tiles_skipped: first.stats.tiles_skipped,
             pixels_changed: first.stats.pixels_changed,
         },
-        first.image,
+        first,
     ))
 }
 

@@ -38,9 +38,7 @@ use serde::Serialize;
 pub use contrast::{estimate_contrast, ContrastEstimate};
 pub use error::CorrectError;
 pub use input::{frame_transfer, Contrast, CorrectionInput, EventModel};
-pub use motion::Trajectory;
 pub use stats::{CorrectionStats, DeblurStats, MotionStats};
-pub use tiles::Tiling;
 
 use crate::fnf::{FnfError, RowClock};
 use crate::image::FloatImage;
@@ -109,7 +107,7 @@ impl Default for MotionOptions {
         Self {
             max_displacement_px: 24.0,
             min_events: 32,
-            max_events: 2000,
+            max_events: 1200,
         }
     }
 }
@@ -196,11 +194,12 @@ impl Corrector {
         method: Method,
         input: &CorrectionInput<'_>,
     ) -> Result<Correction, CorrectError> {
-        let image = input.checked_copy()?;
         if method == Method::None {
-            return none(input, image);
+            return none(input, input.checked_copy()?);
         }
-        let frame = input.frame()?;
+        // Copying the image and checking the events are independent full passes.
+        let (image, frame) = rayon::join(|| input.checked_copy(), || input.frame());
+        let (image, frame) = (image?, frame?);
         let o = &self.options;
         Ok(match method {
             Method::None => unreachable!("handled above"),
