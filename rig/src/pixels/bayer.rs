@@ -56,7 +56,7 @@ impl BayerPattern {
             Self::Grbg => ([1, 0], [2, 1]),
             Self::Gbrg => ([1, 2], [0, 1]),
         };
-        if y % 2 == 0 {
+        if y.is_multiple_of(2) {
             even_row[x % 2]
         } else {
             odd_row[x % 2]
@@ -138,7 +138,7 @@ pub fn demosaic_bilinear(
             let cross = horizontal + vertical;
             let diagonal =
                 u16::from(up[l]) + u16::from(up[r]) + u16::from(down[l]) + u16::from(down[r]);
-            let avg2 = |s: u16| ((s + 1) / 2) as u8;
+            let avg2 = |s: u16| s.div_ceil(2) as u8;
             let avg4 = |s: u16| ((s + 2) / 4) as u8;
             let rgb = match pattern.colour_at(x, y) {
                 0 => [c as u8, avg4(cross), avg4(diagonal)],

@@ -35,7 +35,7 @@ pub fn yuv601_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
 }
 
 fn check(src: &[u8], layout: PackedLayout) -> Result<usize, ConvertError> {
-    if layout.width % 2 != 0 {
+    if !layout.width.is_multiple_of(2) {
         return Err(ConvertError::OddWidth {
             format: "YUYV",
             width: layout.width,

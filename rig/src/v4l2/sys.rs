@@ -175,7 +175,6 @@ const fn iowr<T>(nr: u32) -> c_ulong {
 }
 
 pub const VIDIOC_QUERYCAP: c_ulong = ior::<v4l2_capability>(0);
-pub const VIDIOC_G_FMT: c_ulong = iowr::<v4l2_format>(4);
 pub const VIDIOC_S_FMT: c_ulong = iowr::<v4l2_format>(5);
 pub const VIDIOC_REQBUFS: c_ulong = iowr::<v4l2_requestbuffers>(8);
 pub const VIDIOC_QUERYBUF: c_ulong = iowr::<v4l2_buffer>(9);
@@ -216,7 +215,6 @@ mod tests {
         assert_eq!(size_of::<v4l2_streamparm>(), 204);
         assert_eq!(size_of::<v4l2_captureparm>(), 40);
         assert_eq!(VIDIOC_QUERYCAP, 0x8068_5600);
-        assert_eq!(VIDIOC_G_FMT, 0xc0d0_5604);
         assert_eq!(VIDIOC_S_FMT, 0xc0d0_5605);
         assert_eq!(VIDIOC_REQBUFS, 0xc014_5608);
         assert_eq!(VIDIOC_QUERYBUF, 0xc058_5609);
