@@ -373,9 +373,20 @@ fn the_cli_captures_and_names_the_keys_of_a_bad_description() {
         "nothing is created for a bad description"
     );
 
-    // Without --mock, the devices the description names are opened (here: none is built in).
+    // Without --mock, the devices the description names are opened (here: none is built in),
+    // and a live capture must say how long it runs.
     let run = Command::new(bin)
         .args(["capture", "--rig"])
+        .arg(&good)
+        .arg("-o")
+        .arg(dir.path().join("out3"))
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("needs --duration S"), "{stderr}");
+    let run = Command::new(bin)
+        .args(["capture", "--duration", "1", "--rig"])
         .arg(&good)
         .arg("-o")
         .arg(dir.path().join("out3"))

@@ -76,6 +76,11 @@ pub fn capture(
     out: &Path,
     options: &CaptureOptions,
 ) -> Result<CaptureReport> {
+    if matches!(source, DeviceSource::Rig) && options.duration_s.or(rig.output.duration_s).is_none()
+    {
+        // Live cameras never end on their own.
+        anyhow::bail!("a capture from live devices needs --duration S (or `output.duration_s`)");
+    }
     let devices = open_devices(rig, source)?;
     let (report, _) = capture_with(
         rig,
