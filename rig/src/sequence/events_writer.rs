@@ -155,7 +155,6 @@ impl EventsWriter {
         restate: Option<(ResyncPoint, [u16; 4])>,
         after: ResyncPoint,
     ) -> Result<(), FormatError> {
-        let opts = self.shared.options;
         let started = self.last_time().is_some();
         if let Some((before, words)) = restate {
             // The file's decoder state (from the encoder or an earlier live section) is
@@ -169,23 +168,31 @@ impl EventsWriter {
             .min()
             .copied();
         if let Some(next_t) = first {
-            if !started {
-                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
-                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
-            } else if next_t >= self.next_checkpoint_t {
-                self.checkpoint_inner()?;
-                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
-                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
-            } else if next_t >= self.next_index_t
-                || self.raw.len() - self.last_entry_offset >= opts.index_interval_bytes
-            {
-                self.place_entry(false)?;
-                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
-            }
+            self.place_due(next_t, started)?;
         }
         self.raw.write(chunk.bytes)?;
         self.account(chunk.events, chunk.triggers)?;
         self.live_tail = Some(after);
+        Ok(())
+    }
+
+    /// Before writing data that starts at `next_t`: a checkpoint or an index entry if one is
+    /// due (by event time or by bytes since the last entry); on the first data, the schedule.
+    fn place_due(&mut self, next_t: i64, started: bool) -> Result<(), FormatError> {
+        let opts = self.shared.options;
+        if !started {
+            self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+            self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
+        } else if next_t >= self.next_checkpoint_t {
+            self.checkpoint_inner()?;
+            self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+            self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
+        } else if next_t >= self.next_index_t
+            || self.raw.len() - self.last_entry_offset >= opts.index_interval_bytes
+        {
+            self.place_entry(false)?;
+            self.next_index_t = next_t.saturating_add(opts.index_interval_us);
+        }
         Ok(())
     }
 
@@ -240,19 +247,8 @@ impl EventsWriter {
                 (None, Some(b)) => b.t,
                 (None, None) => break,
             };
-            if self.encoder.time_us().is_none() && self.live_tail.is_none() {
-                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
-                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
-            } else if next_t >= self.next_checkpoint_t {
-                self.checkpoint()?;
-                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
-                self.next_checkpoint_t = next_t.saturating_add(opts.checkpoint_interval_us);
-            } else if next_t >= self.next_index_t
-                || self.raw.len() - self.last_entry_offset >= opts.index_interval_bytes
-            {
-                self.place_entry(false)?;
-                self.next_index_t = next_t.saturating_add(opts.index_interval_us);
-            }
+            let started = self.last_time().is_some();
+            self.place_due(next_t, started)?;
             let limit = self.next_index_t.min(self.next_checkpoint_t);
             let j_cap = n.min(i + cap);
             let j = i + events.t[i..j_cap].partition_point(|&t| t < limit);
