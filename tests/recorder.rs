@@ -514,21 +514,22 @@ fn clock_drift_is_fitted_and_exposures_stay_exact() {
     }
 }
 
-#[test]
-fn a_recording_killed_mid_write_reads_back_honestly() {
-    // 4 s of real-time replay: killed after a few frames, long before the end.
-    let s = source(4_000_000);
-    let dir = tempfile::tempdir().unwrap();
-    let (src, out) = (dir.path().join("src"), dir.path().join("out"));
-    write_source(&src, &s);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
+/// Starts `evshutter record --mock SRC -o OUT --speed 1` (real time) and returns once at least
+/// five frames are committed (or after 20 s).
+fn start_realtime_record(
+    src: &Path,
+    out: &Path,
+    output: std::process::Stdio,
+    errors: std::process::Stdio,
+) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
         .args(["record", "--mock"])
-        .arg(&src)
+        .arg(src)
         .arg("-o")
-        .arg(&out)
+        .arg(out)
         .args(["--speed", "1"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
+        .stdout(output)
+        .stderr(errors)
         .spawn()
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(20);
@@ -537,9 +538,25 @@ fn a_recording_killed_mid_write_reads_back_honestly() {
             .map(|t| t.lines().count().saturating_sub(1))
             .unwrap_or(0)
     };
-    while rows(&out) < 5 && Instant::now() < deadline {
+    while rows(out) < 5 && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
     }
+    child
+}
+
+#[test]
+fn a_recording_killed_mid_write_reads_back_honestly() {
+    // 4 s of real-time replay: killed after a few frames, long before the end.
+    let s = source(4_000_000);
+    let dir = tempfile::tempdir().unwrap();
+    let (src, out) = (dir.path().join("src"), dir.path().join("out"));
+    write_source(&src, &s);
+    let mut child = start_realtime_record(
+        &src,
+        &out,
+        std::process::Stdio::null(),
+        std::process::Stdio::null(),
+    );
     // Child::kill is SIGKILL on Unix, sent to this child's own pid only.
     child.kill().unwrap();
     child.wait().unwrap();
@@ -591,25 +608,12 @@ fn ctrl_c_finishes_the_sequence_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let (src, out) = (dir.path().join("src"), dir.path().join("out"));
     write_source(&src, &s);
-    let child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
-        .args(["record", "--mock"])
-        .arg(&src)
-        .arg("-o")
-        .arg(&out)
-        .args(["--speed", "1"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let rows = |p: &Path| {
-        std::fs::read_to_string(p.join("frames.csv"))
-            .map(|t| t.lines().count().saturating_sub(1))
-            .unwrap_or(0)
-    };
-    while rows(&out) < 5 && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let child = start_realtime_record(
+        &src,
+        &out,
+        std::process::Stdio::piped(),
+        std::process::Stdio::piped(),
+    );
     // SIGINT to this child's own pid only (what Ctrl-C delivers).
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
