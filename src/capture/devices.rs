@@ -8,9 +8,12 @@ use std::path::PathBuf;
 use anyhow::{bail, Context as _, Result};
 use evshutter_mock::{MockRig, ReplayOptions};
 use evshutter_rig::device::{EventCamera, FrameCamera};
+use evshutter_rig::prophesee::{self, CameraOptions};
 use evshutter_rig::sequence::Manifest;
 
-use crate::rigfile::{EventCameraSpec, FrameBackend, FrameCameraSpec, RigDescription};
+use crate::rigfile::{
+    EventCameraSpec, FrameBackend, FrameCameraSpec, RigDescription, TriggerWiring,
+};
 
 /// Where the devices come from.
 #[derive(Clone, Debug)]
@@ -59,7 +62,7 @@ pub fn open_devices(rig: &RigDescription, source: &DeviceSource) -> Result<Captu
         }
         DeviceSource::Rig => {
             let frames = open_frame_camera(&rig.frame_camera)?;
-            let events = open_event_camera(&rig.event_camera)?;
+            let events = open_event_camera(&rig.event_camera, rig.trigger.as_ref())?;
             Ok(CaptureDevices {
                 source: format!(
                     "capture of rig {:?}: {} {}, {} {}",
@@ -77,19 +80,45 @@ pub fn open_devices(rig: &RigDescription, source: &DeviceSource) -> Result<Captu
     }
 }
 
-/// The event camera `event_camera.device` names.
-pub fn open_event_camera(spec: &EventCameraSpec) -> Result<Box<dyn EventCamera>> {
+/// The event camera `event_camera.device` names, with trigger-in on the channel the strobe
+/// wire ends at (and off when the rig has no wire, so stray edges cannot be taken for frames).
+pub fn open_event_camera(
+    spec: &EventCameraSpec,
+    trigger: Option<&TriggerWiring>,
+) -> Result<Box<dyn EventCamera>> {
     match spec.driver.as_str() {
-        // The Prophesee USB driver plugs in here (EVK4 over nusb).
-        "evk4" => bail!(
-            "event_camera.device = \"evk4\": this build has no EVK4 USB driver yet; \
-             `--mock SEQ` runs the same capture on a recorded sequence"
-        ),
+        "evk4" => {
+            let options = evk4_options(spec, trigger);
+            let backend = prophesee::default_backend();
+            let cam = prophesee::open_camera(&*backend, spec.serial.as_deref(), options)
+                .with_context(|| {
+                    format!(
+                        "event_camera.device = \"evk4{}\" ({} USB backend)",
+                        spec.serial
+                            .as_deref()
+                            .map_or(String::new(), |s| format!(":{s}")),
+                        backend.name()
+                    )
+                })?;
+            Ok(Box::new(cam))
+        }
         "mock" => {
             bail!("event_camera.device = \"mock\": give the sequence to replay with --mock SEQ")
         }
         other => bail!("event_camera.device: unknown driver {other:?}"),
     }
+}
+
+/// The EVK4 driver's settings for a rig: biases and ERC from `[event_camera]`, trigger-in from
+/// `[trigger]`.
+pub fn evk4_options(spec: &EventCameraSpec, trigger: Option<&TriggerWiring>) -> CameraOptions {
+    let mut options = CameraOptions {
+        trigger_in: trigger.map(|t| vec![t.event_channel]).unwrap_or_default(),
+        ..CameraOptions::default()
+    };
+    options.settings.biases = spec.biases.clone();
+    options.settings.event_rate_limit = spec.event_rate_limit;
+    options
 }
 
 /// The frame camera `frame_camera.backend` names.
@@ -155,4 +184,55 @@ fn open_v4l2(spec: &FrameCameraSpec) -> Result<Box<dyn FrameCamera>> {
 #[cfg(not(feature = "v4l"))]
 fn open_v4l2(_: &FrameCameraSpec) -> Result<Box<dyn FrameCamera>> {
     bail!("frame_camera.backend = \"v4l2\": this evshutter was built without V4L2 (cargo build --features v4l)")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use evshutter_rig::device::{FrameTrigger, StrobeSettings, StrobeSource};
+
+    fn evk4_spec() -> EventCameraSpec {
+        EventCameraSpec {
+            driver: "evk4".into(),
+            serial: Some("00050423".into()),
+            biases: [("diff_on".to_string(), 12), ("refr".to_string(), -5)].into(),
+            event_rate_limit: Some(20_000_000),
+        }
+    }
+
+    #[test]
+    fn the_evk4_gets_the_rigs_biases_erc_and_trigger_channel() {
+        let wiring = TriggerWiring {
+            strobe: StrobeSettings {
+                line: "Line2".into(),
+                source: StrobeSource::ExposureActive,
+                inverted: false,
+            },
+            event_channel: 1,
+            active_low: false,
+            start_delay_us: 0,
+            end_delay_us: 0,
+            frame_start: FrameTrigger::FreeRun,
+        };
+        let o = evk4_options(&evk4_spec(), Some(&wiring));
+        assert_eq!(o.trigger_in, vec![1]);
+        assert_eq!(o.settings.biases.get("diff_on"), Some(&12));
+        assert_eq!(o.settings.biases.get("refr"), Some(&-5));
+        assert_eq!(o.settings.event_rate_limit, Some(20_000_000));
+        // No wire: trigger-in stays off.
+        assert!(evk4_options(&evk4_spec(), None).trigger_in.is_empty());
+    }
+
+    #[test]
+    fn an_absent_evk4_is_an_error_naming_the_key_and_serial() {
+        // No camera with this serial is on any test machine: the driver must say so, not hang.
+        let err = match open_event_camera(&evk4_spec(), None) {
+            Ok(_) => panic!("a camera with serial 00050423 is connected?"),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(
+            err.contains("event_camera.device = \"evk4:00050423\""),
+            "{err}"
+        );
+    }
 }
