@@ -119,16 +119,50 @@ fn destroy_seq() -> Vec<Step> {
 }
 
 // §3 "ISSD init": steps 1–4 with OpenEB's waits, then the listed MIPI/PLL writes.
+/// §3 "ISSD init" as OpenEB publishes it for the EVK4 (`imx636_evk3_issd.h`; the notes quote
+/// part of it), written out independently of the driver's table: `W addr value` (hex) and
+/// `D µs`.
+const PUBLISHED_ISSD_INIT: &str = "
+    W 1C 1; D 1000000; W 400004 1; D 500000; W 400004 0; D 1000000; W B000 158; D 300;
+    W B044 0; W B004 A; W B040 0; W B0C8 0; W B040 0; W B040 0; W 0 4F006442;
+    W 0 F006442; W B8 400; W B8 400; W B07C 0; W B074 2; W B078 A0; W C0 110; W C0 210;
+    W B120 1; W E120 0; W B068 4; W B07C 1; D 10; W B07C 3; D 1000; W B8 401; W B8 409;
+    W 0 4F006442; W 0 4F00644A; W B080 77; W B084 F; W B088 37; W B08C 37; W B090 DF;
+    W B094 57; W B098 37; W B09C 67; W B0A0 37; W B0A4 2F; W B0AC 28; W B0CC 1;
+    W B000 2F8; W B004 8A; W B01C 30; W B020 2000; W B02C FF; W B030 3E80; W B028 FA0;
+    W A000 B0501; D 200; W A008 2405; D 200; W A004 B0501; D 200; W A020 150; D 200;
+    W B040 7; W B064 6; W B040 F; D 100; W B004 8A; D 200; W B0C8 3; D 200; W B044 1;
+    W B000 2F9; W 7008 1; W 7000 70001; W 8000 1E085; W 9008 644; W 4 F0005042;
+    W 18 200; W 1014 11A1504D; W 9004 0; D 1000; W 9000 200;
+";
+
 fn init_seq() -> Vec<Step> {
-    vec![
+    PUBLISHED_ISSD_INIT
+        .split(';')
+        .map(str::trim)
+        .filter(|op| !op.is_empty())
+        .map(|op| {
+            let f: Vec<&str> = op.split_whitespace().collect();
+            match f[..] {
+                ["W", a, v] => w(
+                    u32::from_str_radix(a, 16).unwrap(),
+                    u32::from_str_radix(v, 16).unwrap(),
+                ),
+                ["D", us] => wait(us.parse().unwrap()),
+                _ => panic!("bad table entry {op:?}"),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn init_holds_every_write_the_notes_quote_in_their_order() {
+    // The writes §3 names among the ~60 of the MIPI/PLL setup, in the notes' order.
+    let quoted = [
         w(0x001C, 1),
-        wait(1_000_000),
         w(0x400004, 1),
-        wait(500_000),
         w(0x400004, 0),
-        wait(1_000_000),
         w(0xB000, 0x158),
-        wait(300),
         w(0xB020, 0x2000),
         w(0xB030, 0x3E80),
         w(0xB028, 0xFA0),
@@ -141,9 +175,20 @@ fn init_seq() -> Vec<Step> {
         w(0x0018, 0x200),
         w(0x1014, 0x11A1_504D),
         w(0x9004, 0),
-        wait(1_000),
         w(0x9000, 0x200),
-    ]
+    ];
+    let init = init_seq();
+    let mut at = 0;
+    for q in quoted {
+        let found = init[at..].iter().position(|s| *s == q);
+        at += found.unwrap_or_else(|| panic!("{q:?} missing after step {at}")) + 1;
+    }
+    assert_eq!(
+        init.iter()
+            .filter(|s| matches!(s, Step::Write { .. }))
+            .count(),
+        67
+    );
 }
 
 // §5 "ERC": rate words for `target` events per 200 µs (None: off).
