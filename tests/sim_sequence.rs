@@ -32,6 +32,7 @@ fn info() -> SimulationInfo {
         log_eps: 1e-3,
         blurry_exposure_us: BLUR,
         event_to_frame: Some([1.0, 0.0, 2.0, 0.0, 1.0, -1.5, 0.0, 0.0, 1.0]),
+        source_frames: None,
     }
 }
 

@@ -1,36 +1,65 @@
-//! `evshutter simulate`: a simulated RS-ERGB sequence from a built-in scene or a scene spec.
-use std::path::PathBuf;
+//! `evshutter simulate`: a simulated RS-ERGB sequence from a built-in scene, a scene spec, or
+//! a folder of real GS frames (`--frames DIR`).
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::rig::sequence::{Durability, WriterOptions};
 use evshutter::rig::Geometry;
 use evshutter::sim::builtin;
+use evshutter::flow::FlowParams;
+use evshutter::image::Transfer;
 use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
+use evshutter::sim::from_frames::{simulate_frames, FramesSimSettings};
+use evshutter::sim::interpolate::{
+    FolderOptions, GsSequence, Interpolation, RefTime, RsFrames, RsSimSettings, TimeUnit,
+};
 use evshutter::sim::pipeline::{simulate_scene, EventSensorGrid, RefPoint, SceneSimSettings};
 use evshutter::sim::spec::BuildOptions;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
 pub struct SimulateArgs {
-    /// Built-in scene name (see --list-scenes) or a scene spec file (.toml).
-    #[arg(long, default_value = "demo")]
-    scene: String,
+    /// Built-in scene name (see --list-scenes) or a scene spec file (.toml); default demo.
+    #[arg(long, conflicts_with = "frames")]
+    scene: Option<String>,
+    /// Simulate from a folder of real GS frames (.png/.jpg/.exr, in natural name order) instead
+    /// of a scene: flow-based interpolation, Eq. 1 per row, events from the latent video.
+    #[arg(long, value_name = "DIR")]
+    frames: Option<PathBuf>,
+    /// Timestamps of the GS frames, one per line (default DIR/timestamps.txt; integers = µs,
+    /// decimals = seconds, `# unit: us|s` overrides).
+    #[arg(long, requires = "frames")]
+    timestamps: Option<PathBuf>,
+    /// Unit of the timestamps file: auto, us or s.
+    #[arg(long, default_value = "auto", requires = "frames")]
+    time_unit: TimeUnit,
+    /// How PNG/JPEG codes of the GS frames encode light: srgb or linear (EXR is linear).
+    #[arg(long, default_value = "srgb", requires = "frames")]
+    transfer: Transfer,
+    /// Frames inserted per GS pair: adaptive (≤ 1 px between latent frames, vid2e),
+    /// adaptive:PX, fixed:N (N steps per pair), optionally `,max_steps=N` for adaptive.
+    #[arg(long, default_value = "adaptive", requires = "frames")]
+    interpolation: Interpolation,
+    /// Coarser, faster optical flow (skips the full-resolution level).
+    #[arg(long, requires = "frames")]
+    fast_flow: bool,
     /// List the built-in scenes and exit.
     #[arg(long)]
     list_scenes: bool,
     /// Output sequence folder (new or empty).
     #[arg(short, long, required_unless_present = "list_scenes")]
     out: Option<PathBuf>,
-    /// RS frames to simulate.
-    #[arg(long, default_value_t = 4)]
-    frames: usize,
+    /// RS frames to simulate (default 4 from a scene; from GS frames, all that fit).
+    #[arg(short = 'n', long)]
+    count: Option<usize>,
     /// RS frame rate, Hz.
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
-    /// Row 0's mid-exposure of the first frame, µs (any event-clock time, e.g. 1099511627776).
-    #[arg(long, default_value_t = 100_000)]
-    start_us: i64,
+    /// Row 0's mid-exposure of the first frame, µs (any event-clock time, e.g. 1099511627776);
+    /// default 100000 for a scene, the earliest that fits the GS frames for --frames.
+    #[arg(long)]
+    start_us: Option<i64>,
     /// Readout: mid-exposure of the last row minus the first's, µs.
     #[arg(long, default_value_t = 20_000)]
     readout_us: i64,
@@ -53,9 +82,9 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Render at this width (pixel quantities of the scene scale with it).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "frames")]
     width: Option<usize>,
-    #[arg(long)]
+    #[arg(long, conflicts_with = "frames")]
     height: Option<usize>,
     /// Event sensor of its own size WxH (a misaligned beamsplitter); default: the frame's grid.
     #[arg(long)]
@@ -69,8 +98,9 @@ pub struct SimulateArgs {
     /// Shift of the event sensor's centre in the frame, pixels: DX,DY.
     #[arg(long, value_delimiter = ',', default_value = "0,0")]
     event_shift: Vec<f64>,
-    /// Largest log-intensity change between event-simulator samples.
-    #[arg(long, default_value_t = 0.1)]
+    /// Largest log-intensity change between event-simulator samples of a scene (from GS
+    /// frames the samples are the latent frames).
+    #[arg(long, default_value_t = 0.1, conflicts_with = "frames")]
     max_log_step: f64,
     /// Skip fdatasync (faster; not power-cut safe).
     #[arg(long)]
@@ -85,13 +115,6 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         return Ok(());
     }
     let out = a.out.clone().context("--out is required")?;
-    let build = BuildOptions {
-        width: a.width,
-        height: a.height,
-        seed: Some(a.seed),
-        ..BuildOptions::default()
-    };
-    let scene = builtin::scene_or_file(&a.scene, &build).map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut events = match a.events.as_str() {
         "clean" => EventSimConfig::clean(),
         "noisy" => EventSimConfig::noisy(),
@@ -105,32 +128,75 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     if let Some(s) = a.sigma {
         events.threshold_sigma = s;
     }
-    let event_sensor = match a.event_geometry {
-        None => None,
-        Some(g) => {
-            let shift = match a.event_shift.as_slice() {
-                [x, y] => (*x, *y),
-                other => anyhow::bail!("--event-shift {other:?}: expected DX,DY"),
-            };
-            let m = centred_homography(
-                (g.width as usize, g.height as usize),
-                (scene.width, scene.height),
-                a.event_scale,
-                a.event_rotation_deg.to_radians(),
-                shift,
-            );
-            Some(EventSensorGrid {
-                geometry: g,
-                event_to_frame: [
-                    m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-                ],
-            })
-        }
+    let writer = WriterOptions {
+        durability: if a.no_fsync {
+            Durability::Flush
+        } else {
+            Durability::Fsync
+        },
+        ..WriterOptions::default()
     };
+    match a.frames.clone() {
+        Some(dir) => run_frames(&a, &dir, &out, events, writer),
+        None => run_scene(&a, &out, events, writer),
+    }
+}
+
+/// The event sensor of `--event-geometry` and friends over a `frame` = (width, height) image.
+fn event_sensor(a: &SimulateArgs, frame: (usize, usize)) -> Result<Option<EventSensorGrid>> {
+    let Some(g) = a.event_geometry else {
+        return Ok(None);
+    };
+    let shift = match a.event_shift.as_slice() {
+        [x, y] => (*x, *y),
+        other => anyhow::bail!("--event-shift {other:?}: expected DX,DY"),
+    };
+    let m = centred_homography(
+        (g.width as usize, g.height as usize),
+        frame,
+        a.event_scale,
+        a.event_rotation_deg.to_radians(),
+        shift,
+    );
+    Ok(Some(EventSensorGrid {
+        geometry: g,
+        event_to_frame: [
+            m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+        ],
+    }))
+}
+
+fn progress_bar(len: usize, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "simulating [{{bar:40}}] {{pos}}/{{len}} {unit}, eta {{eta}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+fn run_scene(
+    a: &SimulateArgs,
+    out: &Path,
+    events: EventSimConfig,
+    writer: WriterOptions,
+) -> Result<()> {
+    let scene_name = a.scene.clone().unwrap_or_else(|| "demo".into());
+    let build = BuildOptions {
+        width: a.width,
+        height: a.height,
+        seed: Some(a.seed),
+        ..BuildOptions::default()
+    };
+    let scene = builtin::scene_or_file(&scene_name, &build).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let frames = a.count.unwrap_or(4);
     let settings = SceneSimSettings {
-        frames: a.frames,
+        frames,
         frame_rate_hz: a.fps,
-        start_us: a.start_us,
+        start_us: a.start_us.unwrap_or(100_000),
         readout_us: a.readout_us,
         blurry_exposure_us: a.exposure_us,
         t_refs: a.t_ref.clone(),
@@ -139,24 +205,12 @@ pub fn run(a: SimulateArgs) -> Result<()> {
             max_log_step: a.max_log_step,
             ..AdaptiveConfig::default()
         },
-        event_sensor,
-        scene_name: a.scene.clone(),
-        writer: WriterOptions {
-            durability: if a.no_fsync {
-                Durability::Flush
-            } else {
-                Durability::Fsync
-            },
-            ..WriterOptions::default()
-        },
+        event_sensor: event_sensor(a, (scene.width, scene.height))?,
+        scene_name,
+        writer,
     };
-    let bar = ProgressBar::new(a.frames as u64);
-    bar.set_style(
-        ProgressStyle::with_template("simulating [{bar:40}] {pos}/{len} frames, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    let report = simulate_scene(&scene, &settings, &out, |done, _| {
+    let bar = progress_bar(frames, "frames");
+    let report = simulate_scene(&scene, &settings, out, |done, _| {
         bar.set_position(done as u64)
     })?;
     bar.finish_and_clear();
@@ -179,6 +233,105 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         report.render_time.as_secs_f64(),
         report.event_time.as_secs_f64(),
         report.frame_time.as_secs_f64()
+    );
+    Ok(())
+}
+
+fn run_frames(
+    a: &SimulateArgs,
+    dir: &Path,
+    out: &Path,
+    events: EventSimConfig,
+    writer: WriterOptions,
+) -> Result<()> {
+    let folder = FolderOptions {
+        timestamps: a.timestamps.clone(),
+        unit: a.time_unit,
+        transfer: a.transfer,
+    };
+    let seq = GsSequence::load_folder(dir, &folder)?;
+    let h = seq.height() as u32;
+    let fps = a.fps;
+    if !(fps.is_finite() && fps > 0.0) {
+        anyhow::bail!("--fps {fps}: must be positive");
+    }
+    let period_us = (1e6 / fps).round() as i64;
+    let rs_frames = match a.start_us {
+        None => RsFrames::Every { period_us },
+        Some(t0) => {
+            let n = a
+                .count
+                .context("--start-us with --frames needs --count (how many RS frames)")?;
+            RsFrames::At((0..n as i64).map(|k| t0 + k * period_us).collect())
+        }
+    };
+    let t_refs = a
+        .t_ref
+        .iter()
+        .map(|r| match *r {
+            RefPoint::First => RefTime::Row(0),
+            RefPoint::Middle => RefTime::MiddleRow,
+            RefPoint::Last => RefTime::Row(h.saturating_sub(1)),
+            RefPoint::Offset(d) => RefTime::OffsetUs(d),
+        })
+        .collect();
+    let timestamps = a
+        .timestamps
+        .clone()
+        .unwrap_or_else(|| dir.join("timestamps.txt"));
+    let settings = FramesSimSettings {
+        rs: RsSimSettings {
+            readout_us: a.readout_us,
+            exposure_us: a.exposure_us,
+            interpolation: a.interpolation,
+            frames: rs_frames,
+            t_refs,
+            flow: if a.fast_flow {
+                FlowParams::fast()
+            } else {
+                FlowParams::default()
+            },
+        },
+        max_frames: a.count,
+        frame_rate_hz: Some(fps),
+        events,
+        event_sensor: event_sensor(a, (seq.width(), seq.height()))?,
+        source_folder: dir.display().to_string(),
+        source_timestamps: timestamps.display().to_string(),
+        writer,
+    };
+    let bar = progress_bar(seq.len() - 1, "frame pairs");
+    let report = simulate_frames(&seq, &settings, out, |done, _| {
+        bar.set_position(done as u64)
+    });
+    bar.finish_and_clear();
+    let report = report?;
+    let stats = &report.stats;
+    outln!(
+        "{}: {} RS frames {}×{} from {} GS frames (sharp RS, blurry RS {} µs, GS at {} t_ref), {} events on {}×{}, in {:.1} s",
+        out.display(),
+        report.frames,
+        seq.width(),
+        seq.height(),
+        seq.len(),
+        a.exposure_us,
+        a.t_ref.len(),
+        report.events,
+        report.manifest.event_sensor.width,
+        report.manifest.event_sensor.height,
+        report.elapsed.as_secs_f64()
+    );
+    outln!(
+        "  interpolation {}: {} pairs, mean N {:.2}, {} interpolated frames ({} pairs hit the step cap); flow {:.1} s, synthesis {:.1} s; event simulator {:.1} s over {} latent frames",
+        a.interpolation,
+        stats.pairs.len(),
+        stats.mean_steps(),
+        stats.interpolated_frames,
+        stats.capped_pairs(),
+        stats.flow_seconds,
+        stats.synthesis_seconds,
+        report.event_time.as_secs_f64(),
+        report.latent_frames
     );
     Ok(())
 }

@@ -16,10 +16,12 @@
 //! and GS ground truth at any reference time. Scenes come from a TOML spec ([`spec`]) or by name
 //! ([`builtin`]); [`output`] writes and reads simulated sequences (`docs/format.md` §9);
 //! [`events`] turns luminance frames into an event camera's output (ESIM-style);
-//! [`interpolate`] makes RS, blurry RS and GS ground truth from real GS frames.
+//! [`interpolate`] makes RS, blurry RS and GS ground truth from real GS frames, and
+//! [`from_frames`] a whole simulated sequence (with events) from them.
 pub mod bench;
 pub mod builtin;
 pub mod events;
+pub mod from_frames;
 mod homography;
 pub mod interpolate;
 mod motion;

@@ -122,6 +122,7 @@ fn info(settings: &SceneSimSettings) -> SimulationInfo {
         log_eps: e.log_eps,
         blurry_exposure_us: settings.blurry_exposure_us,
         event_to_frame: settings.event_sensor.map(|g| g.event_to_frame),
+        source_frames: None,
     }
 }
 

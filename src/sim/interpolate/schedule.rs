@@ -64,6 +64,60 @@ impl Interpolation {
     }
 }
 
+/// The text form, as the CLI takes it and `[simulation] interpolation` records it:
+/// `adaptive:PX,max_steps=N` or `fixed:N`.
+impl std::fmt::Display for Interpolation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::Adaptive { max_px, max_steps } => {
+                write!(f, "adaptive:{max_px},max_steps={max_steps}")
+            }
+            Self::Fixed { factor } => write!(f, "fixed:{factor}"),
+        }
+    }
+}
+
+/// Parses `adaptive`, `adaptive:PX`, `fixed:N`, each optionally followed by `,max_steps=N`
+/// (adaptive only; default 256, px default 1).
+impl std::str::FromStr for Interpolation {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = |why: &str| format!("interpolation {s:?}: {why}");
+        let mut parts = s.split(',');
+        let head = parts.next().unwrap_or_default().trim();
+        let mut out = match head.split_once(':') {
+            None if head == "adaptive" => Self::default(),
+            Some(("adaptive", px)) => Self::Adaptive {
+                max_px: px
+                    .trim()
+                    .parse()
+                    .map_err(|_| bad("PX of adaptive:PX is not a number"))?,
+                max_steps: 256,
+            },
+            Some(("fixed", n)) => Self::Fixed {
+                factor: n
+                    .trim()
+                    .parse()
+                    .map_err(|_| bad("N of fixed:N is not a whole number"))?,
+            },
+            _ => return Err(bad("expected adaptive, adaptive:PX or fixed:N")),
+        };
+        for part in parts {
+            match (part.trim().split_once('='), &mut out) {
+                (Some(("max_steps", n)), Self::Adaptive { max_steps, .. }) => {
+                    *max_steps = n
+                        .trim()
+                        .parse()
+                        .map_err(|_| bad("max_steps is not a whole number"))?;
+                }
+                _ => return Err(bad(&format!("unknown option {part:?}"))),
+            }
+        }
+        out.check().map_err(|e| bad(&e))?;
+        Ok(out)
+    }
+}
+
 /// One pair's latent grid: `[t0, t1]` in N steps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct PairGrid {
@@ -76,6 +130,14 @@ impl PairGrid {
     /// Latent frame i's time as a fraction of the pair.
     pub fn fraction(&self, i: u32) -> f64 {
         i as f64 / self.steps as f64
+    }
+
+    /// Latent frame i's time rounded to the µs (exact for i = 0 and i = N).
+    pub fn latent_time_us(&self, i: u32) -> i64 {
+        let span = (self.t1 - self.t0) as i128;
+        let n = self.steps as i128;
+        // Round half up in integers: no float error however far the times are from 0.
+        self.t0 + ((2 * i as i128 * span + n) / (2 * n)) as i64
     }
 
     /// Position of time `t` on the grid, in steps (0 at t0, N at t1).
@@ -159,6 +221,29 @@ mod tests {
         }
         .check()
         .is_err());
+    }
+
+    #[test]
+    fn text_form_round_trips() {
+        for text in ["adaptive:1,max_steps=256", "adaptive:0.5,max_steps=64", "fixed:8"] {
+            let i: Interpolation = text.parse().unwrap();
+            assert_eq!(i.to_string(), text);
+        }
+        assert_eq!(
+            "adaptive".parse::<Interpolation>().unwrap(),
+            Interpolation::default()
+        );
+        for bad in ["fixed:0", "fixed:x", "adaptive:-1", "linear", "fixed:3,max_steps=2"] {
+            let e = bad.parse::<Interpolation>().unwrap_err();
+            assert!(e.contains(bad), "{e}");
+        }
+        let g = PairGrid {
+            t0: 1000,
+            t1: 1007,
+            steps: 3,
+        };
+        let t: Vec<i64> = (0..=3).map(|i| g.latent_time_us(i)).collect();
+        assert_eq!(t, vec![1000, 1002, 1005, 1007]);
     }
 
     #[test]

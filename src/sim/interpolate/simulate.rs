@@ -370,28 +370,69 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
     settings: &RsSimSettings,
     mut sink: impl FnMut(SimulatedRs) -> Result<(), E>,
 ) -> Result<SimStats, E> {
+    simulate_rs_sweep(seq, settings, false, |item| match item {
+        SweepItem::Rs(f) => sink(f),
+        _ => Ok(()),
+    })
+}
+
+/// What [`simulate_rs_sweep`] hands over, in time order.
+pub enum SweepItem<'a> {
+    /// One frame of the latent video, whole: a GS frame or an interpolated one, at its time
+    /// rounded to the µs. Only when the sweep was asked for latents; then every latent frame
+    /// from the first GS frame to the last comes exactly once, at strictly increasing times.
+    Latent {
+        t_us: i64,
+        image: &'a FloatImage,
+        /// The pair it belongs to (its first GS frame's index).
+        pair: usize,
+    },
+    /// An RS image, complete. Every latent frame up to the end of the pair that completed it
+    /// has been handed over before it.
+    Rs(SimulatedRs),
+    /// The sweep is past pair `index` of `pairs` (for progress).
+    PairDone { index: usize, pairs: usize },
+}
+
+/// [`simulate_rs_streaming`], optionally also handing over every latent frame of the whole
+/// sequence (`latents`): what the event simulator needs, so that one sweep computes each
+/// pair's flow and each latent frame once for both the RS images and the events.
+///
+/// With `latents`, every pair is processed (not only those an RS image needs) and each
+/// interpolated frame is synthesised whole. Latent times are `t_p + round(i·(t_q − t_p)/N)`;
+/// a latent whose rounded time does not come after the previous one (only possible when a
+/// pair has more steps than µs) is not handed over (its RS contribution still counts).
+pub fn simulate_rs_sweep<E: From<SimError>>(
+    seq: &GsSequence,
+    settings: &RsSimSettings,
+    latents: bool,
+    mut sink: impl FnMut(SweepItem<'_>) -> Result<(), E>,
+) -> Result<SimStats, E> {
     let starts = plan_rs_frames(seq, settings)?;
     let (w, h, c) = (seq.width(), seq.height(), seq.channels());
     let rel = relative_span(seq, settings, 0)?;
     let times: Vec<i64> = seq.times().collect();
+    let pairs = times.len() - 1;
     let mut stats = SimStats::default();
     let mut next = 0usize;
     let mut active: Vec<Pending> = Vec::new();
     let mut prev: Option<Prepared> = None;
+    let mut last_latent_us: Option<i64> = None;
     let prepare = |index: usize| -> Result<Prepared, SimError> {
         let img = seq.frame(index)?;
         let flow = FlowFrame::new(&img, &settings.flow);
         Ok(Prepared { index, img, flow })
     };
 
-    for p in 0..times.len() - 1 {
+    for p in 0..pairs {
         let (t0, t1) = (times[p], times[p + 1]);
-        let last_pair = p + 2 == times.len();
+        let last_pair = p + 1 == pairs;
         while next < starts.len() && starts[next] + rel.0 <= t1 {
             active.push(new_pending(settings, starts[next], w, h, c)?);
             next += 1;
         }
-        if active.is_empty() {
+        if active.is_empty() && !latents {
+            sink(SweepItem::PairDone { index: p, pairs })?;
             continue;
         }
         let clock = Instant::now();
@@ -418,7 +459,9 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
         let clock = Instant::now();
         for i in 0..=steps {
             let (lo, hi) = grid.support(i);
-            let mut hull: Option<Range<usize>> = None;
+            // Latent i goes to the event sink unless the previous pair already gave it.
+            let hand_over = latents && (i > 0 || p == 0);
+            let mut hull: Option<Range<usize>> = hand_over.then(|| 0..h);
             for pending in active.iter_mut() {
                 for t in pending.targets() {
                     let r = t.row_range(lo, hi);
@@ -443,6 +486,27 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
                     motion.synthesize_rows(&a.img, &b.img, grid.fraction(i) as f32, hull.clone());
                 &owned
             };
+            if hand_over {
+                let t_us = grid.latent_time_us(i);
+                if last_latent_us.is_none_or(|l| t_us > l) {
+                    last_latent_us = Some(t_us);
+                    let whole;
+                    let image: &FloatImage = if i == 0 {
+                        &a.img
+                    } else if i == steps {
+                        &b.img
+                    } else {
+                        whole = FloatImage::from_vec(w, h, c, latent.to_vec())
+                            .expect("a whole latent frame has the image size");
+                        &whole
+                    };
+                    sink(SweepItem::Latent {
+                        t_us,
+                        image,
+                        pair: p,
+                    })?;
+                }
+            }
             for pending in active.iter_mut() {
                 for t in pending.targets() {
                     let r = t.row_range(lo, hi);
@@ -477,11 +541,12 @@ pub fn simulate_rs_streaming<E: From<SimError>>(
 
         while active.first().is_some_and(|f| f.done_after(t1, last_pair)) {
             let f = active.remove(0);
-            sink(finish(f, w, h, c))?;
+            sink(SweepItem::Rs(finish(f, w, h, c)))?;
         }
+        sink(SweepItem::PairDone { index: p, pairs })?;
     }
     for f in active.drain(..) {
-        sink(finish(f, w, h, c))?;
+        sink(SweepItem::Rs(finish(f, w, h, c)))?;
     }
     Ok(stats)
 }

@@ -30,6 +30,23 @@ pub struct SimulationInfo {
     /// Row-major homography mapping event pixels to frame pixels; `None` = identity with equal
     /// sizes.
     pub event_to_frame: Option<[f64; 9]>,
+    /// The GS frames a sequence was simulated from (`None` for a scene).
+    pub source_frames: Option<SourceFrames>,
+}
+
+/// Where a sequence simulated from real GS frames came from and how it was interpolated
+/// (`[simulation]` keys `source_frames`, `source_timestamps`, `source_frame_count`,
+/// `interpolation`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SourceFrames {
+    /// The folder of GS frames.
+    pub folder: String,
+    /// The timestamps file.
+    pub timestamps: String,
+    /// GS frames in the folder.
+    pub frames: u64,
+    /// `adaptive:PX,max_steps=N` or `fixed:N` (`Interpolation`'s text form).
+    pub interpolation: String,
 }
 
 impl SimulationInfo {
@@ -63,6 +80,21 @@ impl SimulationInfo {
             t.insert(
                 "event_to_frame".into(),
                 Value::Array(h.iter().map(|&v| Value::Float(v)).collect()),
+            );
+        }
+        if let Some(src) = &self.source_frames {
+            t.insert("source_frames".into(), Value::String(src.folder.clone()));
+            t.insert(
+                "source_timestamps".into(),
+                Value::String(src.timestamps.clone()),
+            );
+            t.insert(
+                "source_frame_count".into(),
+                Value::Integer(src.frames.min(i64::MAX as u64) as i64),
+            );
+            t.insert(
+                "interpolation".into(),
+                Value::String(src.interpolation.clone()),
             );
         }
         t
@@ -176,6 +208,27 @@ impl SimulationInfo {
             }
             Some(_) => return Err(missing("event_to_frame", "9 numbers")),
         };
+        let source_frames = match t.get("source_frames") {
+            None => None,
+            Some(_) => {
+                let frames = int("source_frame_count")?;
+                if frames < 0 {
+                    return Err(FormatError::invalid(
+                        path,
+                        0,
+                        "simulation.source_frame_count",
+                        frames,
+                        "must be ≥ 0",
+                    ));
+                }
+                Some(SourceFrames {
+                    folder: text("source_frames")?,
+                    timestamps: text("source_timestamps")?,
+                    frames: frames as u64,
+                    interpolation: text("interpolation")?,
+                })
+            }
+        };
         let info = Self {
             generator: text("generator")?,
             scene: text("scene")?,
@@ -189,6 +242,7 @@ impl SimulationInfo {
             log_eps: num("log_eps")?,
             blurry_exposure_us: int("blurry_exposure_us")?,
             event_to_frame,
+            source_frames,
         };
         info.validate(path)?;
         Ok(info)

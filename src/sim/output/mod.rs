@@ -20,7 +20,7 @@ mod reader;
 mod table;
 mod writer;
 
-pub use info::SimulationInfo;
+pub use info::{SimulationInfo, SourceFrames};
 pub use reader::{GtRecord, SimFrameRecord, SimSequence};
 pub use writer::{render_frame, FramePlan, RenderedFrame, SimSequenceOptions, SimSequenceWriter};
 
