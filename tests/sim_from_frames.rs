@@ -37,7 +37,7 @@ const FRAME_US: i64 = 6_250;
 const T_FIRST: i64 = 200_000;
 const READOUT: i64 = 12_000;
 const EXPOSURE: i64 = 3_000;
-const RS_FPS: f64 = 100.0;
+const RS_FPS: f64 = 80.0;
 /// Columns left out of image comparisons: new content enters there (6 px per frame).
 const MARGIN: usize = 8;
 
@@ -127,7 +127,6 @@ fn without_dates(path: &Path) -> Vec<u8> {
     let mut out = Vec::with_capacity(bytes.len());
     let mut rest = &bytes[..];
     let is_raw = path.extension().is_some_and(|e| e == "raw");
-    let mut in_header = is_raw;
     while !rest.is_empty() {
         let end = rest
             .iter()
@@ -135,9 +134,8 @@ fn without_dates(path: &Path) -> Vec<u8> {
             .map_or(rest.len(), |i| i + 1);
         let line = &rest[..end];
         rest = &rest[end..];
-        if is_raw && !(in_header && line.starts_with(b"%")) {
+        if is_raw && !line.starts_with(b"%") {
             // Past the header: the binary stream, compared whole.
-            in_header = false;
             out.extend_from_slice(line);
             out.extend_from_slice(rest);
             break;
@@ -166,14 +164,14 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
     simulate_cli(gs.path(), &a);
 
     let seq = SimSequence::open(&a).unwrap();
-    // RS frames every 10 ms from the earliest whose blurry exposure starts at the first GS
+    // RS frames every 12.5 ms from the earliest whose blurry exposure starts at the first GS
     // frame: 200 000 + 1 500, …, as many as end by the last GS frame (243 750 µs).
     let t0s: Vec<i64> = seq
         .frames()
         .iter()
         .map(|f| f.sharp.first_row_mid_us)
         .collect();
-    assert_eq!(t0s, vec![201_500, 211_500, 221_500]);
+    assert_eq!(t0s, vec![201_500, 214_000, 226_500]);
     assert_eq!(seq.readout_us(), READOUT);
     let info = seq.simulation();
     assert_eq!(info.blurry_exposure_us, EXPOSURE);
@@ -200,11 +198,17 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
         let bl = score(&blurry, &render_rs(&scene, &f.blurry).unwrap());
         let (t_ref, gt) = seq.read_gt(i, 0).unwrap();
         let g = score(&gt, &render_gs(&scene, t_ref));
-        eprintln!("frame {i}: sharp RS {s:.2} dB, blurry RS {bl:.2} dB, GS at t_ref {g:.2} dB");
+        // The same rows 1 ms (≈ 1 px) late: what a timing error costs.
+        let late = RowTiming::new(80, t0 + 1_000, READOUT, 0).unwrap();
+        let off = score(&sharp, &render_rs(&scene, &late).unwrap());
+        eprintln!(
+            "frame {i}: sharp RS {s:.2} dB (rows 1 ms late: {off:.2} dB), blurry RS {bl:.2} dB, \
+             GS at t_ref {g:.2} dB"
+        );
         // The interpolated images carry the flow's and the bilinear resampling's small errors;
-        // measured 39–40 dB, so 34 dB leaves room for other platforms' float rounding but
-        // fails on a wrong row time (a 1-row offset at 6 px/frame drops below 30 dB).
-        assert!(s > 34.0 && bl > 34.0 && g > 34.0, "{s} {bl} {g}");
+        // measured 55–60 dB, so 48 dB leaves room for other platforms' float rounding.
+        assert!(s > 48.0 && bl > 48.0 && g > 48.0, "{s} {bl} {g}");
+        assert!(off < s - 10.0, "a 1 ms timing error is not visible: {off} vs {s}");
         sharp_db.push(s);
     }
 
@@ -274,16 +278,16 @@ fn bad_gs_folders_and_settings_are_named() {
         p.copy_from_slice(&[x as f32 / 16.0, y as f32 / 10.0, 0.3])
     })
     .unwrap();
-    for k in 0..4 {
+    for k in 0..5 {
         save_png(&dir.path().join(format!("f{k}.png")), &img, 8, Transfer::Srgb).unwrap();
     }
     let ts = dir.path().join("timestamps.txt");
     // Non-increasing timestamps: the file, the line and the values.
-    std::fs::write(&ts, "0\n6250\n6250\n18750\n").unwrap();
+    std::fs::write(&ts, "0\n6250\n6250\n18750\n25000\n").unwrap();
     let e = load(dir.path()).unwrap_err().to_string();
     assert!(e.contains("timestamps.txt:3") && e.contains("6250"), "{e}");
     // A frame of another size: the file and both sizes.
-    std::fs::write(&ts, "0\n6250\n12500\n18750\n").unwrap();
+    std::fs::write(&ts, "0\n6250\n12500\n18750\n25000\n").unwrap();
     let small = FloatImage::zeros(15, 10, 3).unwrap();
     save_png(&dir.path().join("f2.png"), &small, 8, Transfer::Srgb).unwrap();
     let e = load(dir.path()).unwrap_err().to_string();
@@ -294,10 +298,10 @@ fn bad_gs_folders_and_settings_are_named() {
     // A readout longer than the RS frame interval.
     let e = plan_frames(&seq, &settings(10_001)).unwrap_err().to_string();
     assert!(e.contains("readout_us = 10001") && e.contains("10000 µs"), "{e}");
-    assert_eq!(plan_frames(&seq, &settings(4_000)).unwrap(), vec![0, 10_000]);
+    assert_eq!(plan_frames(&seq, &settings(4_000)).unwrap(), vec![0, 10_000, 20_000]);
     // A readout longer than the sequence.
-    let e = plan_frames(&seq, &settings(20_000)).unwrap_err().to_string();
-    assert!(e.contains("[0, 18750]"), "{e}");
+    let e = plan_frames(&seq, &settings(30_000)).unwrap_err().to_string();
+    assert!(e.contains("[0, 25000]"), "{e}");
     // No frames asked for, and nothing is written.
     let mut none = settings(4_000);
     none.max_frames = Some(0);
