@@ -1,8 +1,13 @@
-//! The paper's Fig. 7 claim on an analytic scene: RS images simulated from 160 fps GS frames
-//! with adaptive interpolation (latent frames ≤ 1 px apart) match the exact RS render better
-//! than a fixed interpolation factor at equal (or higher) cost.
+//! The paper's Fig. 7 claim: RS images simulated from 160 fps GS frames with adaptive
+//! interpolation (latent frames ≤ 1 px apart) match the exact RS render better than a fixed
+//! interpolation factor at equal (or higher) cost. Two scenes:
+//! - the simulator's own renderer ([`adaptive_beats_fixed_on_the_scene_renderer`]): a
+//!   hand-held (jerky) pan, slow in some frame intervals and up to 26 px per frame in others,
+//!   compared with the renderer's exact RS images;
+//! - an analytic scene ([`adaptive_interpolation_beats_a_fixed_factor_at_equal_cost`]),
+//!   whose exact RS images have closed forms (independent of the renderer).
 //!
-//! Scene: a smooth procedural texture (a sum of plane waves, linear light) translated
+//! Analytic scene: a smooth procedural texture (a sum of plane waves, linear light) translated
 //! horizontally with a velocity that is constant within each frame interval and alternates
 //! between slow (2 px/frame, three intervals) and fast (24 px/frame, one interval): the
 //! sporadic fast motion of real footage, where one fixed factor is either wasted or too small. Because the texture is a sum of
@@ -14,6 +19,8 @@ use evshutter::image::FloatImage;
 use evshutter::sim::interpolate::{
     simulate_rs_from_gs, GsSequence, Interpolation, RefTime, RsFrames, RsSimSettings, Simulation,
 };
+use evshutter::sim::render_rs;
+use evshutter::sim::spec::{parse_scene, BuildOptions};
 use evshutter::timing::RowTiming;
 
 const W: usize = 192;
@@ -169,6 +176,10 @@ fn psnr(a: &FloatImage, b: &FloatImage) -> f64 {
 }
 
 fn run(seq: &GsSequence, interpolation: Interpolation) -> Simulation {
+    run_with(seq, interpolation, FlowParams::default())
+}
+
+fn run_with(seq: &GsSequence, interpolation: Interpolation, flow: FlowParams) -> Simulation {
     let settings = RsSimSettings {
         readout_us: 4 * FRAME_US,
         exposure_us: FRAME_US / 2,
@@ -177,7 +188,7 @@ fn run(seq: &GsSequence, interpolation: Interpolation) -> Simulation {
             period_us: 2 * FRAME_US,
         },
         t_refs: vec![RefTime::MiddleRow],
-        flow: FlowParams::default(),
+        flow,
     };
     simulate_rs_from_gs(seq, &settings).unwrap()
 }
@@ -252,4 +263,96 @@ fn adaptive_interpolation_beats_a_fixed_factor_at_equal_cost() {
         a_blur > f_blur + 1.5,
         "blurry: adaptive {a_blur} vs fixed {f_blur}"
     );
+}
+
+/// A hand-held camera over a colour-noise plane: the horizontal velocity jumps at every 160 fps
+/// frame time (a jerky profile whose knots are the frame times, so the motion is linear
+/// within each frame interval, as interpolation assumes), between ≈ 0 and 26 px per frame.
+const JERKY_PAN: &str = r#"
+name = "jerky-pan-160fps"
+width = 192
+height = 128
+seed = 15
+[background]
+texture = { kind = "noise", size = 512, cell = 48, octaves = 5 }
+[background.motion]
+tx = { profile = "jerky", velocity = 0, amplitude = 15, segment_s = 0.00625 }
+"#;
+
+#[test]
+fn adaptive_beats_fixed_on_the_scene_renderer() {
+    let scene = parse_scene(JERKY_PAN, "JERKY_PAN", &BuildOptions::default()).unwrap();
+    assert_eq!((scene.width, scene.height), (W, H));
+    let pairs = 12;
+    let frames = (0..=pairs)
+        .map(|k| {
+            let t = k as i64 * FRAME_US;
+            (t, evshutter::sim::render_gs(&scene, t))
+        })
+        .collect();
+    let seq = GsSequence::from_images(frames).unwrap();
+    // The exact motion per frame interval: slow and fast intervals both present.
+    let exact: Vec<f64> = (0..pairs as i64)
+        .map(|k| scene.max_displacement_px(k * FRAME_US, (k + 1) * FRAME_US))
+        .collect();
+    assert!(exact.iter().any(|&d| d >= 20.0), "{exact:?}");
+    assert!(exact.iter().filter(|&&d| d <= 5.0).count() >= 4, "{exact:?}");
+
+    let adaptive = run(&seq, Interpolation::default());
+    let stats = &adaptive.stats;
+    // Only the pairs some RS image needs are computed.
+    assert!(stats.pairs.len() >= pairs - 2, "{}", stats.pairs.len());
+    assert!(adaptive.frames.len() >= 3);
+    for p in &stats.pairs {
+        let d = exact[p.index];
+        // The flow's displacement decides N: within a pixel (and a step) of the exact one.
+        assert!(
+            (p.max_displacement_px as f64 - d).abs() < 1.5 && !p.capped,
+            "{p:?} vs exact {d:.2} px"
+        );
+    }
+    let factor = stats.mean_steps().ceil() as u32;
+    let fixed = run(&seq, Interpolation::Fixed { factor });
+    assert!(fixed.stats.interpolated_frames >= stats.interpolated_frames);
+
+    let score_exact = |sim: &Simulation| {
+        let n = sim.frames.len() as f64;
+        let mut s = (0.0, 0.0, 0.0);
+        for f in &sim.frames {
+            s.0 += psnr(&f.sharp, &render_rs(&scene, &f.sharp_timing).unwrap());
+            s.1 += psnr(
+                f.blurry.as_ref().unwrap(),
+                &render_rs(&scene, &f.blurry_timing).unwrap(),
+            );
+            let (t_ref, gt) = &f.gt[0];
+            s.2 += psnr(gt, &evshutter::sim::render_gs(&scene, *t_ref));
+        }
+        (s.0 / n, s.1 / n, s.2 / n)
+    };
+    let (a_sharp, a_blur, a_gt) = score_exact(&adaptive);
+    let (f_sharp, f_blur, f_gt) = score_exact(&fixed);
+    let shown: Vec<String> = exact.iter().map(|d| format!("{d:.1}")).collect();
+    eprintln!(
+        "scene renderer, jerky pan ({} px per frame interval), {} RS frames:",
+        shown.join(" "),
+        adaptive.frames.len()
+    );
+    eprintln!(
+        "  adaptive (≤ 1 px, {} interpolated frames over {} pairs, mean N {:.2}): sharp RS {a_sharp:.2} dB, blurry RS {a_blur:.2} dB, GS at t_ref {a_gt:.2} dB",
+        stats.interpolated_frames,
+        stats.pairs.len(),
+        stats.mean_steps()
+    );
+    eprintln!(
+        "  fixed ×{factor} ({} interpolated frames): sharp RS {f_sharp:.2} dB, blurry RS {f_blur:.2} dB, GS at t_ref {f_gt:.2} dB",
+        fixed.stats.interpolated_frames
+    );
+    // Measured: sharp 56.0 vs 51.3 dB, blurry 61.8 vs 59.0 dB (fixed ×10 puts 2.6 px between
+    // latent frames in the 26 px interval and wastes steps in the slow ones).
+    assert!(a_sharp > 50.0, "adaptive sharp RS {a_sharp}");
+    assert!(
+        a_sharp > f_sharp + 2.0,
+        "sharp: adaptive {a_sharp} vs fixed {f_sharp}"
+    );
+    assert!(a_blur > f_blur, "blurry: adaptive {a_blur} vs fixed {f_blur}");
 }
