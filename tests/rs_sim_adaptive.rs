@@ -296,7 +296,10 @@ fn adaptive_beats_fixed_on_the_scene_renderer() {
         .map(|k| scene.max_displacement_px(k * FRAME_US, (k + 1) * FRAME_US))
         .collect();
     assert!(exact.iter().any(|&d| d >= 20.0), "{exact:?}");
-    assert!(exact.iter().filter(|&&d| d <= 5.0).count() >= 4, "{exact:?}");
+    assert!(
+        exact.iter().filter(|&&d| d <= 5.0).count() >= 4,
+        "{exact:?}"
+    );
 
     let adaptive = run(&seq, Interpolation::default());
     let stats = &adaptive.stats;
@@ -354,5 +357,8 @@ fn adaptive_beats_fixed_on_the_scene_renderer() {
         a_sharp > f_sharp + 2.0,
         "sharp: adaptive {a_sharp} vs fixed {f_sharp}"
     );
-    assert!(a_blur > f_blur, "blurry: adaptive {a_blur} vs fixed {f_blur}");
+    assert!(
+        a_blur > f_blur,
+        "blurry: adaptive {a_blur} vs fixed {f_blur}"
+    );
 }

@@ -176,7 +176,10 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
     let info = seq.simulation();
     assert_eq!(info.blurry_exposure_us, EXPOSURE);
     assert_eq!(info.seed, 5);
-    let src = info.source_frames.as_ref().expect("[simulation] source_frames");
+    let src = info
+        .source_frames
+        .as_ref()
+        .expect("[simulation] source_frames");
     assert_eq!(src.frames, GS_FRAMES as u64);
     assert_eq!(src.interpolation, "adaptive:1,max_steps=256");
     assert!(src.timestamps.ends_with("timestamps.txt"), "{src:?}");
@@ -208,7 +211,10 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
         // The interpolated images carry the flow's and the bilinear resampling's small errors;
         // measured 55–60 dB, so 48 dB leaves room for other platforms' float rounding.
         assert!(s > 48.0 && bl > 48.0 && g > 48.0, "{s} {bl} {g}");
-        assert!(off < s - 10.0, "a 1 ms timing error is not visible: {off} vs {s}");
+        assert!(
+            off < s - 10.0,
+            "a 1 ms timing error is not visible: {off} vs {s}"
+        );
         sharp_db.push(s);
     }
 
@@ -223,7 +229,10 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
         .read_window(0, i64::MAX, &mut events, &mut Vec::new())
         .unwrap();
     assert!(events.len() > 1000, "{} events", events.len());
-    assert!(events.t.windows(2).all(|w| w[0] <= w[1]), "events out of order");
+    assert!(
+        events.t.windows(2).all(|w| w[0] <= w[1]),
+        "events out of order"
+    );
     let last = T_FIRST + (GS_FRAMES as i64 - 1) * FRAME_US;
     assert!(events.t[0] > T_FIRST && *events.t.last().unwrap() <= last);
     // Both polarities, spread over the whole span.
@@ -243,7 +252,11 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
         } else {
             std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap()
         };
-        assert!(same, "{} differs between two runs with one seed", f.display());
+        assert!(
+            same,
+            "{} differs between two runs with one seed",
+            f.display()
+        );
     }
 }
 
@@ -272,14 +285,23 @@ fn bad_gs_folders_and_settings_are_named() {
     let load = |d: &Path| GsSequence::load_folder(d, &FolderOptions::default());
     // Empty folder.
     let e = load(dir.path()).unwrap_err().to_string();
-    assert!(e.contains("no frame images") && e.contains(&dir.path().display().to_string()), "{e}");
+    assert!(
+        e.contains("no frame images") && e.contains(&dir.path().display().to_string()),
+        "{e}"
+    );
 
     let img = FloatImage::from_fn(16, 10, 3, |x, y, p| {
         p.copy_from_slice(&[x as f32 / 16.0, y as f32 / 10.0, 0.3])
     })
     .unwrap();
     for k in 0..5 {
-        save_png(&dir.path().join(format!("f{k}.png")), &img, 8, Transfer::Srgb).unwrap();
+        save_png(
+            &dir.path().join(format!("f{k}.png")),
+            &img,
+            8,
+            Transfer::Srgb,
+        )
+        .unwrap();
     }
     let ts = dir.path().join("timestamps.txt");
     // Non-increasing timestamps: the file, the line and the values.
@@ -291,16 +313,29 @@ fn bad_gs_folders_and_settings_are_named() {
     let small = FloatImage::zeros(15, 10, 3).unwrap();
     save_png(&dir.path().join("f2.png"), &small, 8, Transfer::Srgb).unwrap();
     let e = load(dir.path()).unwrap_err().to_string();
-    assert!(e.contains("f2.png") && e.contains("15x10x3") && e.contains("16x10x3"), "{e}");
+    assert!(
+        e.contains("f2.png") && e.contains("15x10x3") && e.contains("16x10x3"),
+        "{e}"
+    );
     save_png(&dir.path().join("f2.png"), &img, 8, Transfer::Srgb).unwrap();
     let seq = load(dir.path()).unwrap();
 
     // A readout longer than the RS frame interval.
-    let e = plan_frames(&seq, &settings(10_001)).unwrap_err().to_string();
-    assert!(e.contains("readout_us = 10001") && e.contains("10000 µs"), "{e}");
-    assert_eq!(plan_frames(&seq, &settings(4_000)).unwrap(), vec![0, 10_000, 20_000]);
+    let e = plan_frames(&seq, &settings(10_001))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("readout_us = 10001") && e.contains("10000 µs"),
+        "{e}"
+    );
+    assert_eq!(
+        plan_frames(&seq, &settings(4_000)).unwrap(),
+        vec![0, 10_000, 20_000]
+    );
     // A readout longer than the sequence.
-    let e = plan_frames(&seq, &settings(30_000)).unwrap_err().to_string();
+    let e = plan_frames(&seq, &settings(30_000))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("[0, 25000]"), "{e}");
     // No frames asked for, and nothing is written.
     let mut none = settings(4_000);

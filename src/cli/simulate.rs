@@ -4,11 +4,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
+use evshutter::flow::FlowParams;
+use evshutter::image::Transfer;
 use evshutter::rig::sequence::{Durability, WriterOptions};
 use evshutter::rig::Geometry;
 use evshutter::sim::builtin;
-use evshutter::flow::FlowParams;
-use evshutter::image::Transfer;
 use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
 use evshutter::sim::from_frames::{simulate_frames, FramesSimSettings};
 use evshutter::sim::interpolate::{

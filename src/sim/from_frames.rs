@@ -188,7 +188,9 @@ pub fn simulate_frames(
                 } else {
                     sim.advance(t_us, luma, &mut events).map(|_| ())
                 }
-                .with_context(|| format!("simulating events up to the latent frame at {t_us} µs"))?;
+                .with_context(|| {
+                    format!("simulating events up to the latent frame at {t_us} µs")
+                })?;
                 report.latent_frames += 1;
                 report.event_time += clock.elapsed();
             }

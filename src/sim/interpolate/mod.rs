@@ -20,8 +20,8 @@ pub use motion::PairMotion;
 pub use schedule::Interpolation;
 pub use sequence::{FolderOptions, GsFrame, GsSequence, SequenceError};
 pub use simulate::{
-    plan_rs_frames, simulate_rs_from_gs, simulate_rs_streaming, simulate_rs_sweep, PairStats, RefTime, RsFrames,
-    RsSimSettings, SimError, SimStats, SimulatedRs, Simulation, SweepItem,
+    plan_rs_frames, simulate_rs_from_gs, simulate_rs_streaming, simulate_rs_sweep, PairStats,
+    RefTime, RsFrames, RsSimSettings, SimError, SimStats, SimulatedRs, Simulation, SweepItem,
 };
 pub use timestamps::{read_timestamps, TimeUnit, TimestampsError};
 

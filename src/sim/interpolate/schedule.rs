@@ -225,7 +225,11 @@ mod tests {
 
     #[test]
     fn text_form_round_trips() {
-        for text in ["adaptive:1,max_steps=256", "adaptive:0.5,max_steps=64", "fixed:8"] {
+        for text in [
+            "adaptive:1,max_steps=256",
+            "adaptive:0.5,max_steps=64",
+            "fixed:8",
+        ] {
             let i: Interpolation = text.parse().unwrap();
             assert_eq!(i.to_string(), text);
         }
@@ -233,7 +237,13 @@ mod tests {
             "adaptive".parse::<Interpolation>().unwrap(),
             Interpolation::default()
         );
-        for bad in ["fixed:0", "fixed:x", "adaptive:-1", "linear", "fixed:3,max_steps=2"] {
+        for bad in [
+            "fixed:0",
+            "fixed:x",
+            "adaptive:-1",
+            "linear",
+            "fixed:3,max_steps=2",
+        ] {
             let e = bad.parse::<Interpolation>().unwrap_err();
             assert!(e.contains(bad), "{e}");
         }

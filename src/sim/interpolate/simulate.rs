@@ -461,7 +461,7 @@ pub fn simulate_rs_sweep<E: From<SimError>>(
             let (lo, hi) = grid.support(i);
             // Latent i goes to the event sink unless the previous pair already gave it.
             let hand_over = latents && (i > 0 || p == 0);
-            let mut hull: Option<Range<usize>> = hand_over.then(|| 0..h);
+            let mut hull: Option<Range<usize>> = hand_over.then_some(0..h);
             for pending in active.iter_mut() {
                 for t in pending.targets() {
                     let r = t.row_range(lo, hi);

@@ -314,3 +314,63 @@ fn visibility_blending_handles_occlusions() {
     assert!(all > 20.0, "{all}");
     assert!(away > 35.0, "{away}");
 }
+
+#[test]
+fn sweep_with_latents_hands_over_the_whole_latent_video_and_the_same_images() {
+    // Shifts 0, 1.5, 6.5, 7 px: steps 2, 5, 1 (the flow's max displacement may round up by
+    // one step; the checks below use the steps the sweep reports).
+    let frames: Vec<_> = [0.0, 1.5, 6.5, 7.0]
+        .iter()
+        .enumerate()
+        .map(|(k, &s)| (10_000 + k as i64 * 6250, waves(48, 32, s)))
+        .collect();
+    let seq = GsSequence::from_images(frames.clone()).unwrap();
+    let s = settings(4000, 1000, RsFrames::At(vec![16_000]));
+    let plain = simulate_rs_from_gs(&seq, &s).unwrap();
+    let mut latents: Vec<(i64, usize, FloatImage)> = Vec::new();
+    let mut rs = Vec::new();
+    let mut done = Vec::new();
+    let stats = simulate_rs_sweep(&seq, &s, true, |item| {
+        match item {
+            SweepItem::Latent { t_us, image, pair } => latents.push((t_us, pair, image.clone())),
+            SweepItem::Rs(f) => {
+                // Every latent up to the end of the pair that completed the image came first.
+                assert!(latents.last().unwrap().0 >= f.blurry_timing.span_us().1 - 1);
+                rs.push(f)
+            }
+            SweepItem::PairDone { index, pairs } => done.push((index, pairs)),
+        }
+        Ok::<_, SimError>(())
+    })
+    .unwrap();
+    // Every pair, not only the two the RS image needs; each latent once, in time order, from
+    // the first frame to the last, the GS frames themselves at their times.
+    assert_eq!(stats.pairs.len(), 3);
+    assert_eq!(plain.stats.pairs.len(), 2);
+    assert_eq!(done, vec![(0, 3), (1, 3), (2, 3)]);
+    let total: u32 = stats.pairs.iter().map(|p| p.steps).sum();
+    assert_eq!(latents.len(), 1 + total as usize);
+    assert!(latents.windows(2).all(|w| w[0].0 < w[1].0));
+    assert_eq!(latents[0].0, 10_000);
+    assert_eq!(latents.last().unwrap().0, 10_000 + 3 * 6250);
+    for (t, img) in &frames {
+        let l = latents.iter().find(|l| l.0 == *t).unwrap();
+        assert_eq!(l.2.data(), img.data(), "GS frame at {t}");
+    }
+    // An interpolated latent is the motion-compensated frame: close to the true shift.
+    let p1 = &stats.pairs[1];
+    let mid = latents
+        .iter()
+        .find(|l| l.1 == 1 && l.0 > p1.t0_us && l.0 < p1.t1_us)
+        .unwrap();
+    let frac = (mid.0 - p1.t0_us) as f32 / 6250.0;
+    let truth = waves(48, 32, 1.5 + 5.0 * frac);
+    assert!(psnr(&mid.2, &truth, 8, 40) > 35.0);
+    // The RS images do not depend on whether latents were asked for.
+    assert_eq!(rs.len(), 1);
+    assert_eq!(rs[0].sharp.data(), plain.frames[0].sharp.data());
+    assert_eq!(
+        rs[0].blurry.as_ref().unwrap().data(),
+        plain.frames[0].blurry.as_ref().unwrap().data()
+    );
+}

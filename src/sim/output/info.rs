@@ -10,7 +10,7 @@ use toml::{Table, Value};
 pub struct SimulationInfo {
     /// `"evshutter simulate"` and its version.
     pub generator: String,
-    /// Built-in scene name or spec file; `source_frames` for a GS folder.
+    /// Built-in scene name or spec file; for a GS folder, the folder (as `source_frames`).
     pub scene: String,
     /// At most `i64::MAX` (TOML integers are signed).
     pub seed: u64,
