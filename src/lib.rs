@@ -27,6 +27,7 @@
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 pub mod alignment;
 pub mod bench;
+pub mod benchmark;
 pub mod calibrate;
 pub mod capture;
 pub mod convert;

@@ -1,0 +1,90 @@
+//! One benchmark case simulated into a sequence folder: the same pipeline as
+//! `evshutter simulate` (exact scene renderer, ESIM-style events, sequence files), so scores
+//! come from what a user's simulated sequence would give, not from hand-made events.
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use evshutter_rig::sequence::{Durability, WriterOptions};
+
+use crate::sim::events::{AdaptiveConfig, EventSimConfig};
+use crate::sim::output::SimSequence;
+use crate::sim::pipeline::{simulate_scene, RefPoint, SceneSimSettings};
+use crate::sim::Scene;
+
+/// How one scene is recorded: RS timing, blurry exposure, event sensor.
+#[derive(Clone, Debug)]
+pub struct Recording {
+    pub frames: usize,
+    pub frame_rate_hz: f64,
+    /// Row 0's mid-exposure of the first frame, µs (scenes with accelerating profiles start at
+    /// rest at t = 0, so this also sets how fast they move).
+    pub start_us: i64,
+    pub readout_us: i64,
+    pub blurry_exposure_us: i64,
+    pub events: EventSimConfig,
+    /// Largest |Δ ln I| between event-simulator samples (see [`AdaptiveConfig`]).
+    pub max_log_step: f64,
+}
+
+impl Recording {
+    /// Clean events (no mismatch, refractory period or noise) at threshold `contrast`.
+    pub fn clean(contrast: f64) -> Self {
+        Self::with_events(EventSimConfig {
+            contrast_pos: contrast,
+            contrast_neg: contrast,
+            ..EventSimConfig::clean()
+        })
+    }
+
+    /// The noisy sensor: the `noisy` preset (σ = 0.03 mismatch, 5 Hz shot noise,
+    /// 0.1 Hz leak, 100 µs refractory) at threshold `contrast`.
+    pub fn noisy(contrast: f64, seed: u64) -> Self {
+        Self::with_events(EventSimConfig {
+            contrast_pos: contrast,
+            contrast_neg: contrast,
+            ..EventSimConfig::noisy().with_seed(seed)
+        })
+    }
+
+    fn with_events(events: EventSimConfig) -> Self {
+        let c = events.contrast_pos.min(events.contrast_neg);
+        Self {
+            frames: 1,
+            frame_rate_hz: 30.0,
+            start_us: 500_000,
+            readout_us: 30_000,
+            blurry_exposure_us: 8_000,
+            events,
+            // Below a quarter threshold per sample, so a pixel's crossings are timed from
+            // interpolation over short, nearly linear stretches of its log intensity.
+            max_log_step: 0.25 * c,
+        }
+    }
+}
+
+/// Simulates `scene` as `rec` says into the new folder `dir` (GS ground truth at the central
+/// row's mid-exposure) and opens it.
+pub fn simulate(scene: &Scene, name: &str, rec: &Recording, dir: &Path) -> Result<SimSequence> {
+    let settings = SceneSimSettings {
+        frames: rec.frames,
+        frame_rate_hz: rec.frame_rate_hz,
+        start_us: rec.start_us,
+        readout_us: rec.readout_us,
+        blurry_exposure_us: rec.blurry_exposure_us,
+        t_refs: vec![RefPoint::Middle],
+        events: rec.events.clone(),
+        adaptive: AdaptiveConfig {
+            max_log_step: rec.max_log_step,
+            ..AdaptiveConfig::default()
+        },
+        event_sensor: None,
+        scene_name: name.to_string(),
+        writer: WriterOptions {
+            durability: Durability::Flush,
+            ..WriterOptions::default()
+        },
+    };
+    simulate_scene(scene, &settings, dir, |_, _| {})
+        .with_context(|| format!("simulating scene {name}"))?;
+    Ok(SimSequence::open(dir)?)
+}
