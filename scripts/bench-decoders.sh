@@ -18,8 +18,8 @@ cargo build --release --quiet
 echo "== machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
 echo "== evshutter (one core, best of $repeats)"
 dense=target/dense_synthetic_evt3.raw
-./target/release/evshutter bench "${files[@]}" --repeats "$repeats" --save-dense "$dense"
-./target/release/evshutter bench "$data/ros_evt3_vga_triggers.evt3" --geometry 640x480 \
+./target/release/evshutter bench-decode "${files[@]}" --repeats "$repeats" --save-dense "$dense"
+./target/release/evshutter bench-decode "$data/ros_evt3_vga_triggers.evt3" --geometry 640x480 \
     --repeats "$repeats" --dense-events 1000 | sed -n 3p
 echo "== faery 0.7.1 (Python API, best of 7)"
 "$venv/bin/python" scripts/faery_decode_bench.py "${files[@]}" "$data/ros_evt3_vga_triggers.evt3" "$dense"

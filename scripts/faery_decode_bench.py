@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Decode throughput of faery (the peer we compare against) on the same files as `evshutter bench`.
+"""Decode throughput of faery (the peer we compare against) on the same files as `evshutter bench-decode`.
 
 Usage: python3 scripts/faery_decode_bench.py FILE [FILE ...]   (needs `pip install faery==0.7.1`)
 

@@ -1,4 +1,4 @@
-//! `evshutter bench`: decode throughput on one core, on real files and on a dense synthetic
+//! `evshutter bench-decode`: decode throughput on one core, on real files and on a dense synthetic
 //! EVT 3.0 stream. Decoding runs on bytes already in memory (disk speed is not the decoder's)
 //! into a reused buffer, repeated; best and median are reported.
 use std::path::Path;

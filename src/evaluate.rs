@@ -161,7 +161,7 @@ pub fn evaluate(
 }
 
 /// The events any of the timings' rows or ground-truth times can need.
-fn frame_events(
+pub fn frame_events(
     seq: &SimSequence,
     timings: &[RowTiming],
     gts: &[(i64, FloatImage)],

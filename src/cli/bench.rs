@@ -1,101 +1,129 @@
+//! `evshutter bench`: run time against error of every correction method and its settings on
+//! simulated benchmark scenes (clean and noisy events), printed as a table and drawn as a PNG.
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::bench::{bench_decode, bench_file, dense_stream_bytes, DecodeBench};
-use evshutter::rig::formats::raw_header::RawHeader;
-use evshutter::rig::formats::EventFormat;
-
-use super::InputArgs;
+use evshutter::benchmark::{
+    benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig,
+    Events,
+};
+use evshutter::image::{io::save_png, Transfer};
+use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
 pub struct BenchArgs {
-    /// EVT files to decode (headers skipped); none: only the synthetic streams.
-    files: Vec<PathBuf>,
-    /// Runs per input (best and median are reported).
-    #[arg(long, default_value_t = 20)]
+    /// Output folder: the plot (runtime_psnr.png), every row (bench.csv), the summary
+    /// (summary.json) and the simulated sequences (sequences/).
+    #[arg(short, long, default_value = "evshutter-bench")]
+    out: PathBuf,
+    /// Two scenes, default settings only, smaller frames: a check in under a minute.
+    #[arg(long)]
+    quick: bool,
+    /// Frame width (default 320, quick 160; heights keep each scene's aspect).
+    #[arg(long)]
+    width: Option<usize>,
+    /// Folder of texture photographs; a scene textured with `astronaut.png` is added when it
+    /// is there.
+    #[arg(long, default_value = "../shared/data/textures")]
+    textures: PathBuf,
+    /// Event sensors (comma-separated: noisy, clean).
+    #[arg(long, value_delimiter = ',', default_value = "noisy,clean")]
+    events: Vec<String>,
+    /// Timed runs per setting (best reported; warp and linear get a fifth, at least one).
+    #[arg(long, default_value_t = 10)]
     repeats: usize,
-    /// CD events in the dense synthetic streams.
-    #[arg(long, default_value_t = 20_000_000)]
-    dense_events: usize,
-    /// Input piece size in bytes (default: OpenEB's 128 KiB USB bulk transfer); each piece's
-    /// events are consumed and cleared, as a reader or a live camera does. 0 decodes each input
-    /// whole into one buffer.
-    #[arg(long, default_value_t = 128 << 10)]
-    chunk: usize,
-    /// Also write the dense synthetic EVT 3.0 stream to this `.raw` file (to time other tools
-    /// on the same bytes).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also print every scene's rows, not only the means over scenes.
     #[arg(long)]
-    save_dense: Option<PathBuf>,
-    /// Print JSON lines instead of a table.
-    #[arg(long)]
-    json: bool,
-    #[command(flatten)]
-    input: InputArgs,
+    per_scene: bool,
 }
 
-pub fn run(args: BenchArgs) -> Result<()> {
-    let mut results: Vec<DecodeBench> = Vec::new();
-    let chunk = (args.chunk > 0).then_some(args.chunk);
-    for file in &args.files {
-        results.push(bench_file(
-            file,
-            &args.input.open_options(),
-            args.repeats,
-            chunk,
-        )?);
-    }
-    for format in [EventFormat::Evt3, EventFormat::Evt2] {
-        let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
-        if let (EventFormat::Evt3, Some(path)) = (format, &args.save_dense) {
-            let header = RawHeader::for_stream(format, geometry, None);
-            let mut file = header.to_bytes();
-            file.extend_from_slice(&bytes);
-            std::fs::write(path, file).with_context(|| format!("writing {}", path.display()))?;
-        }
-        let name = format!("dense synthetic {format}");
-        results.push(bench_decode(
-            &name,
-            format,
-            Some(geometry),
-            &bytes,
-            args.repeats,
-            chunk,
-        )?);
-    }
-    if args.json {
-        for r in &results {
-            outln!("{}", serde_json::to_string(r)?);
-        }
-    } else {
-        outln!(
-            "input pieces: {}",
-            chunk.map_or("whole stream into one buffer".to_string(), |c| format!(
-                "{c} bytes"
-            ))
+pub fn run(a: BenchArgs) -> Result<()> {
+    let events: Vec<Events> = a
+        .events
+        .iter()
+        .map(|e| match e.trim() {
+            "noisy" => Ok(Events::Noisy),
+            "clean" => Ok(Events::Clean),
+            other => anyhow::bail!("--events {other:?}: expected noisy or clean"),
+        })
+        .collect::<Result<_>>()?;
+    let config = BenchConfig {
+        width: a.width.unwrap_or(if a.quick { 160 } else { 320 }),
+        events,
+        settings: settings(a.quick),
+        repeats: a.repeats,
+        seed: a.seed,
+    };
+    let textures = a.textures.is_dir().then_some(a.textures.as_path());
+    let scenes = benchmark_scenes(textures, a.quick);
+    if textures.is_none() {
+        eprintln!(
+            "note: {} not found, benchmarking built-in scenes only",
+            a.textures.display()
         );
-        outln!(
-            "{:<56} {:>6} {:>11} {:>9} {:>9} {:>9} {:>8}",
-            "input",
-            "format",
-            "events",
-            "best ms",
-            "Mev/s",
-            "med Mev/s",
-            "MB/s"
-        );
-        for r in &results {
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("[{bar:30}] {pos}/{len} {elapsed} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let rows = run_bench(&scenes, &config, &a.out.join("sequences"), |done, total, what| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    })?;
+    bar.finish_and_clear();
+    let summary = summarise(&rows);
+    outln!(
+        "scenes ({}×…, 1 RS frame each, readout 30 ms, blurry exposure 8 ms, C = {}): {}",
+        config.width,
+        Events::CONTRAST,
+        scenes
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    outln!(
+        "means over scenes; gain = PSNR − that of `none` on the same input; runtime = best wall ms of one correction on {} rayon threads",
+        rayon::current_num_threads()
+    );
+    out!("{}", table(&summary));
+    if a.per_scene {
+        outln!();
+        for r in &rows {
             outln!(
-                "{:<56} {:>6} {:>11} {:>9.2} {:>9.1} {:>9.1} {:>8.0}",
-                r.name,
-                r.format,
-                r.events,
-                r.best_ms,
-                r.mev_per_s,
-                r.mev_per_s_median,
-                r.mb_per_s
+                "{:<14} {:<6} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>10.2}",
+                r.scene,
+                r.events.name(),
+                r.setting.input.name(),
+                r.setting.method.name(),
+                r.label,
+                r.psnr_db,
+                r.ssim,
+                r.gain_db,
+                r.runtime_ms
             );
         }
     }
+    let png = a.out.join("runtime_psnr.png");
+    save_png(&png, &plot::runtime_psnr(&summary), 8, Transfer::Linear)?;
+    let rows_csv = a.out.join("bench.csv");
+    std::fs::write(&rows_csv, csv(&rows))
+        .with_context(|| format!("writing {}", rows_csv.display()))?;
+    let json = a.out.join("summary.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    outln!(
+        "plot: {}; rows: {}; summary: {}",
+        png.display(),
+        rows_csv.display(),
+        json.display()
+    );
     Ok(())
 }

@@ -1,5 +1,5 @@
 //! `evshutter bench-record`: recorder → disk throughput against `dd`, and window-read latency
-//! on a long recording. (`evshutter bench` stays the decoder benchmark.)
+//! on a long recording. (`evshutter bench-decode` is the decoder benchmark.)
 use std::path::PathBuf;
 
 use anyhow::Result;

@@ -18,6 +18,7 @@ macro_rules! outln {
 }
 mod bench;
 mod bench_correct;
+mod bench_decode;
 mod bench_driver;
 mod bench_events;
 mod bench_flow;
@@ -62,8 +63,11 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Convert an event file to another format, losslessly (digests are checked).
     Convert(convert::ConvertArgs),
-    /// Measure decode throughput (Mev/s on one core) on files and a dense synthetic stream.
+    /// Run time against error of every correction method and its settings (C, tile size,
+    /// skipping) on simulated benchmark scenes with clean and noisy events: a table and a plot.
     Bench(bench::BenchArgs),
+    /// Measure decode throughput (Mev/s on one core) on files and a dense synthetic stream.
+    BenchDecode(bench_decode::BenchDecodeArgs),
     /// Run the main pipeline on built-in synthetic data (no files or hardware needed).
     Demo(demo::DemoArgs),
     /// Record devices (mock replays, an EVK4 over USB or emulated) into a sequence, with trigger
@@ -163,6 +167,7 @@ pub fn run() -> ExitCode {
         Command::Inspect(args) => inspect::run(args),
         Command::Convert(args) => convert::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::BenchDecode(args) => bench_decode::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Record(args) => record::run(args),
         Command::Replay(args) => replay::run(args),

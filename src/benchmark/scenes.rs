@@ -1,0 +1,65 @@
+//! The benchmark scenes: built-in scenes (procedural textures, camera translation, rotation,
+//! acceleration, vibration, a mostly static view with one moving object) and, when the shared
+//! data set is present, a real photograph under a shaking, rolling camera.
+use std::path::{Path, PathBuf};
+
+use crate::sim::builtin;
+
+/// A scene spec and the folder its relative paths are relative to.
+#[derive(Clone, Debug)]
+pub struct BenchScene {
+    pub name: String,
+    pub spec: String,
+    pub base_dir: PathBuf,
+}
+
+/// Built-in scenes in the full benchmark; `quick` keeps the first two.
+const BUILTIN: [&str; 5] = ["translate", "rotate", "accelerate", "oscillate", "static-mostly"];
+
+/// The photograph the textured scene uses, from `textures/`.
+pub const TEXTURE_FILE: &str = "astronaut.png";
+
+/// The scenes: built-ins, plus `photo` (`textures/astronaut.png`) when `textures` holds it.
+pub fn benchmark_scenes(textures: Option<&Path>, quick: bool) -> Vec<BenchScene> {
+    let names = if quick { &BUILTIN[..2] } else { &BUILTIN[..] };
+    let mut out: Vec<BenchScene> = names
+        .iter()
+        .map(|&name| BenchScene {
+            name: name.to_string(),
+            spec: builtin::spec(name)
+                .expect("benchmark scenes are built-in")
+                .to_string(),
+            base_dir: PathBuf::new(),
+        })
+        .collect();
+    if let Some(dir) = textures.filter(|d| d.join(TEXTURE_FILE).is_file()) {
+        out.push(photo_scene(dir));
+    }
+    out
+}
+
+/// A 512² photograph stretched over the frame (0.6 texels per pixel, mirrored beyond its
+/// edges), seen by a camera that pans, shakes and rolls: real image statistics instead of
+/// procedural noise.
+fn photo_scene(dir: &Path) -> BenchScene {
+    let spec = format!(
+        r#"name = "photo"
+width = 970
+height = 625
+seed = 3
+
+[background]
+texture = {{ kind = "image", path = "{TEXTURE_FILE}" }}
+texels_per_px = 0.6
+[background.motion]
+tx = {{ velocity = 250 }}
+ty = {{ profile = "oscillating", amplitude = 10, freq_hz = 6 }}
+rotation = {{ profile = "oscillating", amplitude = 0.01, freq_hz = 4 }}
+"#
+    );
+    BenchScene {
+        name: "photo".into(),
+        spec,
+        base_dir: dir.to_path_buf(),
+    }
+}
