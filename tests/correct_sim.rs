@@ -24,7 +24,12 @@ fn psnr(name: &str, spec: &str, width: usize, rec: &Recording, cases: &[EvalCase
         .iter()
         .map(|s| format!("{} {:.2} dB", s.case.label(), s.psnr_db))
         .collect();
-    eprintln!("{name} {}×{}: {}", scene.width, scene.height, text.join(", "));
+    eprintln!(
+        "{name} {}×{}: {}",
+        scene.width,
+        scene.height,
+        text.join(", ")
+    );
     psnr
 }
 
@@ -39,7 +44,10 @@ fn case(input: InputKind, method: Method) -> EvalCase {
 /// events fully describe.
 fn grey(name: &str) -> String {
     let spec = builtin::spec(name).unwrap();
-    assert!(spec.contains("octaves = 6 }"), "{name}: texture spec changed");
+    assert!(
+        spec.contains("octaves = 6 }"),
+        "{name}: texture spec changed"
+    );
     spec.replace("octaves = 6 }", "octaves = 6, colour = false }")
 }
 
@@ -61,9 +69,19 @@ fn integrate_and_edi_on_clean_simulated_events() {
     for name in ["translate", "rotate"] {
         let p = psnr(name, &grey(name), 200, &Recording::clean(0.05), &cases);
         assert!(p[1] >= 40.0, "{name}: integrate {:.2} dB < 40", p[1]);
-        assert!(p[1] > p[0] + 5.0, "{name}: integrate {:.2} vs none {:.2}", p[1], p[0]);
+        assert!(
+            p[1] > p[0] + 5.0,
+            "{name}: integrate {:.2} vs none {:.2}",
+            p[1],
+            p[0]
+        );
         assert!(p[3] >= 35.0, "{name}: edi {:.2} dB < 35", p[3]);
-        assert!(p[3] > p[2] + 5.0, "{name}: edi {:.2} vs none {:.2}", p[3], p[2]);
+        assert!(
+            p[3] > p[2] + 5.0,
+            "{name}: edi {:.2} vs none {:.2}",
+            p[3],
+            p[2]
+        );
     }
 }
 
@@ -102,9 +120,29 @@ fn warp_beats_linear_on_non_linear_motion() {
     ];
     let rec = Recording::clean(0.2);
     let p = psnr("vibration", OSCILLATE, 240, &rec, &cases);
-    assert!(p[1] > p[2] + 3.0, "vibration: warp {:.2} vs linear {:.2}", p[1], p[2]);
-    assert!(p[1] > p[0] + 10.0, "vibration: warp {:.2} vs none {:.2}", p[1], p[0]);
+    assert!(
+        p[1] > p[2] + 3.0,
+        "vibration: warp {:.2} vs linear {:.2}",
+        p[1],
+        p[2]
+    );
+    assert!(
+        p[1] > p[0] + 10.0,
+        "vibration: warp {:.2} vs none {:.2}",
+        p[1],
+        p[0]
+    );
     let p = psnr("accelerating pan", ACCELERATE, 240, &rec, &cases);
-    assert!(p[1] > p[2] + 0.5, "accelerating: warp {:.2} vs linear {:.2}", p[1], p[2]);
-    assert!(p[1] > p[0] + 8.0, "accelerating: warp {:.2} vs none {:.2}", p[1], p[0]);
+    assert!(
+        p[1] > p[2] + 0.5,
+        "accelerating: warp {:.2} vs linear {:.2}",
+        p[1],
+        p[2]
+    );
+    assert!(
+        p[1] > p[0] + 8.0,
+        "accelerating: warp {:.2} vs none {:.2}",
+        p[1],
+        p[0]
+    );
 }

@@ -208,7 +208,11 @@ pub fn run(
             let frame = Loaded::new(&seq)?;
             let mut floors: Vec<(InputKind, f64)> = Vec::new();
             for setting in &config.settings {
-                progress(done, total, &format!("{what}: {} {}", setting.method, setting.label()));
+                progress(
+                    done,
+                    total,
+                    &format!("{what}: {} {}", setting.method, setting.label()),
+                );
                 let mut row = frame.bench(setting, config.repeats)?;
                 row.scene = scene.name.clone();
                 row.events = events;
@@ -250,7 +254,11 @@ impl Loaded {
         let sharp = seq.read_sharp(0)?;
         let (w, h, _) = sharp.dims();
         let gt = seq.read_gt(0, 0)?;
-        let events = frame_events(seq, &[record.sharp, record.blurry], std::slice::from_ref(&gt))?;
+        let events = frame_events(
+            seq,
+            &[record.sharp, record.blurry],
+            std::slice::from_ref(&gt),
+        )?;
         Ok(Self {
             blurry: seq.read_blurry(0)?,
             sharp,

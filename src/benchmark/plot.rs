@@ -13,7 +13,7 @@ const MARGIN_L: usize = 70;
 const MARGIN_R: usize = 20;
 const MARGIN_T: usize = 40;
 const MARGIN_B: usize = 60;
-const LEGEND_H: usize = 40;
+const LEGEND_H: usize = 64;
 /// Font pixels are drawn 2×2.
 const SCALE: usize = 2;
 
@@ -46,7 +46,9 @@ impl Canvas {
     fn set(&mut self, x: i64, y: i64, c: Rgb) {
         let (w, h, _) = self.img.dims();
         if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
-            self.img.pixel_mut(x as usize, y as usize).copy_from_slice(&c);
+            self.img
+                .pixel_mut(x as usize, y as usize)
+                .copy_from_slice(&c);
         }
     }
 
@@ -146,7 +148,12 @@ fn panel(c: &mut Canvas, ox: i64, title: &str, points: &[&BenchSummary]) {
     // Grid and ticks: decades (and 2×, 5×) across, round dB steps up.
     let mut decade = lx0.floor() as i32;
     while f64::from(decade) <= lx1 {
-        for m in [1.0, 2.0, 5.0] {
+        let steps: &[f64] = if lx1 - lx0 > 3.0 {
+            &[1.0]
+        } else {
+            &[1.0, 2.0, 5.0]
+        };
+        for &m in steps {
             let v = m * 10f64.powi(decade);
             let lv = v.log10();
             if lv < lx0 || lv > lx1 {
@@ -178,7 +185,12 @@ fn panel(c: &mut Canvas, ox: i64, title: &str, points: &[&BenchSummary]) {
     }
     c.hline(x0, x1, y1, BLACK);
     c.vline(x0, y0, y1, BLACK);
-    c.text(x0, 12, title, BLACK);
+    c.text(
+        ox + PANEL_W as i64 / 2 - Canvas::text_width(title) / 2,
+        4,
+        title,
+        BLACK,
+    );
     let xlabel = "RUNTIME MS PER IMAGE (LOG)";
     c.text(
         (x0 + x1) / 2 - Canvas::text_width(xlabel) / 2,
@@ -186,7 +198,7 @@ fn panel(c: &mut Canvas, ox: i64, title: &str, points: &[&BenchSummary]) {
         xlabel,
         BLACK,
     );
-    c.text(ox + 6, y0 - 22, "PSNR DB", BLACK);
+    c.text(ox + 6, y0 - 18, "PSNR DB", BLACK);
     // Hollow squares first, so the defaults are drawn on top.
     for p in points.iter().filter(|p| p.label != "default") {
         let col = colour(p.setting.method);
@@ -211,17 +223,29 @@ pub fn runtime_psnr(summary: &[BenchSummary]) -> FloatImage {
         let title = format!("{} EVENTS, MEAN OVER SCENES", e.name());
         panel(&mut c, (i * PANEL_W) as i64, &title, &points);
     }
-    let mut x = MARGIN_L as i64;
-    let y = (PANEL_H + 8) as i64;
-    for m in Method::ALL {
-        c.disc(x + 6, y + 7, 6, colour(m));
-        c.text(x + 18, y, m.name(), BLACK);
-        x += 18 + Canvas::text_width(m.name()) + 24;
+    // Legend entries left to right, wrapping to a second line on a narrow (one-panel) plot.
+    let width = (PANEL_W * panels) as i64;
+    let (mut x, mut y) = (MARGIN_L as i64, (PANEL_H + 8) as i64);
+    let entries: Vec<(String, Option<Rgb>)> = Method::ALL
+        .into_iter()
+        .map(|m| (m.name().to_uppercase(), Some(colour(m))))
+        .chain([
+            ("DEFAULT".to_string(), Some(BLACK)),
+            ("OTHER SETTINGS (C, TILE, SKIP)".to_string(), None),
+        ])
+        .collect();
+    for (label, disc) in entries {
+        let w = 18 + Canvas::text_width(&label) + 24;
+        if x + w > width {
+            x = MARGIN_L as i64;
+            y += 24;
+        }
+        match disc {
+            Some(col) => c.disc(x + 6, y + 7, 6, col),
+            None => c.square(x + 6, y + 7, 5, BLACK),
+        }
+        c.text(x + 18, y, &label, BLACK);
+        x += w;
     }
-    c.disc(x + 6, y + 7, 6, BLACK);
-    c.text(x + 18, y, "DEFAULT", BLACK);
-    x += 18 + Canvas::text_width("DEFAULT") + 24;
-    c.square(x + 6, y + 7, 5, BLACK);
-    c.text(x + 18, y, "OTHER SETTINGS (C, TILE, SKIP)", BLACK);
     c.img
 }

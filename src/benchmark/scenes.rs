@@ -14,7 +14,13 @@ pub struct BenchScene {
 }
 
 /// Built-in scenes in the full benchmark; `quick` keeps the first two.
-const BUILTIN: [&str; 5] = ["translate", "rotate", "accelerate", "oscillate", "static-mostly"];
+const BUILTIN: [&str; 5] = [
+    "translate",
+    "rotate",
+    "accelerate",
+    "oscillate",
+    "static-mostly",
+];
 
 /// The photograph the textured scene uses, from `textures/`.
 pub const TEXTURE_FILE: &str = "astronaut.png";

@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::benchmark::{
-    benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig,
-    Events,
+    benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig, Events,
 };
 use evshutter::image::{io::save_png, Transfer};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -72,11 +71,16 @@ pub fn run(a: BenchArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let rows = run_bench(&scenes, &config, &a.out.join("sequences"), |done, total, what| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-        bar.set_message(what.to_string());
-    })?;
+    let rows = run_bench(
+        &scenes,
+        &config,
+        &a.out.join("sequences"),
+        |done, total, what| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.set_message(what.to_string());
+        },
+    )?;
     bar.finish_and_clear();
     let summary = summarise(&rows);
     outln!(
