@@ -495,8 +495,15 @@ fn every_builtin_scene_renders() {
             hi > lo + 0.1,
             "{name}: a textured image, not flat ({lo}..{hi})"
         );
-        // Everything but a still scene moves.
-        assert!(scene.max_displacement_px(100_000, 110_000) > 0.1, "{name}");
+        // Everything moves but a still board under blinking light (`calib-board`).
+        let only_light = scene.background.motion.is_still()
+            && scene.objects.iter().all(|o| o.layer.motion.is_still())
+            && !scene.illumination.ev.is_fixed();
+        if only_light {
+            assert_eq!(scene.max_displacement_px(100_000, 110_000), 0.0, "{name}");
+        } else {
+            assert!(scene.max_displacement_px(100_000, 110_000) > 0.1, "{name}");
+        }
     }
     let e = builtin::scene("nope", &BuildOptions::default()).unwrap_err();
     assert!(e.to_string().contains("demo"), "{e}");

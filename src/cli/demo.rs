@@ -93,6 +93,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
             durability: Durability::Flush,
             ..WriterOptions::default()
         },
+        strobe: None,
     };
     outln!(
         "simulating {} RS frames of the built-in demo scene at {}×{} (readout 30 ms, blurry exposure 8 ms, noisy events) …",

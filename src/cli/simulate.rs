@@ -9,6 +9,7 @@ use evshutter::sim::builtin;
 use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
 use evshutter::sim::pipeline::{simulate_scene, EventSensorGrid, RefPoint, SceneSimSettings};
 use evshutter::sim::spec::BuildOptions;
+use evshutter::sim::strobe::FrameStrobe;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
@@ -69,6 +70,26 @@ pub struct SimulateArgs {
     /// Shift of the event sensor's centre in the frame, pixels: DX,DY.
     #[arg(long, value_delimiter = ',', default_value = "0,0")]
     event_shift: Vec<f64>,
+    /// The whole event → frame homography instead of scale/rotation/shift: nine numbers,
+    /// row-major (with --event-geometry).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    event_homography: Option<Vec<f64>>,
+    /// ε in the event pixel's log(I + ε), linear intensity (sets how a dark pixel responds).
+    #[arg(long)]
+    log_eps: Option<f64>,
+    /// Wire the frame camera's exposure strobe to this trigger-in channel: rising edge at
+    /// exposure start, falling at end, on the event clock (a calibration sequence).
+    #[arg(long)]
+    strobe_channel: Option<u8>,
+    /// Exposure the strobe shows, µs (default: --exposure-us).
+    #[arg(long)]
+    strobe_exposure_us: Option<i64>,
+    /// With --strobe-channel: event time = frame-camera time + this (µs, fractions allowed) …
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    frame_clock_offset_us: f64,
+    /// … + this drift (ppm) × frame-camera time.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    frame_clock_drift_ppm: f64,
     /// Largest log-intensity change between event-simulator samples.
     #[arg(long, default_value_t = 0.1)]
     max_log_step: f64,
@@ -105,9 +126,25 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     if let Some(s) = a.sigma {
         events.threshold_sigma = s;
     }
-    let event_sensor = match a.event_geometry {
-        None => None,
-        Some(g) => {
+    if let Some(e) = a.log_eps {
+        events.log_eps = e;
+    }
+    let event_sensor = match (a.event_geometry, &a.event_homography) {
+        (None, None) => None,
+        (None, Some(_)) => anyhow::bail!("--event-homography needs --event-geometry WxH"),
+        (Some(g), Some(h)) => {
+            let m: [f64; 9] = h.as_slice().try_into().map_err(|_| {
+                anyhow::anyhow!(
+                    "--event-homography has {} numbers: expected 9 (row-major 3×3)",
+                    h.len()
+                )
+            })?;
+            Some(EventSensorGrid {
+                geometry: g,
+                event_to_frame: m,
+            })
+        }
+        (Some(g), None) => {
             let shift = match a.event_shift.as_slice() {
                 [x, y] => (*x, *y),
                 other => anyhow::bail!("--event-shift {other:?}: expected DX,DY"),
@@ -141,6 +178,12 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         },
         event_sensor,
         scene_name: a.scene.clone(),
+        strobe: a.strobe_channel.map(|channel| FrameStrobe {
+            channel,
+            exposure_us: a.strobe_exposure_us.unwrap_or(a.exposure_us),
+            offset_us: a.frame_clock_offset_us,
+            drift_ppm: a.frame_clock_drift_ppm,
+        }),
         writer: WriterOptions {
             durability: if a.no_fsync {
                 Durability::Flush
@@ -160,6 +203,21 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         bar.set_position(done as u64)
     })?;
     bar.finish_and_clear();
+    if let Some(s) = &settings.strobe {
+        outln!(
+            "  strobe on trigger channel {}: event time = frame time {:+.3} µs {:+.3} ppm × frame time",
+            s.channel,
+            s.offset_us,
+            s.drift_ppm
+        );
+    }
+    if let Some(g) = &settings.event_sensor {
+        let m = g.event_to_frame;
+        outln!(
+            "  event → frame homography: [{:.6} {:.6} {:.4}; {:.6} {:.6} {:.4}; {:.3e} {:.3e} {:.4}]",
+            m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]
+        );
+    }
     outln!(
         "{}: {} frames {}×{} (sharp RS, blurry RS {} µs, GS at {} t_ref), {} events on {}×{}, in {:.1} s",
         out.display(),

@@ -30,6 +30,7 @@ pub mod render;
 mod scene;
 mod shape;
 pub mod spec;
+pub mod strobe;
 pub mod texture;
 
 pub use homography::Homography;

@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use evshutter_rig::events::{EventBuffer, Geometry};
+use evshutter_rig::events::{EventBuffer, Geometry, TriggerEvent};
 use evshutter_rig::sequence::{Manifest, WriterOptions};
 
 use super::events::{
@@ -18,6 +18,7 @@ use super::events::{
 use super::output::{
     render_frame, FramePlan, SimSequenceOptions, SimSequenceWriter, SimulationInfo,
 };
+use super::strobe::FrameStrobe;
 use super::{render_luma, Scene};
 
 /// Where in each RS frame the GS ground truth is taken.
@@ -92,6 +93,9 @@ pub struct SceneSimSettings {
     /// The scene's name or spec file, for `[simulation] scene`.
     pub scene_name: String,
     pub writer: WriterOptions,
+    /// The frame camera's own clock and its exposure strobe wired to trigger-in (a
+    /// calibration sequence: device stamps on that clock, strobe edges among the events).
+    pub strobe: Option<FrameStrobe>,
 }
 
 /// What a simulation did.
@@ -153,9 +157,13 @@ pub fn simulate_scene(
     if settings.event_sensor.is_none() && (w > 2048 || h > 2048) {
         bail!("a {w}×{h} frame is too large for an EVT 3.0 event sensor of the same grid (≤ 2048)");
     }
+    if let Some(s) = &settings.strobe {
+        s.validate().map_err(anyhow::Error::msg)?;
+    }
     let mut options = SimSequenceOptions::new(w, h, settings.readout_us, geometry, info(settings));
     options.frame_rate_hz = Some(settings.frame_rate_hz);
     options.writer = settings.writer;
+    options.strobe = settings.strobe;
     let mut writer = SimSequenceWriter::create(out, &options)
         .with_context(|| format!("creating {}", out.display()))?;
     let mut sim = EventSimulator::new(
@@ -192,7 +200,20 @@ pub fn simulate_scene(
             .unwrap_or(t0);
         (t0 + settings.readout_us + settings.blurry_exposure_us - half_exp).max(last_gt) + 1
     };
-    let mut t_events = (settings.start_us - half_exp).min(
+    // Every strobe edge of the run, in time order (windows never overlap at a sane frame rate;
+    // sorting keeps the writer's order rule even when they do).
+    let mut edges: Vec<TriggerEvent> = settings.strobe.map_or_else(Vec::new, |s| {
+        (0..settings.frames)
+            .flat_map(|k| {
+                let t0 = settings.start_us + k as i64 * period_us;
+                s.edges(&s.window(t0, settings.readout_us))
+            })
+            .collect()
+    });
+    edges.sort_by_key(|e| e.t);
+    let mut next_edge = 0;
+    let strobe_start = edges.first().map_or(i64::MAX, |e| e.t);
+    let mut t_events = (settings.start_us - half_exp).min(strobe_start).min(
         settings
             .t_refs
             .iter()
@@ -219,7 +240,11 @@ pub fn simulate_scene(
     let mut events = EventBuffer::new();
     for k in 0..settings.frames {
         let t0 = settings.start_us + k as i64 * period_us;
-        let end = span_end(k).max(t_events);
+        let mut end = span_end(k).max(t_events);
+        if k + 1 == settings.frames {
+            // The last strobe edge belongs in the stream too.
+            end = end.max(edges.last().map_or(end, |e| e.t + 1));
+        }
         events.clear();
         let stats = simulate_adaptive(
             &mut sim,
@@ -234,7 +259,9 @@ pub fn simulate_scene(
         report.render_time += stats.render_time;
         report.event_time += stats.sim_time;
         t_events = end;
-        writer.write_events(events.as_slice(), &[])?;
+        let first_edge = next_edge;
+        next_edge += edges[next_edge..].partition_point(|e| e.t < end);
+        writer.write_events(events.as_slice(), &edges[first_edge..next_edge])?;
         report.events += events.len() as u64;
         let t = Instant::now();
         let plan = FramePlan {

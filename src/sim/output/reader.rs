@@ -108,6 +108,10 @@ impl SimSequence {
         }
         let simulation = SimulationInfo::from_table(&m.simulation, &manifest_path)?;
         let height = sensor.height;
+        let strobe_exposure = m
+            .simulation
+            .get("strobe_exposure_us")
+            .and_then(toml::Value::as_integer);
         let frames_csv = dir.join("frames.csv");
         let mut frames = Vec::with_capacity(reader.frames().len());
         for r in reader.frames() {
@@ -120,22 +124,39 @@ impl SimSequence {
                     "empty: a simulated frame has its window",
                 )
             })?;
-            if w.start != w.end {
-                return Err(FormatError::invalid(
-                    &frames_csv,
-                    0,
-                    format!("frame {} exposure", r.frame_id),
-                    format!("{}..{}", w.start, w.end),
-                    "a sharp RS frame has start = end = t_0",
-                ));
-            }
+            // With a wired strobe (`sim::strobe`) the window is the strobe's, around t_0.
+            let t0 = match strobe_exposure {
+                None if w.start != w.end => {
+                    return Err(FormatError::invalid(
+                        &frames_csv,
+                        0,
+                        format!("frame {} exposure", r.frame_id),
+                        format!("{}..{}", w.start, w.end),
+                        "a sharp RS frame has start = end = t_0",
+                    ));
+                }
+                None => w.start,
+                Some(e) if w.end - w.start != readout_us + e => {
+                    return Err(FormatError::invalid(
+                        &frames_csv,
+                        0,
+                        format!("frame {} exposure", r.frame_id),
+                        format!("{}..{}", w.start, w.end),
+                        format!(
+                            "a strobe window spans readout {readout_us} + [simulation] \
+                             strobe_exposure_us {e} µs"
+                        ),
+                    ));
+                }
+                Some(e) => w.start + e / 2,
+            };
             let timing = |exposure| {
-                RowTiming::new(height, w.start, readout_us, exposure).map_err(|e| {
+                RowTiming::new(height, t0, readout_us, exposure).map_err(|e| {
                     FormatError::invalid(
                         &frames_csv,
                         0,
                         format!("frame {} timing", r.frame_id),
-                        w.start,
+                        t0,
                         e.to_string(),
                     )
                 })

@@ -16,6 +16,7 @@ use super::info::SimulationInfo;
 use super::{BLURRY_DIR, BLURRY_FILE, GT_COLUMNS, GT_DIR, GT_FILE};
 use crate::image::{io::to_rig_image, FloatImage, Transfer};
 use crate::sim::render::render_gs;
+use crate::sim::strobe::FrameStrobe;
 use crate::sim::{render_rs, Scene, SimError};
 use crate::timing::RowTiming;
 
@@ -41,6 +42,10 @@ pub struct SimSequenceOptions {
     pub simulation: SimulationInfo,
     /// Durability and compression of the whole folder.
     pub writer: WriterOptions,
+    /// The frame camera's own clock and wired strobe: `frames.csv` device stamps then are on
+    /// that clock and exposure windows are the strobe's; `None`: one clock, instantaneous
+    /// windows at row 0's mid-exposure.
+    pub strobe: Option<FrameStrobe>,
 }
 
 impl SimSequenceOptions {
@@ -62,6 +67,7 @@ impl SimSequenceOptions {
             event_geometry,
             simulation,
             writer: WriterOptions::default(),
+            strobe: None,
         }
     }
 
@@ -80,6 +86,20 @@ impl SimSequenceOptions {
         m.provenance.software = concat!("evshutter ", env!("CARGO_PKG_VERSION")).into();
         m.provenance.source = self.simulation.scene.clone();
         m.simulation = self.simulation.to_table();
+        if let Some(s) = &self.strobe {
+            m.rig.strobe_channel = Some(s.channel);
+            // The truth a calibration of this sequence is checked against.
+            for (k, v) in [
+                ("frame_clock_offset_us", s.offset_us),
+                ("frame_clock_drift_ppm", s.drift_ppm),
+            ] {
+                m.simulation.insert(k.into(), toml::Value::Float(v));
+            }
+            m.simulation.insert(
+                "strobe_exposure_us".into(),
+                toml::Value::Integer(s.exposure_us),
+            );
+        }
         m
     }
 }
@@ -259,17 +279,30 @@ impl SimSequenceWriter {
         append(&mut self.blurry_csv, &csv, &row, durability)?;
         // Sharp, last: its frames.csv row makes the frame part of the sequence.
         let rig = to_rig_image(&frame.sharp, o.pixel_format, o.transfer);
-        let meta = FrameMeta {
-            frame_id: frame.frame_id,
-            device_ns: t0.saturating_mul(1000),
-            host_ns: None,
-            // The simulator knows the window exactly; "measured" tells consumers it is not a
-            // prediction from a clock model.
-            exposure: Some(ExposureWindow {
-                start: t0,
-                end: t0,
-                origin: WindowOrigin::Measured,
-            }),
+        let meta = match &o.strobe {
+            // The camera stamps exposure start on its own clock; the strobe's edges measured
+            // the window on the event clock (what a synced recording stores).
+            Some(s) => {
+                let window = s.window(t0, o.readout_us);
+                FrameMeta {
+                    frame_id: frame.frame_id,
+                    device_ns: s.frame_clock_ns(window.start),
+                    host_ns: None,
+                    exposure: Some(window),
+                }
+            }
+            None => FrameMeta {
+                frame_id: frame.frame_id,
+                device_ns: t0.saturating_mul(1000),
+                host_ns: None,
+                // The simulator knows the window exactly; "measured" tells consumers it is not
+                // a prediction from a clock model.
+                exposure: Some(ExposureWindow {
+                    start: t0,
+                    end: t0,
+                    origin: WindowOrigin::Measured,
+                }),
+            },
         };
         self.seq.write_frame(&meta, rig.view())?;
         self.frames += 1;
