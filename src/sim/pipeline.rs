@@ -246,14 +246,8 @@ pub fn simulate_scene(
             end = end.max(edges.last().map_or(end, |e| e.t + 1));
         }
         events.clear();
-        let stats = simulate_adaptive(
-            &mut sim,
-            render_events,
-            t_events,
-            end,
-            &settings.adaptive,
-            &mut events,
-        )
+        let adaptive = illumination_bounded(scene, &settings.adaptive, t_events, end);
+        let stats = simulate_adaptive(&mut sim, render_events, t_events, end, &adaptive, &mut events)
         .with_context(|| format!("simulating events for frame {k}"))?;
         report.samples_rendered += stats.samples_rendered;
         report.render_time += stats.render_time;
@@ -287,4 +281,27 @@ pub fn simulate_scene(
     report.manifest = writer.finish()?;
     report.elapsed = start.elapsed();
     Ok(report)
+}
+
+/// The adaptive sampler only sees its samples: an illumination that oscillates faster than its
+/// longest step (a blinking calibration monitor) looks constant between two samples in the same
+/// phase, and no event would fire. The scene knows how fast its light changes, so the longest
+/// step is capped to resolve it (`max_log_step` of log change, 32 steps per oscillation).
+fn illumination_bounded(
+    scene: &Scene,
+    adaptive: &AdaptiveConfig,
+    t0_us: i64,
+    t1_us: i64,
+) -> AdaptiveConfig {
+    let step_s = scene.illumination.ev.max_step(
+        scene.seconds(t0_us),
+        scene.seconds(t1_us),
+        adaptive.max_log_step / std::f64::consts::LN_2,
+    );
+    let mut out = adaptive.clone();
+    if step_s.is_finite() {
+        let step_us = (step_s * 1e6).floor().clamp(1.0, i64::MAX as f64) as i64;
+        out.max_step_us = out.max_step_us.min(step_us.max(out.min_step_us));
+    }
+    out
 }
