@@ -5,7 +5,9 @@
 //! to trigger-in, and the frame camera on its own clock (a fractional offset and a drift).
 use std::path::Path;
 
-use evshutter::calibrate::{calibrate_sequence, CalibrateOptions};
+use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
+use evshutter::image::io::load;
+use evshutter::image::Transfer;
 use evshutter::rig::events::Geometry;
 use evshutter::rig::sequence::{Durability, WriterOptions};
 use evshutter::sim::builtin;
@@ -49,6 +51,17 @@ fn true_homography() -> [f64; 9] {
     h
 }
 
+fn invert(m: &[f64; 9]) -> [f64; 9] {
+    let n = nalgebra::Matrix3::from_row_slice(m).try_inverse().unwrap();
+    let mut out = [0.0; 9];
+    for r in 0..3 {
+        for c in 0..3 {
+            out[r * 3 + c] = n[(r, c)];
+        }
+    }
+    out
+}
+
 fn map(h: &[f64; 9], x: f64, y: f64) -> (f64, f64) {
     let w = h[6] * x + h[7] * y + h[8];
     (
@@ -78,9 +91,13 @@ fn simulate(dir: &Path) {
         blurry_exposure_us: STROBE.exposure_us,
         t_refs: vec![RefPoint::Middle],
         events: EventSimConfig {
-            contrast_pos: 0.1,
-            contrast_neg: 0.1,
-            log_eps: 0.2,
+            // Fine thresholds and a dark floor comparable to the monitor's light make each
+            // pixel's count over a blink nearly proportional to how much of it is bright
+            // (with ε small, a pixel that barely touches a bright square fires almost as
+            // often as a fully bright one, which pulls corners towards pixel centres).
+            contrast_pos: 0.05,
+            contrast_neg: 0.05,
+            log_eps: 1.0,
             ..EventSimConfig::clean()
         },
         adaptive: AdaptiveConfig::default(),
@@ -123,6 +140,40 @@ fn calibrates_a_simulated_beamsplitter_sequence_to_its_truth() {
         assert!(v.in_frame.is_ok(), "frame {}: {:?}", v.frame, v.in_frame);
         assert!(v.in_events.is_ok(), "events {}: {:?}", v.frame, v.in_events);
     }
+    // Each sensor's corners against the board's true corners (the scene's own geometry).
+    let scene = builtin::scene("calib-board", &BuildOptions::default()).unwrap();
+    let board = scene.objects.iter().find(|o| o.name == "board").unwrap();
+    let hb = scene.object_homography(board, 0.0);
+    let truth_frame: Vec<(f64, f64)> = (0..6)
+        .flat_map(|r| (0..9).map(move |c| (c, r)))
+        .map(|(c, r)| {
+            hb.apply((c as f64 - 4.0) * 48.0, (r as f64 - 2.5) * 48.0)
+                .unwrap()
+        })
+        .collect();
+    let inv = invert(&true_homography());
+    let truth_events: Vec<(f64, f64)> = truth_frame.iter().map(|&(x, y)| map(&inv, x, y)).collect();
+    let nearest = |found: &[nalgebra::Point2<f64>], truth: &[(f64, f64)]| {
+        let d: Vec<f64> = found
+            .iter()
+            .map(|p| {
+                truth
+                    .iter()
+                    .map(|t| (p.x - t.0).hypot(p.y - t.1))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        let rms = (d.iter().map(|v| v * v).sum::<f64>() / d.len() as f64).sqrt();
+        (rms, d.iter().cloned().fold(0.0, f64::max))
+    };
+    let v = &report.views[0];
+    let (fr, fm) = nearest(&v.in_frame.as_ref().unwrap().corners, &truth_frame);
+    let (er, em) = nearest(&v.in_events.as_ref().unwrap().corners, &truth_events);
+    eprintln!(
+        "corners vs truth: frame rms {fr:.4} max {fm:.4} px; events rms {er:.4} max {em:.4} event px"
+    );
+    assert!(fr < 0.06 && fm < 0.1, "frame corners: rms {fr}, max {fm}");
+    assert!(er < 0.1 && em < 0.2, "event corners: rms {er}, max {em}");
     let cal = report.file.event_to_frame.clone().expect("a homography");
     let truth = true_homography();
     let (mut worst, mut sum, mut n) = (0.0f64, 0.0, 0.0);
@@ -158,4 +209,30 @@ fn calibrates_a_simulated_beamsplitter_sequence_to_its_truth() {
         "offset {} vs {true_offset}",
         time.offset_us
     );
+    // Three frames 10 ms apart say little about a 40 ppm drift (0.4 µs over the run).
+    assert!((time.drift_ppm - STROBE.drift_ppm).abs() < 100.0, "{time:?}");
+
+    // The command: residuals and the clock from the strobe edges, the file, the overlay.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
+        .args(["calibrate", seq.to_str().unwrap(), "--event-window-us", "10000"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{text}");
+    assert!(
+        text.contains("event → frame homography (162 inlier corners of 162): rms"),
+        "{text}"
+    );
+    assert!(text.contains("clock (triggers): event time = frame time -3456646."), "{text}");
+    let stored = CalibrationFile::load(&seq.join("calibration/calibration.toml")).unwrap();
+    assert_eq!(stored.event_to_frame.unwrap().homography, cal.homography);
+    assert_eq!(stored.time.unwrap().method, "triggers");
+    let overlay = load(&seq.join("calibration/overlay.png"), Transfer::Srgb).unwrap();
+    assert_eq!(overlay.dims(), (640, 480, 3));
 }
+
