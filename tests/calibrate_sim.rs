@@ -210,11 +210,19 @@ fn calibrates_a_simulated_beamsplitter_sequence_to_its_truth() {
         time.offset_us
     );
     // Three frames 10 ms apart say little about a 40 ppm drift (0.4 µs over the run).
-    assert!((time.drift_ppm - STROBE.drift_ppm).abs() < 100.0, "{time:?}");
+    assert!(
+        (time.drift_ppm - STROBE.drift_ppm).abs() < 100.0,
+        "{time:?}"
+    );
 
     // The command: residuals and the clock from the strobe edges, the file, the overlay.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
-        .args(["calibrate", seq.to_str().unwrap(), "--event-window-us", "10000"])
+        .args([
+            "calibrate",
+            seq.to_str().unwrap(),
+            "--event-window-us",
+            "10000",
+        ])
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -228,11 +236,13 @@ fn calibrates_a_simulated_beamsplitter_sequence_to_its_truth() {
         text.contains("event → frame homography (162 inlier corners of 162): rms"),
         "{text}"
     );
-    assert!(text.contains("clock (triggers): event time = frame time -3456646."), "{text}");
+    assert!(
+        text.contains("clock (triggers): event time = frame time -3456646."),
+        "{text}"
+    );
     let stored = CalibrationFile::load(&seq.join("calibration/calibration.toml")).unwrap();
     assert_eq!(stored.event_to_frame.unwrap().homography, cal.homography);
     assert_eq!(stored.time.unwrap().method, "triggers");
     let overlay = load(&seq.join("calibration/overlay.png"), Transfer::Srgb).unwrap();
     assert_eq!(overlay.dims(), (640, 480, 3));
 }
-

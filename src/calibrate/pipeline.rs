@@ -3,12 +3,12 @@
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
+use evshutter_calibration::subpixel::refine_grid;
 use evshutter_calibration::{
     detect_chessboard_f32, estimate_activity_offset, estimate_homography, ActivityOptions,
     BoardDetection, BoardSpec, DetectorOptions, FrameChange, GrayImage, HomographyEstimate,
     HomographyOptions,
 };
-use evshutter_calibration::subpixel::refine_grid;
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
 use evshutter_rig::sequence::SequenceReader;
 use evshutter_rig::sync::sync_frames;
@@ -244,8 +244,7 @@ fn refine_in_linear_light(
     let Some(sub) = &detector.subpixel else {
         return;
     };
-    let Ok(gray) = GrayImage::from_f32(luma.width(), luma.height(), luma.data(), "linear")
-    else {
+    let Ok(gray) = GrayImage::from_f32(luma.width(), luma.height(), luma.data(), "linear") else {
         return;
     };
     let mut corners = detection.corners.clone();

@@ -30,6 +30,10 @@ pub struct CalibrateArgs {
     /// Where to write the overlay PNG (default: SEQ/calibration/overlay.png).
     #[arg(long)]
     overlay: Option<PathBuf>,
+    /// Refine the frame's corners on the encoded image only, not again on linear light (for
+    /// frames whose stored transfer curve is not what the camera applied).
+    #[arg(long)]
+    refine_encoded: bool,
     /// Print the result without writing calibration.toml or changing the manifest.
     #[arg(long)]
     dry_run: bool,
@@ -74,6 +78,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         board: BoardSpec::new(cols, rows, parse_square_mm(&args.square)?)?,
         max_views: args.max_views,
         event_window_us: args.event_window_us,
+        refine_frame_in_linear_light: !args.refine_encoded,
         ..CalibrateOptions::default()
     };
     let report = calibrate_sequence(&args.seq, &options)?;

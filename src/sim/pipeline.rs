@@ -247,7 +247,14 @@ pub fn simulate_scene(
         }
         events.clear();
         let adaptive = illumination_bounded(scene, &settings.adaptive, t_events, end);
-        let stats = simulate_adaptive(&mut sim, render_events, t_events, end, &adaptive, &mut events)
+        let stats = simulate_adaptive(
+            &mut sim,
+            render_events,
+            t_events,
+            end,
+            &adaptive,
+            &mut events,
+        )
         .with_context(|| format!("simulating events for frame {k}"))?;
         report.samples_rendered += stats.samples_rendered;
         report.render_time += stats.render_time;

@@ -42,7 +42,10 @@ impl FrameStrobe {
             ));
         }
         if !self.offset_us.is_finite() {
-            return Err(format!("strobe offset_us = {} is not finite", self.offset_us));
+            return Err(format!(
+                "strobe offset_us = {} is not finite",
+                self.offset_us
+            ));
         }
         if !(self.drift_ppm.is_finite() && self.drift_ppm.abs() < 1e5) {
             return Err(format!(
