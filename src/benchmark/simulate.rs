@@ -79,6 +79,7 @@ pub fn simulate(scene: &Scene, name: &str, rec: &Recording, dir: &Path) -> Resul
         },
         event_sensor: None,
         scene_name: name.to_string(),
+        strobe: None,
         writer: WriterOptions {
             durability: Durability::Flush,
             ..WriterOptions::default()

@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use evshutter_rig::events::{EventBuffer, Geometry};
+use evshutter_rig::events::{EventBuffer, Geometry, TriggerEvent};
 use evshutter_rig::sequence::{Manifest, WriterOptions};
 
 use super::events::{
@@ -18,6 +18,7 @@ use super::events::{
 use super::output::{
     render_frame, FramePlan, SimSequenceOptions, SimSequenceWriter, SimulationInfo,
 };
+use super::strobe::FrameStrobe;
 use super::{render_luma, Scene};
 
 /// Where in each RS frame the GS ground truth is taken.
@@ -92,6 +93,9 @@ pub struct SceneSimSettings {
     /// The scene's name or spec file, for `[simulation] scene`.
     pub scene_name: String,
     pub writer: WriterOptions,
+    /// The frame camera's own clock and its exposure strobe wired to trigger-in (a
+    /// calibration sequence: device stamps on that clock, strobe edges among the events).
+    pub strobe: Option<FrameStrobe>,
 }
 
 /// What a simulation did.
@@ -154,9 +158,13 @@ pub fn simulate_scene(
     if settings.event_sensor.is_none() && (w > 2048 || h > 2048) {
         bail!("a {w}×{h} frame is too large for an EVT 3.0 event sensor of the same grid (≤ 2048)");
     }
+    if let Some(s) = &settings.strobe {
+        s.validate().map_err(anyhow::Error::msg)?;
+    }
     let mut options = SimSequenceOptions::new(w, h, settings.readout_us, geometry, info(settings));
     options.frame_rate_hz = Some(settings.frame_rate_hz);
     options.writer = settings.writer;
+    options.strobe = settings.strobe;
     let mut writer = SimSequenceWriter::create(out, &options)
         .with_context(|| format!("creating {}", out.display()))?;
     let mut sim = EventSimulator::new(
@@ -193,7 +201,20 @@ pub fn simulate_scene(
             .unwrap_or(t0);
         (t0 + settings.readout_us + settings.blurry_exposure_us - half_exp).max(last_gt) + 1
     };
-    let mut t_events = (settings.start_us - half_exp).min(
+    // Every strobe edge of the run, in time order (windows never overlap at a sane frame rate;
+    // sorting keeps the writer's order rule even when they do).
+    let mut edges: Vec<TriggerEvent> = settings.strobe.map_or_else(Vec::new, |s| {
+        (0..settings.frames)
+            .flat_map(|k| {
+                let t0 = settings.start_us + k as i64 * period_us;
+                s.edges(&s.window(t0, settings.readout_us))
+            })
+            .collect()
+    });
+    edges.sort_by_key(|e| e.t);
+    let mut next_edge = 0;
+    let strobe_start = edges.first().map_or(i64::MAX, |e| e.t);
+    let mut t_events = (settings.start_us - half_exp).min(strobe_start).min(
         settings
             .t_refs
             .iter()
@@ -220,14 +241,19 @@ pub fn simulate_scene(
     let mut events = EventBuffer::new();
     for k in 0..settings.frames {
         let t0 = settings.start_us + k as i64 * period_us;
-        let end = span_end(k).max(t_events);
+        let mut end = span_end(k).max(t_events);
+        if k + 1 == settings.frames {
+            // The last strobe edge belongs in the stream too.
+            end = end.max(edges.last().map_or(end, |e| e.t + 1));
+        }
         events.clear();
+        let adaptive = illumination_bounded(scene, &settings.adaptive, t_events, end);
         let stats = simulate_adaptive(
             &mut sim,
             render_events,
             t_events,
             end,
-            &settings.adaptive,
+            &adaptive,
             &mut events,
         )
         .with_context(|| format!("simulating events for frame {k}"))?;
@@ -235,7 +261,9 @@ pub fn simulate_scene(
         report.render_time += stats.render_time;
         report.event_time += stats.sim_time;
         t_events = end;
-        writer.write_events(events.as_slice(), &[])?;
+        let first_edge = next_edge;
+        next_edge += edges[next_edge..].partition_point(|e| e.t < end);
+        writer.write_events(events.as_slice(), &edges[first_edge..next_edge])?;
         report.events += events.len() as u64;
         let t = Instant::now();
         let plan = FramePlan {
@@ -261,4 +289,27 @@ pub fn simulate_scene(
     report.manifest = writer.finish()?;
     report.elapsed = start.elapsed();
     Ok(report)
+}
+
+/// The adaptive sampler only sees its samples: an illumination that oscillates faster than its
+/// longest step (a blinking calibration monitor) looks constant between two samples in the same
+/// phase, and no event would fire. The scene knows how fast its light changes, so the longest
+/// step is capped to resolve it (`max_log_step` of log change, 32 steps per oscillation).
+fn illumination_bounded(
+    scene: &Scene,
+    adaptive: &AdaptiveConfig,
+    t0_us: i64,
+    t1_us: i64,
+) -> AdaptiveConfig {
+    let step_s = scene.illumination.ev.max_step(
+        scene.seconds(t0_us),
+        scene.seconds(t1_us),
+        adaptive.max_log_step / std::f64::consts::LN_2,
+    );
+    let mut out = adaptive.clone();
+    if step_s.is_finite() {
+        let step_us = (step_s * 1e6).floor().clamp(1.0, i64::MAX as f64) as i64;
+        out.max_step_us = out.max_step_us.min(step_us.max(out.min_step_us));
+    }
+    out
 }
