@@ -17,14 +17,12 @@ use anyhow::{bail, Context, Result};
 use evshutter_rig::events::{EventBuffer, Geometry};
 use evshutter_rig::sequence::{EventSensor, Manifest, WriterOptions};
 
-use super::events::{resample_to_event_sensor, EventSimConfig, EventSimulator};
+use super::events::{resample_to_event_sensor, EventSimConfig};
 use super::interpolate::{
     plan_rs_frames, simulate_rs_sweep, GsSequence, RsFrames, RsSimSettings, SimStats, SweepItem,
 };
-use super::output::{
-    RenderedFrame, SimSequenceOptions, SimSequenceWriter, SimulationInfo, SourceFrames,
-};
-use super::pipeline::EventSensorGrid;
+use super::output::{RenderedFrame, SimSequenceOptions, SimulationInfo, SourceFrames};
+use super::pipeline::{open_outputs, EventSensorGrid};
 use crate::image::FloatImage;
 
 /// Everything a simulation from GS frames needs besides the frames.
@@ -144,13 +142,7 @@ pub fn simulate_frames(
     let mut options = SimSequenceOptions::new(w, h, rs.readout_us, geometry, info);
     options.frame_rate_hz = settings.frame_rate_hz;
     options.writer = settings.writer;
-    let mut writer = SimSequenceWriter::create(out, &options)
-        .with_context(|| format!("creating {}", out.display()))?;
-    let mut sim = EventSimulator::new(
-        geometry.width as usize,
-        geometry.height as usize,
-        settings.events.clone(),
-    )?;
+    let (mut writer, mut sim) = open_outputs(out, &options, geometry, &settings.events)?;
     let grid = settings.event_sensor;
     let to_event_sensor = |img: &FloatImage| -> Result<Option<FloatImage>> {
         Ok(match grid {

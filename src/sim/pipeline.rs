@@ -165,13 +165,7 @@ pub fn simulate_scene(
     options.frame_rate_hz = Some(settings.frame_rate_hz);
     options.writer = settings.writer;
     options.strobe = settings.strobe;
-    let mut writer = SimSequenceWriter::create(out, &options)
-        .with_context(|| format!("creating {}", out.display()))?;
-    let mut sim = EventSimulator::new(
-        geometry.width as usize,
-        geometry.height as usize,
-        settings.events.clone(),
-    )?;
+    let (mut writer, mut sim) = open_outputs(out, &options, geometry, &settings.events)?;
     let event_grid = settings.event_sensor;
     let render_events = |t: i64| -> Result<crate::image::FloatImage, String> {
         let luma = render_luma(scene, t);
@@ -312,4 +306,22 @@ fn illumination_bounded(
         out.max_step_us = out.max_step_us.min(step_us.max(out.min_step_us));
     }
     out
+}
+
+/// The sequence writer of `out` and an event simulator on the event sensor's grid: the two
+/// sinks every simulation (from a scene or from GS frames) feeds.
+pub(crate) fn open_outputs(
+    out: &Path,
+    options: &SimSequenceOptions,
+    geometry: Geometry,
+    events: &EventSimConfig,
+) -> Result<(SimSequenceWriter, EventSimulator)> {
+    let writer = SimSequenceWriter::create(out, options)
+        .with_context(|| format!("creating {}", out.display()))?;
+    let sim = EventSimulator::new(
+        geometry.width as usize,
+        geometry.height as usize,
+        events.clone(),
+    )?;
+    Ok((writer, sim))
 }
