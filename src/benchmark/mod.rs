@@ -26,7 +26,9 @@ pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::alignment::EventToFrame;
-use crate::correct::{Contrast, CorrectionInput, Corrector, EventModel, Method, Options};
+use crate::correct::{
+    Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options,
+};
 use crate::evaluate::{frame_events, InputKind};
 use crate::metrics::{for_metrics, ImageScores};
 use crate::sim::spec::{parse_scene, BuildOptions};
@@ -157,6 +159,8 @@ pub struct BenchConfig {
     /// warping methods get a fifth of it, at least one.
     pub repeats: usize,
     pub seed: u64,
+    /// Event denoising for every method (see [`crate::correct::denoise`]).
+    pub denoise: Denoise,
 }
 
 /// One setting on one scene.
@@ -213,7 +217,7 @@ pub fn run(
                     total,
                     &format!("{what}: {} {}", setting.method, setting.label()),
                 );
-                let mut row = frame.bench(setting, config.repeats)?;
+                let mut row = frame.bench(setting, config.repeats, config.denoise)?;
                 row.scene = scene.name.clone();
                 row.events = events;
                 if setting.method == Method::None {
@@ -277,7 +281,7 @@ impl Loaded {
         })
     }
 
-    fn bench(&self, s: &Setting, repeats: usize) -> Result<BenchRow> {
+    fn bench(&self, s: &Setting, repeats: usize, denoise: Denoise) -> Result<BenchRow> {
         let (rs, timing) = match s.input {
             InputKind::Sharp => (&self.sharp, self.timings[0]),
             InputKind::Blurry => (&self.blurry, self.timings[1]),
@@ -298,6 +302,7 @@ impl Loaded {
         let mut corrector = Corrector::new(Options {
             tile: s.tile,
             skip: s.skip,
+            denoise,
             ..Options::default()
         })?;
         let first = corrector.correct(s.method, &input)?;

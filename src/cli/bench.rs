@@ -7,6 +7,7 @@ use clap::Args;
 use evshutter::benchmark::{
     benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig, Events,
 };
+use evshutter::correct::Options;
 use evshutter::image::{io::save_png, Transfer};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -37,6 +38,16 @@ pub struct BenchArgs {
     /// Also print every scene's rows, not only the means over scenes.
     #[arg(long)]
     per_scene: bool,
+    /// Only these scenes (comma-separated names, e.g. `static-mostly,photo`).
+    #[arg(long, value_delimiter = ',')]
+    scenes: Vec<String>,
+    /// Event denoising for every method: off, baf or baf:DT_US (background-activity filter,
+    /// a neighbour within ±DT_US µs); default: the correction's default.
+    #[arg(long)]
+    denoise: Option<String>,
+    /// Default settings only (as --quick), at the full width and with every scene.
+    #[arg(long)]
+    defaults_only: bool,
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
@@ -52,12 +63,31 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let config = BenchConfig {
         width: a.width.unwrap_or(if a.quick { 160 } else { 320 }),
         events,
-        settings: settings(a.quick),
+        settings: settings(a.quick || a.defaults_only),
         repeats: a.repeats,
         seed: a.seed,
+        denoise: match &a.denoise {
+            Some(d) => d.parse()?,
+            None => Options::default().denoise,
+        },
     };
     let textures = a.textures.is_dir().then_some(a.textures.as_path());
-    let scenes = benchmark_scenes(textures, a.quick);
+    let mut scenes = benchmark_scenes(textures, a.quick);
+    if !a.scenes.is_empty() {
+        for name in &a.scenes {
+            if !scenes.iter().any(|s| s.name == name.trim()) {
+                anyhow::bail!(
+                    "--scenes {name:?}: not a benchmark scene (have {})",
+                    scenes
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
+        scenes.retain(|s| a.scenes.iter().any(|n| n.trim() == s.name));
+    }
     if textures.is_none() {
         eprintln!(
             "note: {} not found, benchmarking built-in scenes only",
@@ -93,6 +123,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    outln!("event denoising: {}", config.denoise);
     outln!(
         "means over scenes; gain = PSNR − that of `none` on the same input; runtime = best wall ms of one correction on {} rayon threads",
         rayon::current_num_threads()

@@ -97,6 +97,7 @@ pub(crate) fn render(
             tiles_skipped: skipped,
             deblur: deblur_stats,
             motion: None,
+            denoise: None,
             pixels_changed: changed,
             incremental: false,
         },

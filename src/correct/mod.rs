@@ -19,6 +19,7 @@
 mod accumulate;
 pub mod bench;
 mod contrast;
+pub mod denoise;
 mod edi;
 mod error;
 mod input;
@@ -36,6 +37,7 @@ use std::str::FromStr;
 use serde::Serialize;
 
 pub use contrast::{estimate_contrast, ContrastEstimate};
+pub use denoise::{Denoise, DenoiseStats};
 pub use error::CorrectError;
 pub use input::{frame_transfer, Contrast, CorrectionInput, EventModel};
 pub use stats::{CorrectionStats, DeblurStats, MotionStats};
@@ -43,6 +45,7 @@ pub use stats::{CorrectionStats, DeblurStats, MotionStats};
 use crate::fnf::{FnfError, RowClock};
 use crate::image::FloatImage;
 use accumulate::Workspace;
+use evshutter_rig::events::EventBuffer;
 
 /// A correction method, by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -120,6 +123,8 @@ pub struct Options {
     /// Tile size, px: the unit of skipping and of motion estimation.
     pub tile: usize,
     pub motion: MotionOptions,
+    /// Event denoising before every method but `none` ([`denoise`]).
+    pub denoise: Denoise,
 }
 
 impl Default for Options {
@@ -128,6 +133,7 @@ impl Default for Options {
             skip: true,
             tile: 32,
             motion: MotionOptions::default(),
+            denoise: Denoise::DEFAULT,
         }
     }
 }
@@ -200,15 +206,55 @@ impl Corrector {
         // Copying the image and checking the events are independent full passes.
         let (image, frame) = rayon::join(|| input.checked_copy(), || input.frame());
         let (image, frame) = (image?, frame?);
+        let denoised = self.denoise(method, input);
+        let clean;
+        let (input, frame) = match &denoised {
+            None => (input, frame),
+            Some((events, stats)) => {
+                clean = CorrectionInput {
+                    events: events.as_slice(),
+                    ..*input
+                };
+                match clean.frame() {
+                    Ok(f) => (&clean, f),
+                    // The original events validated, so only emptiness fails here: every
+                    // event was isolated noise, and there is nothing to correct.
+                    Err(_) => return denoised_away(method, input, image, *stats),
+                }
+            }
+        };
         let o = &self.options;
-        Ok(match method {
+        let mut c = match method {
             Method::None => unreachable!("handled above"),
             Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
             Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
             Method::Warp | Method::Linear => {
                 warp::correct(&mut self.workspace, input, &frame, o, method, image, true)
             }
-        })
+        };
+        c.stats.denoise = denoised.map(|d| d.1);
+        Ok(c)
+    }
+
+    /// The frame's events after [`Options::denoise`] (`None` when it is off): those of the
+    /// frame's exposure span, and the window on either side as support.
+    fn denoise(
+        &self,
+        method: Method,
+        input: &CorrectionInput<'_>,
+    ) -> Option<(EventBuffer, DenoiseStats)> {
+        let Denoise::Baf { dt_us } = self.options.denoise.for_method(method) else {
+            return None;
+        };
+        let (lo, hi) = RowClock::new(&input.timing).exposure_span();
+        let events = input
+            .events
+            .time_range(lo.saturating_sub(dt_us), hi.saturating_add(dt_us + 1));
+        Some(denoise::background_activity(
+            events,
+            input.alignment.event_geometry(),
+            dt_us,
+        ))
     }
 
     /// Corrects one RS image to each of `t_refs_us` (in that order; `input.t_ref_us` is not
@@ -236,6 +282,33 @@ impl Corrector {
             ..*input
         }
         .frame()?;
+        let denoised = self.denoise(method, input);
+        let clean;
+        let (input, frame) = match &denoised {
+            None => (input, frame),
+            Some((events, stats)) => {
+                clean = CorrectionInput {
+                    events: events.as_slice(),
+                    t_ref_us: first,
+                    ..*input
+                };
+                match clean.frame() {
+                    Ok(f) => (&clean, f),
+                    Err(_) => {
+                        for &t in t_refs_us {
+                            frame.check_t_ref(t)?;
+                        }
+                        return t_refs_us
+                            .iter()
+                            .map(|&t_ref_us| {
+                                let one = CorrectionInput { t_ref_us, ..*input };
+                                denoised_away(method, &one, image.clone(), *stats)
+                            })
+                            .collect();
+                    }
+                }
+            }
+        };
         for &t in t_refs_us {
             frame.check_t_ref(t)?;
         }
@@ -271,6 +344,7 @@ impl Corrector {
                 method,
             );
             c.stats.incremental = k > 0;
+            c.stats.denoise = denoised.as_ref().map(|d| d.1);
             out[i] = Some(c);
         }
         Ok(out
@@ -278,6 +352,20 @@ impl Corrector {
             .map(|c| c.expect("every t_ref rendered"))
             .collect())
     }
+}
+
+/// The result when denoising removed every event of the frame: the RS image, unchanged (no
+/// method moves or changes anything without events).
+fn denoised_away(
+    method: Method,
+    input: &CorrectionInput<'_>,
+    image: FloatImage,
+    stats: DenoiseStats,
+) -> Result<Correction, CorrectError> {
+    let mut c = none(input, image)?;
+    c.stats.method = Some(method);
+    c.stats.denoise = Some(stats);
+    Ok(c)
 }
 
 /// One correction with default buffers.

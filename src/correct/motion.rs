@@ -28,6 +28,16 @@ const COARSE_EVENTS: usize = 400;
 /// best straight line to be used.
 const QUADRATIC_MARGIN: f64 = 0.03;
 
+/// Motion is accepted only when it beats zero motion by this many standard deviations of
+/// chance ([`Estimator::judge`]). Measured on the benchmark scenes (means over six, `warp`,
+/// noisy events, gain over `none`): Z = 0 (no test) −1.30 dB, 1: −0.59, 1.5: +0.21, 2: +4.47,
+/// 3: +3.69 — above 2 real small motions (a slow pan's 1.5 px) are rejected too.
+const SIGNIFICANCE_Z: f64 = 2.0;
+
+/// The objective of two coinciding events (twice their overlap, `(Σ w²)²` of the quadratic
+/// B-spline at a cell centre): the largest one pair can add.
+const PAIR_OVERLAP: f64 = 2.0 * 0.3525;
+
 /// Coarse-grid optima refined to the end (a second candidate rescues tiles whose coarse best
 /// was an aliased alignment of a periodic-looking texture).
 const CANDIDATES: usize = 2;
@@ -72,6 +82,23 @@ pub(crate) struct TileEvents<'a> {
     pub x: &'a [f32],
     pub y: &'a [f32],
     pub tau_ms: &'a [f32],
+}
+
+/// A tile's trajectory and whether its motion was significant (otherwise the trajectory is
+/// zero motion).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Estimate {
+    pub trajectory: Trajectory,
+    pub significant: bool,
+}
+
+impl Estimate {
+    fn moving(trajectory: Trajectory) -> Self {
+        Self {
+            trajectory,
+            significant: true,
+        }
+    }
 }
 
 /// Scratch of one worker thread.
@@ -121,9 +148,9 @@ impl Estimator {
         range: f32,
         model: Model,
         max_events: usize,
-    ) -> Trajectory {
+    ) -> Estimate {
         let Some(tau_max) = self.load(ev, max_events) else {
-            return Trajectory::default();
+            return Estimate::default();
         };
         let range = range.max(1.0);
         let frame_at = |scale: f32| Frame::new(bounds, range, scale);
@@ -180,10 +207,14 @@ impl Estimator {
             (self.x, self.y, self.t) = (x, y, t);
         }
         if model == Model::Constant {
-            return Trajectory {
-                b: [best[0] / tau_max, best[1] / tau_max],
-                c: [0.0; 2],
-            };
+            return self.judge(
+                Trajectory {
+                    b: [best[0] / tau_max, best[1] / tau_max],
+                    c: [0.0; 2],
+                },
+                best_score,
+                frame_at(FINE_CELL),
+            );
         }
         // Stage 2: displacements K1, K2 at knot times k1, k2 (normalised).
         let (lo, hi) = self
@@ -244,15 +275,42 @@ impl Estimator {
         let score_q = eval(self, f, &p);
         let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1);
         if score_q <= score_c * (1.0 + QUADRATIC_MARGIN) {
-            return Trajectory {
-                b: [line[0] / tau_max, line[1] / tau_max],
-                c: [0.0; 2],
-            };
+            return self.judge(
+                Trajectory {
+                    b: [line[0] / tau_max, line[1] / tau_max],
+                    c: [0.0; 2],
+                },
+                score_c,
+                f,
+            );
         }
         let (b, c) = coeffs(&p);
-        Trajectory {
-            b: [b[0] / tau_max, b[1] / tau_max],
-            c: [c[0] / (tau_max * tau_max), c[1] / (tau_max * tau_max)],
+        self.judge(
+            Trajectory {
+                b: [b[0] / tau_max, b[1] / tau_max],
+                c: [c[0] / (tau_max * tau_max), c[1] / (tau_max * tau_max)],
+            },
+            score_q,
+            f,
+        )
+    }
+
+    /// Keeps `trajectory` (whose objective at the finest cell, all events, is `score`) only if
+    /// it beats zero motion significantly ([`SIGNIFICANCE_Z`]); otherwise zero motion.
+    ///
+    /// The objective is a sum of pairwise overlaps, each at most [`PAIR_OVERLAP`]: for events
+    /// without motion to find (noise, content at rest), the score at any displacement is a
+    /// compound-Poisson count whose variance is at most `PAIR_OVERLAP × score`, and the search
+    /// returns the largest of many such chance values. A displacement that beats zero motion by
+    /// fewer than `Z` standard deviations of that difference is such a chance alignment.
+    fn judge(&mut self, trajectory: Trajectory, score: f64, f: Frame) -> Estimate {
+        self.stride = 1;
+        let zero = self.score(f, |_| [0.0, 0.0]);
+        let z = significance(score, zero);
+        if z >= SIGNIFICANCE_Z {
+            Estimate::moving(trajectory)
+        } else {
+            Estimate::default()
         }
     }
 
@@ -409,6 +467,15 @@ fn spline(u: f32) -> [f32; 3] {
     ]
 }
 
+/// How many standard deviations of chance `score` lies above `zero` (see [`Estimator::judge`]):
+/// the difference of two compound-Poisson scores has variance at most
+/// `PAIR_OVERLAP × (score + zero)`; one pair's worth is the floor, so that a handful of events
+/// cannot be significant.
+fn significance(score: f64, zero: f64) -> f64 {
+    let var = PAIR_OVERLAP * (score.max(0.0) + zero.max(0.0)).max(PAIR_OVERLAP);
+    (score - zero) / var.sqrt()
+}
+
 fn norm(v: [f32; 2]) -> f32 {
     v[0] * v[0] + v[1] * v[1]
 }
@@ -455,7 +522,9 @@ mod tests {
             y: &y,
             tau_ms: &t,
         };
-        let got = est.estimate(&ev, bounds, 12.0, Model::Constant, 10_000);
+        let got = est
+            .estimate(&ev, bounds, 12.0, Model::Constant, 10_000)
+            .trajectory;
         let d = got.at(4.0);
         assert!(
             (d[0] - 6.0).abs() < 0.3 && (d[1] + 3.0).abs() < 0.3,
@@ -472,7 +541,9 @@ mod tests {
             y: &y,
             tau_ms: &t,
         };
-        let q = est.estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000);
+        let q = est
+            .estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000)
+            .trajectory;
         for tau in [1.0, 2.0, 4.0] {
             let (a, b) = (q.at(tau), truth.at(tau));
             assert!(
@@ -481,7 +552,9 @@ mod tests {
             );
         }
         // The constant model cannot follow the bend: it misses the midpoint.
-        let c = est.estimate(&ev, bounds, 12.0, Model::Constant, 10_000);
+        let c = est
+            .estimate(&ev, bounds, 12.0, Model::Constant, 10_000)
+            .trajectory;
         let (a, b) = (c.at(2.0), truth.at(2.0));
         assert!((a[0] - b[0]).abs() > 0.5, "{c:?}");
     }

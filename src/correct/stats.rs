@@ -29,6 +29,8 @@ pub struct CorrectionStats {
     pub deblur: Option<DeblurStats>,
     /// Motion estimation (warp/linear).
     pub motion: Option<MotionStats>,
+    /// Event denoising: `None` when it is off.
+    pub denoise: Option<super::DenoiseStats>,
     /// Pixels whose value the method changed.
     pub pixels_changed: usize,
     /// A sweep step after the first: the event counts are those of the incremental pass (the
@@ -51,6 +53,9 @@ pub struct MotionStats {
     pub tiles_estimated: usize,
     /// Tiles with some events but too few to estimate (left untouched).
     pub tiles_too_few_events: usize,
+    /// Of the estimated tiles, those whose best motion did not beat zero motion significantly
+    /// (noise, or content at rest): their own estimate is zero motion.
+    pub tiles_at_rest: usize,
     /// Objective evaluations over all tiles.
     pub evaluations: usize,
     /// Largest per-row displacement of an estimated tile's model over its rows, px.
@@ -81,11 +86,18 @@ impl fmt::Display for CorrectionStats {
                 d.decision, d.tiles_deblurred, d.tiles_sharp
             )?;
         }
+        if let Some(d) = &self.denoise {
+            write!(
+                f,
+                "; denoise (BAF ±{} µs): {} of {} events removed",
+                d.dt_us, d.removed, d.examined
+            )?;
+        }
         if let Some(m) = &self.motion {
             write!(
                 f,
-                "; motion: {} tiles estimated, {} with too few events, {} evaluations, max {:.2} px",
-                m.tiles_estimated, m.tiles_too_few_events, m.evaluations, m.max_displacement_px
+                "; motion: {} tiles estimated ({} at rest), {} with too few events, {} evaluations, max {:.2} px",
+                m.tiles_estimated, m.tiles_at_rest, m.tiles_too_few_events, m.evaluations, m.max_displacement_px
             )?;
         }
         Ok(())

@@ -151,16 +151,18 @@ pub(crate) fn correct(
     }
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let mo = &options.motion;
-    let estimates: Vec<(Option<Trajectory>, usize)> = (0..tiling.count())
+    // Per tile: its trajectory (`None`: too few events), the evaluations it took, and whether
+    // its motion was significant against zero motion (otherwise the trajectory is zero).
+    let estimates: Vec<(Option<Trajectory>, usize, bool)> = (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
             let n = buckets.count(k);
             if options.skip && n < mo.min_events {
-                return (None, 0);
+                return (None, 0, false);
             }
             let before = est.evaluations;
             let bounds = supports[k].bounds();
-            let traj = est.estimate(
+            let e = est.estimate(
                 &buckets.tile(k),
                 bounds,
                 mo.max_displacement_px,
@@ -168,14 +170,19 @@ pub(crate) fn correct(
                 mo.max_events,
             );
             (
-                (n >= mo.min_events).then_some(traj),
+                (n >= mo.min_events).then_some(e.trajectory),
                 est.evaluations - before,
+                e.significant,
             )
         })
         .collect();
     let tiles = consensus(&tiling, &supports, &buckets, &estimates, mo, clock, t_ref);
     let mut motion = MotionStats {
         evaluations: estimates.iter().map(|e| e.1).sum(),
+        tiles_at_rest: estimates
+            .iter()
+            .filter(|e| e.0.is_some() && !e.2)
+            .count(),
         ..Default::default()
     };
     for (k, t) in tiles.iter().enumerate() {
@@ -351,7 +358,7 @@ fn consensus(
     tiling: &Tiling,
     supports: &[Support],
     buckets: &Buckets,
-    estimates: &[(Option<Trajectory>, usize)],
+    estimates: &[(Option<Trajectory>, usize, bool)],
     mo: &super::MotionOptions,
     clock: &RowClock,
     t_ref: i64,
@@ -361,6 +368,30 @@ fn consensus(
         .map_init(Estimator::default, |est, k| {
             let own = estimates[k].0?;
             let (tx, ty) = ((k % tiling.cols) as i64, (k / tiling.cols) as i64);
+            let neighbours = || {
+                (-1..=1)
+                    .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+                    .filter(|&d| d != (0, 0))
+                    .filter_map(|(dx, dy)| {
+                        let (nx, ny) = (tx + dx, ty + dy);
+                        (nx >= 0 && ny >= 0 && (nx as usize) < tiling.cols && (ny as usize) < tiling.rows)
+                            .then(|| &estimates[ny as usize * tiling.cols + nx as usize])
+                    })
+                    .filter(|e| e.0.is_some())
+            };
+            if !estimates[k].2 {
+                // The tile's own events could not tell motion from rest: most of its
+                // neighbours moving significantly decides (it takes the one nearest to their
+                // median); otherwise it stays at rest.
+                let moving: Vec<Trajectory> =
+                    neighbours().filter(|e| e.2).filter_map(|e| e.0).collect();
+                if moving.len() * 2 <= neighbours().count() {
+                    return Some(own);
+                }
+                let (_, ys) = tiling.bounds(k);
+                let far = far_time(ys, clock, t_ref);
+                return Some(medoid(&moving, far));
+            }
             let mut candidates = vec![own];
             for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
                 let (nx, ny) = (tx + dx, ty + dy);
@@ -388,11 +419,7 @@ fn consensus(
                 return Some(own);
             };
             let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            // Displacements at the tile's row farthest from t_ref.
-            let far = [ys.start, ys.end - 1]
-                .into_iter()
-                .map(|r| (clock.mid(r) - t_ref) as f32 / 1000.0)
-                .fold(0f32, |m, t| if t.abs() > m.abs() { t } else { m });
+            let far = far_time(ys.clone(), clock, t_ref);
             let at: Vec<[f32; 2]> = candidates.iter().map(|c| c.at(far)).collect();
             let median = |axis: usize| {
                 let mut v: Vec<f32> = at[..neighbourhood].iter().map(|d| d[axis]).collect();
@@ -411,6 +438,34 @@ fn consensus(
             Some(candidates[pick])
         })
         .collect()
+}
+
+/// The time (ms from t_ref) of the tile rows' farthest from t_ref, where displacements are
+/// compared.
+fn far_time(ys: std::ops::Range<usize>, clock: &RowClock, t_ref: i64) -> f32 {
+    [ys.start, ys.end - 1]
+        .into_iter()
+        .map(|r| (clock.mid(r) - t_ref) as f32 / 1000.0)
+        .fold(0f32, |m, t| if t.abs() > m.abs() { t } else { m })
+}
+
+/// The trajectory of `set` whose displacement at `tau` is nearest to the set's per-axis median.
+fn medoid(set: &[Trajectory], tau: f32) -> Trajectory {
+    let at: Vec<[f32; 2]> = set.iter().map(|t| t.at(tau)).collect();
+    let median = |axis: usize| {
+        let mut v: Vec<f32> = at.iter().map(|d| d[axis]).collect();
+        v.sort_by(f32::total_cmp);
+        v[v.len() / 2]
+    };
+    let m = [median(0), median(1)];
+    let i = (0..set.len())
+        .min_by(|&a, &b| {
+            let da = (at[a][0] - m[0]).hypot(at[a][1] - m[1]);
+            let db = (at[b][0] - m[0]).hypot(at[b][1] - m[1]);
+            da.total_cmp(&db)
+        })
+        .unwrap_or(0);
+    set[i]
 }
 
 /// Relative score margin within which a tile defers to its neighbourhood ([`consensus`]).
