@@ -2,7 +2,7 @@
 //! sequence files read back), not on hand-made events: the accuracy claims of the correction
 //! issue, on small frames so they run in the test profile.
 use evshutter::benchmark::{simulate, Recording};
-use evshutter::correct::{Method, Options};
+use evshutter::correct::{Denoise, Method, Options};
 use evshutter::evaluate::{evaluate, summarise, EvalCase, InputKind};
 use evshutter::sim::builtin;
 use evshutter::sim::spec::{parse_scene, BuildOptions};
@@ -10,6 +10,17 @@ use evshutter::sim::spec::{parse_scene, BuildOptions};
 /// Mean PSNR (dB, sRGB-encoded, whole frame: no margin excluded) of each case on one simulated
 /// frame, GS ground truth at the central row's mid-exposure.
 fn psnr(name: &str, spec: &str, width: usize, rec: &Recording, cases: &[EvalCase]) -> Vec<f64> {
+    psnr_with(name, spec, width, rec, cases, &Options::default())
+}
+
+fn psnr_with(
+    name: &str,
+    spec: &str,
+    width: usize,
+    rec: &Recording,
+    cases: &[EvalCase],
+    options: &Options,
+) -> Vec<f64> {
     let build = BuildOptions {
         width: Some(width),
         ..BuildOptions::default()
@@ -17,7 +28,7 @@ fn psnr(name: &str, spec: &str, width: usize, rec: &Recording, cases: &[EvalCase
     let scene = parse_scene(spec, name, &build).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let seq = simulate(&scene, name, rec, &dir.path().join("seq")).unwrap();
-    let rows = evaluate(&seq, cases, &Options::default(), |_| {}).unwrap();
+    let rows = evaluate(&seq, cases, options, |_| {}).unwrap();
     let summary = summarise(&rows, cases);
     let psnr: Vec<f64> = summary.iter().map(|s| s.psnr_db).collect();
     let text: Vec<String> = summary
@@ -144,5 +155,41 @@ fn warp_beats_linear_on_non_linear_motion() {
         "accelerating: warp {:.2} vs none {:.2}",
         p[1],
         p[0]
+    );
+}
+
+/// A mostly still view (one small moving object) with noisy events (σ = 0.03 mismatch, 5 Hz
+/// shot noise, leak): most tiles hold nothing but noise. `warp` must not invent motion there
+/// (before the significance test against zero motion it scored 20.8 dB against 52.5 for the
+/// RS image at 320 px), and event denoising must keep `integrate` from turning every noise
+/// event into a brightness step (38.4 dB without it at 320 px).
+#[test]
+fn still_content_with_noisy_events() {
+    let cases = [
+        case(InputKind::Sharp, Method::None),
+        case(InputKind::Sharp, Method::Warp),
+        case(InputKind::Sharp, Method::Linear),
+        case(InputKind::Sharp, Method::Integrate),
+    ];
+    let rec = Recording::noisy(0.2, 1);
+    let spec = builtin::spec("static-mostly").unwrap();
+    let p = psnr("static-mostly", spec, 200, &rec, &cases);
+    assert!(p[1] > p[0] - 0.5, "warp {:.2} vs none {:.2}", p[1], p[0]);
+    let off = psnr_with(
+        "static-mostly (no denoising)",
+        spec,
+        200,
+        &rec,
+        &cases[3..],
+        &Options {
+            denoise: Denoise::Off,
+            ..Options::default()
+        },
+    );
+    assert!(
+        p[3] > off[0] + 5.0,
+        "integrate: denoised {:.2} vs raw {:.2}",
+        p[3],
+        off[0]
     );
 }

@@ -26,9 +26,7 @@ pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::alignment::EventToFrame;
-use crate::correct::{
-    Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options,
-};
+use crate::correct::{Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options};
 use crate::evaluate::{frame_events, InputKind};
 use crate::metrics::{for_metrics, ImageScores};
 use crate::sim::spec::{parse_scene, BuildOptions};

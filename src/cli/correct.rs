@@ -7,7 +7,7 @@ use clap::Args;
 use evshutter::alignment::EventToFrame;
 use evshutter::calibrate::{CalibrationFile, CALIBRATION_FILE};
 use evshutter::correct::{
-    frame_transfer, Contrast, CorrectionInput, Corrector, EventModel, Method, Options,
+    frame_transfer, Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options,
 };
 use evshutter::image::{io, FloatImage, Transfer};
 use evshutter::rig::events::EventBuffer;
@@ -67,6 +67,11 @@ pub struct CorrectArgs {
     /// Tile size, px.
     #[arg(long, default_value_t = 32)]
     tile: usize,
+    /// Event denoising: auto (a background-activity filter of ±500 µs for integrate and
+    /// edi, none for warp and linear), off, baf or baf:DT_US (keep an event only if a
+    /// neighbouring pixel fired within ±DT_US µs).
+    #[arg(long, default_value = "auto")]
+    denoise: Denoise,
 }
 
 fn t_refs(a: &CorrectArgs, timing: &RowTiming) -> Vec<i64> {
@@ -112,6 +117,7 @@ fn alignment(dir: &Path, m: &Manifest, w: usize, h: usize) -> Result<EventToFram
 pub fn run(a: CorrectArgs) -> Result<()> {
     let options = Options {
         tile: a.tile,
+        denoise: a.denoise,
         ..Options::default()
     };
     let mut corrector = Corrector::new(options)?;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::correct::{Method, Options};
+use evshutter::correct::{Denoise, Method, Options};
 use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table, EvalCase, InputKind};
 use evshutter::sim::output::SimSequence;
 
@@ -21,6 +21,11 @@ pub struct EvalArgs {
     /// Correct every tile, even those with no events (to measure what skipping saves).
     #[arg(long)]
     no_skip: bool,
+    /// Event denoising: auto (a background-activity filter of ±500 µs for integrate and
+    /// edi, none for warp and linear), off, baf or baf:DT_US (keep an event only if a
+    /// neighbouring pixel fired within ±DT_US µs).
+    #[arg(long, default_value = "auto")]
+    denoise: Denoise,
     /// Print one JSON object (per-image rows and the summary).
     #[arg(long)]
     json: bool,
@@ -43,6 +48,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let options = Options {
         tile: a.tile,
         skip: !a.no_skip,
+        denoise: a.denoise,
         ..Options::default()
     };
     let rows = evaluate(&seq, &cases, &options, |_| {})?;

@@ -266,7 +266,13 @@ mod tests {
         let mut ev: Vec<(i64, u16, u16, bool, bool)> = Vec::new();
         for col in 0..w {
             for y in 0..h {
-                ev.push((col as i64 * 2_000 + (y as i64 % 3) * 100, col, y, true, true));
+                ev.push((
+                    col as i64 * 2_000 + (y as i64 % 3) * 100,
+                    col,
+                    y,
+                    true,
+                    true,
+                ));
             }
         }
         let edge = ev.len();

@@ -28,11 +28,15 @@ const COARSE_EVENTS: usize = 400;
 /// best straight line to be used.
 const QUADRATIC_MARGIN: f64 = 0.03;
 
+/// Weaker evidence, accepted only where the neighbouring tiles' estimates agree (see
+/// `warp::consensus`): chance alignments of noise point anywhere, real motion is coherent.
+pub(crate) const WEAK_Z: f64 = 1.0;
+
 /// Motion is accepted only when it beats zero motion by this many standard deviations of
 /// chance ([`Estimator::judge`]). Measured on the benchmark scenes (means over six, `warp`,
 /// noisy events, gain over `none`): Z = 0 (no test) −1.30 dB, 1: −0.59, 1.5: +0.21, 2: +4.47,
 /// 3: +3.69 — above 2 real small motions (a slow pan's 1.5 px) are rejected too.
-const SIGNIFICANCE_Z: f64 = 2.0;
+pub(crate) const SIGNIFICANCE_Z: f64 = 2.0;
 
 /// The objective of two coinciding events (twice their overlap, `(Σ w²)²` of the quadratic
 /// B-spline at a cell centre): the largest one pair can add.
@@ -84,21 +88,13 @@ pub(crate) struct TileEvents<'a> {
     pub tau_ms: &'a [f32],
 }
 
-/// A tile's trajectory and whether its motion was significant (otherwise the trajectory is
-/// zero motion).
+/// A tile's best trajectory and how significantly it beats zero motion ([`Estimator::judge`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Estimate {
     pub trajectory: Trajectory,
-    pub significant: bool,
-}
-
-impl Estimate {
-    fn moving(trajectory: Trajectory) -> Self {
-        Self {
-            trajectory,
-            significant: true,
-        }
-    }
+    /// Standard deviations of chance by which the trajectory beats zero motion (0 when there
+    /// was nothing to estimate from).
+    pub z: f64,
 }
 
 /// Scratch of one worker thread.
@@ -295,8 +291,8 @@ impl Estimator {
         )
     }
 
-    /// Keeps `trajectory` (whose objective at the finest cell, all events, is `score`) only if
-    /// it beats zero motion significantly ([`SIGNIFICANCE_Z`]); otherwise zero motion.
+    /// How significantly `trajectory` (whose objective at the finest cell, all events, is
+    /// `score`) beats zero motion.
     ///
     /// The objective is a sum of pairwise overlaps, each at most [`PAIR_OVERLAP`]: for events
     /// without motion to find (noise, content at rest), the score at any displacement is a
@@ -307,11 +303,7 @@ impl Estimator {
         self.stride = 1;
         let zero = self.score(f, |_| [0.0, 0.0]);
         let z = significance(score, zero);
-        if z >= SIGNIFICANCE_Z {
-            Estimate::moving(trajectory)
-        } else {
-            Estimate::default()
-        }
+        Estimate { trajectory, z }
     }
 
     /// Coarse-to-fine local search of a constant velocity from `start`: ±2 steps at cells

@@ -476,7 +476,12 @@ fn homography_alignment_splats_sub_pixel() {
         log_eps: 0.0,
         alignment: &align,
     };
-    let c = correct(Method::Integrate, &input, &Options::default()).unwrap();
+    // One event has no neighbour: denoising would remove it (a test of its own, denoise.rs).
+    let opts = Options {
+        denoise: Denoise::Off,
+        ..Options::default()
+    };
+    let c = correct(Method::Integrate, &input, &opts).unwrap();
     let g = (-0.1f32).exp() * 0.5;
     assert!((c.image.pixel(1, 2)[0] - g).abs() < 1e-6);
     assert!((c.image.pixel(2, 2)[0] - g).abs() < 1e-6);

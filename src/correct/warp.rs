@@ -19,7 +19,7 @@
 use rayon::prelude::*;
 
 use super::accumulate::Workspace;
-use super::motion::{Estimator, Model, TileEvents, Trajectory};
+use super::motion::{Estimator, Model, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z};
 use super::photometric::apply;
 use super::tiles::Tiling;
 use super::{Contrast, Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
@@ -151,14 +151,14 @@ pub(crate) fn correct(
     }
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let mo = &options.motion;
-    // Per tile: its trajectory (`None`: too few events), the evaluations it took, and whether
-    // its motion was significant against zero motion (otherwise the trajectory is zero).
-    let estimates: Vec<(Option<Trajectory>, usize, bool)> = (0..tiling.count())
+    // Per tile: its best trajectory (`None`: too few events), the evaluations it took, and
+    // how significantly it beats zero motion (see `consensus` for what is accepted).
+    let estimates: Vec<(Option<Trajectory>, usize, f64)> = (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
             let n = buckets.count(k);
             if options.skip && n < mo.min_events {
-                return (None, 0, false);
+                return (None, 0, 0.0);
             }
             let before = est.evaluations;
             let bounds = supports[k].bounds();
@@ -172,7 +172,7 @@ pub(crate) fn correct(
             (
                 (n >= mo.min_events).then_some(e.trajectory),
                 est.evaluations - before,
-                e.significant,
+                e.z,
             )
         })
         .collect();
@@ -181,7 +181,7 @@ pub(crate) fn correct(
         evaluations: estimates.iter().map(|e| e.1).sum(),
         tiles_at_rest: estimates
             .iter()
-            .filter(|e| e.0.is_some() && !e.2)
+            .filter(|e| e.0.is_some() && e.2 < SIGNIFICANCE_Z)
             .count(),
         ..Default::default()
     };
@@ -358,7 +358,7 @@ fn consensus(
     tiling: &Tiling,
     supports: &[Support],
     buckets: &Buckets,
-    estimates: &[(Option<Trajectory>, usize, bool)],
+    estimates: &[(Option<Trajectory>, usize, f64)],
     mo: &super::MotionOptions,
     clock: &RowClock,
     t_ref: i64,
@@ -366,48 +366,71 @@ fn consensus(
     (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
-            let own = estimates[k].0?;
+            let raw = estimates[k].0?;
             let (tx, ty) = ((k % tiling.cols) as i64, (k / tiling.cols) as i64);
-            let neighbours = || {
-                (-1..=1)
-                    .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
-                    .filter(|&d| d != (0, 0))
-                    .filter_map(|(dx, dy)| {
-                        let (nx, ny) = (tx + dx, ty + dy);
-                        (nx >= 0 && ny >= 0 && (nx as usize) < tiling.cols && (ny as usize) < tiling.rows)
-                            .then(|| &estimates[ny as usize * tiling.cols + nx as usize])
-                    })
-                    .filter(|e| e.0.is_some())
-            };
-            if !estimates[k].2 {
-                // The tile's own events could not tell motion from rest: most of its
-                // neighbours moving significantly decides (it takes the one nearest to their
-                // median); otherwise it stays at rest.
-                let moving: Vec<Trajectory> =
-                    neighbours().filter(|e| e.2).filter_map(|e| e.0).collect();
-                if moving.len() * 2 <= neighbours().count() {
-                    return Some(own);
+            let (_, ys) = tiling.bounds(k);
+            let far = far_time(ys.clone(), clock, t_ref);
+            let neighbours: Vec<(Trajectory, f64)> = (-1..=1)
+                .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+                .filter(|&d| d != (0, 0))
+                .filter_map(|(dx, dy)| {
+                    let (nx, ny) = (tx + dx, ty + dy);
+                    let inside = nx >= 0
+                        && ny >= 0
+                        && (nx as usize) < tiling.cols
+                        && (ny as usize) < tiling.rows;
+                    inside
+                        .then(|| &estimates[ny as usize * tiling.cols + nx as usize])
+                        .and_then(|e| e.0.map(|t| (t, e.2)))
+                })
+                .collect();
+            // What each tile's own events established: its trajectory if significant, rest
+            // otherwise.
+            let effective = |(t, z): (Trajectory, f64)| {
+                if z >= SIGNIFICANCE_Z {
+                    t
+                } else {
+                    Trajectory::default()
                 }
-                let (_, ys) = tiling.bounds(k);
-                let far = far_time(ys, clock, t_ref);
+            };
+            let z = estimates[k].2;
+            if z < SIGNIFICANCE_Z {
+                // The tile's own events could not tell motion from rest clearly.
+                // 1. Weak evidence that at least half of the neighbours share (their own
+                //    weak-or-better estimates within `AGREE_PX` or 25 %): accepted — chance
+                //    alignments of noise point anywhere, real motion is coherent.
+                let d = raw.at(far);
+                let agree = neighbours
+                    .iter()
+                    .filter(|(t, nz)| {
+                        let e = t.at(far);
+                        *nz >= WEAK_Z
+                            && (e[0] - d[0]).hypot(e[1] - d[1])
+                                <= AGREE_PX.max(0.25 * d[0].hypot(d[1]))
+                    })
+                    .count();
+                if z >= WEAK_Z && agree * 2 >= neighbours.len() && agree > 0 {
+                    return Some(raw);
+                }
+                // 2. Most neighbours moving significantly: the one nearest to their median.
+                // 3. Otherwise at rest.
+                let moving: Vec<Trajectory> = neighbours
+                    .iter()
+                    .filter(|(_, nz)| *nz >= SIGNIFICANCE_Z)
+                    .map(|(t, _)| *t)
+                    .collect();
+                if moving.len() * 2 <= neighbours.len() {
+                    return Some(Trajectory::default());
+                }
                 return Some(medoid(&moving, far));
             }
+            let own = raw;
+            let neighbour_trajectories: Vec<Trajectory> =
+                neighbours.iter().map(|&n| effective(n)).collect();
             let mut candidates = vec![own];
-            for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
-                let (nx, ny) = (tx + dx, ty + dy);
-                if (dx, dy) == (0, 0) || nx < 0 || ny < 0 {
-                    continue;
-                }
-                let (nx, ny) = (nx as usize, ny as usize);
-                if nx < tiling.cols && ny < tiling.rows {
-                    if let Some(t) = estimates[ny * tiling.cols + nx].0 {
-                        candidates.push(t);
-                    }
-                }
-            }
+            candidates.extend(neighbour_trajectories);
             let neighbourhood = candidates.len();
             candidates.push(Trajectory::default());
-            let (_, ys) = tiling.bounds(k);
             let bounds = supports[k].bounds();
             let Some(scores) = est.scores(
                 &buckets.tile(k),
@@ -419,7 +442,6 @@ fn consensus(
                 return Some(own);
             };
             let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let far = far_time(ys.clone(), clock, t_ref);
             let at: Vec<[f32; 2]> = candidates.iter().map(|c| c.at(far)).collect();
             let median = |axis: usize| {
                 let mut v: Vec<f32> = at[..neighbourhood].iter().map(|d| d[axis]).collect();
@@ -467,6 +489,10 @@ fn medoid(set: &[Trajectory], tau: f32) -> Trajectory {
         .unwrap_or(0);
     set[i]
 }
+
+/// Neighbouring weak estimates within this distance (px, at the tile's farthest row time; or
+/// 25 % of the displacement when that is more) agree ([`consensus`]).
+const AGREE_PX: f32 = 1.0;
 
 /// Relative score margin within which a tile defers to its neighbourhood ([`consensus`]).
 const CONSENSUS_TOLERANCE: f64 = 0.05;
