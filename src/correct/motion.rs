@@ -30,7 +30,7 @@ const QUADRATIC_MARGIN: f64 = 0.03;
 
 /// Weaker evidence, accepted only where the neighbouring tiles' estimates agree (see
 /// `warp::consensus`): chance alignments of noise point anywhere, real motion is coherent.
-pub(crate) const WEAK_Z: f64 = 1.0;
+pub(crate) const WEAK_Z: f64 = 0.5;
 
 /// Motion is accepted only when it beats zero motion by this many standard deviations of
 /// chance ([`Estimator::judge`]). Measured on the benchmark scenes (means over six, `warp`,
@@ -463,7 +463,7 @@ fn spline(u: f32) -> [f32; 3] {
 /// the difference of two compound-Poisson scores has variance at most
 /// `PAIR_OVERLAP × (score + zero)`; one pair's worth is the floor, so that a handful of events
 /// cannot be significant.
-fn significance(score: f64, zero: f64) -> f64 {
+pub(crate) fn significance(score: f64, zero: f64) -> f64 {
     let var = PAIR_OVERLAP * (score.max(0.0) + zero.max(0.0)).max(PAIR_OVERLAP);
     (score - zero) / var.sqrt()
 }

@@ -19,7 +19,9 @@
 use rayon::prelude::*;
 
 use super::accumulate::Workspace;
-use super::motion::{Estimator, Model, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z};
+use super::motion::{
+    significance, Estimator, Model, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z,
+};
 use super::photometric::apply;
 use super::tiles::Tiling;
 use super::{Contrast, Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
@@ -384,10 +386,10 @@ fn consensus(
                         .and_then(|e| e.0.map(|t| (t, e.2)))
                 })
                 .collect();
-            // What each tile's own events established: its trajectory if significant, rest
-            // otherwise.
+            // What a neighbour offers as a candidate: its trajectory if its own events gave at
+            // least weak evidence, rest otherwise.
             let effective = |(t, z): (Trajectory, f64)| {
-                if z >= SIGNIFICANCE_Z {
+                if z >= WEAK_Z {
                     t
                 } else {
                     Trajectory::default()
@@ -397,8 +399,9 @@ fn consensus(
             if z < SIGNIFICANCE_Z {
                 // The tile's own events could not tell motion from rest clearly.
                 // 1. Weak evidence that at least half of the neighbours share (their own
-                //    weak-or-better estimates within `AGREE_PX` or 25 %): accepted — chance
-                //    alignments of noise point anywhere, real motion is coherent.
+                //    weak-or-better estimates within `AGREE_PX` or 25 %): it goes on to the
+                //    consensus below like a significant one — chance alignments of noise point
+                //    anywhere, real motion is coherent.
                 let d = raw.at(far);
                 let agree = neighbours
                     .iter()
@@ -409,20 +412,46 @@ fn consensus(
                                 <= AGREE_PX.max(0.25 * d[0].hypot(d[1]))
                     })
                     .count();
-                if z >= WEAK_Z && agree * 2 >= neighbours.len() && agree > 0 {
-                    return Some(raw);
+                let coherent = z >= WEAK_Z && agree > 0 && agree * 2 >= neighbours.len();
+                if !coherent {
+                    // 2. At least half of the neighbours agreeing on a motion (weak evidence or
+                    //    better, within `AGREE_PX` or 25 % of the one nearest to their median):
+                    //    that one. 3. Otherwise at rest.
+                    let moving: Vec<Trajectory> = neighbours
+                        .iter()
+                        .filter(|(_, nz)| *nz >= WEAK_Z)
+                        .map(|(t, _)| *t)
+                        .collect();
+                    if moving.is_empty() {
+                        return Some(Trajectory::default());
+                    }
+                    let m = medoid(&moving, far);
+                    let dm = m.at(far);
+                    let near = moving
+                        .iter()
+                        .filter(|t| {
+                            let e = t.at(far);
+                            (e[0] - dm[0]).hypot(e[1] - dm[1])
+                                <= AGREE_PX.max(0.25 * dm[0].hypot(dm[1]))
+                        })
+                        .count();
+                    if near * 2 < neighbours.len() {
+                        return Some(Trajectory::default());
+                    }
+                    // ... provided the tile's own events do not contradict it: they must favour
+                    // it over rest by at least the weak margin.
+                    let own_view = est.scores(
+                        &buckets.tile(k),
+                        supports[k].bounds(),
+                        mo.max_displacement_px,
+                        mo.max_events,
+                        &[m, Trajectory::default()],
+                    );
+                    return Some(match own_view {
+                        Some(s) if significance(s[0], s[1]) >= WEAK_Z => m,
+                        _ => Trajectory::default(),
+                    });
                 }
-                // 2. Most neighbours moving significantly: the one nearest to their median.
-                // 3. Otherwise at rest.
-                let moving: Vec<Trajectory> = neighbours
-                    .iter()
-                    .filter(|(_, nz)| *nz >= SIGNIFICANCE_Z)
-                    .map(|(t, _)| *t)
-                    .collect();
-                if moving.len() * 2 <= neighbours.len() {
-                    return Some(Trajectory::default());
-                }
-                return Some(medoid(&moving, far));
             }
             let own = raw;
             let neighbour_trajectories: Vec<Trajectory> =
