@@ -349,7 +349,11 @@ fn supports(tiling: &Tiling, clock: &RowClock, t_ref: i64, model: Model) -> Vec<
         .collect()
 }
 
-/// One round of neighbourhood consensus on the independent estimates. Each estimated tile
+/// One round of neighbourhood consensus on the independent estimates. A tile whose own motion
+/// is not significant against rest (`SIGNIFICANCE_Z`) is first decided by its neighbours'
+/// agreement (`docs/correction.md` §5.4): coherent weak evidence goes on as below, agreeing
+/// neighbours that its own events do not contradict are followed, and otherwise it stays at
+/// rest. Each estimated tile
 /// scores its own trajectory, its 8 neighbours' and zero motion on its own events; of those
 /// within [`CONSENSUS_TOLERANCE`] of the best score it keeps the one closest to the median of
 /// the neighbourhood's displacements (at the tile's farthest row time). Where the tile's events
