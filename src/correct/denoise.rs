@@ -145,14 +145,14 @@ pub fn background_activity(
     let mut keep = vec![false; n];
     // Forward: a neighbour fired at most dt before.
     let mut last = vec![i64::MIN / 2; map_len];
-    for i in 0..n {
+    for (i, k) in keep.iter_mut().enumerate() {
         if !inside(i) {
-            keep[i] = true;
+            *k = true;
             continue;
         }
         let c = cell(i);
         let t = events.t[i];
-        keep[i] = neighbours
+        *k = neighbours
             .iter()
             .any(|&o| t - last[(c as isize + o) as usize] <= dt_us);
         last[c] = t;
