@@ -254,11 +254,11 @@ mod tests {
     /// A vertical edge moving right at 500 px/s over a 64×32 patch fires every pixel of each
     /// column (with 0–200 µs of jitter along the column), a column every 2 ms, over 128 ms; 5 Hz
     /// shot noise per pixel (the `noisy` simulator preset's rate) is added. With dt = 2.5 ms every
-    /// edge event is kept (its column neighbours fire with it), and about 70 % of the noise goes.
+    /// edge event is kept (its column neighbours fire with it), and most of the noise goes.
     /// What survives, by Poisson statistics: a noise event with a noise neighbour within ±2.5 ms
     /// (1 − exp(−8 · 5 Hz · 5 ms) ≈ 18 %), or one near the passing edge (its own or a
-    /// neighbouring column fires within ±2.5 ms: a 9 ms window in 128 ms, 7 %, and every event
-    /// of the 4.5 ms the edge takes to pass ±1 column: about 14 % together) — 25–35 %.
+    /// neighbouring column fires within ±2.5 ms: a window of about 9 ms in 128 ms, 7 %) — at
+    /// most about 25 %, less where the two overlap. Measured: 276 of 1311 (21 %).
     #[test]
     fn keeps_a_moving_edge_and_removes_shot_noise() {
         let (w, h) = (64u16, 32u16);
