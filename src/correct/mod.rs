@@ -14,7 +14,8 @@
 //! thresholds, log ε, alignment) and return a [`Correction`] (image + [`CorrectionStats`]).
 //! Work is skipped where the scene needs none (tiles without events pass through untouched,
 //! deblurring runs only where events fall inside exposures); [`Options::skip`] turns that off
-//! to measure it, with identical output. A [`Corrector`] keeps its buffers between frames, and
+//! to measure it, with identical output. [`Options::denoise`] filters isolated (noise) events
+//! first ([`denoise`]; by default for `integrate` and `edi` only). A [`Corrector`] keeps its buffers between frames, and
 //! [`Corrector::sweep`] corrects one RS image to several t_ref (GS video) sharing the work.
 mod accumulate;
 pub mod bench;

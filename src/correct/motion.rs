@@ -13,6 +13,11 @@
 //!   displacements at two knot times (better conditioned than the polynomial coefficients),
 //!   down to 1/8 px.
 //!
+//! - Significance: the result is judged against zero motion ([`Estimator::judge`], a
+//!   compound-Poisson bound on the chance difference of two scores), so that `warp` can tell
+//!   noise or content at rest from motion; what is accepted is decided with the neighbours
+//!   (`warp::consensus`).
+//!
 //! The cost is O(evaluations × events); no evaluation touches the whole grid (the IWE is
 //! cleared by revisiting the cells the events voted into).
 
