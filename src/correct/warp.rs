@@ -19,7 +19,9 @@
 use rayon::prelude::*;
 
 use super::accumulate::Workspace;
-use super::motion::{Estimator, Model, TileEvents, Trajectory};
+use super::motion::{
+    significance, Estimator, Model, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z,
+};
 use super::photometric::apply;
 use super::tiles::Tiling;
 use super::{Contrast, Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
@@ -151,16 +153,18 @@ pub(crate) fn correct(
     }
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let mo = &options.motion;
-    let estimates: Vec<(Option<Trajectory>, usize)> = (0..tiling.count())
+    // Per tile: its best trajectory (`None`: too few events), the evaluations it took, and
+    // how significantly it beats zero motion (see `consensus` for what is accepted).
+    let estimates: Vec<(Option<Trajectory>, usize, f64)> = (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
             let n = buckets.count(k);
             if options.skip && n < mo.min_events {
-                return (None, 0);
+                return (None, 0, 0.0);
             }
             let before = est.evaluations;
             let bounds = supports[k].bounds();
-            let traj = est.estimate(
+            let e = est.estimate(
                 &buckets.tile(k),
                 bounds,
                 mo.max_displacement_px,
@@ -168,14 +172,19 @@ pub(crate) fn correct(
                 mo.max_events,
             );
             (
-                (n >= mo.min_events).then_some(traj),
+                (n >= mo.min_events).then_some(e.trajectory),
                 est.evaluations - before,
+                e.z,
             )
         })
         .collect();
     let tiles = consensus(&tiling, &supports, &buckets, &estimates, mo, clock, t_ref);
     let mut motion = MotionStats {
         evaluations: estimates.iter().map(|e| e.1).sum(),
+        tiles_at_rest: estimates
+            .iter()
+            .filter(|e| e.0.is_some() && e.2 < SIGNIFICANCE_Z)
+            .count(),
         ..Default::default()
     };
     for (k, t) in tiles.iter().enumerate() {
@@ -340,7 +349,11 @@ fn supports(tiling: &Tiling, clock: &RowClock, t_ref: i64, model: Model) -> Vec<
         .collect()
 }
 
-/// One round of neighbourhood consensus on the independent estimates. Each estimated tile
+/// One round of neighbourhood consensus on the independent estimates. A tile whose own motion
+/// is not significant against rest (`SIGNIFICANCE_Z`) is first decided by its neighbours'
+/// agreement (`docs/correction.md` §5.4): coherent weak evidence goes on as below, agreeing
+/// neighbours that its own events do not contradict are followed, and otherwise it stays at
+/// rest. Each estimated tile
 /// scores its own trajectory, its 8 neighbours' and zero motion on its own events; of those
 /// within [`CONSENSUS_TOLERANCE`] of the best score it keeps the one closest to the median of
 /// the neighbourhood's displacements (at the tile's farthest row time). Where the tile's events
@@ -351,7 +364,7 @@ fn consensus(
     tiling: &Tiling,
     supports: &[Support],
     buckets: &Buckets,
-    estimates: &[(Option<Trajectory>, usize)],
+    estimates: &[(Option<Trajectory>, usize, f64)],
     mo: &super::MotionOptions,
     clock: &RowClock,
     t_ref: i64,
@@ -359,24 +372,98 @@ fn consensus(
     (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
-            let own = estimates[k].0?;
+            let raw = estimates[k].0?;
             let (tx, ty) = ((k % tiling.cols) as i64, (k / tiling.cols) as i64);
-            let mut candidates = vec![own];
-            for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
-                let (nx, ny) = (tx + dx, ty + dy);
-                if (dx, dy) == (0, 0) || nx < 0 || ny < 0 {
-                    continue;
+            let (_, ys) = tiling.bounds(k);
+            let far = far_time(ys.clone(), clock, t_ref);
+            let neighbours: Vec<(Trajectory, f64)> = (-1..=1)
+                .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+                .filter(|&d| d != (0, 0))
+                .filter_map(|(dx, dy)| {
+                    let (nx, ny) = (tx + dx, ty + dy);
+                    let inside = nx >= 0
+                        && ny >= 0
+                        && (nx as usize) < tiling.cols
+                        && (ny as usize) < tiling.rows;
+                    inside
+                        .then(|| &estimates[ny as usize * tiling.cols + nx as usize])
+                        .and_then(|e| e.0.map(|t| (t, e.2)))
+                })
+                .collect();
+            // What a neighbour offers as a candidate: its trajectory if its own events gave at
+            // least weak evidence, rest otherwise.
+            let effective = |(t, z): (Trajectory, f64)| {
+                if z >= WEAK_Z {
+                    t
+                } else {
+                    Trajectory::default()
                 }
-                let (nx, ny) = (nx as usize, ny as usize);
-                if nx < tiling.cols && ny < tiling.rows {
-                    if let Some(t) = estimates[ny * tiling.cols + nx].0 {
-                        candidates.push(t);
+            };
+            let z = estimates[k].2;
+            if z < SIGNIFICANCE_Z {
+                // The tile's own events could not tell motion from rest clearly.
+                // 1. Weak evidence that at least half of the neighbours share (their own
+                //    weak-or-better estimates within `AGREE_PX` or 25 %): it goes on to the
+                //    consensus below like a significant one — chance alignments of noise point
+                //    anywhere, real motion is coherent.
+                let d = raw.at(far);
+                let agree = neighbours
+                    .iter()
+                    .filter(|(t, nz)| {
+                        let e = t.at(far);
+                        *nz >= WEAK_Z
+                            && (e[0] - d[0]).hypot(e[1] - d[1])
+                                <= AGREE_PX.max(0.25 * d[0].hypot(d[1]))
+                    })
+                    .count();
+                let coherent = z >= WEAK_Z && agree > 0 && agree * 2 >= neighbours.len();
+                if !coherent {
+                    // 2. At least half of the neighbours agreeing on a motion (weak evidence or
+                    //    better, within `AGREE_PX` or 25 % of the one nearest to their median):
+                    //    that one. 3. Otherwise at rest.
+                    let moving: Vec<Trajectory> = neighbours
+                        .iter()
+                        .filter(|(_, nz)| *nz >= WEAK_Z)
+                        .map(|(t, _)| *t)
+                        .collect();
+                    if moving.is_empty() {
+                        return Some(Trajectory::default());
                     }
+                    let m = medoid(&moving, far);
+                    let dm = m.at(far);
+                    let near = moving
+                        .iter()
+                        .filter(|t| {
+                            let e = t.at(far);
+                            (e[0] - dm[0]).hypot(e[1] - dm[1])
+                                <= AGREE_PX.max(0.25 * dm[0].hypot(dm[1]))
+                        })
+                        .count();
+                    if near * 2 < neighbours.len() {
+                        return Some(Trajectory::default());
+                    }
+                    // ... provided the tile's own events do not contradict it: they must favour
+                    // it over rest by at least the weak margin.
+                    let own_view = est.scores(
+                        &buckets.tile(k),
+                        supports[k].bounds(),
+                        mo.max_displacement_px,
+                        mo.max_events,
+                        &[m, Trajectory::default()],
+                    );
+                    return Some(match own_view {
+                        Some(s) if significance(s[0], s[1]) >= WEAK_Z => m,
+                        _ => Trajectory::default(),
+                    });
                 }
             }
+            let own = raw;
+            let neighbour_trajectories: Vec<Trajectory> =
+                neighbours.iter().map(|&n| effective(n)).collect();
+            let mut candidates = vec![own];
+            candidates.extend(neighbour_trajectories);
             let neighbourhood = candidates.len();
             candidates.push(Trajectory::default());
-            let (_, ys) = tiling.bounds(k);
             let bounds = supports[k].bounds();
             let Some(scores) = est.scores(
                 &buckets.tile(k),
@@ -388,11 +475,6 @@ fn consensus(
                 return Some(own);
             };
             let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            // Displacements at the tile's row farthest from t_ref.
-            let far = [ys.start, ys.end - 1]
-                .into_iter()
-                .map(|r| (clock.mid(r) - t_ref) as f32 / 1000.0)
-                .fold(0f32, |m, t| if t.abs() > m.abs() { t } else { m });
             let at: Vec<[f32; 2]> = candidates.iter().map(|c| c.at(far)).collect();
             let median = |axis: usize| {
                 let mut v: Vec<f32> = at[..neighbourhood].iter().map(|d| d[axis]).collect();
@@ -412,6 +494,38 @@ fn consensus(
         })
         .collect()
 }
+
+/// The time (ms from t_ref) of the tile rows' farthest from t_ref, where displacements are
+/// compared.
+fn far_time(ys: std::ops::Range<usize>, clock: &RowClock, t_ref: i64) -> f32 {
+    [ys.start, ys.end - 1]
+        .into_iter()
+        .map(|r| (clock.mid(r) - t_ref) as f32 / 1000.0)
+        .fold(0f32, |m, t| if t.abs() > m.abs() { t } else { m })
+}
+
+/// The trajectory of `set` whose displacement at `tau` is nearest to the set's per-axis median.
+fn medoid(set: &[Trajectory], tau: f32) -> Trajectory {
+    let at: Vec<[f32; 2]> = set.iter().map(|t| t.at(tau)).collect();
+    let median = |axis: usize| {
+        let mut v: Vec<f32> = at.iter().map(|d| d[axis]).collect();
+        v.sort_by(f32::total_cmp);
+        v[v.len() / 2]
+    };
+    let m = [median(0), median(1)];
+    let i = (0..set.len())
+        .min_by(|&a, &b| {
+            let da = (at[a][0] - m[0]).hypot(at[a][1] - m[1]);
+            let db = (at[b][0] - m[0]).hypot(at[b][1] - m[1]);
+            da.total_cmp(&db)
+        })
+        .unwrap_or(0);
+    set[i]
+}
+
+/// Neighbouring weak estimates within this distance (px, at the tile's farthest row time; or
+/// 25 % of the displacement when that is more) agree ([`consensus`]).
+const AGREE_PX: f32 = 1.0;
 
 /// Relative score margin within which a tile defers to its neighbourhood ([`consensus`]).
 const CONSENSUS_TOLERANCE: f64 = 0.05;
