@@ -101,7 +101,10 @@ pub fn evaluate(
     let manifest = seq.sequence().manifest();
     let model = EventModel::from_simulation(&manifest.simulation)?;
     let transfer = seq.transfer();
-    let mut corrector = Corrector::new(options.clone())?;
+    let mut corrector = Corrector::new(Options {
+        denoise: options.denoise.for_stream(model.noise_free),
+        ..options.clone()
+    })?;
     let mut rows = Vec::new();
     for (i, record) in seq.frames().iter().enumerate() {
         let sharp = seq.read_sharp(i)?;

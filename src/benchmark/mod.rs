@@ -300,7 +300,7 @@ impl Loaded {
         let mut corrector = Corrector::new(Options {
             tile: s.tile,
             skip: s.skip,
-            denoise,
+            denoise: denoise.for_stream(self.model.noise_free),
             ..Options::default()
         })?;
         let first = corrector.correct(s.method, &input)?;

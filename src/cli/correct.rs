@@ -131,6 +131,13 @@ pub fn run(a: CorrectArgs) -> Result<()> {
     let manifest = reader.manifest().clone();
     let transfer = frame_transfer(&manifest)?;
     let (contrast, log_eps) = event_model(&a, Some(&manifest))?;
+    if EventModel::from_simulation(&manifest.simulation).is_ok_and(|m| m.noise_free) {
+        // A noise-free simulation: `--denoise auto` runs no filter (it could only drop signal).
+        corrector = Corrector::new(Options {
+            denoise: a.denoise.for_stream(true),
+            ..corrector.options().clone()
+        })?;
+    }
     let fs = manifest
         .frame_sensor
         .clone()

@@ -61,6 +61,17 @@ impl Denoise {
         }
     }
 
+    /// `Auto` on a stream known to be noise-free (a simulation without shot or leak noise,
+    /// [`super::EventModel::noise_free`]) runs no filter: there it could only remove signal
+    /// (on the clean `tests/correct_sim.rs` scenes ±500 µs cost `integrate` 3 dB). An explicit
+    /// choice is kept.
+    pub fn for_stream(self, noise_free: bool) -> Denoise {
+        match self {
+            Denoise::Auto if noise_free => Denoise::Off,
+            d => d,
+        }
+    }
+
     pub fn baf() -> Self {
         Denoise::Baf {
             dt_us: Self::DEFAULT_DT_US,

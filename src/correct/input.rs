@@ -49,6 +49,9 @@ impl Contrast {
 pub struct EventModel {
     pub contrast: Contrast,
     pub log_eps: f32,
+    /// The simulation had neither shot nor leak noise (`shot_noise_hz = leak_hz = 0`): every
+    /// event is signal, so denoising could only remove some ([`super::Denoise::for_stream`]).
+    pub noise_free: bool,
 }
 
 impl EventModel {
@@ -76,6 +79,12 @@ impl EventModel {
                 neg: get("contrast_neg")?,
             },
             log_eps: get("log_eps")?,
+            noise_free: ["shot_noise_hz", "leak_hz"].iter().all(|k| {
+                table
+                    .get(*k)
+                    .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+                    == Some(0.0)
+            }),
         };
         model.contrast.check()?;
         if !(model.log_eps >= 0.0 && model.log_eps.is_finite()) {

@@ -188,6 +188,27 @@ fn bad_input_gives_clear_errors() {
 }
 
 #[test]
+fn auto_denoising_is_off_only_on_a_stream_recorded_as_noise_free() {
+    let model = |extra: &str| {
+        let t: toml::Table = toml::from_str(&format!(
+            "contrast_pos = 0.2\ncontrast_neg = 0.2\nlog_eps = 0.001\n{extra}"
+        ))
+        .unwrap();
+        EventModel::from_simulation(&t).unwrap()
+    };
+    assert!(model("shot_noise_hz = 0.0\nleak_hz = 0").noise_free);
+    // Noise in either, or no record of it (a real recording): not known to be clean.
+    assert!(!model("shot_noise_hz = 5.0\nleak_hz = 0.0").noise_free);
+    assert!(!model("shot_noise_hz = 0.0\nleak_hz = 0.1").noise_free);
+    assert!(!model("").noise_free);
+    assert_eq!(Denoise::Auto.for_stream(true), Denoise::Off);
+    assert_eq!(Denoise::Auto.for_stream(false), Denoise::Auto);
+    // An explicit filter is what the user asked for, clean stream or not.
+    let baf = Denoise::Baf { dt_us: 300 };
+    assert_eq!(baf.for_stream(true), baf);
+}
+
+#[test]
 fn missing_metadata_is_named() {
     let t: toml::Table =
         toml::from_str("contrast_pos = 0.2\ncontrast_neg = 0.25\nlog_eps = 0.001").unwrap();
