@@ -173,7 +173,17 @@ fn still_content_with_noisy_events() {
     ];
     let rec = Recording::noisy(0.2, 1);
     let spec = builtin::spec("static-mostly").unwrap();
-    let p = psnr("static-mostly", spec, 200, &rec, &cases);
+    let p = psnr_with(
+        "static-mostly",
+        spec,
+        200,
+        &rec,
+        &cases,
+        &Options {
+            denoise: Denoise::Auto,
+            ..Options::default()
+        },
+    );
     assert!(p[1] > p[0] - 0.5, "warp {:.2} vs none {:.2}", p[1], p[0]);
     let off = psnr_with(
         "static-mostly (no denoising)",

@@ -7,7 +7,7 @@ use clap::Args;
 use evshutter::benchmark::{
     benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig, Events,
 };
-use evshutter::correct::Options;
+use evshutter::correct::Denoise;
 use evshutter::image::{io::save_png, Transfer};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -68,7 +68,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         seed: a.seed,
         denoise: match &a.denoise {
             Some(d) => d.parse()?,
-            None => Options::default().denoise,
+            None => Denoise::OFFLINE_DEFAULT,
         },
     };
     let textures = a.textures.is_dir().then_some(a.textures.as_path());

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use evshutter::correct::{Method, Options};
+use evshutter::correct::{Denoise, Method, Options};
 use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table, InputKind};
 use evshutter::image::{io::save_png, FloatImage, Transfer};
 use evshutter::rig::sequence::{Durability, WriterOptions};
@@ -115,7 +115,11 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let cases = default_cases();
     let mut saved = Vec::new();
     let mut strip: Vec<(String, FloatImage)> = Vec::new();
-    let rows = evaluate(&seq, &cases, &Options::default(), |im| {
+    let options = Options {
+        denoise: Denoise::OFFLINE_DEFAULT,
+        ..Options::default()
+    };
+    let rows = evaluate(&seq, &cases, &options, |im| {
         if im.row.frame != 0 {
             return;
         }

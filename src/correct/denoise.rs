@@ -12,13 +12,16 @@
 //! lets `integrate` and `edi` gain over the RS image under noise.
 //!
 //! Cost: two passes over the events (forward with each pixel's last time, backward with its
-//! next time), 8 map reads each, one map of `(W+2)·(H+2)` i64 (the border avoids bounds tests).
+//! next time), 8 map reads each, one map of `(W+2)·(H+2)` stamps relative to the window's start
+//! (the border avoids bounds tests): u16 when the window spans under 65 ms, which keeps a
+//! 970×625 map (1.2 MB) in L2 cache; u32 or u64 otherwise.
 //! With 5 Hz shot noise and `dt_us` = 500 µs, a noise event survives with probability about
 //! 8 · 5 Hz · 1 ms ≈ 4 % (when no real event is near), so about 96 % of the noise goes.
 use std::fmt;
 use std::str::FromStr;
 
 use evshutter_rig::events::{EventBuffer, EventSlice, Geometry};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::CorrectError;
@@ -42,8 +45,14 @@ impl Denoise {
     /// The window of a bare `baf`.
     pub const DEFAULT_DT_US: i64 = 500;
 
-    /// The default of [`super::Options::denoise`], chosen by measurement (`docs/correction.md`).
-    pub const DEFAULT: Denoise = Denoise::Auto;
+    /// The default of [`super::Options::denoise`]: off, so the library's methods (and the live
+    /// path) cost what the methods cost. On 970×625 with 300 k events the filter adds about
+    /// 7 ms to `integrate`'s 3.6 ms (`bench-correct`), more than a live frame can spare.
+    pub const DEFAULT: Denoise = Denoise::Off;
+
+    /// The default of the offline commands (`correct`, `eval`, `bench`, `demo`), chosen by
+    /// measurement (`docs/correction.md` §5.5): quality over the filter's few milliseconds.
+    pub const OFFLINE_DEFAULT: Denoise = Denoise::Auto;
 
     /// What `Auto` runs for `integrate` and `edi`: ±500 µs measured best with ±250 µs (means
     /// over the six benchmark scenes, noisy events, gain over `none`: `integrate` off −2.52 dB,
@@ -130,59 +139,60 @@ pub struct DenoiseStats {
 }
 
 /// The events of `events` that have a neighbour within ± `dt_us` (see the module doc), in their
-/// order. `events` must be sorted by time. Events outside `geometry` are kept (validation
+/// order. `events` must be sorted by time (an event out of order only loses its support from
+/// the events it is out of order with). Events outside `geometry` are kept (validation
 /// downstream reports them with their index).
 pub fn background_activity(
     events: EventSlice<'_>,
     geometry: Geometry,
     dt_us: i64,
 ) -> (EventBuffer, DenoiseStats) {
+    let bands = if events.len() < 20_000 {
+        1
+    } else {
+        rayon::current_num_threads()
+    };
+    filter_in_bands(events, geometry, dt_us, bands)
+}
+
+/// [`background_activity`] with the rows split into `bands` bands filtered in parallel (the
+/// result does not depend on `bands`).
+fn filter_in_bands(
+    events: EventSlice<'_>,
+    geometry: Geometry,
+    dt_us: i64,
+    bands: usize,
+) -> (EventBuffer, DenoiseStats) {
     let n = events.len();
     let (w, h) = (geometry.width as usize, geometry.height as usize);
-    let stride = w + 2;
-    let map_len = stride * (h + 2);
-    let inside = |i: usize| (events.x[i] as usize) < w && (events.y[i] as usize) < h;
-    let cell = |i: usize| (events.y[i] as usize + 1) * stride + events.x[i] as usize + 1;
-    let neighbours = [
-        -(stride as isize) - 1,
-        -(stride as isize),
-        -(stride as isize) + 1,
-        -1,
-        1,
-        stride as isize - 1,
-        stride as isize,
-        stride as isize + 1,
-    ];
-    let mut keep = vec![false; n];
-    // Forward: a neighbour fired at most dt before.
-    let mut last = vec![i64::MIN / 2; map_len];
-    for (i, k) in keep.iter_mut().enumerate() {
-        if !inside(i) {
-            *k = true;
-            continue;
+    // Events outside the geometry are kept as they are.
+    let mut keep: Vec<bool> = (0..n)
+        .map(|i| (events.x[i] as usize) >= w || (events.y[i] as usize) >= h)
+        .collect();
+    if let (Some(&first), Some(&last)) = (events.t.first(), events.t.last()) {
+        // Stamps relative to `t0` are ≥ dt + 1, so a map cell of 0 ("never") is always more
+        // than dt before; the cell's maximum ("never after") is more than dt after the last.
+        let t0 = first - dt_us - 1;
+        let reach = (last - t0).saturating_add(dt_us + 1);
+        // Row bands in parallel: each records the events of its rows and of the row on either
+        // side, and decides for its own rows only.
+        let bands = bands.clamp(1, h.max(1));
+        let band = |b: usize| {
+            let rows = (h * b / bands, h * (b + 1) / bands);
+            let dt = dt_us as u32;
+            if reach < u16::MAX as i64 {
+                // A frame's span usually fits: a u16 map of 970×625 is 1.2 MB and stays in L2.
+                supported_in_band::<u16>(events, w, rows, dt, t0)
+            } else if reach < u32::MAX as i64 {
+                supported_in_band::<u32>(events, w, rows, dt, t0)
+            } else {
+                supported_in_band::<u64>(events, w, rows, dt, t0)
+            }
+        };
+        let kept: Vec<Vec<u32>> = (0..bands).into_par_iter().map(band).collect();
+        for i in kept.into_iter().flatten() {
+            keep[i as usize] = true;
         }
-        let c = cell(i);
-        let t = events.t[i];
-        *k = neighbours
-            .iter()
-            .any(|&o| t - last[(c as isize + o) as usize] <= dt_us);
-        last[c] = t;
-    }
-    // Backward: a neighbour fires at most dt after.
-    let mut next = last;
-    next.fill(i64::MAX / 2);
-    for i in (0..n).rev() {
-        if !inside(i) {
-            continue;
-        }
-        let c = cell(i);
-        let t = events.t[i];
-        if !keep[i] {
-            keep[i] = neighbours
-                .iter()
-                .any(|&o| next[(c as isize + o) as usize] - t <= dt_us);
-        }
-        next[c] = t;
     }
     let kept = keep.iter().filter(|&&k| k).count();
     let mut out = EventBuffer::with_capacity(kept);
@@ -199,12 +209,160 @@ pub fn background_activity(
     )
 }
 
+/// A per-pixel time stamp relative to the window's start, as narrow as the window allows.
+trait Stamp: Copy {
+    const NEVER_AFTER: Self;
+    fn from_rel(rel: u64) -> Self;
+    fn rel(self) -> u64;
+}
+
+macro_rules! stamp {
+    ($t:ty) => {
+        impl Stamp for $t {
+            const NEVER_AFTER: Self = <$t>::MAX;
+            #[inline(always)]
+            fn from_rel(rel: u64) -> Self {
+                rel as $t
+            }
+            #[inline(always)]
+            fn rel(self) -> u64 {
+                self as u64
+            }
+        }
+    };
+}
+stamp!(u16);
+stamp!(u32);
+stamp!(u64);
+
+/// Whether one of the 8 neighbours of map cell `c` is `near`: three row runs, above (3 cells),
+/// beside (2), below (3).
+#[inline(always)]
+fn supported<S: Stamp>(map: &[S], c: usize, stride: usize, near: impl Fn(S) -> bool) -> bool {
+    let (up, down) = (c - stride, c + stride);
+    near(map[up - 1])
+        || near(map[up])
+        || near(map[up + 1])
+        || near(map[c - 1])
+        || near(map[c + 1])
+        || near(map[down - 1])
+        || near(map[down])
+        || near(map[down + 1])
+}
+
+/// The indices, in order, of the events of rows `[y0, y1)` (and `x < w`) with a neighbour
+/// within ± dt: a forward pass with each pixel's last stamp, then a backward pass with its next
+/// stamp for the events the first did not support. The map covers rows `y0 − 1 ..= y1` (whose
+/// events can support the band's) with a border all round, so no bounds tests.
+fn supported_in_band<S: Stamp>(
+    events: EventSlice<'_>,
+    w: usize,
+    (y0, y1): (usize, usize),
+    dt: u32,
+    t0: i64,
+) -> Vec<u32> {
+    let stride = w + 2;
+    // Local map row of image row y: y − (y0 − 1) + 1, so row y0 − 1 is map row 1.
+    let first_row = y0 as isize - 1;
+    let recorded: Vec<u32> = (0..events.len())
+        .filter(|&i| {
+            let y = events.y[i] as isize;
+            (events.x[i] as usize) < w && y >= first_row && y <= y1 as isize
+        })
+        .map(|i| i as u32)
+        .collect();
+    let cell = |i: usize| {
+        ((events.y[i] as isize - first_row + 1) as usize) * stride + events.x[i] as usize + 1
+    };
+    let own = |i: usize| (y0..y1).contains(&(events.y[i] as usize));
+    let rel = |i: usize| (events.t[i] - t0) as u64;
+    let dt = dt as u64;
+    let mut map = vec![S::from_rel(0); stride * (y1 - y0 + 4)];
+    let mut ok = vec![false; recorded.len()];
+    for (k, &i) in recorded.iter().enumerate() {
+        let i = i as usize;
+        let (c, r) = (cell(i), rel(i));
+        if own(i) {
+            // Out-of-order stamps wrap to huge differences: no support, never a false one.
+            ok[k] = supported(&map, c, stride, |s: S| r.wrapping_sub(s.rel()) <= dt);
+        }
+        map[c] = S::from_rel(r);
+    }
+    map.fill(S::NEVER_AFTER);
+    for (k, &i) in recorded.iter().enumerate().rev() {
+        let i = i as usize;
+        let (c, r) = (cell(i), rel(i));
+        if own(i) && !ok[k] {
+            ok[k] = supported(&map, c, stride, |s: S| s.rel().wrapping_sub(r) <= dt);
+        }
+        map[c] = S::from_rel(r);
+    }
+    recorded
+        .into_iter()
+        .zip(ok)
+        .filter_map(|(i, ok)| ok.then_some(i))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn slice(b: &EventBuffer) -> EventSlice<'_> {
         b.as_slice()
+    }
+
+    #[test]
+    fn row_bands_give_the_same_answer_as_one() {
+        // Random events plus edges crossing the band boundaries, on a 97×61 sensor.
+        let mut b = EventBuffer::default();
+        let mut state = 12345u64;
+        let mut rand = |m: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % m
+        };
+        for k in 0..30_000i64 {
+            let (x, y) = if k % 3 == 0 {
+                ((k / 3 % 97) as u16, (k / 300 % 61) as u16)
+            } else {
+                (rand(97) as u16, rand(61) as u16)
+            };
+            b.push(x, y, 1_000 + k * 2, k % 2 == 0);
+        }
+        let g = Geometry::new(97, 61);
+        let (one, s1) = filter_in_bands(slice(&b), g, 200, 1);
+        assert!(s1.removed > 1000 && s1.removed < 29_000, "{s1:?}");
+        for bands in [2, 3, 7, 61, 100] {
+            let (many, s) = filter_in_bands(slice(&b), g, 200, bands);
+            assert_eq!(s, s1, "{bands} bands");
+            assert_eq!(many, one, "{bands} bands");
+        }
+    }
+
+    #[test]
+    fn every_stamp_width_gives_the_same_answer() {
+        // Pairs of neighbouring events 300 µs apart (supported) and lone events (not), spread
+        // over 20 ms (u16 map), 10 s (u32) and 2 hours at a 2^40 µs offset (u64).
+        for (span, offset) in [(20_000i64, 0i64), (10_000_000, 5), (7_200_000_000, 1 << 40)] {
+            let mut b = EventBuffer::default();
+            let step = span / 40;
+            for k in 0..40i64 {
+                let t = offset + k * step;
+                let x = (k % 10) as u16 * 4 + 1;
+                if k % 2 == 0 {
+                    b.push(x, 5, t, true);
+                    b.push(x + 1, 6, t + 300, false);
+                } else {
+                    b.push(x, 20, t, true);
+                }
+            }
+            let (kept, stats) = background_activity(slice(&b), Geometry::new(48, 32), 500);
+            assert_eq!(stats.removed, 20, "span {span}");
+            assert_eq!(kept.len(), 40);
+            assert!(kept.y.iter().all(|&y| y != 20), "span {span}");
+        }
     }
 
     #[test]
