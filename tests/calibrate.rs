@@ -184,23 +184,14 @@ fn recovers_homography_and_clock_offset_from_real_board_photos() {
     assert!(time.drift_ppm.abs() < 1.0, "{time:?}");
 
     // The command writes the file into the sequence, names it in the manifest, draws the overlay.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
-        .args([
-            "calibrate",
-            seq.to_str().unwrap(),
-            "--board",
-            "9x6",
-            "--square",
-            "25mm",
-        ])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = common::run_evshutter(&[
+        "calibrate",
+        seq.to_str().unwrap(),
+        "--board",
+        "9x6",
+        "--square",
+        "25mm",
+    ]);
     assert!(
         text.contains("event → frame homography (324 inlier corners"),
         "{text}"

@@ -3,6 +3,7 @@
 //! camera and for an event sensor of its own resolution behind a known event → frame homography
 //! (scale, rotation, shift and a little perspective), the frame camera's exposure strobe wired
 //! to trigger-in, and the frame camera on its own clock (a fractional offset and a drift).
+mod common;
 use std::path::Path;
 
 use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
@@ -216,21 +217,12 @@ fn calibrates_a_simulated_beamsplitter_sequence_to_its_truth() {
     );
 
     // The command: residuals and the clock from the strobe edges, the file, the overlay.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
-        .args([
-            "calibrate",
-            seq.to_str().unwrap(),
-            "--event-window-us",
-            "10000",
-        ])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = common::run_evshutter(&[
+        "calibrate",
+        seq.to_str().unwrap(),
+        "--event-window-us",
+        "10000",
+    ]);
     eprintln!("{text}");
     assert!(
         text.contains("event → frame homography (162 inlier corners of 162): rms"),

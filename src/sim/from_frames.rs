@@ -118,26 +118,19 @@ pub fn simulate_frames(
     }
     let mut rs = settings.rs.clone();
     rs.frames = RsFrames::At(starts.clone());
-    let e = &settings.events;
     let info = SimulationInfo {
-        generator: SimulationInfo::generator_name(),
-        scene: settings.source_folder.clone(),
-        seed: e.seed,
-        contrast_pos: e.contrast_pos,
-        contrast_neg: e.contrast_neg,
-        threshold_sigma: e.threshold_sigma,
-        refractory_us: e.refractory_us,
-        shot_noise_hz: e.shot_noise_hz,
-        leak_hz: e.leak_hz,
-        log_eps: e.log_eps,
-        blurry_exposure_us: rs.exposure_us,
-        event_to_frame: settings.event_sensor.map(|g| g.event_to_frame),
         source_frames: Some(SourceFrames {
             folder: settings.source_folder.clone(),
             timestamps: settings.source_timestamps.clone(),
             frames: seq.len() as u64,
             interpolation: rs.interpolation.to_string(),
         }),
+        ..SimulationInfo::of_simulation(
+            settings.source_folder.clone(),
+            &settings.events,
+            rs.exposure_us,
+            settings.event_sensor.map(|g| g.event_to_frame),
+        )
     };
     let mut options = SimSequenceOptions::new(w, h, rs.readout_us, geometry, info);
     options.frame_rate_hz = settings.frame_rate_hz;

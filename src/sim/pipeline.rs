@@ -112,22 +112,12 @@ pub struct SceneSimReport {
 }
 
 fn info(settings: &SceneSimSettings) -> SimulationInfo {
-    let e = &settings.events;
-    SimulationInfo {
-        generator: SimulationInfo::generator_name(),
-        scene: settings.scene_name.clone(),
-        seed: e.seed,
-        contrast_pos: e.contrast_pos,
-        contrast_neg: e.contrast_neg,
-        threshold_sigma: e.threshold_sigma,
-        refractory_us: e.refractory_us,
-        shot_noise_hz: e.shot_noise_hz,
-        leak_hz: e.leak_hz,
-        log_eps: e.log_eps,
-        blurry_exposure_us: settings.blurry_exposure_us,
-        event_to_frame: settings.event_sensor.map(|g| g.event_to_frame),
-        source_frames: None,
-    }
+    SimulationInfo::of_simulation(
+        settings.scene_name.clone(),
+        &settings.events,
+        settings.blurry_exposure_us,
+        settings.event_sensor.map(|g| g.event_to_frame),
+    )
 }
 
 /// Simulates `settings.frames` RS frames of `scene` and their events into a new sequence.

@@ -22,3 +22,19 @@ pub const EVT2_GEN3: &str = "events/evt2_gen3_vga_96ms.raw";
 pub const EVT3_EVK4: &str = "events/evt3_evk4_imx636_hd_10p8s.raw";
 pub const ROS_EVT3: &str = "events/ros_evt3_vga_triggers.evt3";
 pub const ROS_CHUNKS: &str = "events/ros_evt3_vga_triggers.chunks.txt";
+
+/// Runs the `evshutter` binary with `args`, fails the test (showing stdout and stderr) unless it
+/// succeeds, and returns its stdout.
+pub fn run_evshutter(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
+        .args(args)
+        .output()
+        .expect("running the evshutter binary");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "evshutter {args:?} failed:\n{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}

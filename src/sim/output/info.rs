@@ -55,6 +55,32 @@ impl SimulationInfo {
         concat!("evshutter simulate ", env!("CARGO_PKG_VERSION")).to_string()
     }
 
+    /// What a simulation by this program records: its event model from `events`, the blurry
+    /// exposure and the event → frame homography; no source frames (set them for a
+    /// simulation from GS frames).
+    pub fn of_simulation(
+        scene: String,
+        events: &crate::sim::events::EventSimConfig,
+        blurry_exposure_us: i64,
+        event_to_frame: Option<[f64; 9]>,
+    ) -> Self {
+        Self {
+            generator: Self::generator_name(),
+            scene,
+            seed: events.seed,
+            contrast_pos: events.contrast_pos,
+            contrast_neg: events.contrast_neg,
+            threshold_sigma: events.threshold_sigma,
+            refractory_us: events.refractory_us,
+            shot_noise_hz: events.shot_noise_hz,
+            leak_hz: events.leak_hz,
+            log_eps: events.log_eps,
+            blurry_exposure_us,
+            event_to_frame,
+            source_frames: None,
+        }
+    }
+
     /// The `[simulation]` table.
     pub fn to_table(&self) -> Table {
         let mut t = Table::new();
