@@ -66,6 +66,66 @@ fn sparse_stream(rng: &mut Rng, words: usize) -> Vec<u8> {
     out
 }
 
+/// A stream in which the block decoder does most of the work: events under repeated TIME_HIGH
+/// words, with a rare anomaly (`anomaly_per_mille` of the steps) of every kind the block
+/// decoder hands to the general one, and runs of 8–24 OTHERS/CONTINUED words between the time
+/// and row words (so the scans' 16-lane steps and their skipping are exercised, including a
+/// TIME_LOW step back exactly 16 lanes after the previous TIME_LOW).
+fn mostly_clean_stream(rng: &mut Rng, words: usize, anomaly_per_mille: u64) -> Vec<u8> {
+    let mut out = Vec::with_capacity(words * 2 + 64);
+    let mut push = |w: u16| out.extend_from_slice(&w.to_le_bytes());
+    let mut high: u16 = rng.below(4096) as u16;
+    let mut low: u16 = 0;
+    push(0x8000 | high);
+    push(0x6000);
+    push(rng.below(720) as u16);
+    for _ in 0..words {
+        if rng.below(1000) < anomaly_per_mille {
+            match rng.below(8) {
+                0 => push(0x6000 | low.saturating_sub(1 + rng.below(12) as u16)),
+                1 => push(720 + rng.below(100) as u16),
+                2 => push(0x2000 | (1280 + rng.below(700) as u16)),
+                3 => {
+                    push(0x3000 | rng.below(1280) as u16);
+                    push(0x4000 | rng.below(4096) as u16);
+                }
+                4 => push(0xA000 | (rng.below(16) as u16) << 8 | rng.below(2) as u16),
+                5 => push(0x1000 | rng.below(4096) as u16),
+                6 => {
+                    high = (high + 1) & 0xFFF;
+                    low = 0;
+                    push(0x8000 | high);
+                }
+                _ => {
+                    // A TIME_LOW, 15 other words, then a TIME_LOW below it: 16 lanes apart.
+                    push(0x6000 | low);
+                    for _ in 0..15 {
+                        push(0xF000 | rng.below(4096) as u16);
+                    }
+                    push(0x6000 | low.saturating_sub(1));
+                }
+            }
+            continue;
+        }
+        match rng.below(100) {
+            0..=24 => {
+                low = (low + rng.below(3) as u16).min(4095);
+                push(0x6000 | low);
+            }
+            25..=49 => push(rng.below(720) as u16),
+            50..=79 => push(0x2000 | (rng.below(2) as u16) << 11 | rng.below(1280) as u16),
+            80..=93 => push(0x8000 | high),
+            94..=97 => push(0xE000 | rng.below(4096) as u16),
+            _ => {
+                for _ in 0..8 + rng.below(17) {
+                    push(if rng.below(2) == 0 { 0x7000 } else { 0xF000 } | rng.below(4096) as u16);
+                }
+            }
+        }
+    }
+    out
+}
+
 fn decode(
     bytes: &[u8],
     simd: bool,
@@ -98,6 +158,24 @@ fn simd_matches_scalar_on_sparse_streams_and_garbage() {
             let chunk = 1 + rng.below(5000) as usize;
             let scalar = decode(&bytes, false, policy, bytes.len().max(1));
             let fast = decode(&bytes, true, policy, chunk);
+            assert_eq!(fast.0, scalar.0, "case {case} {policy:?} chunk {chunk}");
+            assert_eq!(fast.1, scalar.1, "case {case}");
+            assert_eq!(fast.2, scalar.2, "case {case}");
+        }
+    }
+}
+
+#[test]
+fn simd_matches_scalar_on_mostly_clean_streams() {
+    let mut rng = Rng(0x0c1e_a115_7eed_0002);
+    for case in 0..120 {
+        let anomaly = [0, 1, 3, 10][case % 4];
+        let bytes = mostly_clean_stream(&mut rng, 20_000, anomaly);
+        for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
+            let chunk = 1 + rng.below(9000) as usize;
+            let scalar = decode(&bytes, false, policy, bytes.len());
+            let fast = decode(&bytes, true, policy, chunk);
+            assert!(scalar.0.len() > 4000, "case {case}: too few events to test");
             assert_eq!(fast.0, scalar.0, "case {case} {policy:?} chunk {chunk}");
             assert_eq!(fast.1, scalar.1, "case {case}");
             assert_eq!(fast.2, scalar.2, "case {case}");

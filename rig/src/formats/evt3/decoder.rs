@@ -80,11 +80,15 @@ impl Evt3Decoder {
     }
 
     /// The block decoder may take over when the time is known and consistent (no held-back
-    /// regression) and a row is set.
+    /// regression) and a row inside the geometry is set (it checks only the rows it reads).
     #[cfg(target_arch = "x86_64")]
     fn block_ready(&self) -> bool {
         let raw = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
-        self.started && self.have_y && self.t == raw && self.t_max == raw
+        self.started
+            && self.have_y
+            && (self.y as u32) < self.height
+            && self.t == raw
+            && self.t_max == raw
     }
 
     /// Decodes whole 32-word blocks, each with the SIMD block decoder where it applies and per
@@ -113,19 +117,18 @@ impl Evt3Decoder {
                         self.loops,
                         self.width.min(2048) as u16,
                         self.height.min(2048) as u16,
+                        events,
                     )
                 };
                 let mut decoded = 0;
                 // SAFETY: `simd` is set only where `available()` found the CPU features; each
                 // block holds 64 bytes; capacity covers len + BLOCK per block + 2·BLOCK slack.
-                while decoded < run
-                    && unsafe { decode_block(words.as_ptr(), &mut state, events, &mut self.stats) }
-                {
+                while decoded < run && unsafe { decode_block(words.as_ptr(), &mut state) } {
                     words = &words[2 * BLOCK..];
                     decoded += 1;
                 }
                 // SAFETY: as above.
-                (self.y, self.high, self.low) = unsafe { state.scalars() };
+                (self.y, self.high, self.low) = unsafe { state.finish(events, &mut self.stats) };
                 self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
                 self.t_max = self.t;
                 if words.len() < 2 * BLOCK {
@@ -330,7 +333,9 @@ impl Evt3Decoder {
     /// # Safety
     /// The CPU must have the features `simd::available()` checks.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt,avx512f,avx512bw,avx512vl,avx512vbmi2")]
+    #[target_feature(
+        enable = "avx2,bmi1,bmi2,lzcnt,popcnt,avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg"
+    )]
     unsafe fn decode_words_avx512(
         &mut self,
         words: &[u8],

@@ -6,9 +6,9 @@
 //! learns the row, TIME_HIGH and TIME_LOW in force after it ("last writer to the left", five
 //! permute/blend steps), and the EVT_ADDR_X lanes are compressed into the output columns.
 //!
-//! The block path handles only what it can do exactly; a block with a vector, trigger,
-//! 24-bit wrap or backward time step returns `false` and the general per-word decoder (which
-//! defines the semantics) takes it. Both paths must agree bit for bit: the golden tests, the
+//! The block path handles only what it can do exactly; a block with a vector, trigger, unused
+//! word type, event outside the geometry, 24-bit wrap or backward time step returns `false` and
+//! the general per-word decoder (which defines the semantics and counts the anomalies) takes it. Both paths must agree bit for bit: the golden tests, the
 //! split-invariance fuzz tests and `simd_matches_scalar` check it.
 #![cfg(target_arch = "x86_64")]
 
@@ -29,6 +29,8 @@ pub(super) fn available() -> bool {
         && is_x86_feature_detected!("avx512bw")
         && is_x86_feature_detected!("avx512vl")
         && is_x86_feature_detected!("avx512vbmi2")
+        && is_x86_feature_detected!("avx512bitalg")
+        && is_x86_feature_detected!("bmi2")
         && is_x86_feature_detected!("popcnt")
 }
 
@@ -43,15 +45,38 @@ pub(super) struct BlockState {
     time_base: __m512i,
     high_scalar: u32,
     loops: i64,
-    width: u16,
-    height: u16,
+    /// [`type_limits`] for the sensor.
+    limits: __m512i,
+    /// Where the next events go: the columns' data pointers and their length, held here for the
+    /// whole run (stores through raw pointers may alias anything, so lengths and counters kept
+    /// in the buffer and the stats would be written back after every block).
+    x: *mut u16,
+    y_out: *mut u16,
+    t: *mut i64,
+    on: *mut bool,
+    len: usize,
+    counts: BlockCounts,
+}
+
+/// What a run of blocks adds to [`DecodeStats`], summed in registers.
+#[derive(Default)]
+struct BlockCounts {
+    cd_events: u64,
+    time_high_words: u64,
+    others_words: u64,
+    continued_words: u64,
 }
 
 impl BlockState {
+    /// Starts a run of blocks that appends to `events`.
+    ///
     /// # Safety
-    /// The CPU must support the features of [`available`].
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+    /// The CPU must support the features of [`available`]; `events` must not be touched until
+    /// [`BlockState::finish`], and every column must have capacity for the run (`BLOCK` more
+    /// elements per block plus `2 · BLOCK` slack).
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg,bmi2,popcnt")]
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn new(
         y: u16,
         high: u32,
@@ -59,26 +84,47 @@ impl BlockState {
         loops: i64,
         width: u16,
         height: u16,
+        events: &mut EventBuffer,
     ) -> Self {
         Self {
+            x: events.x.as_mut_ptr(),
+            y_out: events.y.as_mut_ptr(),
+            t: events.t.as_mut_ptr(),
+            on: events.on.as_mut_ptr(),
+            len: events.len(),
+            counts: BlockCounts::default(),
             y: _mm512_set1_epi16(y as i16),
             high: _mm512_set1_epi16(high as i16),
             low: _mm512_set1_epi16(low as i16),
             time_base: _mm512_set1_epi64((loops << 24) + ((high as i64) << 12)),
             high_scalar: high,
             loops,
-            width,
-            height,
+            limits: type_limits(width, height),
         }
     }
 
+    /// Ends the run: sets the columns' length, adds the counts to `stats`, and returns the
     /// (row, TIME_HIGH, TIME_LOW) in force after the last decoded block.
     ///
     /// # Safety
-    /// The CPU must support the features of [`available`].
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+    /// The CPU must support the features of [`available`]; `events` must be the buffer the
+    /// run started with.
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg,bmi2,popcnt")]
     #[inline]
-    pub(super) unsafe fn scalars(&self) -> (u16, u32, u32) {
+    pub(super) unsafe fn finish(
+        &self,
+        events: &mut EventBuffer,
+        stats: &mut DecodeStats,
+    ) -> (u16, u32, u32) {
+        events.x.set_len(self.len);
+        events.y.set_len(self.len);
+        events.t.set_len(self.len);
+        events.on.set_len(self.len);
+        let c = &self.counts;
+        stats.cd_events += c.cd_events;
+        stats.time_high_words += c.time_high_words;
+        stats.others_words += c.others_words;
+        stats.continued_words += c.continued_words;
         (
             last_lane_u16(self.y),
             self.high_scalar,
@@ -145,8 +191,11 @@ unsafe fn last_writer(
 
 /// For each lane, the maximum of `values` over the lanes at or left of it and of `floor`.
 /// Unsigned max scans need no mask registers (whose shifts share the saturated shuffle port).
-/// `written` marks the lanes that carry values (the others hold 0); the 16-lane step runs only
-/// when a gap of 16 or more lanes follows a written lane.
+/// `written` marks the lanes that carry values (the others hold 0). Four doubling steps give
+/// each lane the maximum over itself and the 15 lanes before it; the 16-lane step runs unless
+/// every lane after the first written one has the nearest written lane *before* it among those
+/// 15 (so a written lane's own window also holds its predecessor, which the step-back check
+/// relies on).
 #[inline(always)]
 unsafe fn running_max(
     values: __m512i,
@@ -158,22 +207,24 @@ unsafe fn running_max(
     for idx in &shifts[..4] {
         v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(*idx, v));
     }
-    if !covered_after(written, 4) {
+    if !predecessor_within_15(written) {
         v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(shifts[4], v));
     }
     _mm512_max_epu16(v, floor)
 }
 
-/// Whether every lane from the first set bit of `written` on lies fewer than 2^`steps` lanes
-/// after a set bit (so `steps` doubling steps of a scan reach it). Plain integer work.
+/// Whether every lane after the first set bit of `written` has a set bit 1 to 15 lanes before
+/// it. Plain integer work.
 #[inline(always)]
-fn covered_after(written: u32, steps: u32) -> bool {
+fn predecessor_within_15(written: u32) -> bool {
+    // Lanes 0..14 after a set bit, then moved one on: lanes 1..15 after it.
     let mut m = written;
-    for k in 0..steps {
-        m |= m << (1u32 << k);
-    }
-    let before_first = written.wrapping_sub(1) & !written;
-    m | before_first == u32::MAX
+    m |= m << 1;
+    m |= m << 2;
+    m |= m << 4;
+    m |= m << 7;
+    let up_to_first = written ^ written.wrapping_sub(1);
+    (m << 1) | up_to_first == u32::MAX
 }
 
 /// The row in force after each lane: a running maximum of `lane · 2¹¹ + row` over the
@@ -182,25 +233,41 @@ fn covered_after(written: u32, steps: u32) -> bool {
 #[inline(always)]
 unsafe fn last_row(
     coord: __m512i,
+    rows: Early,
     m_y: __mmask32,
+    m_x: __mmask32,
     carry: __m512i,
     shifts: &[__m512i; 5],
 ) -> __m512i {
     let lane = _mm512_loadu_si512(LANE_TIMES_2048.as_ptr().cast());
-    let keyed = _mm512_maskz_mov_epi16(m_y, _mm512_or_si512(lane, coord));
+    let keyed = _mm512_maskz_mov_epi16(rows.0, _mm512_or_si512(lane, coord));
     let mut v = keyed;
     for idx in &shifts[..4] {
         v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(*idx, v));
     }
-    if !covered_after(m_y, 4) {
+    // Only the rows of the EVT_ADDR_X lanes and of lane 31 (the carry) are used; the 16-lane
+    // step runs only if one of them lies 16 or more lanes after the nearest row word (never
+    // in the EVK4 file, where 1.8 % of the blocks have some other lane that far).
+    let before_first = m_y.wrapping_sub(1) & !m_y;
+    let used = (m_x | 1 << 31) & !before_first;
+    if used & !spread(m_y, 4) != 0 {
         v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(shifts[4], v));
     }
-    let before_first = m_y.wrapping_sub(1) & !m_y;
     _mm512_mask_blend_epi16(
         before_first,
         _mm512_and_si512(v, _mm512_set1_epi16(0x7FF)),
         carry,
     )
+}
+
+/// `m` with each set bit copied into the `2^steps - 1` lanes after it.
+#[inline(always)]
+fn spread(m: u32, steps: u32) -> u32 {
+    let mut m = m;
+    for k in 0..steps {
+        m |= m << (1u32 << k);
+    }
+    m
 }
 
 /// `LANE_TIMES_2048[i] = i << 11`.
@@ -230,84 +297,142 @@ unsafe fn sign_lanes(v: __m512i) -> __mmask32 {
     _mm512_movepi16_mask(v)
 }
 
-/// Mask of the lanes that are non-zero, for lanes holding at most 0x8000.
+/// Per type, the largest coordinate (bits 10..0) the block decoder accepts, plus one: the sensor
+/// width for EVT_ADDR_X, its height for EVT_ADDR_Y, everything for the time, OTHERS and
+/// CONTINUED words, and nothing for vectors, triggers and the unused types — one lookup and
+/// one compare send every block the general decoder must take (or that holds an event outside
+/// the geometry, which it counts) there.
 #[inline(always)]
-unsafe fn nonzero_lanes(v: __m512i) -> __mmask32 {
-    sign_lanes(_mm512_add_epi16(v, _mm512_set1_epi16(0x7FFF)))
+unsafe fn type_limits(width: u16, height: u16) -> __m512i {
+    let mut table = [0u16; 32];
+    table[word::ADDR_Y as usize] = height;
+    table[word::ADDR_X as usize] = width;
+    for t in [
+        word::TIME_LOW,
+        word::TIME_HIGH,
+        word::OTHERS,
+        word::CONTINUED_4,
+        word::CONTINUED_12,
+    ] {
+        table[t as usize] = u16::MAX;
+    }
+    _mm512_loadu_si512(table.as_ptr().cast())
 }
 
-/// Mask of the lanes with `a < b`, for lanes holding at most 0x7FFF.
-#[inline(always)]
-unsafe fn less_lanes(a: __m512i, b: __m512i) -> __mmask32 {
-    sign_lanes(_mm512_sub_epi16(a, b))
+/// `vpshufbitqmb` controls: for each qword (words 4j..4j+3) the output byte j holds type bit
+/// `hi` of the four words in its low nibble and type bit `lo` in its high nibble.
+const fn type_bit_control(hi: u8, lo: u8) -> [u8; 64] {
+    let mut c = [0u8; 64];
+    let mut j = 0;
+    while j < 8 {
+        let mut k = 0;
+        while k < 4 {
+            c[8 * j + k] = 16 * k as u8 + hi;
+            c[8 * j + 4 + k] = 16 * k as u8 + lo;
+            k += 1;
+        }
+        j += 1;
+    }
+    c
+}
+static CONTROL_BITS_15_14: [u8; 64] = type_bit_control(15, 14);
+static CONTROL_BITS_13_12: [u8; 64] = type_bit_control(13, 12);
+
+/// A type mask computed by a vector compare straight from the words, for the scans that start a
+/// block's longest dependency chains (the [`TypeMasks`] path through integer registers takes
+/// some 10 cycles longer; its masks serve the branches and counts, which can wait).
+#[derive(Clone, Copy)]
+struct Early(__mmask32);
+
+/// The word types of a block as masks (bit i: word i).
+struct TypeMasks {
+    y: u32,
+    x: u32,
+    low: u32,
+    high: u32,
+    others: u32,
+    continued: u32,
 }
 
-/// Type classes as bit sets: `1 << type` per word.
-const CLASS_VECTOR_OR_TRIGGER: i16 =
-    (1 << word::VECT_BASE_X | 1 << word::VECT_12 | 1 << word::VECT_8 | 1 << word::EXT_TRIGGER)
-        as i16;
-const CLASS_CONTINUED: i16 = (1u16 << word::CONTINUED_4 | 1u16 << word::CONTINUED_12) as i16;
+/// Type masks of a block that passed the [`type_limits`] check, so only the types 0x0, 0x2, 0x6,
+/// 0x7, 0x8, 0xE and 0xF occur. The four type bits are gathered by two bit shuffles (one
+/// instruction each, where a compare per type would cost a vector instruction per type) and
+/// split into bit planes by `pext`; the classes are then integer logic, off the vector ports.
+#[inline(always)]
+unsafe fn type_masks(w: __m512i) -> TypeMasks {
+    const LOW_NIBBLES: u64 = 0x0F0F_0F0F_0F0F_0F0F;
+    let hi =
+        _mm512_bitshuffle_epi64_mask(w, _mm512_loadu_si512(CONTROL_BITS_15_14.as_ptr().cast()));
+    let lo =
+        _mm512_bitshuffle_epi64_mask(w, _mm512_loadu_si512(CONTROL_BITS_13_12.as_ptr().cast()));
+    let b3 = _pext_u64(hi, LOW_NIBBLES) as u32;
+    let b2 = _pext_u64(hi, !LOW_NIBBLES) as u32;
+    let b1 = _pext_u64(lo, LOW_NIBBLES) as u32;
+    let b0 = _pext_u64(lo, !LOW_NIBBLES) as u32;
+    // 0x0 = 0000, 0x2 = 0010, 0x6 = 0110, 0x7 = 0111, 0x8 = 1000, 0xE = 1110, 0xF = 1111.
+    TypeMasks {
+        y: !(b3 | b1),
+        x: b1 & !b2,
+        low: b2 & !(b3 | b0),
+        high: b3 & !b1,
+        others: b3 & b2 & !b0,
+        continued: b0,
+    }
+}
 
-/// Decodes one block of exactly 32 words at `words` into `events` (which must have room for
-/// 64 more elements per column) and updates `state` and `stats`. Returns `false`, changing
-/// nothing, if the block needs the general decoder.
+/// Decodes one block of exactly 32 words at `words` into the run's output and updates `state`.
+/// Returns `false`, changing nothing, if the block needs the general decoder.
 ///
 /// # Safety
 /// The CPU must support the features of [`available`]; `words` must point to 64 readable bytes;
-/// every column of `events` must have capacity for `len + 64` elements.
-#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,popcnt")]
+/// the run's columns must have capacity for `state.len + 64` elements.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg,bmi2,popcnt")]
 #[inline]
-pub(super) unsafe fn decode_block(
-    words: *const u8,
-    state: &mut BlockState,
-    events: &mut EventBuffer,
-    stats: &mut DecodeStats,
-) -> bool {
+pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> bool {
     let w = _mm512_loadu_si512(words.cast());
-    // One bit per type: `class` lane = 1 << type; a single type's mask is its bit shifted into
-    // the sign position.
-    let class = _mm512_sllv_epi16(_mm512_set1_epi16(1), _mm512_srli_epi16::<12>(w));
-    // The type's bit moved into the sign position with an immediate shift.
-    macro_rules! of_type {
-        ($t:expr) => {
-            sign_lanes(_mm512_slli_epi16::<{ 15 - $t as u32 }>(class))
-        };
-    }
-    // Vectors (types 3, 4, 5) and triggers (0xA) go to the general decoder.
-    if nonzero_lanes(_mm512_and_si512(
-        class,
-        _mm512_set1_epi16(CLASS_VECTOR_OR_TRIGGER),
-    )) != 0
-    {
+    let coord = _mm512_and_si512(w, _mm512_set1_epi16(0x7FF));
+    // Vectors, triggers, unused types and events outside the geometry go to the general decoder.
+    let limit = _mm512_permutexvar_epi16(_mm512_srli_epi16::<12>(w), state.limits);
+    if _mm512_cmpge_epu16_mask(coord, limit) != 0 {
         return false;
     }
-    let m_y = of_type!(word::ADDR_Y);
-    let m_x = of_type!(word::ADDR_X);
-    let m_low = of_type!(word::TIME_LOW);
-    let m_high = of_type!(word::TIME_HIGH);
+    let TypeMasks {
+        y: m_y,
+        x: m_x,
+        low: m_low,
+        high: m_high,
+        others,
+        continued,
+    } = type_masks(w);
+    let type_bits = _mm512_and_si512(w, _mm512_set1_epi16(0xF000u16 as i16));
+    let early_y = Early(_mm512_testn_epi16_mask(
+        w,
+        _mm512_set1_epi16(0xF000u16 as i16),
+    ));
+    let early_low = Early(_mm512_cmpeq_epi16_mask(
+        type_bits,
+        _mm512_set1_epi16((word::TIME_LOW << 12) as i16),
+    ));
     let payload = _mm512_and_si512(w, _mm512_set1_epi16(0xFFF));
-    let coord = _mm512_and_si512(w, _mm512_set1_epi16(0x7FF));
     let shifts = SHIFT_INDEX.map(|idx| _mm512_loadu_si512(idx.as_ptr().cast()));
 
     // TIME_HIGH words mostly repeat the value in force (it changes every 4096 µs): then the
     // time is the carried high with the TIME_LOW in force, and only TIME_LOW needs a scan.
     let carry_high = state.high;
-    let high_moves = m_high & nonzero_lanes(_mm512_xor_si512(payload, carry_high));
+    let high_moves = _mm512_mask_cmpneq_epi16_mask(m_high, payload, carry_high);
     let times = if high_moves == 0 {
         // While TIME_LOW never steps back, the TIME_LOW in force is the running maximum of the
-        // TIME_LOW words and the carried value; a TIME_LOW below the maximum before it is a
-        // step back, which the general decoder handles. (Compared with the previous lane's
-        // maximum, whose scan window always holds the nearest earlier TIME_LOW; the word's own
-        // window may not, so a step back from 16 lanes earlier would be missed — found by
-        // `tests/fuzz_decoders.rs`.)
+        // TIME_LOW words and the carried value, and a TIME_LOW below the maximum at its own lane
+        // is a step back, which the general decoder handles. (The scan's window reaches the
+        // previous TIME_LOW of every TIME_LOW lane — `running_max` makes sure — so the first
+        // step back of a block is always seen; found by `tests/fuzz_decoders.rs` when it did not.)
         let low = running_max(
-            _mm512_maskz_mov_epi16(m_low, payload),
+            _mm512_maskz_mov_epi16(early_low.0, payload),
             m_low,
             state.low,
             &shifts,
         );
-        let low_before = _mm512_mask_permutexvar_epi16(state.low, !1u32, shifts[0], low);
-        if m_low & less_lanes(payload, low_before) != 0 {
+        if _mm512_mask_cmplt_epu16_mask(m_low, payload, low) != 0 {
             return false; // time steps back: the general decoder applies the time policy
         }
         BlockTimes::ConstantHigh { low }
@@ -318,32 +443,31 @@ pub(super) unsafe fn decode_block(
         }
     };
 
-    // Rows, bounds, and the events to keep.
-    let y = last_row(coord, m_y, state.y, &shifts);
-    let x_in = less_lanes(coord, _mm512_set1_epi16(state.width as i16));
-    let y_in = less_lanes(y, _mm512_set1_epi16(state.height as i16));
-    let keep = m_x & x_in & y_in;
+    // Rows (in bounds: the Y words passed the limit check and the carried row is checked when a
+    // run starts), and the events: every EVT_ADDR_X word.
+    let y = last_row(coord, early_y, m_y, m_x, state.y, &shifts);
+    let keep = m_x;
     let kept = keep.count_ones() as usize;
 
-    let len = events.len();
+    let len = state.len;
     // One compression gives x and polarity (bit 11) of the kept words.
     let kept_words = _mm512_maskz_compress_epi16(keep, w);
     _mm512_storeu_si512(
-        events.x.as_mut_ptr().add(len).cast(),
+        state.x.add(len).cast(),
         _mm512_and_si512(kept_words, _mm512_set1_epi16(0x7FF)),
     );
     // Polarity (bit 11) as a mask, then bytes 0/1 (valid `bool`s) by a masked move: no
     // narrowing shuffle.
     let on = sign_lanes(_mm512_slli_epi16::<4>(kept_words));
     _mm256_storeu_si256(
-        events.on.as_mut_ptr().add(len).cast(),
+        state.on.add(len).cast(),
         _mm256_maskz_mov_epi8(on, _mm256_set1_epi8(1)),
     );
     _mm512_storeu_si512(
-        events.y.as_mut_ptr().add(len).cast(),
+        state.y_out.add(len).cast(),
         _mm512_maskz_compress_epi16(keep, y),
     );
-    let tp = events.t.as_mut_ptr().add(len);
+    let tp = state.t.add(len);
     let low = match times {
         BlockTimes::ConstantHigh { low } => {
             store_times_constant_high(tp, keep, kept, low, state.time_base);
@@ -363,22 +487,15 @@ pub(super) unsafe fn decode_block(
             low
         }
     };
-    events.x.set_len(len + kept);
-    events.y.set_len(len + kept);
-    events.t.set_len(len + kept);
-    events.on.set_len(len + kept);
+    state.len = len + kept;
 
     state.y = broadcast_last(y);
     state.low = broadcast_last(low);
-    let others = of_type!(word::OTHERS);
-    let continued = nonzero_lanes(_mm512_and_si512(class, _mm512_set1_epi16(CLASS_CONTINUED)));
-    let known = m_y | m_x | m_low | m_high | others | continued;
-    stats.cd_events += kept as u64;
-    stats.out_of_bounds_events += (m_x & !keep).count_ones() as u64;
-    stats.time_high_words += m_high.count_ones() as u64;
-    stats.others_words += others.count_ones() as u64;
-    stats.continued_words += continued.count_ones() as u64;
-    stats.unused_type_words += (!known).count_ones() as u64;
+    let counts = &mut state.counts;
+    counts.cd_events += kept as u64;
+    counts.time_high_words += m_high.count_ones() as u64;
+    counts.others_words += others.count_ones() as u64;
+    counts.continued_words += continued.count_ones() as u64;
     true
 }
 
