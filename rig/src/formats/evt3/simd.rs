@@ -38,10 +38,15 @@ pub(super) fn available() -> bool {
 /// blocks: the carried row, TIME_HIGH and TIME_LOW as broadcasts (lane 31 of the previous block
 /// broadcast by a permute), so no value goes through memory between blocks.
 pub(super) struct BlockState {
+    /// The row in force.
     y: __m512i,
+    /// TIME_HIGH in force: its 12-bit value, and the whole word (`0x8000 | high`).
     high: __m512i,
-    low: __m512i,
-    /// `loops·2²⁴ + high·2¹²` as a broadcast i64.
+    high_word: __m512i,
+    /// TIME_LOW in force as the whole word (`0x6000 | low`): the constant-high path scans the
+    /// words as they are, without masking the type off.
+    low_word: __m512i,
+    /// `loops·2²⁴ + high·2¹² − 0x6000` as a broadcast i64: added to a TIME_LOW word, the time.
     time_base: __m512i,
     high_scalar: u32,
     loops: i64,
@@ -95,8 +100,9 @@ impl BlockState {
             counts: BlockCounts::default(),
             y: _mm512_set1_epi16(y as i16),
             high: _mm512_set1_epi16(high as i16),
-            low: _mm512_set1_epi16(low as i16),
-            time_base: _mm512_set1_epi64((loops << 24) + ((high as i64) << 12)),
+            high_word: _mm512_set1_epi16((word::TIME_HIGH << 12 | high as u16) as i16),
+            low_word: _mm512_set1_epi16((word::TIME_LOW << 12 | low as u16) as i16),
+            time_base: _mm512_set1_epi64(time_base(loops, high)),
             high_scalar: high,
             loops,
             limits: type_limits(width, height),
@@ -128,9 +134,15 @@ impl BlockState {
         (
             last_lane_u16(self.y),
             self.high_scalar,
-            last_lane_u16(self.low) as u32,
+            (last_lane_u16(self.low_word) & 0xFFF) as u32,
         )
     }
+}
+
+/// [`BlockState::time_base`] for a loop count and TIME_HIGH.
+#[inline(always)]
+fn time_base(loops: i64, high: u32) -> i64 {
+    (loops << 24) + ((high as i64) << 12) - ((word::TIME_LOW as i64) << 12)
 }
 
 /// Lane 31 of `v` in every lane.
@@ -189,98 +201,40 @@ unsafe fn last_writer(
     _mm512_mask_blend_epi16(m, carry, v)
 }
 
-/// For each lane, the maximum of `values` over the lanes at or left of it and of `floor`.
-/// Unsigned max scans need no mask registers (whose shifts share the saturated shuffle port).
-/// `written` marks the lanes that carry values (the others hold 0). Four doubling steps give
-/// each lane the maximum over itself and the 15 lanes before it; the 16-lane step runs unless
-/// every lane after the first written one has the nearest written lane *before* it among those
-/// 15 (so a written lane's own window also holds its predecessor, which the step-back check
-/// relies on).
+/// For each lane, the maximum of `values` over the lanes at or left of it and of `floor`:
+/// five doubling steps of unsigned maxima (no mask registers, whose moves share the saturated
+/// shuffle port). All five always run: skipping the last when no lane needs it saved less than
+/// the integer work and branch to decide it cost.
 #[inline(always)]
-unsafe fn running_max(
-    values: __m512i,
-    written: __mmask32,
-    floor: __m512i,
-    shifts: &[__m512i; 5],
-) -> __m512i {
+unsafe fn running_max(values: __m512i, floor: __m512i, shifts: &[__m512i; 5]) -> __m512i {
     let mut v = values;
-    for idx in &shifts[..4] {
+    for idx in shifts {
         v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(*idx, v));
-    }
-    if !predecessor_within_15(written) {
-        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(shifts[4], v));
     }
     _mm512_max_epu16(v, floor)
 }
 
-/// Whether every lane after the first set bit of `written` has a set bit 1 to 15 lanes before
-/// it. Plain integer work.
-#[inline(always)]
-fn predecessor_within_15(written: u32) -> bool {
-    // Lanes 0..14 after a set bit, then moved one on: lanes 1..15 after it.
-    let mut m = written;
-    m |= m << 1;
-    m |= m << 2;
-    m |= m << 4;
-    m |= m << 7;
-    let up_to_first = written ^ written.wrapping_sub(1);
-    (m << 1) | up_to_first == u32::MAX
-}
-
 /// The row in force after each lane: a running maximum of `lane · 2¹¹ + row` over the
-/// EVT_ADDR_Y lanes (later lanes win, the 11-bit row rides along), or the carried row before
-/// the first EVT_ADDR_Y of the block.
+/// EVT_ADDR_Y lanes (later lanes win, the 11-bit row rides along) and of the carried row,
+/// which loses to every row word of the block because lane 0 counts as lane 1 there (a block
+/// with row words in both lanes 0 and 1 goes to the general decoder).
 #[inline(always)]
-unsafe fn last_row(
-    coord: __m512i,
-    rows: Early,
-    m_y: __mmask32,
-    m_x: __mmask32,
-    carry: __m512i,
-    shifts: &[__m512i; 5],
-) -> __m512i {
-    let lane = _mm512_loadu_si512(LANE_TIMES_2048.as_ptr().cast());
+unsafe fn last_row(coord: __m512i, rows: Early, carry: __m512i, shifts: &[__m512i; 5]) -> __m512i {
+    let lane = _mm512_loadu_si512(ROW_KEYS.as_ptr().cast());
     let keyed = _mm512_maskz_mov_epi16(rows.0, _mm512_or_si512(lane, coord));
-    let mut v = keyed;
-    for idx in &shifts[..4] {
-        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(*idx, v));
-    }
-    // Only the rows of the EVT_ADDR_X lanes and of lane 31 (the carry) are used; the 16-lane
-    // step runs only if one of them lies 16 or more lanes after the nearest row word (never
-    // in the EVK4 file, where 1.8 % of the blocks have some other lane that far).
-    let before_first = m_y.wrapping_sub(1) & !m_y;
-    let used = (m_x | 1 << 31) & !before_first;
-    if used & !spread(m_y, 4) != 0 {
-        v = _mm512_max_epu16(v, _mm512_permutexvar_epi16(shifts[4], v));
-    }
-    _mm512_mask_blend_epi16(
-        before_first,
-        _mm512_and_si512(v, _mm512_set1_epi16(0x7FF)),
-        carry,
-    )
+    _mm512_and_si512(running_max(keyed, carry, shifts), _mm512_set1_epi16(0x7FF))
 }
 
-/// `m` with each set bit copied into the `2^steps - 1` lanes after it.
-#[inline(always)]
-fn spread(m: u32, steps: u32) -> u32 {
-    let mut m = m;
-    for k in 0..steps {
-        m |= m << (1u32 << k);
-    }
-    m
-}
-
-/// `LANE_TIMES_2048[i] = i << 11`.
-static LANE_TIMES_2048: [u16; 32] = {
+/// `ROW_KEYS[i] = max(i, 1) << 11`: the lane part of the row scan's keys.
+static ROW_KEYS: [u16; 32] = {
     let mut t = [0u16; 32];
     let mut i = 0;
     while i < 32 {
-        t[i] = (i as u16) << 11;
+        t[i] = (if i == 0 { 1 } else { i as u16 }) << 11;
         i += 1;
     }
     t
 };
-
 /// Lane 31 of a u16 vector. A store and a scalar load (store-forwarded) keep the shuffle
 /// port, which the scans and compressions saturate, free.
 #[inline(always)]
@@ -293,6 +247,7 @@ unsafe fn last_lane_u16(v: __m512i) -> u16 {
 /// Mask of the lanes whose sign bit is set (`vpmovw2m`: not on the shuffle port, unlike a
 /// compare into a mask register, and that port is what this decoder saturates).
 #[inline(always)]
+#[allow(dead_code)]
 unsafe fn sign_lanes(v: __m512i) -> __mmask32 {
     _mm512_movepi16_mask(v)
 }
@@ -396,14 +351,10 @@ pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> b
     if _mm512_cmpge_epu16_mask(coord, limit) != 0 {
         return false;
     }
-    let TypeMasks {
-        y: m_y,
-        x: m_x,
-        low: m_low,
-        high: m_high,
-        others,
-        continued,
-    } = type_masks(w);
+    let masks = type_masks(w);
+    if masks.y & 3 == 3 {
+        return false; // row words in lanes 0 and 1: see `last_row`
+    }
     let type_bits = _mm512_and_si512(w, _mm512_set1_epi16(0xF000u16 as i16));
     let early_y = Early(_mm512_testn_epi16_mask(
         w,
@@ -413,42 +364,64 @@ pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> b
         type_bits,
         _mm512_set1_epi16((word::TIME_LOW << 12) as i16),
     ));
-    let payload = _mm512_and_si512(w, _mm512_set1_epi16(0xFFF));
     let shifts = SHIFT_INDEX.map(|idx| _mm512_loadu_si512(idx.as_ptr().cast()));
 
     // TIME_HIGH words mostly repeat the value in force (it changes every 4096 µs): then the
     // time is the carried high with the TIME_LOW in force, and only TIME_LOW needs a scan.
-    let carry_high = state.high;
-    let high_moves = _mm512_mask_cmpneq_epi16_mask(m_high, payload, carry_high);
-    let times = if high_moves == 0 {
-        // While TIME_LOW never steps back, the TIME_LOW in force is the running maximum of the
-        // TIME_LOW words and the carried value, and a TIME_LOW below the maximum at its own lane
-        // is a step back, which the general decoder handles. (The scan's window reaches the
-        // previous TIME_LOW of every TIME_LOW lane — `running_max` makes sure — so the first
-        // step back of a block is always seen; found by `tests/fuzz_decoders.rs` when it did not.)
+    if _mm512_mask_cmpneq_epi16_mask(masks.high, w, state.high_word) == 0 {
+        // While TIME_LOW never steps back, the TIME_LOW word in force is the running maximum of
+        // the TIME_LOW words and the carried one, and a TIME_LOW below the maximum at its own
+        // lane is a step back, which the general decoder handles.
         let low = running_max(
-            _mm512_maskz_mov_epi16(early_low.0, payload),
-            m_low,
-            state.low,
+            _mm512_maskz_mov_epi16(early_low.0, w),
+            state.low_word,
             &shifts,
         );
-        if _mm512_mask_cmplt_epu16_mask(m_low, payload, low) != 0 {
+        if _mm512_mask_cmplt_epu16_mask(early_low.0, w, low) != 0 {
             return false; // time steps back: the general decoder applies the time policy
         }
-        BlockTimes::ConstantHigh { low }
+        let y = last_row(coord, early_y, state.y, &shifts);
+        let (tp, kept) = store_events(state, w, masks.x, y);
+        store_times_constant_high(tp, masks.x, kept, low, state.time_base);
+        state.low_word = broadcast_last(low);
     } else {
-        match times_with_high_changes(payload, m_high, m_low, state, &shifts, carry_high) {
-            Some(times) => times,
-            None => return false,
-        }
-    };
+        let payload = _mm512_and_si512(w, _mm512_set1_epi16(0xFFF));
+        let Some(times) = times_with_high_changes(payload, &masks, state, &shifts) else {
+            return false;
+        };
+        let y = last_row(coord, early_y, state.y, &shifts);
+        let (tp, _) = store_events(state, w, masks.x, y);
+        store_times_varying(tp, masks.x, times.t_lo, times.t_hi, state.loops);
+        state.high = broadcast_last(times.high);
+        state.high_word = _mm512_or_si512(
+            state.high,
+            _mm512_set1_epi16((word::TIME_HIGH << 12) as i16),
+        );
+        state.high_scalar = last_lane_u16(times.high) as u32;
+        state.time_base = _mm512_set1_epi64(time_base(state.loops, state.high_scalar));
+        state.low_word = _mm512_or_si512(
+            broadcast_last(times.low),
+            _mm512_set1_epi16((word::TIME_LOW << 12) as i16),
+        );
+    }
+    let counts = &mut state.counts;
+    counts.time_high_words += masks.high.count_ones() as u64;
+    counts.others_words += masks.others.count_ones() as u64;
+    counts.continued_words += masks.continued.count_ones() as u64;
+    true
+}
 
-    // Rows (in bounds: the Y words passed the limit check and the carried row is checked when a
-    // run starts), and the events: every EVT_ADDR_X word.
-    let y = last_row(coord, early_y, m_y, m_x, state.y, &shifts);
-    let keep = m_x;
+/// Stores x, polarity and row of the EVT_ADDR_X lanes `keep` (rows `y` per lane), advances
+/// the run's length and event count, and returns where the events' times go and how many
+/// there are.
+#[inline(always)]
+unsafe fn store_events(
+    state: &mut BlockState,
+    w: __m512i,
+    keep: __mmask32,
+    y: __m512i,
+) -> (*mut i64, usize) {
     let kept = keep.count_ones() as usize;
-
     let len = state.len;
     // One compression gives x and polarity (bit 11) of the kept words.
     let kept_words = _mm512_maskz_compress_epi16(keep, w);
@@ -456,9 +429,8 @@ pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> b
         state.x.add(len).cast(),
         _mm512_and_si512(kept_words, _mm512_set1_epi16(0x7FF)),
     );
-    // Polarity (bit 11) as a mask, then bytes 0/1 (valid `bool`s) by a masked move: no
-    // narrowing shuffle.
-    let on = sign_lanes(_mm512_slli_epi16::<4>(kept_words));
+    // Polarity as a mask, then bytes 0/1 (valid `bool`s) by a masked move.
+    let on = _mm512_test_epi16_mask(kept_words, _mm512_set1_epi16(0x800));
     _mm256_storeu_si256(
         state.on.add(len).cast(),
         _mm256_maskz_mov_epi8(on, _mm256_set1_epi8(1)),
@@ -467,50 +439,19 @@ pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> b
         state.y_out.add(len).cast(),
         _mm512_maskz_compress_epi16(keep, y),
     );
-    let tp = state.t.add(len);
-    let low = match times {
-        BlockTimes::ConstantHigh { low } => {
-            store_times_constant_high(tp, keep, kept, low, state.time_base);
-            low
-        }
-        BlockTimes::Varying {
-            high,
-            low,
-            t_lo,
-            t_hi,
-        } => {
-            store_times_varying(tp, keep, t_lo, t_hi, state.loops);
-            state.high = broadcast_last(high);
-            state.high_scalar = last_lane_u16(high) as u32;
-            state.time_base =
-                _mm512_set1_epi64((state.loops << 24) + ((state.high_scalar as i64) << 12));
-            low
-        }
-    };
-    state.len = len + kept;
-
     state.y = broadcast_last(y);
-    state.low = broadcast_last(low);
-    let counts = &mut state.counts;
-    counts.cd_events += kept as u64;
-    counts.time_high_words += m_high.count_ones() as u64;
-    counts.others_words += others.count_ones() as u64;
-    counts.continued_words += continued.count_ones() as u64;
-    true
+    state.len = len + kept;
+    state.counts.cd_events += kept as u64;
+    (state.t.add(len), kept)
 }
 
-/// The times in force after each lane of a block.
-enum BlockTimes {
-    /// TIME_HIGH stays the carried value: per-lane TIME_LOW only.
-    ConstantHigh { low: __m512i },
-    /// TIME_HIGH changes inside the block: per-lane high and low, and the 24-bit times of the
-    /// lower and upper 16 lanes as u32.
-    Varying {
-        high: __m512i,
-        low: __m512i,
-        t_lo: __m512i,
-        t_hi: __m512i,
-    },
+/// The times in force after each lane of a block in which TIME_HIGH changes: per-lane high and
+/// low, and the 24-bit times of the lower and upper 16 lanes as u32.
+struct VaryingTimes {
+    high: __m512i,
+    low: __m512i,
+    t_lo: __m512i,
+    t_hi: __m512i,
 }
 
 /// Times of a block in which TIME_HIGH changes; `None` if it wraps or steps back (the general
@@ -518,13 +459,13 @@ enum BlockTimes {
 #[inline(always)]
 unsafe fn times_with_high_changes(
     payload: __m512i,
-    m_high: __mmask32,
-    m_low: __mmask32,
+    masks: &TypeMasks,
     state: &BlockState,
     shifts: &[__m512i; 5],
-    carry_high: __m512i,
-) -> Option<BlockTimes> {
-    let high = last_writer(payload, m_high, state.high, shifts);
+) -> Option<VaryingTimes> {
+    let (m_high, m_low, carry_high) = (masks.high, masks.low, state.high);
+    let carry_low = _mm512_and_si512(state.low_word, _mm512_set1_epi16(0xFFF));
+    let high = last_writer(payload, m_high, carry_high, shifts);
     let high_before = _mm512_mask_permutexvar_epi16(carry_high, !1u32, shifts[0], high);
     let wrap_limit = _mm512_add_epi16(payload, _mm512_set1_epi16(WRAP_THRESHOLD_HIGH as i16));
     if m_high & _mm512_cmpge_epu16_mask(high_before, wrap_limit) != 0 {
@@ -535,7 +476,7 @@ unsafe fn times_with_high_changes(
     let low = last_writer(
         _mm512_maskz_mov_epi16(m_low, payload),
         m_low | high_changed,
-        state.low,
+        carry_low,
         shifts,
     );
     let time24 = |h: __m256i, l: __m256i| {
@@ -549,13 +490,13 @@ unsafe fn times_with_high_changes(
         _mm512_extracti64x4_epi64::<1>(high),
         _mm512_extracti64x4_epi64::<1>(low),
     );
-    let carry_time = ((state.high_scalar << 12) | last_lane_u16(state.low) as u32) as i32;
+    let carry_time = ((state.high_scalar << 12) | last_lane_u16(carry_low) as u32) as i32;
     let prev_lo = _mm512_alignr_epi32::<15>(t_lo, _mm512_set1_epi32(carry_time));
     let prev_hi = _mm512_alignr_epi32::<15>(t_hi, t_lo);
     if _mm512_cmplt_epu32_mask(t_lo, prev_lo) | _mm512_cmplt_epu32_mask(t_hi, prev_hi) != 0 {
         return None; // time steps back: the general decoder applies the time policy
     }
-    Some(BlockTimes::Varying {
+    Some(VaryingTimes {
         high,
         low,
         t_lo,
