@@ -106,7 +106,7 @@ impl Evt3Decoder {
             if self.block_ready() {
                 // A run of SIMD blocks: each consumes at most BLOCK elements of spare capacity,
                 // so capacity is checked once per run, and the state stays in `state`.
-                let run = words.len() / (2 * BLOCK);
+                let run = (words.len() / (2 * BLOCK)).min(super::simd::MAX_RUN_BLOCKS);
                 events.reserve(run * BLOCK + 2 * BLOCK);
                 // SAFETY: `simd` is set only where `available()` found the CPU features.
                 let mut state = unsafe {

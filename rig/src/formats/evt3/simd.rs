@@ -63,14 +63,19 @@ pub(super) struct BlockState {
     counts: BlockCounts,
 }
 
-/// What a run of blocks adds to [`DecodeStats`], summed in registers.
+/// What a run of blocks adds to [`DecodeStats`], summed in registers (CD events are the
+/// growth of the columns). OTHERS and CONTINUED words share one register, in its low and high
+/// 32 bits (a run holds at most [`MAX_RUN_BLOCKS`] blocks, so neither half overflows): two
+/// separate sums were merged by the compiler into a vector add with register moves to the
+/// shuffle port.
 #[derive(Default)]
 struct BlockCounts {
-    cd_events: u64,
     time_high_words: u64,
-    others_words: u64,
-    continued_words: u64,
+    others_and_continued: u64,
 }
+
+/// Longest run of blocks one [`BlockState`] decodes (its 32-bit counters cannot overflow).
+pub(super) const MAX_RUN_BLOCKS: usize = 1 << 24;
 
 impl BlockState {
     /// Starts a run of blocks that appends to `events`.
@@ -122,15 +127,15 @@ impl BlockState {
         events: &mut EventBuffer,
         stats: &mut DecodeStats,
     ) -> (u16, u32, u32) {
+        stats.cd_events += (self.len - events.len()) as u64;
         events.x.set_len(self.len);
         events.y.set_len(self.len);
         events.t.set_len(self.len);
         events.on.set_len(self.len);
         let c = &self.counts;
-        stats.cd_events += c.cd_events;
         stats.time_high_words += c.time_high_words;
-        stats.others_words += c.others_words;
-        stats.continued_words += c.continued_words;
+        stats.others_words += c.others_and_continued & 0xFFFF_FFFF;
+        stats.continued_words += c.others_and_continued >> 32;
         (
             last_lane_u16(self.y),
             self.high_scalar,
@@ -406,15 +411,16 @@ pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> b
     }
     let counts = &mut state.counts;
     counts.time_high_words += masks.high.count_ones() as u64;
-    counts.others_words += masks.others.count_ones() as u64;
-    counts.continued_words += masks.continued.count_ones() as u64;
+    counts.others_and_continued +=
+        masks.others.count_ones() as u64 | (masks.continued.count_ones() as u64) << 32;
     true
 }
 
 /// Stores x, polarity and row of the EVT_ADDR_X lanes `keep` (rows `y` per lane), advances
 /// the run's length and event count, and returns where the events' times go and how many
 /// there are.
-#[inline(always)]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg,bmi2,popcnt")]
+#[inline]
 unsafe fn store_events(
     state: &mut BlockState,
     w: __m512i,
@@ -429,8 +435,17 @@ unsafe fn store_events(
         state.x.add(len).cast(),
         _mm512_and_si512(kept_words, _mm512_set1_epi16(0x7FF)),
     );
-    // Polarity as a mask, then bytes 0/1 (valid `bool`s) by a masked move.
-    let on = _mm512_test_epi16_mask(kept_words, _mm512_set1_epi16(0x800));
+    // Polarity as a mask, then bytes 0/1 (valid `bool`s) by a masked move: two instructions.
+    // (Written with intrinsics, the compiler turns this into a shift, a narrowing shuffle and
+    // an AND: four micro-ops, two of them on the shuffle port.)
+    let on: __mmask32;
+    std::arch::asm!(
+        "vptestmw {on}, {words}, {bit}",
+        on = out(kreg) on,
+        words = in(zmm_reg) kept_words,
+        bit = in(zmm_reg) _mm512_set1_epi16(0x800),
+        options(pure, nomem, nostack, preserves_flags),
+    );
     _mm256_storeu_si256(
         state.on.add(len).cast(),
         _mm256_maskz_mov_epi8(on, _mm256_set1_epi8(1)),
@@ -441,7 +456,6 @@ unsafe fn store_events(
     );
     state.y = broadcast_last(y);
     state.len = len + kept;
-    state.counts.cd_events += kept as u64;
     (state.t.add(len), kept)
 }
 
