@@ -16,7 +16,7 @@ pub struct BenchDecodeArgs {
     /// Runs per input (best and median are reported).
     #[arg(long, default_value_t = 20)]
     repeats: usize,
-    /// CD events in the dense synthetic streams.
+    /// CD events in the dense synthetic streams (0: no synthetic streams).
     #[arg(long, default_value_t = 20_000_000)]
     dense_events: usize,
     /// Input piece size in bytes (default: OpenEB's 128 KiB USB bulk transfer); each piece's
@@ -46,7 +46,12 @@ pub fn run(args: BenchDecodeArgs) -> Result<()> {
             chunk,
         )?);
     }
-    for format in [EventFormat::Evt3, EventFormat::Evt2] {
+    let synthetic: &[EventFormat] = if args.dense_events > 0 {
+        &[EventFormat::Evt3, EventFormat::Evt2]
+    } else {
+        &[]
+    };
+    for &format in synthetic {
         let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
         if let (EventFormat::Evt3, Some(path)) = (format, &args.save_dense) {
             let header = RawHeader::for_stream(format, geometry, None);
