@@ -8,8 +8,9 @@
 //!
 //! The block path handles only what it can do exactly; a block with a vector, trigger, unused
 //! word type, event outside the geometry, 24-bit wrap or backward time step returns `false` and
-//! the general per-word decoder (which defines the semantics and counts the anomalies) takes it. Both paths must agree bit for bit: the golden tests, the
-//! split-invariance fuzz tests and `simd_matches_scalar` check it.
+//! the general per-word decoder (which defines the semantics and counts the anomalies) takes
+//! it. Both paths must agree bit for bit: the golden tests, the split-invariance fuzz tests and
+//! `rig/tests/evt3_simd.rs` check it. `docs/codecs.md` § SIMD says what each step costs.
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
@@ -240,6 +241,7 @@ static ROW_KEYS: [u16; 32] = {
     }
     t
 };
+
 /// Lane 31 of a u16 vector. A store and a scalar load (store-forwarded) keep the shuffle
 /// port, which the scans and compressions saturate, free.
 #[inline(always)]
@@ -247,14 +249,6 @@ unsafe fn last_lane_u16(v: __m512i) -> u16 {
     let mut lanes = [0u16; 32];
     _mm512_storeu_si512(lanes.as_mut_ptr().cast(), v);
     lanes[31]
-}
-
-/// Mask of the lanes whose sign bit is set (`vpmovw2m`: not on the shuffle port, unlike a
-/// compare into a mask register, and that port is what this decoder saturates).
-#[inline(always)]
-#[allow(dead_code)]
-unsafe fn sign_lanes(v: __m512i) -> __mmask32 {
-    _mm512_movepi16_mask(v)
 }
 
 /// Per type, the largest coordinate (bits 10..0) the block decoder accepts, plus one: the sensor
