@@ -27,7 +27,7 @@ use evshutter::rig::formats::csv::{CsvReader, CsvWriter};
 use evshutter::rig::formats::dat::{DatKind, DatReader, DatWriter};
 use evshutter::rig::formats::evt2::{Evt2Decoder, Evt2Encoder};
 use evshutter::rig::formats::evt21::{Evt21Decoder, Evt21Encoder};
-use evshutter::rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
+use evshutter::rig::formats::evt3::{Evt3Decoder, Evt3Encoder, Evt3Path};
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
 use evshutter::rig::formats::{DecodeStats, StreamDecoder, TimePolicy};
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
@@ -827,12 +827,15 @@ fn check_input(kind: Kind, rng: &mut Rng, input: &[u8]) {
         assert_same(&split, &mono, &format!("split at {cuts:?}"));
     }
 
-    // EVT 3.0 has a SIMD block decoder (where the CPU has AVX-512); it must match the per-word
-    // decoder exactly. (The 1-byte pieces above never reach it, so they check this too.)
+    // EVT 3.0 has block decoders (AVX-512 where the CPU has it, which `mono` used, and SSE2);
+    // they must match the per-word decoder exactly. (The 1-byte pieces above never reach them,
+    // so they check this too.)
     if kind == Kind::Evt3 {
-        let scalar = Evt3Decoder::new(geometry, TimePolicy::Monotonic).without_simd();
-        let scalar = decode_with(Box::new(scalar), input, &[]);
-        assert_same(&scalar, &mono, "the per-word decoder (SIMD off)");
+        for path in [Evt3Path::PerWord, Evt3Path::Sse2] {
+            let other = Evt3Decoder::new(geometry, TimePolicy::Monotonic).with_path(path);
+            let other = decode_with(Box::new(other), input, &[]);
+            assert_same(&other, &mono, &format!("the {path:?} decoder"));
+        }
     }
 
     // Raw: the same events and counters; times at or below the monotonic ones.
@@ -863,8 +866,8 @@ fn check_input(kind: Kind, rng: &mut Rng, input: &[u8]) {
 fn fuzz_decoder(kind: Kind, test: &'static str) {
     let seed = seed();
     if kind == Kind::Evt3 {
-        let simd = Evt3Decoder::new(None, TimePolicy::Monotonic).uses_simd();
-        eprintln!("EVT 3.0 SIMD block decoder in use: {simd}");
+        let path = Evt3Decoder::new(None, TimePolicy::Monotonic).path();
+        eprintln!("EVT 3.0 decoder path by default: {path:?}");
     }
     for case in case_range(DEFAULT_CASES_PER_DECODER) {
         let mut rng = Rng::for_case(seed, kind.salt(), case);

@@ -10,11 +10,11 @@
 //! - `TimePolicy::Raw` returns the same pixels, triggers and counters, with times at or below the
 //!   monotonic ones (identical when no regression was counted);
 //! - every event lies inside the geometry (the 2048 × 2048 address space without one);
-//! - EVT 3.0: the SIMD block decoder (where the CPU has AVX-512) and the per-word decoder
-//!   (`without_simd()`) agree exactly.
+//! - EVT 3.0: the block decoders (AVX-512 where the CPU has it, SSE2) and the per-word decoder
+//!   (`with_path(Evt3Path::PerWord)`) agree exactly.
 use evshutter_rig::formats::evt2::Evt2Decoder;
 use evshutter_rig::formats::evt21::Evt21Decoder;
-use evshutter_rig::formats::evt3::Evt3Decoder;
+use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Path};
 use evshutter_rig::formats::{DecodeStats, StreamDecoder, TimePolicy};
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 
@@ -149,18 +149,22 @@ pub fn check(codec: Codec, data: &[u8]) {
     assert!(split == whole, "random pieces decode differently");
 
     if codec == Codec::Evt3 {
-        // The SIMD block decoder (where the CPU has it) and the per-word decoder agree exactly.
-        let mut decoder = Evt3Decoder::new(setup.geometry, TimePolicy::Monotonic).without_simd();
-        let mut events = EventBuffer::new();
-        let mut triggers = Vec::new();
-        decoder.decode(stream, &mut events, &mut triggers);
-        decoder.finish();
-        let scalar = Decoded {
-            events,
-            triggers,
-            stats: decoder.stats().clone(),
-        };
-        assert!(scalar == whole, "SIMD and per-word decoders differ");
+        // The block decoders (AVX-512 where the CPU has it, SSE2) and the per-word decoder
+        // agree exactly.
+        for path in [Evt3Path::PerWord, Evt3Path::Sse2] {
+            let mut decoder =
+                Evt3Decoder::new(setup.geometry, TimePolicy::Monotonic).with_path(path);
+            let mut events = EventBuffer::new();
+            let mut triggers = Vec::new();
+            decoder.decode(stream, &mut events, &mut triggers);
+            decoder.finish();
+            let other = Decoded {
+                events,
+                triggers,
+                stats: decoder.stats().clone(),
+            };
+            assert!(other == whole, "the {path:?} decoder differs");
+        }
     }
 
     setup.policy = TimePolicy::Raw;

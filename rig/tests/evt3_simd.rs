@@ -1,7 +1,7 @@
-//! The AVX-512 block decoder must agree bit for bit with the per-word decoder (which defines the
-//! semantics) on every input: real files, realistic sparse streams and garbage. On CPUs without
-//! AVX-512 both runs take the per-word path and the test still checks determinism.
-use evshutter_rig::formats::evt3::Evt3Decoder;
+//! The block decoders (AVX-512, SSE2) must agree bit for bit with the per-word decoder (which
+//! defines the semantics) on every input: real files, realistic sparse streams and garbage. On a
+//! CPU without one of them its runs take the next slower path (`Evt3Decoder::with_path`).
+use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Path};
 use evshutter_rig::formats::raw_header::RawHeader;
 use evshutter_rig::formats::{StreamDecoder, TimePolicy};
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
@@ -126,16 +126,16 @@ fn mostly_clean_stream(rng: &mut Rng, words: usize, anomaly_per_mille: u64) -> V
     out
 }
 
+/// The block paths checked against the per-word decoder.
+const FAST_PATHS: [Evt3Path; 2] = [Evt3Path::Avx512, Evt3Path::Sse2];
+
 fn decode(
     bytes: &[u8],
-    simd: bool,
+    path: Evt3Path,
     policy: TimePolicy,
     chunk: usize,
 ) -> (EventBuffer, Vec<TriggerEvent>, String) {
-    let mut d = Evt3Decoder::new(Some(Geometry::new(1280, 720)), policy);
-    if !simd {
-        d = d.without_simd();
-    }
+    let mut d = Evt3Decoder::new(Some(Geometry::new(1280, 720)), policy).with_path(path);
     let mut events = EventBuffer::new();
     let mut triggers = Vec::new();
     for piece in bytes.chunks(chunk) {
@@ -146,7 +146,7 @@ fn decode(
 }
 
 #[test]
-fn simd_matches_scalar_on_sparse_streams_and_garbage() {
+fn block_paths_match_per_word_on_sparse_streams_and_garbage() {
     let mut rng = Rng(0x5eed_1234_abcd_0001);
     for case in 0..200 {
         let bytes = if case % 10 == 9 {
@@ -155,36 +155,46 @@ fn simd_matches_scalar_on_sparse_streams_and_garbage() {
             sparse_stream(&mut rng, 2000 + case * 10)
         };
         for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
-            let chunk = 1 + rng.below(5000) as usize;
-            let scalar = decode(&bytes, false, policy, bytes.len().max(1));
-            let fast = decode(&bytes, true, policy, chunk);
-            assert_eq!(fast.0, scalar.0, "case {case} {policy:?} chunk {chunk}");
-            assert_eq!(fast.1, scalar.1, "case {case}");
-            assert_eq!(fast.2, scalar.2, "case {case}");
+            let scalar = decode(&bytes, Evt3Path::PerWord, policy, bytes.len().max(1));
+            for path in FAST_PATHS {
+                let chunk = 1 + rng.below(5000) as usize;
+                let fast = decode(&bytes, path, policy, chunk);
+                assert_eq!(
+                    fast.0, scalar.0,
+                    "case {case} {path:?} {policy:?} chunk {chunk}"
+                );
+                assert_eq!(fast.1, scalar.1, "case {case} {path:?}");
+                assert_eq!(fast.2, scalar.2, "case {case} {path:?}");
+            }
         }
     }
 }
 
 #[test]
-fn simd_matches_scalar_on_mostly_clean_streams() {
+fn block_paths_match_per_word_on_mostly_clean_streams() {
     let mut rng = Rng(0x0c1e_a115_7eed_0002);
     for case in 0..120 {
         let anomaly = [0, 1, 3, 10][case % 4];
         let bytes = mostly_clean_stream(&mut rng, 20_000, anomaly);
         for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
-            let chunk = 1 + rng.below(9000) as usize;
-            let scalar = decode(&bytes, false, policy, bytes.len());
-            let fast = decode(&bytes, true, policy, chunk);
+            let scalar = decode(&bytes, Evt3Path::PerWord, policy, bytes.len());
             assert!(scalar.0.len() > 4000, "case {case}: too few events to test");
-            assert_eq!(fast.0, scalar.0, "case {case} {policy:?} chunk {chunk}");
-            assert_eq!(fast.1, scalar.1, "case {case}");
-            assert_eq!(fast.2, scalar.2, "case {case}");
+            for path in FAST_PATHS {
+                let chunk = 1 + rng.below(9000) as usize;
+                let fast = decode(&bytes, path, policy, chunk);
+                assert_eq!(
+                    fast.0, scalar.0,
+                    "case {case} {path:?} {policy:?} chunk {chunk}"
+                );
+                assert_eq!(fast.1, scalar.1, "case {case} {path:?}");
+                assert_eq!(fast.2, scalar.2, "case {case} {path:?}");
+            }
         }
     }
 }
 
 #[test]
-fn simd_matches_scalar_on_the_evk4_file() {
+fn block_paths_match_per_word_on_the_evk4_file() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/data/events/evt3_evk4_imx636_hd_10p8s.raw");
     let Ok(bytes) = std::fs::read(&path) else {
@@ -192,8 +202,10 @@ fn simd_matches_scalar_on_the_evk4_file() {
         return;
     };
     let data = &bytes[RawHeader::parse(&bytes).len..];
-    let scalar = decode(data, false, TimePolicy::Monotonic, data.len());
-    let fast = decode(data, true, TimePolicy::Monotonic, 16 * 1024);
-    assert_eq!(fast.0.len(), 1_218_618);
-    assert_eq!(fast, scalar);
+    let scalar = decode(data, Evt3Path::PerWord, TimePolicy::Monotonic, data.len());
+    assert_eq!(scalar.0.len(), 1_218_618);
+    for path in FAST_PATHS {
+        let fast = decode(data, path, TimePolicy::Monotonic, 16 * 1024);
+        assert!(fast == scalar, "{path:?} differs from the per-word decoder");
+    }
 }

@@ -35,8 +35,44 @@ pub struct Evt3Decoder {
     pub(super) base_x: u32,
     pub(super) vector_on: bool,
     pub(super) have_base: bool,
-    /// The AVX-512 block decoder can run on this CPU.
-    pub(super) simd: bool,
+    /// How the words are walked.
+    pub(super) path: Evt3Path,
+}
+
+/// How the EVT 3.0 decoder walks the words. All give the same events, triggers and counters: the
+/// per-word loop defines them, and the block paths hand every block they cannot decode exactly
+/// to it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Evt3Path {
+    /// AVX-512 blocks of 32 words (x86-64 CPUs with AVX-512 F, BW, VL, VBMI2 and BITALG, and
+    /// BMI2): the default there, unless `EVSHUTTER_NO_AVX512` or `EVSHUTTER_NO_SIMD` is set.
+    Avx512,
+    /// SSE2 blocks of 32 words (x86-64 CPUs with `popcnt`): the default on other x86-64 CPUs,
+    /// unless `EVSHUTTER_NO_SIMD` is set.
+    Sse2,
+    /// One `match` per word: the reference, and the default on other architectures.
+    PerWord,
+}
+
+impl Evt3Path {
+    /// The fastest path this CPU runs.
+    fn fastest() -> Self {
+        Self::Avx512.or_slower()
+    }
+
+    /// `self`, or the next slower path where this CPU cannot run it.
+    fn or_slower(self) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self == Self::Avx512 && super::simd::available() {
+                return Self::Avx512;
+            }
+            if self != Self::PerWord && super::sse2::available() {
+                return Self::Sse2;
+            }
+        }
+        Self::PerWord
+    }
 }
 
 impl Evt3Decoder {
@@ -61,26 +97,24 @@ impl Evt3Decoder {
             base_x: 0,
             vector_on: false,
             have_base: false,
-            #[cfg(target_arch = "x86_64")]
-            simd: super::simd::available(),
-            #[cfg(not(target_arch = "x86_64"))]
-            simd: false,
+            path: Evt3Path::fastest(),
         }
     }
 
-    /// Turns the SIMD block decoder off (it is on where the CPU supports it); for comparisons.
-    pub fn without_simd(mut self) -> Self {
-        self.simd = false;
+    /// Walks the words by `path` instead of the fastest this CPU runs (for comparisons); a path
+    /// the CPU cannot run gives the next slower one.
+    pub fn with_path(mut self, path: Evt3Path) -> Self {
+        self.path = path.or_slower();
         self
     }
 
-    /// Whether the SIMD block decoder is in use.
-    pub fn uses_simd(&self) -> bool {
-        self.simd
+    /// How this decoder walks the words.
+    pub fn path(&self) -> Evt3Path {
+        self.path
     }
 
-    /// The block decoder may take over when the time is known and consistent (no held-back
-    /// regression) and a row inside the geometry is set (it checks only the rows it reads).
+    /// A block decoder may take over when the time is known and consistent (no held-back
+    /// regression) and a row inside the geometry is set (they check only the rows they read).
     #[cfg(target_arch = "x86_64")]
     fn block_ready(&self) -> bool {
         let raw = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
@@ -140,6 +174,65 @@ impl Evt3Decoder {
             for pair in block.chunks_exact(2) {
                 self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
             }
+        }
+        words
+    }
+
+    /// [`decode_blocks`](Self::decode_blocks) with the SSE2 block decoder.
+    #[cfg(target_arch = "x86_64")]
+    fn decode_blocks_sse2<'a>(
+        &mut self,
+        mut words: &'a [u8],
+        events: &mut EventBuffer,
+        triggers: &mut Vec<TriggerEvent>,
+    ) -> &'a [u8] {
+        use super::sse2::{Sse2Run, BLOCK};
+        // Blocks handed back in a row make the next tries rarer (up to one in 16 blocks): in a
+        // stream of vectors every try fails, and each costs a block's classification.
+        let mut failures_in_a_row = 0u32;
+        let mut skip = 0usize;
+        while words.len() >= 2 * BLOCK {
+            if skip > 0 {
+                skip -= 1;
+            } else if self.block_ready() {
+                let run = words.len() / (2 * BLOCK);
+                events.reserve(run * BLOCK);
+                // SAFETY: capacity covers BLOCK events per block of the run; `events` is left
+                // alone until `finish`.
+                let mut state = unsafe {
+                    Sse2Run::new(
+                        self.y,
+                        self.high,
+                        self.low,
+                        self.loops,
+                        self.width.min(2048) as u16,
+                        self.height.min(2048) as u16,
+                        events,
+                    )
+                };
+                let before = words.len();
+                // SAFETY: `Sse2` is set only where `sse2::available()` found `popcnt`; each
+                // block holds 2·BLOCK bytes.
+                while words.len() >= 2 * BLOCK && unsafe { state.decode_block(words.as_ptr()) } {
+                    words = &words[2 * BLOCK..];
+                }
+                // SAFETY: the buffer the run started with.
+                (self.y, self.low) = unsafe { state.finish(events, &mut self.stats) };
+                self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
+                self.t_max = self.t;
+                if words.len() < 2 * BLOCK {
+                    break;
+                }
+                failures_in_a_row = if words.len() < before {
+                    1
+                } else {
+                    failures_in_a_row + 1
+                };
+                skip = (1 << (failures_in_a_row - 1).min(4)) - 1;
+            }
+            let (block, rest) = words.split_at(2 * BLOCK);
+            words = rest;
+            self.decode_words(block, events, triggers);
         }
         words
     }
@@ -357,13 +450,20 @@ impl StreamDecoder for Evt3Decoder {
         let whole = self.carry.split_tail(rest);
         self.stats.words += (whole.len() / 2) as u64;
         events.reserve(whole.len() / 2);
-        #[cfg(target_arch = "x86_64")]
-        if self.simd {
-            // SAFETY: `simd` is set only where `simd::available()` found these CPU features.
-            unsafe { self.decode_words_avx512(whole, events, triggers) };
-            return;
+        match self.path {
+            #[cfg(target_arch = "x86_64")]
+            Evt3Path::Avx512 => {
+                // SAFETY: `Avx512` is set only where `simd::available()` found these features.
+                unsafe { self.decode_words_avx512(whole, events, triggers) };
+            }
+            #[cfg(target_arch = "x86_64")]
+            Evt3Path::Sse2 => {
+                let rest = self.decode_blocks_sse2(whole, events, triggers);
+                self.decode_words(rest, events, triggers);
+            }
+            // Elsewhere `or_slower` gives only `PerWord`.
+            _ => self.decode_words(whole, events, triggers),
         }
-        self.decode_words(whole, events, triggers);
     }
 
     fn finish(&mut self) {

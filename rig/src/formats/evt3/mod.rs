@@ -3,8 +3,9 @@
 mod decoder;
 mod encoder;
 mod simd;
+mod sse2;
 
-pub use decoder::Evt3Decoder;
+pub use decoder::{Evt3Decoder, Evt3Path};
 pub use encoder::Evt3Encoder;
 
 /// Word types (bits 15..12).

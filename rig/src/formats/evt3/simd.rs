@@ -23,9 +23,11 @@ use crate::formats::common::DecodeStats;
 /// Words per block (lanes of a 512-bit register of u16).
 pub(super) const BLOCK: usize = 32;
 
-/// Whether this CPU can run the block decoder (checked once per decoder).
+/// Whether this CPU can run the block decoder (checked once per decoder), and neither
+/// `EVSHUTTER_NO_AVX512` nor `EVSHUTTER_NO_SIMD` is set.
 pub(super) fn available() -> bool {
     std::env::var_os("EVSHUTTER_NO_SIMD").is_none()
+        && std::env::var_os("EVSHUTTER_NO_AVX512").is_none()
         && is_x86_feature_detected!("avx512f")
         && is_x86_feature_detected!("avx512bw")
         && is_x86_feature_detected!("avx512vl")
