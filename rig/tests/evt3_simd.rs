@@ -145,6 +145,28 @@ fn decode(
     (events, triggers, format!("{:?}", d.stats()))
 }
 
+/// Decodes `bytes` with every block path, in pieces of up to `max_chunk` bytes, under both time
+/// policies, and checks each against the per-word decoder reading the stream whole. Returns the
+/// number of events (monotonic policy).
+fn assert_block_paths_match(bytes: &[u8], rng: &mut Rng, max_chunk: u64, case: usize) -> usize {
+    let mut events = 0;
+    for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
+        let scalar = decode(bytes, Evt3Path::PerWord, policy, bytes.len().max(1));
+        events = events.max(scalar.0.len());
+        for path in FAST_PATHS {
+            let chunk = 1 + rng.below(max_chunk) as usize;
+            let fast = decode(bytes, path, policy, chunk);
+            assert_eq!(
+                fast.0, scalar.0,
+                "case {case} {path:?} {policy:?} chunk {chunk}"
+            );
+            assert_eq!(fast.1, scalar.1, "case {case} {path:?}");
+            assert_eq!(fast.2, scalar.2, "case {case} {path:?}");
+        }
+    }
+    events
+}
+
 #[test]
 fn block_paths_match_per_word_on_sparse_streams_and_garbage() {
     let mut rng = Rng(0x5eed_1234_abcd_0001);
@@ -154,19 +176,7 @@ fn block_paths_match_per_word_on_sparse_streams_and_garbage() {
         } else {
             sparse_stream(&mut rng, 2000 + case * 10)
         };
-        for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
-            let scalar = decode(&bytes, Evt3Path::PerWord, policy, bytes.len().max(1));
-            for path in FAST_PATHS {
-                let chunk = 1 + rng.below(5000) as usize;
-                let fast = decode(&bytes, path, policy, chunk);
-                assert_eq!(
-                    fast.0, scalar.0,
-                    "case {case} {path:?} {policy:?} chunk {chunk}"
-                );
-                assert_eq!(fast.1, scalar.1, "case {case} {path:?}");
-                assert_eq!(fast.2, scalar.2, "case {case} {path:?}");
-            }
-        }
+        assert_block_paths_match(&bytes, &mut rng, 5000, case);
     }
 }
 
@@ -176,20 +186,8 @@ fn block_paths_match_per_word_on_mostly_clean_streams() {
     for case in 0..120 {
         let anomaly = [0, 1, 3, 10][case % 4];
         let bytes = mostly_clean_stream(&mut rng, 20_000, anomaly);
-        for policy in [TimePolicy::Monotonic, TimePolicy::Raw] {
-            let scalar = decode(&bytes, Evt3Path::PerWord, policy, bytes.len());
-            assert!(scalar.0.len() > 4000, "case {case}: too few events to test");
-            for path in FAST_PATHS {
-                let chunk = 1 + rng.below(9000) as usize;
-                let fast = decode(&bytes, path, policy, chunk);
-                assert_eq!(
-                    fast.0, scalar.0,
-                    "case {case} {path:?} {policy:?} chunk {chunk}"
-                );
-                assert_eq!(fast.1, scalar.1, "case {case} {path:?}");
-                assert_eq!(fast.2, scalar.2, "case {case} {path:?}");
-            }
-        }
+        let events = assert_block_paths_match(&bytes, &mut rng, 9000, case);
+        assert!(events > 4000, "case {case}: too few events to test");
     }
 }
 

@@ -143,17 +143,7 @@ impl Evt3Decoder {
                 let run = (words.len() / (2 * BLOCK)).min(super::simd::MAX_RUN_BLOCKS);
                 events.reserve(run * BLOCK + 2 * BLOCK);
                 // SAFETY: `simd` is set only where `available()` found the CPU features.
-                let mut state = unsafe {
-                    BlockState::new(
-                        self.y,
-                        self.high,
-                        self.low,
-                        self.loops,
-                        self.width.min(2048) as u16,
-                        self.height.min(2048) as u16,
-                        events,
-                    )
-                };
+                let mut state = unsafe { BlockState::new(self.run_start(), events) };
                 let mut decoded = 0;
                 // SAFETY: `simd` is set only where `available()` found the CPU features; each
                 // block holds 64 bytes; capacity covers len + BLOCK per block + 2·BLOCK slack.
@@ -163,19 +153,37 @@ impl Evt3Decoder {
                 }
                 // SAFETY: as above.
                 (self.y, self.high, self.low) = unsafe { state.finish(events, &mut self.stats) };
-                self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
-                self.t_max = self.t;
+                self.resume_after_run();
                 if words.len() < 2 * BLOCK {
                     break;
                 }
             }
             let (block, rest) = words.split_at(2 * BLOCK);
             words = rest;
-            for pair in block.chunks_exact(2) {
-                self.word(u16::from_le_bytes([pair[0], pair[1]]), events, triggers);
-            }
+            self.decode_words(block, events, triggers);
         }
         words
+    }
+
+    /// Where a run of blocks starts from.
+    #[cfg(target_arch = "x86_64")]
+    fn run_start(&self) -> super::run::RunStart {
+        super::run::RunStart {
+            y: self.y,
+            high: self.high,
+            low: self.low,
+            loops: self.loops,
+            width: self.width.min(2048) as u16,
+            height: self.height.min(2048) as u16,
+        }
+    }
+
+    /// After a run of blocks has set row, TIME_HIGH and TIME_LOW: the time they give, with no
+    /// held-back regression (a run stops before any backward step).
+    #[cfg(target_arch = "x86_64")]
+    fn resume_after_run(&mut self) {
+        self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
+        self.t_max = self.t;
     }
 
     /// [`decode_blocks`](Self::decode_blocks) with the SSE2 block decoder.
@@ -199,17 +207,7 @@ impl Evt3Decoder {
                 events.reserve(run * BLOCK);
                 // SAFETY: capacity covers BLOCK events per block of the run; `events` is left
                 // alone until `finish`.
-                let mut state = unsafe {
-                    Sse2Run::new(
-                        self.y,
-                        self.high,
-                        self.low,
-                        self.loops,
-                        self.width.min(2048) as u16,
-                        self.height.min(2048) as u16,
-                        events,
-                    )
-                };
+                let mut state = unsafe { Sse2Run::new(self.run_start(), events) };
                 let before = words.len();
                 // SAFETY: `Sse2` is set only where `sse2::available()` found `popcnt`; each
                 // block holds 2·BLOCK bytes.
@@ -218,8 +216,7 @@ impl Evt3Decoder {
                 }
                 // SAFETY: the buffer the run started with.
                 (self.y, self.low) = unsafe { state.finish(events, &mut self.stats) };
-                self.t = self.loops * TIME_LOOP_US + ((self.high as i64) << 12) + self.low as i64;
-                self.t_max = self.t;
+                self.resume_after_run();
                 if words.len() < 2 * BLOCK {
                     break;
                 }

@@ -2,6 +2,7 @@
 //! (`../shared/reference/event-formats.md` §3).
 mod decoder;
 mod encoder;
+mod run;
 mod simd;
 mod sse2;
 

@@ -15,6 +15,7 @@
 
 use std::arch::x86_64::*;
 
+use super::run::{time_base, RunOutput, RunStart};
 use super::word;
 use super::WRAP_THRESHOLD_HIGH;
 use crate::events::EventBuffer;
@@ -55,14 +56,10 @@ pub(super) struct BlockState {
     loops: i64,
     /// [`type_limits`] for the sensor.
     limits: __m512i,
-    /// Where the next events go: the columns' data pointers and their length, held here for the
-    /// whole run (stores through raw pointers may alias anything, so lengths and counters kept
-    /// in the buffer and the stats would be written back after every block).
-    x: *mut u16,
-    y_out: *mut u16,
-    t: *mut i64,
-    on: *mut bool,
-    len: usize,
+    /// Where the next events go.
+    out: RunOutput,
+    /// Counters summed in registers (kept in the stats they would be written back after every
+    /// block, as stores through the output pointers may alias them).
     counts: BlockCounts,
 }
 
@@ -81,7 +78,7 @@ struct BlockCounts {
 pub(super) const MAX_RUN_BLOCKS: usize = 1 << 24;
 
 impl BlockState {
-    /// Starts a run of blocks that appends to `events`.
+    /// Starts a run of blocks from `start` that appends to `events`.
     ///
     /// # Safety
     /// The CPU must support the features of [`available`]; `events` must not be touched until
@@ -89,31 +86,19 @@ impl BlockState {
     /// elements per block plus `2 · BLOCK` slack).
     #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg,bmi2,popcnt")]
     #[inline]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn new(
-        y: u16,
-        high: u32,
-        low: u32,
-        loops: i64,
-        width: u16,
-        height: u16,
-        events: &mut EventBuffer,
-    ) -> Self {
+    pub(super) unsafe fn new(start: RunStart, events: &mut EventBuffer) -> Self {
+        let RunStart { y, high, low, .. } = start;
         Self {
-            x: events.x.as_mut_ptr(),
-            y_out: events.y.as_mut_ptr(),
-            t: events.t.as_mut_ptr(),
-            on: events.on.as_mut_ptr(),
-            len: events.len(),
+            out: RunOutput::new(events),
             counts: BlockCounts::default(),
             y: _mm512_set1_epi16(y as i16),
             high: _mm512_set1_epi16(high as i16),
             high_word: _mm512_set1_epi16((word::TIME_HIGH << 12 | high as u16) as i16),
             low_word: _mm512_set1_epi16((word::TIME_LOW << 12 | low as u16) as i16),
-            time_base: _mm512_set1_epi64(time_base(loops, high)),
+            time_base: _mm512_set1_epi64(start.time_base()),
             high_scalar: high,
-            loops,
-            limits: type_limits(width, height),
+            loops: start.loops,
+            limits: type_limits(start.width, start.height),
         }
     }
 
@@ -130,11 +115,7 @@ impl BlockState {
         events: &mut EventBuffer,
         stats: &mut DecodeStats,
     ) -> (u16, u32, u32) {
-        stats.cd_events += (self.len - events.len()) as u64;
-        events.x.set_len(self.len);
-        events.y.set_len(self.len);
-        events.t.set_len(self.len);
-        events.on.set_len(self.len);
+        self.out.finish(events, stats);
         let c = &self.counts;
         stats.time_high_words += c.time_high_words;
         stats.others_words += c.others_and_continued & 0xFFFF_FFFF;
@@ -145,12 +126,6 @@ impl BlockState {
             (last_lane_u16(self.low_word) & 0xFFF) as u32,
         )
     }
-}
-
-/// [`BlockState::time_base`] for a loop count and TIME_HIGH.
-#[inline(always)]
-fn time_base(loops: i64, high: u32) -> i64 {
-    (loops << 24) + ((high as i64) << 12) - ((word::TIME_LOW as i64) << 12)
 }
 
 /// Lane 31 of `v` in every lane.
@@ -341,7 +316,7 @@ unsafe fn type_masks(w: __m512i) -> TypeMasks {
 ///
 /// # Safety
 /// The CPU must support the features of [`available`]; `words` must point to 64 readable bytes;
-/// the run's columns must have capacity for `state.len + 64` elements.
+/// the run's columns must have capacity for `state.out.len + 64` elements.
 #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi2,avx512bitalg,bmi2,popcnt")]
 #[inline]
 pub(super) unsafe fn decode_block(words: *const u8, state: &mut BlockState) -> bool {
@@ -424,11 +399,11 @@ unsafe fn store_events(
     y: __m512i,
 ) -> (*mut i64, usize) {
     let kept = keep.count_ones() as usize;
-    let len = state.len;
+    let len = state.out.len;
     // One compression gives x and polarity (bit 11) of the kept words.
     let kept_words = _mm512_maskz_compress_epi16(keep, w);
     _mm512_storeu_si512(
-        state.x.add(len).cast(),
+        state.out.x.add(len).cast(),
         _mm512_and_si512(kept_words, _mm512_set1_epi16(0x7FF)),
     );
     // Polarity as a mask, then bytes 0/1 (valid `bool`s) by a masked move: two instructions.
@@ -443,16 +418,16 @@ unsafe fn store_events(
         options(pure, nomem, nostack, preserves_flags),
     );
     _mm256_storeu_si256(
-        state.on.add(len).cast(),
+        state.out.on.add(len).cast(),
         _mm256_maskz_mov_epi8(on, _mm256_set1_epi8(1)),
     );
     _mm512_storeu_si512(
-        state.y_out.add(len).cast(),
+        state.out.y.add(len).cast(),
         _mm512_maskz_compress_epi16(keep, y),
     );
     state.y = broadcast_last(y);
-    state.len = len + kept;
-    (state.t.add(len), kept)
+    state.out.len = len + kept;
+    (state.out.t.add(len), kept)
 }
 
 /// The times in force after each lane of a block in which TIME_HIGH changes: per-lane high and

@@ -14,6 +14,7 @@
 
 use std::arch::x86_64::*;
 
+use super::run::{RunOutput, RunStart};
 use super::word;
 use crate::events::EventBuffer;
 use crate::formats::common::DecodeStats;
@@ -39,44 +40,27 @@ pub(super) struct Sse2Run {
     time_base: i64,
     width: u16,
     height: u16,
-    x: *mut u16,
-    y_out: *mut u16,
-    t: *mut i64,
-    on: *mut bool,
-    len: usize,
+    out: RunOutput,
     time_high_words: u64,
     others_words: u64,
     continued_words: u64,
 }
 
 impl Sse2Run {
-    /// Starts a run that appends to `events`.
+    /// Starts a run from `start` that appends to `events`.
     ///
     /// # Safety
     /// `events` must not be touched until [`Sse2Run::finish`], and every column must have
     /// capacity for the run ([`BLOCK`] more elements per block).
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn new(
-        y: u16,
-        high: u32,
-        low: u32,
-        loops: i64,
-        width: u16,
-        height: u16,
-        events: &mut EventBuffer,
-    ) -> Self {
+    pub(super) unsafe fn new(start: RunStart, events: &mut EventBuffer) -> Self {
         Self {
-            y,
-            low_word: word::TIME_LOW << 12 | low as u16,
-            high_word: word::TIME_HIGH << 12 | high as u16,
-            time_base: (loops << 24) + ((high as i64) << 12) - ((word::TIME_LOW as i64) << 12),
-            width,
-            height,
-            x: events.x.as_mut_ptr(),
-            y_out: events.y.as_mut_ptr(),
-            t: events.t.as_mut_ptr(),
-            on: events.on.as_mut_ptr(),
-            len: events.len(),
+            y: start.y,
+            low_word: word::TIME_LOW << 12 | start.low as u16,
+            high_word: word::TIME_HIGH << 12 | start.high as u16,
+            time_base: start.time_base(),
+            width: start.width,
+            height: start.height,
+            out: RunOutput::new(events),
             time_high_words: 0,
             others_words: 0,
             continued_words: 0,
@@ -93,11 +77,7 @@ impl Sse2Run {
         events: &mut EventBuffer,
         stats: &mut DecodeStats,
     ) -> (u16, u32) {
-        stats.cd_events += (self.len - events.len()) as u64;
-        events.x.set_len(self.len);
-        events.y.set_len(self.len);
-        events.t.set_len(self.len);
-        events.on.set_len(self.len);
+        self.out.finish(events, stats);
         stats.time_high_words += self.time_high_words;
         stats.others_words += self.others_words;
         stats.continued_words += self.continued_words;
@@ -179,17 +159,17 @@ impl Sse2Run {
             let w = u16::from_le_bytes([*block.add(2 * i), *block.add(2 * i + 1)]);
             let (x, y) = (w & 0x7FF, rows[i]);
             out_of_bounds |= (x >= self.width) | (y >= self.height);
-            let at = self.len + n;
-            *self.x.add(at) = x;
-            *self.y_out.add(at) = y;
-            *self.t.add(at) = self.time_base + lows[i] as i64;
-            *self.on.add(at) = w & 0x800 != 0;
+            let (out, at) = (&self.out, self.out.len + n);
+            *out.x.add(at) = x;
+            *out.y.add(at) = y;
+            *out.t.add(at) = self.time_base + lows[i] as i64;
+            *out.on.add(at) = w & 0x800 != 0;
             n += 1;
         }
         if out_of_bounds {
             return false; // the per-word decoder counts the events outside the geometry
         }
-        self.len += n;
+        self.out.len += n;
         self.y = rows[BLOCK - 1];
         self.low_word = lows[BLOCK - 1];
         self.time_high_words += m_high.count_ones() as u64;
