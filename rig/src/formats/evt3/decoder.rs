@@ -142,10 +142,10 @@ impl Evt3Decoder {
                 // so capacity is checked once per run, and the state stays in `state`.
                 let run = (words.len() / (2 * BLOCK)).min(super::simd::MAX_RUN_BLOCKS);
                 events.reserve(run * BLOCK + 2 * BLOCK);
-                // SAFETY: `simd` is set only where `available()` found the CPU features.
+                // SAFETY: `Avx512` is set only where `simd::available()` found the CPU features.
                 let mut state = unsafe { BlockState::new(self.run_start(), events) };
                 let mut decoded = 0;
-                // SAFETY: `simd` is set only where `available()` found the CPU features; each
+                // SAFETY: `Avx512` is set only where `simd::available()` found the features; each
                 // block holds 64 bytes; capacity covers len + BLOCK per block + 2·BLOCK slack.
                 while decoded < run && unsafe { decode_block(words.as_ptr(), &mut state) } {
                     words = &words[2 * BLOCK..];
