@@ -22,6 +22,8 @@
 //! - [`fnf`]: Filter and Flip, the events of the change from the GS image at t_ref to the RS image.
 //! - [`representation`]: voxel grids, polarity sums and counts of FnF events.
 //! - [`correct`]: model-free RS correction methods (integrate, edi, warp, linear, none).
+//! - [`model`]: the EvShutter network in candle (warping and synthesis encoders, fusion decoder
+//!   with SE and modulated deformable convolutions), its training and its shipped weights.
 //! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
 //! - [`evaluate`]: every correction method against a simulated sequence's ground truth.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
@@ -38,6 +40,7 @@ pub mod fnf;
 pub mod image;
 pub mod inspect;
 pub mod metrics;
+pub mod model;
 pub mod recorder;
 pub mod representation;
 pub mod rigfile;

@@ -17,7 +17,7 @@ const LEGEND_H: usize = 64;
 /// Font pixels are drawn 2×2.
 const SCALE: usize = 2;
 
-type Rgb = [f32; 3];
+pub type Rgb = [f32; 3];
 const BLACK: Rgb = [0.0; 3];
 const GRID: Rgb = [0.85; 3];
 
@@ -28,6 +28,7 @@ fn colour(m: Method) -> Rgb {
         Method::Edi => [1.0, 0.5, 0.05],
         Method::Warp => [0.17, 0.63, 0.17],
         Method::Linear => [0.84, 0.15, 0.16],
+        Method::Net => [0.58, 0.40, 0.74],
     }
 }
 
@@ -244,6 +245,106 @@ pub fn runtime_psnr(summary: &[BenchSummary]) -> FloatImage {
             Some(col) => c.disc(x + 6, y + 7, 6, col),
             None => c.square(x + 6, y + 7, 5, BLACK),
         }
+        c.text(x + 18, y, &label, BLACK);
+        x += w;
+    }
+    c.img
+}
+
+/// One line of a [`line_chart`]: a label, a colour and (x, y) points in x order.
+pub struct Series<'a> {
+    pub label: &'a str,
+    pub colour: Rgb,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A labelled line chart (the training curves): series drawn as polylines with a legend, the
+/// y axis optionally logarithmic.
+pub fn line_chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    log_y: bool,
+    series: &[Series<'_>],
+) -> FloatImage {
+    let mut c = Canvas::new(PANEL_W, PANEL_H + LEGEND_H);
+    let ty = |v: f64| if log_y { v.max(1e-9).log10() } else { v };
+    let all = || series.iter().flat_map(|s| s.points.iter());
+    let (lx0, lx1) = range(all().map(|p| p.0), 1.0);
+    let (ly0, ly1) = range(all().map(|p| ty(p.1)), if log_y { 0.3 } else { 1.0 });
+    let (x0, y0) = (MARGIN_L as i64, MARGIN_T as i64);
+    let (x1, y1) = ((PANEL_W - MARGIN_R) as i64, (PANEL_H - MARGIN_B) as i64);
+    let sx = |v: f64| x0 + ((v - lx0) / (lx1 - lx0) * (x1 - x0) as f64).round() as i64;
+    let sy = |v: f64| y1 - ((ty(v) - ly0) / (ly1 - ly0) * (y1 - y0) as f64).round() as i64;
+    for k in 0..=4 {
+        let v = ly0 + (ly1 - ly0) * k as f64 / 4.0;
+        let y = y1 - ((v - ly0) / (ly1 - ly0) * (y1 - y0) as f64).round() as i64;
+        c.hline(x0, x1, y, GRID);
+        let shown = if log_y { 10f64.powf(v) } else { v };
+        let label = if shown.abs() >= 10.0 {
+            format!("{shown:.1}")
+        } else {
+            format!("{shown:.3}")
+        };
+        c.text(
+            x0 - 8 - Canvas::text_width(&label),
+            y - (GLYPH_H * SCALE / 2) as i64,
+            &label,
+            BLACK,
+        );
+    }
+    for k in 0..=4 {
+        let v = lx0 + (lx1 - lx0) * k as f64 / 4.0;
+        let x = sx(v);
+        c.vline(x, y0, y1, GRID);
+        let label = format!("{:.0}", v.max(0.0));
+        c.text(x - Canvas::text_width(&label) / 2, y1 + 8, &label, BLACK);
+    }
+    c.hline(x0, x1, y1, BLACK);
+    c.vline(x0, y0, y1, BLACK);
+    c.text(
+        PANEL_W as i64 / 2 - Canvas::text_width(title) / 2,
+        4,
+        title,
+        BLACK,
+    );
+    c.text(
+        (x0 + x1) / 2 - Canvas::text_width(x_label) / 2,
+        y1 + 32,
+        x_label,
+        BLACK,
+    );
+    c.text(6, y0 - 18, y_label, BLACK);
+    for s in series {
+        let mut prev: Option<(i64, i64)> = None;
+        for &(x, y) in &s.points {
+            if !(x.is_finite() && y.is_finite()) {
+                continue;
+            }
+            let p = (sx(x), sy(y));
+            if let Some(q) = prev {
+                let n = (p.0 - q.0).abs().max((p.1 - q.1).abs()).max(1);
+                for i in 0..=n {
+                    let xi = q.0 + (p.0 - q.0) * i / n;
+                    let yi = q.1 + (p.1 - q.1) * i / n;
+                    c.rect(xi, yi, xi + 1, yi + 1, s.colour);
+                }
+            }
+            if s.points.len() < 40 {
+                c.disc(p.0, p.1, 3, s.colour);
+            }
+            prev = Some(p);
+        }
+    }
+    let (mut x, mut y) = (MARGIN_L as i64, (PANEL_H + 8) as i64);
+    for s in series {
+        let label = s.label.to_uppercase();
+        let w = 18 + Canvas::text_width(&label) + 24;
+        if x + w > PANEL_W as i64 {
+            x = MARGIN_L as i64;
+            y += 24;
+        }
+        c.disc(x + 6, y + 7, 6, s.colour);
         c.text(x + 18, y, &label, BLACK);
         x += w;
     }

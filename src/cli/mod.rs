@@ -22,6 +22,7 @@ mod bench_decode;
 mod bench_driver;
 mod bench_events;
 mod bench_flow;
+mod bench_net;
 mod bench_record;
 mod bench_render;
 mod calibrate;
@@ -37,6 +38,7 @@ mod record;
 mod render;
 mod replay;
 mod simulate;
+mod train;
 
 use std::process::ExitCode;
 
@@ -104,6 +106,10 @@ enum Command {
     BenchDriver(bench_driver::BenchDriverArgs),
     /// Capture a synchronised sequence from a rig description (or mock devices with --mock).
     Capture(capture::CaptureArgs),
+    /// Train the EvShutter network on simulator scenes made on the fly (checkpoints, --resume).
+    Train(train::TrainArgs),
+    /// Time the network's inference per frame (event tensor, forward pass), memory and FLOPs.
+    BenchNet(bench_net::BenchNetArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -185,6 +191,8 @@ pub fn run() -> ExitCode {
         Command::Devices(args) => devices::run(args),
         Command::BenchDriver(args) => bench_driver::run(args),
         Command::Capture(args) => capture::run(args),
+        Command::Train(args) => train::run(args),
+        Command::BenchNet(args) => bench_net::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

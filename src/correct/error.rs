@@ -6,6 +6,9 @@ use crate::fnf::FnfError;
 pub enum CorrectError {
     #[error(transparent)]
     Input(#[from] FnfError),
+    /// The network could not load or run (its weights, or a tensor it could not take).
+    #[error("{0}")]
+    Network(String),
     #[error(transparent)]
     Alignment(#[from] AlignmentError),
     #[error("RS image is {image_width}x{image_height} but {what} says {width}x{height}")]
@@ -49,4 +52,13 @@ pub enum CorrectError {
     },
     #[error("cannot estimate the contrast threshold: {0}")]
     Estimate(String),
+}
+
+impl From<crate::model::ModelError> for CorrectError {
+    fn from(e: crate::model::ModelError) -> Self {
+        match e {
+            crate::model::ModelError::Correct(inner) => inner,
+            other => CorrectError::Network(other.to_string()),
+        }
+    }
 }

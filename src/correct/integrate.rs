@@ -98,6 +98,7 @@ pub(crate) fn render(
             deblur: deblur_stats,
             motion: None,
             denoise: None,
+            net: None,
             pixels_changed: changed,
             incremental: false,
         },

@@ -34,6 +34,7 @@ mod warp;
 
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 use serde::Serialize;
 
@@ -45,6 +46,7 @@ pub use stats::{CorrectionStats, DeblurStats, MotionStats};
 
 use crate::fnf::{FnfError, RowClock};
 use crate::image::FloatImage;
+use crate::model::NetCorrector;
 use accumulate::Workspace;
 use evshutter_rig::events::EventBuffer;
 
@@ -57,10 +59,23 @@ pub enum Method {
     Edi,
     Warp,
     Linear,
+    /// The EvShutter network ([`crate::model`]), built-in weights unless
+    /// [`Corrector::set_network`] gave others.
+    Net,
 }
 
 impl Method {
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
+        Method::None,
+        Method::Integrate,
+        Method::Edi,
+        Method::Warp,
+        Method::Linear,
+        Method::Net,
+    ];
+
+    /// The model-free methods (every method but the network).
+    pub const MODEL_FREE: [Method; 5] = [
         Method::None,
         Method::Integrate,
         Method::Edi,
@@ -75,6 +90,7 @@ impl Method {
             Method::Edi => "edi",
             Method::Warp => "warp",
             Method::Linear => "linear",
+            Method::Net => "net",
         }
     }
 }
@@ -176,10 +192,24 @@ pub struct Correction {
 }
 
 /// Corrects frames one after another, reusing its buffers.
-#[derive(Debug, Default)]
+#[derive(Default)]
 pub struct Corrector {
     options: Options,
     workspace: Workspace,
+    /// The network for [`Method::Net`]: set, or the built-in weights on first use.
+    network: Option<Arc<NetCorrector>>,
+}
+
+impl fmt::Debug for Corrector {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Corrector")
+            .field("options", &self.options)
+            .field(
+                "network",
+                &self.network.as_ref().map(|n| n.loaded().source.clone()),
+            )
+            .finish_non_exhaustive()
+    }
 }
 
 impl Corrector {
@@ -188,7 +218,21 @@ impl Corrector {
         Ok(Self {
             options,
             workspace: Workspace::default(),
+            network: None,
         })
+    }
+
+    /// Uses `network` for [`Method::Net`] instead of the built-in weights.
+    pub fn set_network(&mut self, network: Arc<NetCorrector>) {
+        self.network = Some(network);
+    }
+
+    /// The network [`Method::Net`] uses (loading the built-in weights on first call).
+    pub fn network(&mut self) -> Result<Arc<NetCorrector>, CorrectError> {
+        if self.network.is_none() {
+            self.network = Some(NetCorrector::builtin()?);
+        }
+        Ok(self.network.clone().expect("set above"))
     }
 
     pub fn options(&self) -> &Options {
@@ -203,6 +247,10 @@ impl Corrector {
     ) -> Result<Correction, CorrectError> {
         if method == Method::None {
             return none(input, input.checked_copy()?);
+        }
+        if method == Method::Net {
+            // The network reads the raw stream: its training data had noise in it.
+            return Ok(self.network()?.correct(input)?);
         }
         // Copying the image and checking the events are independent full passes.
         let (image, frame) = rayon::join(|| input.checked_copy(), || input.frame());
@@ -226,7 +274,7 @@ impl Corrector {
         };
         let o = &self.options;
         let mut c = match method {
-            Method::None => unreachable!("handled above"),
+            Method::None | Method::Net => unreachable!("handled above"),
             Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
             Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
             Method::Warp | Method::Linear => {

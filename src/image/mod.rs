@@ -9,7 +9,7 @@ pub mod io;
 mod transfer;
 
 pub use float_image::{FloatImage, ImageSizeError};
-pub use transfer::Transfer;
+pub use transfer::{linear_to_srgb, srgb_to_linear, Transfer};
 
 /// Rec. 709 / sRGB luminance weights of linear R, G, B.
 pub const LUMA_WEIGHTS: [f32; 3] = [0.2126, 0.7152, 0.0722];

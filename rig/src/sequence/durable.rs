@@ -79,11 +79,7 @@ impl AppendFile {
 
 /// Writes `bytes` to `path` whole or not at all: a temporary file, synced, renamed over `path`,
 /// then the folder synced. A reader sees the old content or the new, never a mix.
-pub(crate) fn write_atomic(
-    path: &Path,
-    bytes: &[u8],
-    durability: Durability,
-) -> Result<(), FormatError> {
+pub fn write_atomic(path: &Path, bytes: &[u8], durability: Durability) -> Result<(), FormatError> {
     let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
     tmp_name.push(".tmp");
     let tmp = path.with_file_name(tmp_name);

@@ -35,7 +35,7 @@ mod table;
 mod triggers;
 mod writer;
 
-pub use durable::Durability;
+pub use durable::{write_atomic, Durability};
 pub use edit::{update_exposures, update_manifest};
 pub use events_writer::{EventCounts, EventsWriter, LiveChunk};
 pub use frames::{FrameMeta, FrameRecord, FRAMES_DIR, FRAME_COLUMNS};
