@@ -50,13 +50,14 @@ impl EvalCase {
 }
 
 /// The cases `eval` runs by default: every method that applies to each input (`edi` is the
-/// deblurring one; the others assume sharp rows).
+/// deblurring one; the others, the network included, assume sharp rows).
 pub fn default_cases() -> Vec<EvalCase> {
     let sharp = [
         Method::None,
         Method::Integrate,
         Method::Warp,
         Method::Linear,
+        Method::Net,
     ];
     let blurry = [Method::None, Method::Edi];
     sharp

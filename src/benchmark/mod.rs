@@ -121,10 +121,12 @@ pub fn settings(quick: bool) -> Vec<Setting> {
         (Method::Edi, InputKind::Blurry),
         (Method::Warp, InputKind::Sharp),
         (Method::Linear, InputKind::Sharp),
+        (Method::Net, InputKind::Sharp),
     ] {
         let base = Setting::new(method, input);
         out.push(base);
-        if quick {
+        // The network has no tiles to size or skip, and never reads C.
+        if quick || method == Method::Net {
             continue;
         }
         if base.uses_contrast() {
@@ -159,6 +161,8 @@ pub struct BenchConfig {
     pub seed: u64,
     /// Event denoising for every method (see [`crate::correct::denoise`]).
     pub denoise: Denoise,
+    /// Weights of `net` (default: the built-in ones).
+    pub net_weights: Option<std::path::PathBuf>,
 }
 
 /// One setting on one scene.
@@ -215,7 +219,8 @@ pub fn run(
                     total,
                     &format!("{what}: {} {}", setting.method, setting.label()),
                 );
-                let mut row = frame.bench(setting, config.repeats, config.denoise)?;
+                let mut row =
+                    frame.bench(setting, config.repeats, config.denoise, &config.net_weights)?;
                 row.scene = scene.name.clone();
                 row.events = events;
                 if setting.method == Method::None {
@@ -279,7 +284,13 @@ impl Loaded {
         })
     }
 
-    fn bench(&self, s: &Setting, repeats: usize, denoise: Denoise) -> Result<BenchRow> {
+    fn bench(
+        &self,
+        s: &Setting,
+        repeats: usize,
+        denoise: Denoise,
+        net_weights: &Option<std::path::PathBuf>,
+    ) -> Result<BenchRow> {
         let (rs, timing) = match s.input {
             InputKind::Sharp => (&self.sharp, self.timings[0]),
             InputKind::Blurry => (&self.blurry, self.timings[1]),
@@ -301,11 +312,13 @@ impl Loaded {
             tile: s.tile,
             skip: s.skip,
             denoise: denoise.for_stream(self.model.noise_free),
+            net_weights: net_weights.clone(),
             ..Options::default()
         })?;
         let first = corrector.correct(s.method, &input)?;
         let repeats = match s.method {
             Method::Warp | Method::Linear => (repeats / 5).max(1),
+            Method::Net => 1,
             _ => repeats.max(1),
         };
         let mut best = f64::INFINITY;

@@ -48,6 +48,9 @@ pub struct BenchArgs {
     /// Default settings only (as --quick), at the full width and with every scene.
     #[arg(long)]
     defaults_only: bool,
+    /// Network weights for `net` (default: the built-in weights).
+    #[arg(long)]
+    weights: Option<PathBuf>,
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
@@ -70,6 +73,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
             Some(d) => d.parse()?,
             None => Denoise::OFFLINE_DEFAULT,
         },
+        net_weights: a.weights.clone(),
     };
     let textures = a.textures.is_dir().then_some(a.textures.as_path());
     let mut scenes = benchmark_scenes(textures, a.quick);

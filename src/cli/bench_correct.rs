@@ -56,6 +56,7 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
     for &m in &methods {
         let repeats = match m {
             Method::Warp | Method::Linear => (args.repeats / 5).max(2),
+            Method::Net => 2,
             _ => args.repeats,
         };
         let (timing, c) = time_method(&dense, m, true, repeats)?;

@@ -22,9 +22,12 @@ use evshutter::timing::RowTiming;
 pub struct CorrectArgs {
     /// A sequence with rolling-shutter frames (`[frame_sensor] shutter = "rolling"`).
     seq: Option<PathBuf>,
-    /// none, integrate, edi, warp or linear.
+    /// none, integrate, edi, warp, linear or net (the EvShutter network).
     #[arg(long, default_value = "integrate")]
     method: Method,
+    /// Network weights for `--method net` (default: the built-in weights).
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// GS time per frame: first, middle, last, or µs after row 0's mid-exposure.
     #[arg(long, default_value = "middle", conflicts_with = "video")]
     t_ref: RefPoint,
@@ -118,6 +121,7 @@ pub fn run(a: CorrectArgs) -> Result<()> {
     let options = Options {
         tile: a.tile,
         denoise: a.denoise,
+        net_weights: a.weights.clone(),
         ..Options::default()
     };
     let mut corrector = Corrector::new(options)?;

@@ -12,9 +12,12 @@ use evshutter::sim::output::SimSequence;
 pub struct EvalArgs {
     /// A simulated sequence (`evshutter simulate`), with ground truth.
     seq: PathBuf,
-    /// Only these methods (comma-separated: none, integrate, edi, warp, linear).
+    /// Only these methods (comma-separated: none, integrate, edi, warp, linear, net).
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
+    /// Network weights for `net` (default: the built-in weights).
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// Tile size, px (skipping and motion estimation).
     #[arg(long, default_value_t = 32)]
     tile: usize,
@@ -49,6 +52,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         tile: a.tile,
         skip: !a.no_skip,
         denoise: a.denoise,
+        net_weights: a.weights.clone(),
         ..Options::default()
     };
     let rows = evaluate(&seq, &cases, &options, |_| {})?;

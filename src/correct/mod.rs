@@ -142,6 +142,8 @@ pub struct Options {
     pub motion: MotionOptions,
     /// Event denoising before every method but `none` ([`denoise`]).
     pub denoise: Denoise,
+    /// Weights for [`Method::Net`] (default: the built-in ones), loaded on first use.
+    pub net_weights: Option<std::path::PathBuf>,
 }
 
 impl Default for Options {
@@ -151,6 +153,7 @@ impl Default for Options {
             tile: 32,
             motion: MotionOptions::default(),
             denoise: Denoise::DEFAULT,
+            net_weights: None,
         }
     }
 }
@@ -227,10 +230,14 @@ impl Corrector {
         self.network = Some(network);
     }
 
-    /// The network [`Method::Net`] uses (loading the built-in weights on first call).
+    /// The network [`Method::Net`] uses (loading [`Options::net_weights`] or the built-in
+    /// weights on first call).
     pub fn network(&mut self) -> Result<Arc<NetCorrector>, CorrectError> {
         if self.network.is_none() {
-            self.network = Some(NetCorrector::builtin()?);
+            self.network = Some(match &self.options.net_weights {
+                Some(path) => Arc::new(NetCorrector::new(crate::model::weights::load_file(path)?)),
+                None => NetCorrector::builtin()?,
+            });
         }
         Ok(self.network.clone().expect("set above"))
     }

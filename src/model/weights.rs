@@ -31,6 +31,57 @@ pub fn fresh(encoding: Encoding, varmap: &VarMap) -> Result<EvShutterNet, ModelE
     Ok(EvShutterNet::new(encoding, vb)?)
 }
 
+/// [`fresh`] with every random initial value drawn from `seed` (candle's CPU generator cannot
+/// be seeded): weights Kaiming-normal (std √2/√fan-in, candle's default), biases uniform in
+/// ±1/√fan-in, and the zero-initialised tensors (flow heads, output head, DCN offsets and
+/// masks) left at zero — so a training run is reproducible from its seed.
+pub fn fresh_seeded(
+    encoding: Encoding,
+    varmap: &VarMap,
+    seed: u64,
+) -> Result<EvShutterNet, ModelError> {
+    let net = fresh(encoding, varmap)?;
+    let data = varmap.data().lock().expect("varmap lock");
+    let shapes: BTreeMap<String, Vec<usize>> = data
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_tensor().dims().to_vec()))
+        .collect();
+    for (name, dims) in &shapes {
+        let var = &data[name];
+        let zero = var.as_tensor().abs()?.sum_all()?.to_scalar::<f32>()? == 0.0;
+        if zero {
+            continue;
+        }
+        let fan_in = |d: &[usize]| d.iter().skip(1).product::<usize>().max(1) as f64;
+        let mut rng = crate::synthetic::SplitMix64::new(crate::sim::splitmix64(
+            seed ^ name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+            }),
+        ));
+        let mut unit = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let n: usize = dims.iter().product();
+        let values: Vec<f32> = if let Some(stem) = name.strip_suffix("bias") {
+            let bound = shapes
+                .get(&format!("{stem}weight"))
+                .map_or(1.0, |w| 1.0 / fan_in(w).sqrt());
+            (0..n)
+                .map(|_| ((2.0 * unit() - 1.0) * bound) as f32)
+                .collect()
+        } else {
+            let std = 2f64.sqrt() / fan_in(dims).sqrt();
+            (0..n)
+                .map(|_| {
+                    let (u, v) = (unit().max(1e-300), unit());
+                    ((-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos() * std) as f32
+                })
+                .collect()
+        };
+        var.set(&Tensor::from_vec(values, dims.as_slice(), &Device::Cpu)?)?;
+    }
+    drop(data);
+    Ok(net)
+}
+
 /// Tensor names and shapes the network of `encoding` has.
 pub fn expected_tensors(encoding: Encoding) -> Result<BTreeMap<String, Vec<usize>>, ModelError> {
     let vm = VarMap::new();

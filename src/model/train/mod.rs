@@ -51,6 +51,8 @@ pub struct TrainConfig {
     /// Stop after this many steps in this process (the run can be resumed later).
     pub max_steps_now: Option<u64>,
     pub progress: bool,
+    /// Validation scenes ([`validation::SCENES`] by default; fewer in tests).
+    pub validation_scenes: u64,
 }
 
 impl TrainConfig {
@@ -72,6 +74,7 @@ impl TrainConfig {
             resume: false,
             max_steps_now: None,
             progress: true,
+            validation_scenes: validation::SCENES,
         }
     }
 
@@ -166,7 +169,7 @@ pub fn train(config: &TrainConfig, stop: Arc<AtomicBool>) -> Result<TrainReport,
     std::fs::create_dir_all(&config.out).map_err(|e| ModelError::io(&config.out, e))?;
     let textures = TextureSet::from_dir(config.textures.as_deref())?;
     let varmap = VarMap::new();
-    let net = weights::fresh(config.encoding, &varmap)?;
+    let net = weights::fresh_seeded(config.encoding, &varmap, config.seed)?;
     let mut opt = optim::AdamW::new(trainable(&varmap), config.lr)?;
     let ckpt_path = config.out.join("checkpoint.safetensors");
     let curve_path = config.out.join("curve.csv");
@@ -212,7 +215,7 @@ pub fn train(config: &TrainConfig, stop: Arc<AtomicBool>) -> Result<TrainReport,
     let end_step = config
         .max_steps_now
         .map_or(config.steps, |n| (start_step + n).min(config.steps));
-    let val_set = validation::build(config.encoding, &textures)?;
+    let val_set = validation::build(config.encoding, &textures, config.validation_scenes)?;
     let val_none = mean(val_set.iter().map(|v| v.none_psnr));
     let val_best = mean(val_set.iter().map(|v| v.best.1));
     tracing::info!(
@@ -362,10 +365,14 @@ pub fn train(config: &TrainConfig, stop: Arc<AtomicBool>) -> Result<TrainReport,
                     &meta,
                 )?;
             }
-            bar.println(format!(
-                "step {step}: loss {l:.4}, validation {:.2} dB / SSIM {:.4} (none {val_none:.2}, best model-free {val_best:.2}; worst gain over none {:+.2} dB)",
-                v.0, v.1, v.2
-            ));
+            bar.suspend(|| {
+                tracing::info!(
+                    "step {step}: loss {l:.4}, validation {:.2} dB / SSIM {:.4} (none {val_none:.2}, best model-free {val_best:.2}; worst gain over none {:+.2} dB)",
+                    v.0,
+                    v.1,
+                    v.2
+                )
+            });
         }
         curve::append(&curve_path, &row)?;
         rows.push(row);
@@ -444,6 +451,9 @@ pub fn fixed_batch(
         .map(|k| make_sample(sample_seed(seed, k), settings, textures))
         .collect()
 }
+
+#[cfg(test)]
+mod tests;
 
 /// The default textures folder when the shared data is beside the repository.
 pub fn default_textures() -> Option<PathBuf> {

@@ -15,7 +15,7 @@ use crate::model::network::EvShutterNet;
 use crate::model::ModelError;
 use evshutter_rig::events::Geometry;
 
-/// Validation scenes, their size and seeds.
+/// Validation scenes (default count), their size and seeds.
 pub const SCENES: u64 = 16;
 pub const WIDTH: usize = 160;
 pub const HEIGHT: usize = 112;
@@ -101,8 +101,12 @@ pub fn model_free_scores(sample: &Sample) -> Result<Vec<(Method, f64, f64)>, Mod
 }
 
 /// Makes the validation set and scores the model-free methods on it.
-pub fn build(encoding: Encoding, textures: &TextureSet) -> Result<Vec<ValScene>, ModelError> {
-    (0..SCENES)
+pub fn build(
+    encoding: Encoding,
+    textures: &TextureSet,
+    scenes: u64,
+) -> Result<Vec<ValScene>, ModelError> {
+    (0..scenes)
         .map(|seed| {
             let sample = make_sample(
                 seed,
