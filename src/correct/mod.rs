@@ -257,7 +257,8 @@ impl Corrector {
         }
         if method == Method::Net {
             // The network reads the raw stream: its training data had noise in it.
-            return Ok(self.network()?.correct(input)?);
+            let tile = self.options.skip.then_some(self.options.tile);
+            return Ok(self.network()?.correct_tiles(input, tile)?);
         }
         // Copying the image and checking the events are independent full passes.
         let (image, frame) = rayon::join(|| input.checked_copy(), || input.frame());

@@ -416,7 +416,9 @@ fn skipping_changes_nothing_but_the_work() {
         skip: false,
         ..skip.clone()
     };
-    for m in Method::ALL {
+    // The network is not exactly the identity where nothing moved, so for it skipping is a
+    // decision (event-free tiles keep the RS image), checked below.
+    for m in Method::MODEL_FREE {
         let a = correct(m, &case.input(t_ref), &skip).unwrap();
         let b = correct(m, &case.input(t_ref), &full).unwrap();
         assert!(a.image == b.image, "{m}: skipping changed the output");
@@ -434,6 +436,9 @@ fn skipping_changes_nothing_but_the_work() {
             );
         }
     }
+    let n = correct(Method::Net, &case.input(t_ref), &skip).unwrap();
+    assert!(n.stats.tiles_skipped > n.stats.tiles / 2, "{}", n.stats);
+    assert_eq!(n.image.pixel(120, 5), case.rs.pixel(120, 5));
     // Static pixels far from the disc are untouched.
     let c = correct(Method::Edi, &case.input(t_ref), &skip).unwrap();
     assert_eq!(c.image.pixel(120, 5), case.rs.pixel(120, 5));

@@ -9,7 +9,9 @@
 //! input, the offsets, the masks and the weights. Stride 1, dilation 1, "same" padding (zero
 //! outside the image).
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv2d, Conv2dConfig, Init, VarBuilder};
+use candle_nn::{Init, VarBuilder};
+
+use super::conv::Conv3;
 
 use super::sample::deform_sample;
 
@@ -65,7 +67,7 @@ pub struct ModulatedDeformConv {
     weight: Tensor,
     bias: Tensor,
     /// Predicts 2K offsets and K mask logits; zero-initialised (offsets 0, masks σ(0)·2 = 1).
-    offset_mask: Conv2d,
+    offset_mask: Conv3,
     kernel: usize,
 }
 
@@ -92,14 +94,11 @@ impl ModulatedDeformConv {
             Init::Const(0.0),
         )?;
         let ob = om.get_with_hints(3 * k, "bias", Init::Const(0.0))?;
-        let offset_mask = Conv2d::new(
-            ow,
-            Some(ob),
-            Conv2dConfig {
-                padding: 1,
-                ..Default::default()
-            },
-        );
+        let offset_mask = Conv3 {
+            weight: ow,
+            bias: ob,
+            stride: 1,
+        };
         Ok(Self {
             weight,
             bias,

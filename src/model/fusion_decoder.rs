@@ -6,7 +6,9 @@
 //! a blend between the RS image and the fully warped RS image: static parts come through the
 //! RS image shortcut unchanged.
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv2d, VarBuilder};
+use candle_nn::VarBuilder;
+
+use super::conv::Conv3;
 
 use super::dcn::ModulatedDeformConv;
 use super::layers::{conv3_macs, conv3_zero, up2, ConvAct, SLOPE};
@@ -35,7 +37,7 @@ pub struct FusionDecoder {
     levels: [Level; 3],
     /// 4·U² channels at the finest level: 3·U² → the full-resolution residual (3), U² → the
     /// blend logit (1), through a pixel shuffle by U.
-    head: Conv2d,
+    head: Conv3,
     unshuffle: usize,
 }
 

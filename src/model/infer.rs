@@ -63,8 +63,20 @@ impl NetCorrector {
         self.loaded.net.encoding()
     }
 
-    /// Corrects `input.rs` to the GS image at `input.t_ref_us`.
+    /// Corrects `input.rs` to the GS image at `input.t_ref_us`, every pixel from the network.
     pub fn correct(&self, input: &CorrectionInput<'_>) -> Result<Correction, ModelError> {
+        self.correct_tiles(input, None)
+    }
+
+    /// As [`Self::correct`], but with `pass_through_tile = Some(t)` every t×t tile without a
+    /// single FnF event keeps the RS image exactly: no event there means no brightness change
+    /// between t_ref and those rows' times, so the RS pixels already are the GS pixels, and the
+    /// network has no evidence to change them (counted as skipped tiles).
+    pub fn correct_tiles(
+        &self,
+        input: &CorrectionInput<'_>,
+        pass_through_tile: Option<usize>,
+    ) -> Result<Correction, ModelError> {
         let image = input.checked_copy()?;
         let ev = event_tensor(input, self.encoding())?;
         let mut stats = CorrectionStats {
@@ -87,12 +99,25 @@ impl NetCorrector {
             return Ok(Correction { image, stats });
         }
         let (w, h, channels) = image.dims();
+        let n = w * h;
+        // Tiles with an FnF event (before the planes move into the tensor).
+        let tiles = pass_through_tile.filter(|t| *t > 0).map(|t| {
+            let (tx, ty) = (w.div_ceil(t), h.div_ceil(t));
+            let mut active = vec![false; tx * ty];
+            for p in 0..ev.planes.planes {
+                for (i, v) in ev.planes.data[p * n..(p + 1) * n].iter().enumerate() {
+                    if *v != 0.0 {
+                        active[(i / w / t) * tx + (i % w) / t] = true;
+                    }
+                }
+            }
+            (t, tx, ty, active)
+        });
         let dev = Device::Cpu;
         let rs = Tensor::from_vec(srgb_planes(&image), (1, 3, h, w), &dev)?;
         let events = Tensor::from_vec(ev.planes.data, (1, ev.planes.planes, h, w), &dev)?;
         let out = self.loaded.net.forward(&rs, &events)?.image;
         let planes = out.flatten_all()?.to_vec1::<f32>()?;
-        let n = w * h;
         let mut changed = 0usize;
         let rgb = FloatImage::from_fn(w, h, 3, |x, y, px| {
             for (c, v) in px.iter_mut().enumerate() {
@@ -100,7 +125,19 @@ impl NetCorrector {
             }
         })
         .map_err(|e| ModelError::Input(e.to_string()))?;
-        let result = if channels == 3 { rgb } else { rgb.luminance() };
+        let mut result = if channels == 3 { rgb } else { rgb.luminance() };
+        if let Some((t, tx, ty, active)) = tiles {
+            for y in 0..h {
+                for x in 0..w {
+                    if !active[(y / t) * tx + x / t] {
+                        result.pixel_mut(x, y).copy_from_slice(image.pixel(x, y));
+                    }
+                }
+            }
+            stats.tiles = tx * ty;
+            stats.tiles_active = active.iter().filter(|a| **a).count();
+            stats.tiles_skipped = stats.tiles - stats.tiles_active;
+        }
         for (a, b) in result
             .data()
             .chunks(channels)
@@ -120,5 +157,102 @@ impl NetCorrector {
             image: result,
             stats,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::alignment::EventToFrame;
+    use crate::correct::Contrast;
+    use crate::model::weights::{fresh_seeded, LoadedNet};
+    use crate::timing::RowTiming;
+    use evshutter_rig::events::{EventBuffer, Geometry};
+
+    fn untrained() -> NetCorrector {
+        let vm = candle_nn::VarMap::new();
+        NetCorrector::new(LoadedNet {
+            net: fresh_seeded(Encoding::Fnf, &vm, 3).unwrap(),
+            metadata: Default::default(),
+            source: "untrained".into(),
+        })
+    }
+
+    fn input<'a>(
+        rs: &'a FloatImage,
+        ev: &'a EventBuffer,
+        align: &'a EventToFrame,
+        h: u32,
+    ) -> CorrectionInput<'a> {
+        CorrectionInput {
+            rs,
+            timing: RowTiming::new(h, 1_000, 3_000, 0).unwrap(),
+            events: ev.as_slice(),
+            t_ref_us: 2_500,
+            contrast: Contrast::symmetric(0.2),
+            log_eps: 1e-3,
+            alignment: align,
+        }
+    }
+
+    #[test]
+    fn bad_input_gives_clear_errors_and_no_evidence_changes_nothing() {
+        let net = untrained();
+        let rs = FloatImage::filled(20, 18, 3, 0.3).unwrap();
+        let align = EventToFrame::identity(Geometry::new(20, 18), 20, 18).unwrap();
+        let mut ev = EventBuffer::new();
+        ev.push(3, 17, 1_200, true); // row 17 is read at 4 000 µs: before t_ref, outside FnF
+        ev.push(4, 0, 3_900, false); // row 0 (1 000 µs): after its time and t_ref, outside too
+
+        // The image does not match the events' mapping.
+        let wide = FloatImage::filled(22, 18, 3, 0.3).unwrap();
+        let e = net
+            .correct(&input(&wide, &ev, &align, 18))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("22x18") && e.contains("20x18"), "{e}");
+        // No event in the frame's span.
+        let mut late = EventBuffer::new();
+        late.push(1, 1, 90_000, true);
+        let e = net
+            .correct(&input(&rs, &late, &align, 18))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no event falls in the frame's time span"), "{e}");
+        // Events, but none between its row's time and t_ref: the RS image, counted.
+        let c = net.correct(&input(&rs, &ev, &align, 18)).unwrap();
+        assert_eq!(c.image, rs);
+        assert_eq!(c.stats.net.as_ref().unwrap().decision, "no FnF events");
+        assert_eq!(c.stats.pixels_changed, 0);
+    }
+
+    #[test]
+    fn an_untrained_network_returns_the_rs_image() {
+        // The output head starts at zero and the flows at zero: the shortcut alone.
+        let net = untrained();
+        let rs = FloatImage::from_fn(32, 32, 3, |x, y, px| {
+            for (c, v) in px.iter_mut().enumerate() {
+                *v = 0.05 + 0.8 * (((x * 7 + y * 3 + c * 5) % 17) as f32 / 17.0);
+            }
+        })
+        .unwrap();
+        let align = EventToFrame::identity(Geometry::new(32, 32), 32, 32).unwrap();
+        let mut ev = EventBuffer::new();
+        for i in 0..200u16 {
+            ev.push(i % 32, 20 + i % 12, 2_600 + i as i64 * 3, i % 3 == 0);
+        }
+        let c = net.correct(&input(&rs, &ev, &align, 32)).unwrap();
+        assert_eq!(c.stats.net.as_ref().unwrap().decision, "ran");
+        let worst = c
+            .image
+            .data()
+            .iter()
+            .zip(rs.data())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(
+            worst < 1e-4,
+            "untrained output differs from the RS image by {worst}"
+        );
     }
 }

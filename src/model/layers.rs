@@ -1,44 +1,27 @@
 //! The plain building blocks: 3×3 convolutions with LeakyReLU(0.1) (TimeLens' and EvUnroll's
 //! activation), and ×2 nearest upsampling (differentiable in candle; bilinear is not).
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv2d, Conv2dConfig, Init, VarBuilder};
+use candle_nn::VarBuilder;
+
+use super::conv::Conv3;
 
 /// LeakyReLU slope.
 pub const SLOPE: f64 = 0.1;
 
 /// A 3×3 convolution, "same" padding, stride 1 or 2.
-pub fn conv3(cin: usize, cout: usize, stride: usize, vb: VarBuilder) -> Result<Conv2d> {
-    candle_nn::conv2d(
-        cin,
-        cout,
-        3,
-        Conv2dConfig {
-            padding: 1,
-            stride,
-            ..Default::default()
-        },
-        vb,
-    )
+pub fn conv3(cin: usize, cout: usize, stride: usize, vb: VarBuilder) -> Result<Conv3> {
+    Conv3::new(cin, cout, stride, vb)
 }
 
 /// A 3×3 convolution that starts at zero output (flow heads: the untrained network does not
 /// move anything).
-pub fn conv3_zero(cin: usize, cout: usize, vb: VarBuilder) -> Result<Conv2d> {
-    let w = vb.get_with_hints((cout, cin, 3, 3), "weight", Init::Const(0.0))?;
-    let b = vb.get_with_hints(cout, "bias", Init::Const(0.0))?;
-    Ok(Conv2d::new(
-        w,
-        Some(b),
-        Conv2dConfig {
-            padding: 1,
-            ..Default::default()
-        },
-    ))
+pub fn conv3_zero(cin: usize, cout: usize, vb: VarBuilder) -> Result<Conv3> {
+    Conv3::zero(cin, cout, vb)
 }
 
 /// conv3 followed by LeakyReLU.
 #[derive(Debug, Clone)]
-pub struct ConvAct(Conv2d);
+pub struct ConvAct(Conv3);
 
 impl ConvAct {
     pub fn new(cin: usize, cout: usize, stride: usize, vb: VarBuilder) -> Result<Self> {

@@ -5,7 +5,8 @@
 //! - [`warp`]: backward warping with a validity mask;
 //! - [`dcn`]: modulated deformable convolution (DCNv2), zero-initialised offsets and masks;
 //! - [`se`]: squeeze-and-excitation;
-//! - [`layers`]: convolutions, activation, upsampling;
+//! - [`conv`]: 3×3 convolution as an im2col custom op + one matrix product;
+//! - [`layers`]: convolution blocks, activation, upsampling;
 //! - [`warping_encoder`]: event flow at three scales and the RS features it warps;
 //! - [`synthesis_encoder`]: RS image + events (brightness integration, occlusions);
 //! - [`fusion_decoder`]: coarse-to-fine fusion with SE and DCN, RS shortcut;
@@ -17,6 +18,7 @@
 //!
 //! `docs/network.md` has the design, the sizes and the training record.
 pub mod bench;
+pub mod conv;
 pub mod dcn;
 mod error;
 pub mod fusion_decoder;

@@ -8,7 +8,9 @@
 //! upsampled coarser flow (×2 in magnitude, as the pixels halve). Heads start at zero, so the
 //! untrained encoder moves nothing.
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv2d, VarBuilder};
+use candle_nn::VarBuilder;
+
+use super::conv::Conv3;
 
 use super::layers::{conv3_macs, conv3_zero, up2, ConvAct};
 
@@ -21,7 +23,7 @@ pub struct WarpingEncoder {
     enc: [(ConvAct, ConvAct); 3],
     dec2: ConvAct,
     dec1: ConvAct,
-    heads: [Conv2d; 3],
+    heads: [Conv3; 3],
     features: [ConvAct; 3],
 }
 

@@ -115,7 +115,7 @@ pub fn plot(
 ) -> Result<(), ModelError> {
     // Smooth the loss over windows so the curve reads through batch noise.
     let mut loss = Vec::new();
-    let window = (rows.len() / 200).max(1);
+    let window = (rows.len() / 100).max(20);
     for chunk in rows.chunks(window) {
         let mean = chunk.iter().map(|r| r.loss).sum::<f64>() / chunk.len() as f64;
         loss.push((chunk.last().map_or(0, |r| r.step) as f64, mean));
