@@ -32,6 +32,7 @@ mod correct;
 mod demo;
 mod devices;
 mod eval;
+mod eval_net;
 mod info;
 mod inspect;
 mod record;
@@ -110,6 +111,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Time the network's inference per frame (event tensor, forward pass), memory and FLOPs.
     BenchNet(bench_net::BenchNetArgs),
+    /// Score the network against the model-free methods on held-out validation scenes.
+    EvalNet(eval_net::EvalNetArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -193,6 +196,7 @@ pub fn run() -> ExitCode {
         Command::Capture(args) => capture::run(args),
         Command::Train(args) => train::run(args),
         Command::BenchNet(args) => bench_net::run(args),
+        Command::EvalNet(args) => eval_net::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

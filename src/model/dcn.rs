@@ -27,7 +27,7 @@ pub fn deform_conv2d(
 ) -> Result<Tensor> {
     let (n, c, h, w) = x.dims4()?;
     let (o, wc, kh, kw) = weight.dims4()?;
-    if wc != c || kh != kw || kh % 2 == 0 {
+    if wc != c || kh != kw || kh.is_multiple_of(2) {
         candle_core::bail!(
             "deform_conv2d: weight {:?} for {c} input channels (odd square kernels only)",
             weight.dims()

@@ -4,7 +4,7 @@
 //! - [`sample`]: differentiable bilinear sampling (candle has no `grid_sample`);
 //! - [`warp`]: backward warping with a validity mask;
 //! - [`dcn`]: modulated deformable convolution (DCNv2), zero-initialised offsets and masks;
-//! - [`se`]: squeeze-and-excitation;
+//! - [`se`][]: squeeze-and-excitation;
 //! - [`conv`]: 3×3 convolution as an im2col custom op + one matrix product;
 //! - [`layers`]: convolution blocks, activation, upsampling;
 //! - [`warping_encoder`]: event flow at three scales and the RS features it warps;
@@ -14,6 +14,8 @@
 //! - [`input`]: the event tensor (FnF voxel grid, or the linearised ablation input);
 //! - [`weights`]: safetensors weight files with metadata, checked on load;
 //! - [`infer`]: correcting one frame ([`NetCorrector`]) and the built-in weights;
+//! - [`evaluate`]: the network against the model-free methods on held-out scenes;
+//! - [`bench`]: inference time, memory, FLOPs;
 //! - [`train`]: training on scenes the simulator makes on the fly (`evshutter train`).
 //!
 //! `docs/network.md` has the design, the sizes and the training record.
@@ -21,6 +23,7 @@ pub mod bench;
 pub mod conv;
 pub mod dcn;
 mod error;
+pub mod evaluate;
 pub mod fusion_decoder;
 pub mod infer;
 pub mod input;

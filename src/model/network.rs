@@ -99,8 +99,8 @@ impl EvShutterNet {
         let mut warped = Vec::with_capacity(3);
         let mut valid = Vec::with_capacity(3);
         let mut warped_features = Vec::with_capacity(3);
-        for l in 0..3 {
-            let (wi, v) = fill_warp(pyramid[l], &warping.flows[l])?;
+        for (l, level) in pyramid.iter().enumerate() {
+            let (wi, v) = fill_warp(level, &warping.flows[l])?;
             warped.push(wi);
             valid.push(v);
             warped_features.push(backward_warp(&warping.features[l], &warping.flows[l])?.0);

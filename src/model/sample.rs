@@ -221,7 +221,7 @@ impl DeformSample {
         let [n, h, w, c] = *x else {
             candle_core::bail!("deform sample: input {x:?} is not (N, H, W, C)")
         };
-        if self.kernel % 2 == 0 || off != [n, h, w, k, 2] || mask != [n, h, w, k] {
+        if self.kernel.is_multiple_of(2) || off != [n, h, w, k, 2] || mask != [n, h, w, k] {
             candle_core::bail!(
                 "deform sample: offsets {off:?} and mask {mask:?} for input {x:?} and {k} taps"
             );

@@ -377,7 +377,7 @@ fn procedural(rng: &mut Rng) -> String {
                     rng.range(-0.12, 0.12),
                     rng.range(-0.12, 0.12),
                     rng.range(0.03, 0.12),
-                    rng.range(0.0, 6.28)
+                    rng.range(0.0, std::f64::consts::TAU)
                 );
             }
             s.push_str("] }");

@@ -94,7 +94,11 @@ impl TrainConfig {
         if self.batch == 0 || self.batch > 64 {
             return bad("batch must be 1..=64");
         }
-        if self.width % 16 != 0 || self.height % 16 != 0 || self.width < 32 || self.height < 32 {
+        if !self.width.is_multiple_of(16)
+            || !self.height.is_multiple_of(16)
+            || self.width < 32
+            || self.height < 32
+        {
             return bad("crop width and height must be multiples of 16, at least 32");
         }
         if self.steps == 0 {
@@ -346,7 +350,7 @@ pub fn train(config: &TrainConfig, stop: Arc<AtomicBool>) -> Result<TrainReport,
             elapsed_s: elapsed_before + started.elapsed().as_secs_f64(),
             val: None,
         };
-        if step % config.validate_every == 0 || step == end_step {
+        if step.is_multiple_of(config.validate_every) || step == end_step {
             let v = validation::evaluate(&net, &val_set)?;
             row.val = Some(v);
             if best_val.is_none_or(|b| v.0 > b) {
