@@ -78,5 +78,12 @@ pub fn run(a: BenchNetArgs) -> Result<()> {
         r.total_ms,
         r.peak_rss_mib.map_or("?".into(), |m| format!("{m:.0} MiB"))
     );
+    outln!(
+        "modulated deformable conv 24→24 at {}x{}: {:.1} ms (plain 3×3 conv {:.1} ms)",
+        r.width / 4,
+        r.height / 4,
+        r.dcn_ms,
+        r.conv_ms
+    );
     Ok(())
 }

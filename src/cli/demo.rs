@@ -145,12 +145,13 @@ pub fn run(args: DemoArgs) -> Result<()> {
     );
     out!("{}", summary_table(&summary));
 
-    // Side by side: sharp RS, integrate, warp, blurry RS, edi, ground truth.
+    // Side by side: sharp RS, integrate, warp, net, blurry RS, edi, ground truth.
     let pick = |label: &str| strip.iter().find(|(l, _)| l == label).map(|(_, i)| i);
     let order = [
         "sharp none",
         "sharp integrate",
         "sharp warp",
+        "sharp net",
         "blurry none",
         "blurry edi",
         "ground truth",

@@ -22,6 +22,10 @@ pub struct EvalNetArgs {
     /// textures are used).
     #[arg(long)]
     textures: Option<PathBuf>,
+    /// Procedural textures only (what the regression test scores, with or without the shared
+    /// data).
+    #[arg(long)]
+    no_photos: bool,
     /// Print every scene.
     #[arg(long)]
     per_scene: bool,
@@ -34,7 +38,11 @@ pub fn run(a: EvalNetArgs) -> Result<()> {
         Some(p) => Arc::new(NetCorrector::new(load_file(p)?)),
         None => NetCorrector::builtin()?,
     };
-    let dir = a.textures.or_else(default_textures);
+    let dir = if a.no_photos {
+        None
+    } else {
+        a.textures.or_else(default_textures)
+    };
     let textures = TextureSet::from_dir(dir.as_deref())?;
     let (rows, summary) = evaluate_net(&net, &textures, a.scenes)?;
     if a.json {

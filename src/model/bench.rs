@@ -3,7 +3,6 @@
 //! events — by default 970×625, the RS-ERGB size the budget is stated at.
 use std::time::Instant;
 
-use evshutter_rig::events::Geometry;
 use serde::Serialize;
 
 use super::input::{event_tensor, Encoding};
@@ -11,8 +10,6 @@ use super::network::EvShutterNet;
 use super::train::data::{simulate_frame, Sample};
 use super::weights::parameter_count;
 use super::{ModelError, NetCorrector};
-use crate::alignment::EventToFrame;
-use crate::correct::CorrectionInput;
 use crate::sim::events::EventSimConfig;
 use crate::sim::spec::BuildOptions;
 use crate::timing::RowTiming;
@@ -52,6 +49,11 @@ pub struct NetBenchReport {
     pub event_tensor_ms: f64,
     pub forward_ms: f64,
     pub total_ms: f64,
+    /// One modulated deformable convolution at the finest level's size (24 → 24 channels at
+    /// ¼ resolution), forward, median ms.
+    pub dcn_ms: f64,
+    /// The plain 3×3 convolution of the same size, for comparison, ms.
+    pub conv_ms: f64,
     /// Peak resident memory of the process (VmHWM), MiB.
     pub peak_rss_mib: Option<f64>,
     pub weights: String,
@@ -100,17 +102,8 @@ pub fn bench_net(o: &NetBenchOptions, net: &NetCorrector) -> Result<NetBenchRepo
     let sample = bench_frame(o, encoding)?;
     let lin = sample.linear.as_ref().expect("kept");
     let (w, h) = (sample.width, sample.height);
-    let alignment = EventToFrame::identity(Geometry::new(w as u16, h as u16), w, h)
-        .map_err(|e| ModelError::Input(e.to_string()))?;
-    let input = CorrectionInput {
-        rs: &lin.rs,
-        timing: lin.timing,
-        events: lin.events.as_slice(),
-        t_ref_us: lin.t_ref_us,
-        contrast: lin.contrast,
-        log_eps: lin.log_eps,
-        alignment: &alignment,
-    };
+    let alignment = lin.alignment()?;
+    let input = lin.input(&alignment);
     let mut ev_ms = Vec::new();
     let mut fwd_ms = Vec::new();
     let mut total_ms = Vec::new();
@@ -132,6 +125,7 @@ pub fn bench_net(o: &NetBenchOptions, net: &NetCorrector) -> Result<NetBenchRepo
         net.correct(&input)?;
         total_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
+    let (dcn_ms, conv_ms) = time_dcn(w / 4, h / 4, 24, o.repeats.max(1))?;
     Ok(NetBenchReport {
         scene: o.scene.clone(),
         width: w,
@@ -144,7 +138,34 @@ pub fn bench_net(o: &NetBenchOptions, net: &NetCorrector) -> Result<NetBenchRepo
         event_tensor_ms: median(ev_ms),
         forward_ms: median(fwd_ms),
         total_ms: median(total_ms),
+        dcn_ms,
+        conv_ms,
         peak_rss_mib: peak_rss_mib(),
         weights: net.loaded().source.clone(),
     })
+}
+
+/// Median ms of a DCN and a plain 3×3 convolution on a (1, c, h, w) tensor with random
+/// fractional offsets.
+fn time_dcn(w: usize, h: usize, c: usize, repeats: usize) -> Result<(f64, f64), ModelError> {
+    use candle_core::{Device, Tensor};
+    let dev = Device::Cpu;
+    let x = Tensor::rand(0f32, 1.0, (1, c, h, w), &dev)?;
+    let off = Tensor::rand(-1.5f32, 1.5, (1, 18, h, w), &dev)?;
+    let mask = Tensor::rand(0f32, 1.0, (1, 9, h, w), &dev)?;
+    let wt = Tensor::rand(-0.1f32, 0.1, (c, c, 3, 3), &dev)?;
+    let (mut d, mut k) = (Vec::new(), Vec::new());
+    for _ in 0..repeats {
+        let t = Instant::now();
+        super::dcn::deform_conv2d(&x, &off, &mask, &wt, None)?
+            .sum_all()?
+            .to_scalar::<f32>()?;
+        d.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = Instant::now();
+        super::conv::conv3x3(&x, &wt, None, 1)?
+            .sum_all()?
+            .to_scalar::<f32>()?;
+        k.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok((median(d), median(k)))
 }

@@ -232,7 +232,8 @@ impl candle_core::Module for Conv3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::{DType, Device, Var};
+    use crate::model::testing::{check_gradients, max_abs_diff};
+    use candle_core::{Device, Var};
 
     #[test]
     fn equals_candle_conv2d_with_stride_1_and_2() {
@@ -270,52 +271,14 @@ mod tests {
                 Var::from_tensor(&Tensor::rand(-1f64, 1.0, (2, 3, 3, 3), &dev).unwrap()).unwrap();
             let (ho, wo) = (out_size(6, stride), out_size(7, stride));
             let probe = Tensor::rand(-1f64, 1.0, (1, 2, ho, wo), &dev).unwrap();
-            let f = |x: &Tensor, w: &Tensor| -> f64 {
-                conv3x3(x, w, None, stride)
+            check_gradients(&[&x, &wt], &["input", "weight"], 3, 1e-6, |a| {
+                conv3x3(&a[0], &a[1], None, stride)
                     .unwrap()
                     .mul(&probe)
                     .unwrap()
                     .sum_all()
                     .unwrap()
-                    .to_scalar()
-                    .unwrap()
-            };
-            let l = conv3x3(x.as_tensor(), wt.as_tensor(), None, stride)
-                .unwrap()
-                .mul(&probe)
-                .unwrap()
-                .sum_all()
-                .unwrap();
-            let g = l.backward().unwrap();
-            for (vi, var) in [&x, &wt].iter().enumerate() {
-                let gv: Vec<f64> = g
-                    .get(var)
-                    .unwrap()
-                    .flatten_all()
-                    .unwrap()
-                    .to_vec1()
-                    .unwrap();
-                let base: Vec<f64> = var.as_tensor().flatten_all().unwrap().to_vec1().unwrap();
-                for i in (0..base.len()).step_by(3) {
-                    let at = |d: f64| {
-                        let mut v = base.clone();
-                        v[i] += d;
-                        let t = Tensor::from_vec(v, var.as_tensor().shape(), &dev).unwrap();
-                        if vi == 0 {
-                            f(&t, wt.as_tensor())
-                        } else {
-                            f(x.as_tensor(), &t)
-                        }
-                    };
-                    let fd = (at(1e-6) - at(-1e-6)) / 2e-6;
-                    assert!(
-                        (fd - gv[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
-                        "stride {stride} var {vi} [{i}]: {} vs {fd}",
-                        gv[i]
-                    );
-                }
-            }
-            let _ = DType::F64;
+            });
         }
     }
 }

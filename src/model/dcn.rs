@@ -127,6 +127,7 @@ impl ModulatedDeformConv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::testing::{check_gradients, max_abs_diff};
     use candle_core::{DType, Device, Var};
 
     fn pseudo(n: usize, seed: u64, scale: f64) -> Vec<f64> {
@@ -163,16 +164,7 @@ mod tests {
             .unwrap()
             .broadcast_add(&bias.reshape((1, o, 1, 1)).unwrap())
             .unwrap();
-        let err = (d - c2)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let err = max_abs_diff(&d, &c2);
         assert!(err <= 1e-5, "max |dcn − conv2d| = {err}");
     }
 
@@ -195,57 +187,20 @@ mod tests {
         .unwrap();
         let weight = Var::from_tensor(&t(pseudo(o * c * 9, 6, 0.5), (o, c, 3, 3))).unwrap();
         let probe = t(pseudo(n * o * h * w, 7, 1.0), (n, o, h, w));
-        let loss = |x: &Tensor, off: &Tensor, m: &Tensor, wt: &Tensor| -> Tensor {
-            deform_conv2d(x, off, m, wt, None)
-                .unwrap()
-                .mul(&probe)
-                .unwrap()
-                .sum_all()
-                .unwrap()
-        };
-        let vars = [&x, &offset, &mask, &weight];
-        let l = loss(
-            x.as_tensor(),
-            offset.as_tensor(),
-            mask.as_tensor(),
-            weight.as_tensor(),
+        check_gradients(
+            &[&x, &offset, &mask, &weight],
+            &["input", "offset", "mask", "weight"],
+            5,
+            1e-5,
+            |a| {
+                deform_conv2d(&a[0], &a[1], &a[2], &a[3], None)
+                    .unwrap()
+                    .mul(&probe)
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+            },
         );
-        let grads = l.backward().unwrap();
-        for (vi, name) in ["input", "offset", "mask", "weight"].iter().enumerate() {
-            let var = vars[vi];
-            let g: Vec<f64> = grads
-                .get(var)
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap();
-            let base: Vec<f64> = var.as_tensor().flatten_all().unwrap().to_vec1().unwrap();
-            let shape = var.as_tensor().shape().clone();
-            let mut checked = 0;
-            for i in (0..base.len()).step_by(5) {
-                let eps = 1e-6;
-                let eval = |delta: f64| -> f64 {
-                    let mut v = base.clone();
-                    v[i] += delta;
-                    let tv = Tensor::from_vec(v, shape.clone(), &Device::Cpu).unwrap();
-                    let mut args: Vec<Tensor> =
-                        vars.iter().map(|v| v.as_tensor().clone()).collect();
-                    args[vi] = tv;
-                    loss(&args[0], &args[1], &args[2], &args[3])
-                        .to_scalar::<f64>()
-                        .unwrap()
-                };
-                let fd = (eval(eps) - eval(-eps)) / (2.0 * eps);
-                assert!(
-                    (fd - g[i]).abs() <= 1e-5 * (1.0 + fd.abs()),
-                    "{name}[{i}]: autograd {} vs finite difference {fd}",
-                    g[i]
-                );
-                checked += 1;
-            }
-            assert!(checked > 3, "{name}: too few entries checked");
-        }
     }
 
     #[test]
@@ -262,16 +217,7 @@ mod tests {
             .unwrap();
         let y = layer.forward(&x, &guide).unwrap();
         let c2 = x.conv2d(&layer.weight, 1, 1, 1, 1).unwrap();
-        let err = (y - c2)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let err = max_abs_diff(&y, &c2);
         assert!(err <= 1e-5, "{err}");
     }
 }

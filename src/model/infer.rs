@@ -256,3 +256,36 @@ mod tests {
         );
     }
 }
+
+/// What the shipped weights score on the procedural validation scenes 0..4 (t_ref at the
+/// central row), less a 0.25 dB margin: `evshutter eval-net --no-photos --scenes 4` prints the
+/// figure; the regression test below fails when the built-in weights fall under it.
+pub const SHIPPED_MIN_PSNR_DB: f64 = SHIPPED_PSNR_DB - 0.25;
+/// The measured figure (see [`SHIPPED_MIN_PSNR_DB`]).
+pub const SHIPPED_PSNR_DB: f64 = 22.22;
+
+#[cfg(test)]
+mod shipped {
+    use super::*;
+    use crate::model::evaluate::evaluate_net;
+    use crate::model::train::data::TextureSet;
+
+    #[test]
+    fn built_in_weights_load_and_keep_their_score() {
+        let net = NetCorrector::builtin().expect("the built-in weights load");
+        assert_eq!(net.encoding(), Encoding::Fnf);
+        for key in ["step", "trained_on", "validation_psnr_db"] {
+            assert!(
+                net.loaded().metadata.contains_key(key),
+                "metadata lacks {key}"
+            );
+        }
+        let (_, summary) = evaluate_net(&net, &TextureSet::default(), 4).unwrap();
+        let middle = summary.iter().find(|s| s.t_ref == "middle").unwrap();
+        assert!(
+            middle.net_psnr >= SHIPPED_MIN_PSNR_DB,
+            "built-in weights score {:.2} dB, below the recorded {SHIPPED_MIN_PSNR_DB:.2}",
+            middle.net_psnr
+        );
+    }
+}

@@ -32,6 +32,8 @@ pub mod network;
 pub mod sample;
 pub mod se;
 pub mod synthesis_encoder;
+#[cfg(test)]
+mod testing;
 pub mod train;
 pub mod warp;
 pub mod warping_encoder;

@@ -33,11 +33,24 @@ struct Dims {
 }
 
 impl Dims {
-    fn base(&self, tap: usize) -> (f64, f64) {
+    /// Where tap `tap` of pixel (x, y) samples, with its offsets in `off` at point `q`.
+    #[inline(always)]
+    fn position<T: Float>(
+        &self,
+        off: &[T],
+        x: usize,
+        y: usize,
+        tap: usize,
+        q: usize,
+    ) -> (f64, f64) {
         let pad = (self.kernel / 2) as f64;
-        (
+        let (bx, by) = (
             (tap % self.kernel) as f64 - pad,
             (tap / self.kernel) as f64 - pad,
+        );
+        (
+            x as f64 + bx + off[2 * q].to_f64().unwrap_or(f64::NAN),
+            y as f64 + by + off[2 * q + 1].to_f64().unwrap_or(f64::NAN),
         )
     }
 }
@@ -86,10 +99,8 @@ fn forward<T: Float + Send + Sync>(x: &[T], off: &[T], mask: &[T], d: Dims) -> V
         for xx in 0..w {
             let p = (b * h + y) * w + xx;
             for tap in 0..k {
-                let (bx, by) = d.base(tap);
                 let q = p * k + tap;
-                let px = xx as f64 + bx + off[2 * q].to_f64().unwrap_or(f64::NAN);
-                let py = y as f64 + by + off[2 * q + 1].to_f64().unwrap_or(f64::NAN);
+                let (px, py) = d.position(off, xx, y, tap, q);
                 let m = mask[q];
                 let o = &mut dst[(xx * k + tap) * c..(xx * k + tap + 1) * c];
                 let (cs, _, _) = corners(px, py, h, w);
@@ -130,10 +141,8 @@ fn backward<T: Float + Send + Sync>(
             for xx in 0..w {
                 let p = (b * h + y) * w + xx;
                 for tap in 0..k {
-                    let (bx, by) = d.base(tap);
                     let q = p * k + tap;
-                    let px = xx as f64 + bx + off[2 * q].to_f64().unwrap_or(f64::NAN);
-                    let py = y as f64 + by + off[2 * q + 1].to_f64().unwrap_or(f64::NAN);
+                    let (px, py) = d.position(off, xx, y, tap, q);
                     let (cs, fx, fy) = corners(px, py, h, w);
                     let gq = &g[q * c..(q + 1) * c];
                     let (mut sv, mut sx, mut sy) = (0f64, 0f64, 0f64);
@@ -180,10 +189,8 @@ fn backward<T: Float + Send + Sync>(
                     for xx in 0..w {
                         let p = (b * h + y) * w + xx;
                         for tap in 0..k {
-                            let (bx, by) = d.base(tap);
                             let q = p * k + tap;
-                            let px = xx as f64 + bx + off[2 * q].to_f64().unwrap_or(f64::NAN);
-                            let py = y as f64 + by + off[2 * q + 1].to_f64().unwrap_or(f64::NAN);
+                            let (px, py) = d.position(off, xx, y, tap, q);
                             let m = mask[q];
                             let (cs, _, _) = corners(px, py, h, w);
                             let gq = &g[q * c + c0..q * c + c1];

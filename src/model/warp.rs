@@ -36,6 +36,7 @@ pub fn backward_warp(x: &Tensor, flow: &Tensor) -> Result<(Tensor, Tensor)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::testing::check_gradients;
     use candle_core::{Device, Var};
 
     fn ramp(n: usize, c: usize, h: usize, w: usize) -> Tensor {
@@ -79,50 +80,14 @@ mod tests {
             .collect();
         let flow = Var::from_tensor(&Tensor::from_vec(fv, (2, 2, 6, 7), &dev).unwrap()).unwrap();
         let probe = ramp(2, 3, 6, 7).affine(0.7, 0.2).unwrap();
-        let loss = |x: &Tensor, f: &Tensor| -> f64 {
-            let (o, v) = backward_warp(x, f).unwrap();
-            let _ = v;
-            o.mul(&probe)
+        check_gradients(&[&x, &flow], &["image", "flow"], 7, 1e-6, |a| {
+            backward_warp(&a[0], &a[1])
+                .unwrap()
+                .0
+                .mul(&probe)
                 .unwrap()
                 .sum_all()
                 .unwrap()
-                .to_scalar::<f64>()
-                .unwrap()
-        };
-        let (o, v) = backward_warp(x.as_tensor(), flow.as_tensor()).unwrap();
-        let _ = v;
-        let l = o.mul(&probe).unwrap().sum_all().unwrap();
-        let grads = l.backward().unwrap();
-        for (var, name) in [(&x, "image"), (&flow, "flow")] {
-            let g: Vec<f64> = grads
-                .get(var)
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap();
-            let base: Vec<f64> = var.as_tensor().flatten_all().unwrap().to_vec1().unwrap();
-            let shape = var.as_tensor().shape().clone();
-            for i in (0..base.len()).step_by(7) {
-                let eps = 1e-6;
-                let mut plus = base.clone();
-                plus[i] += eps;
-                let mut minus = base.clone();
-                minus[i] -= eps;
-                let tp = Tensor::from_vec(plus, shape.clone(), &dev).unwrap();
-                let tm = Tensor::from_vec(minus, shape.clone(), &dev).unwrap();
-                let (lp, lm) = if name == "image" {
-                    (loss(&tp, flow.as_tensor()), loss(&tm, flow.as_tensor()))
-                } else {
-                    (loss(x.as_tensor(), &tp), loss(x.as_tensor(), &tm))
-                };
-                let fd = (lp - lm) / (2.0 * eps);
-                assert!(
-                    (fd - g[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
-                    "{name}[{i}]: autograd {} vs finite difference {fd}",
-                    g[i]
-                );
-            }
-        }
+        });
     }
 }

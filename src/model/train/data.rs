@@ -116,6 +116,28 @@ pub struct LinearSample {
     pub log_eps: f32,
 }
 
+impl LinearSample {
+    /// The correction input of this sample with `alignment` (the identity of its size).
+    pub fn input<'a>(&'a self, alignment: &'a EventToFrame) -> CorrectionInput<'a> {
+        CorrectionInput {
+            rs: &self.rs,
+            timing: self.timing,
+            events: self.events.as_slice(),
+            t_ref_us: self.t_ref_us,
+            contrast: self.contrast,
+            log_eps: self.log_eps,
+            alignment,
+        }
+    }
+
+    /// The identity alignment of this sample's size.
+    pub fn alignment(&self) -> Result<EventToFrame, ModelError> {
+        let (w, h) = (self.rs.width(), self.rs.height());
+        EventToFrame::identity(Geometry::new(w as u16, h as u16), w, h)
+            .map_err(|e| ModelError::Input(e.to_string()))
+    }
+}
+
 /// Where t_ref goes in the readout.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TrefChoice {

@@ -86,16 +86,7 @@ fn a_stopped_and_resumed_run_equals_an_unbroken_one() {
     let wb = tensors(&b.path().join("weights.safetensors"));
     assert_eq!(wa.len(), wb.len());
     for (name, ta) in &wa {
-        let d = (ta - &wb[name])
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let d = crate::model::testing::max_abs_diff(ta, &wb[name]);
         assert!(d <= 1e-6, "{name}: resumed run differs by {d}");
     }
     // The curve has one row per step, none repeated.

@@ -6,14 +6,12 @@
 use candle_core::{Device, Tensor};
 
 use super::data::{make_sample, Sample, SampleSettings, Split, TextureSet, TrefChoice};
-use crate::alignment::EventToFrame;
-use crate::correct::{CorrectionInput, Corrector, Method, Options};
+use crate::correct::{Corrector, Method, Options};
 use crate::image::{FloatImage, Transfer};
 use crate::metrics::{for_metrics, ImageScores};
 use crate::model::input::Encoding;
 use crate::model::network::EvShutterNet;
 use crate::model::ModelError;
-use evshutter_rig::events::Geometry;
 
 /// Validation scenes (default count), their size and seeds.
 pub const SCENES: u64 = 16;
@@ -62,18 +60,8 @@ pub fn model_free_scores(sample: &Sample) -> Result<Vec<(Method, f64, f64)>, Mod
         .linear
         .as_ref()
         .expect("validation samples keep linear data");
-    let (w, h) = (sample.width, sample.height);
-    let alignment = EventToFrame::identity(Geometry::new(w as u16, h as u16), w, h)
-        .map_err(|e| ModelError::Input(e.to_string()))?;
-    let input = CorrectionInput {
-        rs: &lin.rs,
-        timing: lin.timing,
-        events: lin.events.as_slice(),
-        t_ref_us: lin.t_ref_us,
-        contrast: lin.contrast,
-        log_eps: lin.log_eps,
-        alignment: &alignment,
-    };
+    let alignment = lin.alignment()?;
+    let input = lin.input(&alignment);
     let mut corrector = Corrector::new(Options::default())?;
     let truth = for_metrics(&lin.gt, Transfer::Srgb);
     let mut out = Vec::new();
@@ -133,7 +121,6 @@ pub fn build(
 /// The network's output planes on one sample.
 pub fn run_net(net: &EvShutterNet, sample: &Sample) -> Result<Vec<f32>, ModelError> {
     let dev = Device::Cpu;
-    let (w, h) = (sample.width, sample.height);
     let rs = Tensor::from_vec(sample.rs.clone(), (1, 3, h, w), &dev)?;
     let ev = Tensor::from_vec(
         sample.events.clone(),
