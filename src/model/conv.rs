@@ -232,7 +232,7 @@ impl candle_core::Module for Conv3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::testing::{check_gradients, max_abs_diff};
+    use crate::model::testing::check_gradients;
     use candle_core::{Device, Var};
 
     #[test]

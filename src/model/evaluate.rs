@@ -4,7 +4,9 @@
 use serde::Serialize;
 
 use super::train::data::{make_sample, TextureSet, TrefChoice};
-use super::train::validation::{model_free_scores, run_net, scene_settings, score_planes};
+use super::train::validation::{
+    model_free_scores, none_and_best, run_net, scene_settings, score_planes,
+};
 use super::{ModelError, NetCorrector};
 use crate::correct::Method;
 
@@ -52,13 +54,7 @@ pub fn evaluate_net(
         let mut these = Vec::new();
         for seed in 0..scenes {
             let sample = make_sample(seed, &settings, textures)?;
-            let mf = model_free_scores(&sample)?;
-            let none = mf[0];
-            let best = mf
-                .iter()
-                .copied()
-                .filter(|s| s.0 != Method::None)
-                .fold(none, |a, b| if b.1 > a.1 { b } else { a });
+            let (none, best) = none_and_best(&model_free_scores(&sample)?);
             let (p, s) = score_planes(&run_net(&net.loaded().net, &sample)?, &sample)?;
             these.push(SceneScores {
                 t_ref: name,

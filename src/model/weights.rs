@@ -101,22 +101,33 @@ pub fn parameter_count(encoding: Encoding) -> Result<usize, ModelError> {
         .sum())
 }
 
+/// The tensors and the metadata of a safetensors file's bytes (weights or checkpoint).
+pub(crate) fn open_safetensors<'a>(
+    bytes: &'a [u8],
+    source: &str,
+) -> Result<(safetensors::SafeTensors<'a>, BTreeMap<String, String>), ModelError> {
+    let bad = |e: safetensors::SafeTensorError| ModelError::Weights {
+        file: source.to_string(),
+        why: format!("not a safetensors file: {e}"),
+    };
+    let st = safetensors::SafeTensors::deserialize(bytes).map_err(bad)?;
+    let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(bad)?;
+    let metadata = header
+        .metadata()
+        .clone()
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
+    Ok((st, metadata))
+}
+
 /// Reads a weights file's bytes (`source` names it in errors).
 pub fn load_bytes(bytes: &[u8], source: &str) -> Result<LoadedNet, ModelError> {
     let bad = |why: String| ModelError::Weights {
         file: source.to_string(),
         why,
     };
-    let st = safetensors::SafeTensors::deserialize(bytes)
-        .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
-    let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
-        .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
-    let metadata: BTreeMap<String, String> = header
-        .metadata()
-        .clone()
-        .unwrap_or_default()
-        .into_iter()
-        .collect();
+    let (st, metadata) = open_safetensors(bytes, source)?;
     match metadata.get("format") {
         Some(f) if f == FORMAT => {}
         other => {

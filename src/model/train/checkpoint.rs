@@ -44,16 +44,8 @@ pub fn load(path: &Path) -> Result<Checkpoint, ModelError> {
         file: path.display().to_string(),
         why,
     };
-    let st = safetensors::SafeTensors::deserialize(&bytes)
-        .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
-    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes)
-        .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
-    let metadata: BTreeMap<String, String> = header
-        .metadata()
-        .clone()
-        .unwrap_or_default()
-        .into_iter()
-        .collect();
+    let (st, metadata) =
+        crate::model::weights::open_safetensors(&bytes, &path.display().to_string())?;
     if metadata.get("format").map(String::as_str) != Some(FORMAT) {
         return Err(bad(format!(
             "metadata format = {:?}: not a training checkpoint",

@@ -88,6 +88,18 @@ pub fn model_free_scores(sample: &Sample) -> Result<Vec<(Method, f64, f64)>, Mod
     Ok(out)
 }
 
+/// `none`'s scores and the best method's (by PSNR; `none` when nothing beats it), from
+/// [`model_free_scores`], whose first entry is `none`.
+pub fn none_and_best(scores: &[(Method, f64, f64)]) -> ((Method, f64, f64), (Method, f64, f64)) {
+    let none = scores[0];
+    let best = scores
+        .iter()
+        .copied()
+        .filter(|s| s.0 != Method::None)
+        .fold(none, |a, b| if b.1 > a.1 { b } else { a });
+    (none, best)
+}
+
 /// Makes the validation set and scores the model-free methods on it.
 pub fn build(
     encoding: Encoding,
@@ -102,12 +114,7 @@ pub fn build(
                 textures,
             )?;
             let scores = model_free_scores(&sample)?;
-            let none = scores[0];
-            let best = scores
-                .iter()
-                .copied()
-                .filter(|s| s.0 != Method::None)
-                .fold(none, |a, b| if b.1 > a.1 { b } else { a });
+            let (none, best) = none_and_best(&scores);
             Ok(ValScene {
                 sample,
                 none_psnr: none.1,
@@ -121,6 +128,7 @@ pub fn build(
 /// The network's output planes on one sample.
 pub fn run_net(net: &EvShutterNet, sample: &Sample) -> Result<Vec<f32>, ModelError> {
     let dev = Device::Cpu;
+    let (w, h) = (sample.width, sample.height);
     let rs = Tensor::from_vec(sample.rs.clone(), (1, 3, h, w), &dev)?;
     let ev = Tensor::from_vec(
         sample.events.clone(),
