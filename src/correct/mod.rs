@@ -23,6 +23,7 @@ mod contrast;
 pub mod denoise;
 mod edi;
 mod error;
+mod guard;
 mod input;
 mod integrate;
 mod motion;
@@ -49,6 +50,7 @@ use crate::image::FloatImage;
 use crate::model::NetCorrector;
 use accumulate::Workspace;
 use evshutter_rig::events::EventBuffer;
+use tiles::Tiling;
 
 /// A correction method, by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -142,6 +144,10 @@ pub struct Options {
     pub motion: MotionOptions,
     /// Event denoising before every method but `none` ([`denoise`]).
     pub denoise: Denoise,
+    /// `integrate`/`edi`: a tile with fewer events than this keeps the RS image and is
+    /// counted in [`CorrectionStats::tiles_weak_evidence`] (default
+    /// [`integrate::MIN_TILE_EVENTS`]; 0 or 1 acts on every event).
+    pub min_tile_events: u32,
     /// Weights for [`Method::Net`] (default: the built-in ones), loaded on first use.
     pub net_weights: Option<std::path::PathBuf>,
 }
@@ -153,6 +159,7 @@ impl Default for Options {
             tile: 32,
             motion: MotionOptions::default(),
             denoise: Denoise::DEFAULT,
+            min_tile_events: integrate::MIN_TILE_EVENTS,
             net_weights: None,
         }
     }
@@ -256,9 +263,7 @@ impl Corrector {
             return none(input, input.checked_copy()?);
         }
         if method == Method::Net {
-            // The network reads the raw stream: its training data had noise in it.
-            let tile = self.options.skip.then_some(self.options.tile);
-            return Ok(self.network()?.correct_tiles(input, tile)?);
+            return self.correct_net(input);
         }
         // Copying the image and checking the events are independent full passes.
         let (image, frame) = rayon::join(|| input.checked_copy(), || input.frame());
@@ -290,6 +295,31 @@ impl Corrector {
             }
         };
         c.stats.denoise = denoised.map(|d| d.1);
+        Ok(c)
+    }
+
+    /// The network's correction, with each tile checked against what the events say
+    /// ([`guard`]): the network cannot tell when it is wrong, so a tile it moved away from the
+    /// events' evidence keeps the RS image.
+    fn correct_net(&mut self, input: &CorrectionInput<'_>) -> Result<Correction, CorrectError> {
+        // The network reads the raw stream: its training data had noise in it.
+        let tile = self.options.skip.then_some(self.options.tile);
+        let mut c = self.network()?.correct_tiles(input, tile)?;
+        if c.stats.pixels_changed == 0 {
+            return Ok(c);
+        }
+        let reference = self.correct(Method::Integrate, input)?;
+        let (w, h, _) = input.rs.dims();
+        let report = guard::revert_untrusted_tiles(
+            &mut c.image,
+            input.rs,
+            &reference.image,
+            &Tiling::new(w, h, self.options.tile),
+            input.log_eps,
+        );
+        if let Some(net) = c.stats.net.as_mut() {
+            net.tiles_reverted = report.reverted;
+        }
         Ok(c)
     }
 

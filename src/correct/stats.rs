@@ -25,6 +25,10 @@ pub struct CorrectionStats {
     pub tiles_active: usize,
     /// Tiles passed through untouched because nothing in them needs correcting.
     pub tiles_skipped: usize,
+    /// Tiles left as they were because their evidence was too weak to act on (`integrate`
+    /// and `edi`: fewer FnF events than [`super::Options::min_tile_events`], a count a
+    /// tile's surviving noise events do not reach).
+    pub tiles_weak_evidence: usize,
     /// Deblurring: `None` when the method does not deblur.
     pub deblur: Option<DeblurStats>,
     /// Motion estimation (warp/linear).
@@ -69,7 +73,7 @@ impl fmt::Display for CorrectionStats {
         let name = self.method.map_or("?", |m| m.name());
         write!(
             f,
-            "{name} @ {} µs: events {} in span, {} FnF ({} flipped), {} in exposures, {} outside frame; tiles {} active / {} skipped of {}; {} pixels changed",
+            "{name} @ {} µs: events {} in span, {} FnF ({} flipped), {} in exposures, {} outside frame; tiles {} active / {} skipped / {} weak evidence of {}; {} pixels changed",
             self.t_ref_us,
             self.events_in_span,
             self.events_fnf,
@@ -78,6 +82,7 @@ impl fmt::Display for CorrectionStats {
             self.events_outside_frame,
             self.tiles_active,
             self.tiles_skipped,
+            self.tiles_weak_evidence,
             self.tiles,
             self.pixels_changed
         )?;

@@ -59,14 +59,47 @@ fn methods_parse_by_name() {
 }
 
 #[test]
+fn tiles_with_too_few_events_keep_the_rs_image_and_are_counted() {
+    let rs = FloatImage::filled(2, 3, 1, 0.5).unwrap();
+    let ev = hand_events();
+    let align = EventToFrame::identity(Geometry::new(2, 3), 2, 3).unwrap();
+    let input = hand_input(&rs, &ev, &align, 110);
+    for method in [Method::Integrate, Method::Edi] {
+        let with = |min_tile_events| {
+            let o = Options {
+                min_tile_events,
+                denoise: Denoise::Off,
+                ..Options::default()
+            };
+            correct(method, &input, &o).unwrap()
+        };
+        // Four FnF events in the one tile: a minimum of 5 leaves it alone, 4 acts on them.
+        let weak = with(5);
+        assert_eq!(weak.image, rs, "{method}");
+        assert_eq!(weak.stats.tiles_weak_evidence, 1, "{method}");
+        assert_eq!(weak.stats.tiles_active, 0, "{method}");
+        assert_eq!(weak.stats.pixels_changed, 0, "{method}");
+        let trusted = with(4);
+        assert_ne!(trusted.image, rs, "{method}");
+        assert_eq!(trusted.stats.tiles_weak_evidence, 0, "{method}");
+        assert_eq!(trusted.stats.tiles_active, 1, "{method}");
+    }
+}
+
+#[test]
 fn integrate_applies_the_fnf_log_change_per_pixel() {
     let rs = FloatImage::filled(2, 3, 1, 0.5).unwrap();
     let ev = hand_events();
     let align = EventToFrame::identity(Geometry::new(2, 3), 2, 3).unwrap();
+    // Four events: below the default evidence a tile needs (a test of its own below).
+    let every_event = Options {
+        min_tile_events: 1,
+        ..Options::default()
+    };
     let c = correct(
         Method::Integrate,
         &hand_input(&rs, &ev, &align, 110),
-        &Options::default(),
+        &every_event,
     )
     .unwrap();
     // t_ref = 110: row 0 keeps e0 (ON, flipped) and e3 (OFF, flipped); row 2 keeps e4, e7 (ON).
@@ -95,7 +128,7 @@ fn integrate_applies_the_fnf_log_change_per_pixel() {
     let c = correct(
         Method::Integrate,
         &hand_input(&rs, &ev, &align, 100),
-        &Options::default(),
+        &every_event,
     )
     .unwrap();
     let expect = [
@@ -113,7 +146,7 @@ fn integrate_applies_the_fnf_log_change_per_pixel() {
     let e = correct(
         Method::Edi,
         &hand_input(&rs, &ev, &align, 100),
-        &Options::default(),
+        &every_event,
     )
     .unwrap();
     assert_eq!(e.image, c.image);
@@ -505,6 +538,7 @@ fn homography_alignment_splats_sub_pixel() {
     // One event has no neighbour: denoising would remove it (a test of its own, denoise.rs).
     let opts = Options {
         denoise: Denoise::Off,
+        min_tile_events: 1,
         ..Options::default()
     };
     let c = correct(Method::Integrate, &input, &opts).unwrap();

@@ -28,6 +28,9 @@ pub struct NetStats {
     pub events: usize,
     /// What the event tensor was divided by (its nonzero entries' RMS).
     pub event_scale: f32,
+    /// Tiles that went back to the RS image: the network's output there agreed less with
+    /// the events than the RS image did (`correct::guard`).
+    pub tiles_reverted: usize,
 }
 
 /// A loaded network, ready to correct frames (shareable between threads).
@@ -95,6 +98,7 @@ impl NetCorrector {
                 decision: "no FnF events",
                 events: 0,
                 event_scale: ev.scale,
+                tiles_reverted: 0,
             });
             return Ok(Correction { image, stats });
         }
@@ -152,6 +156,7 @@ impl NetCorrector {
             decision: "ran",
             events: ev.events,
             event_scale: ev.scale,
+            tiles_reverted: 0,
         });
         Ok(Correction {
             image: result,
