@@ -29,6 +29,7 @@ mod integrate;
 mod motion;
 mod photometric;
 pub mod scene;
+mod shrink;
 mod stats;
 mod tiles;
 mod warp;
@@ -148,6 +149,9 @@ pub struct Options {
     /// counted in [`CorrectionStats::tiles_weak_evidence`] (default
     /// [`integrate::MIN_TILE_EVENTS`]; 0 or 1 acts on every event).
     pub min_tile_events: u32,
+    /// `integrate`/`edi`: one-event pixels apply the expected change given their tile's
+    /// events instead of a whole threshold ([`shrink`]); off applies exactly C per event.
+    pub shrink_single_events: bool,
     /// Weights for [`Method::Net`] (default: the built-in ones), loaded on first use.
     pub net_weights: Option<std::path::PathBuf>,
 }
@@ -160,6 +164,7 @@ impl Default for Options {
             motion: MotionOptions::default(),
             denoise: Denoise::DEFAULT,
             min_tile_events: integrate::MIN_TILE_EVENTS,
+            shrink_single_events: true,
             net_weights: None,
         }
     }

@@ -94,6 +94,7 @@ fn integrate_applies_the_fnf_log_change_per_pixel() {
     // Four events: below the default evidence a tile needs (a test of its own below).
     let every_event = Options {
         min_tile_events: 1,
+        shrink_single_events: false,
         ..Options::default()
     };
     let c = correct(
@@ -539,6 +540,7 @@ fn homography_alignment_splats_sub_pixel() {
     let opts = Options {
         denoise: Denoise::Off,
         min_tile_events: 1,
+        shrink_single_events: false,
         ..Options::default()
     };
     let c = correct(Method::Integrate, &input, &opts).unwrap();

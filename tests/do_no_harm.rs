@@ -1,0 +1,170 @@
+//! Do no harm: no correction method but the `linear` baseline (the paper's constant-velocity
+//! strawman, kept to show what FnF is worth) is worse than the RS input (`none`) by more than
+//! 0.5 dB on any frame — on every `evshutter bench` scene, and on a sequence simulated from
+//! real photographs under hand-held camera motion with a nearer object (parallax), repetitive
+//! patterns and texture. (The sequences of `tests/sim_from_frames.rs` are checked there.)
+use std::path::Path;
+
+use evshutter::benchmark::scenes::benchmark_scenes;
+use evshutter::benchmark::{run, settings, BenchConfig, Events};
+use evshutter::correct::{Denoise, Method, Options};
+use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table, EvalRow};
+use evshutter::sim::output::SimSequence;
+
+mod common;
+use common::{run_evshutter, shared_file};
+
+/// The most a method may lose against the RS image on one frame, dB.
+const HARM_DB: f64 = 0.5;
+
+/// Methods the rule binds (all but the `linear` baseline and `none` itself).
+fn bound(method: Method) -> bool {
+    !matches!(method, Method::Linear | Method::None)
+}
+
+fn bench_scenes_with(events: Events) {
+    let textures = shared_file("textures");
+    let scenes = benchmark_scenes(textures.as_deref(), false);
+    let work = tempfile::tempdir().unwrap();
+    let config = BenchConfig {
+        width: 320,
+        events: vec![events],
+        settings: settings(true),
+        repeats: 1,
+        seed: 1,
+        denoise: Denoise::OFFLINE_DEFAULT,
+        net_weights: None,
+    };
+    let rows = run(&scenes, &config, work.path(), |_, _, _| {}).unwrap();
+    assert!(rows.len() >= 5 * 7, "{} rows", rows.len());
+    let harmful: Vec<String> = rows
+        .iter()
+        .filter(|r| bound(r.setting.method) && r.gain_db < -HARM_DB)
+        .map(|r| {
+            format!(
+                "{} {} {}: {:+.2} dB",
+                r.scene, r.setting.method, r.label, r.gain_db
+            )
+        })
+        .collect();
+    assert!(
+        harmful.is_empty(),
+        "{} events, worse than none by more than {HARM_DB} dB: {harmful:#?}",
+        events.name()
+    );
+}
+
+#[test]
+fn no_method_harms_a_bench_scene_with_noisy_events() {
+    bench_scenes_with(Events::Noisy);
+}
+
+#[test]
+fn no_method_harms_a_bench_scene_with_clean_events() {
+    bench_scenes_with(Events::Clean);
+}
+
+/// Per frame and t_ref: each bound method's PSNR against `none` on the same input.
+fn harmful_frames(rows: &[EvalRow]) -> Vec<String> {
+    let none = |r: &EvalRow| {
+        rows.iter()
+            .find(|n| {
+                n.case.method == Method::None
+                    && n.case.input == r.case.input
+                    && n.frame == r.frame
+                    && n.t_ref_us == r.t_ref_us
+            })
+            .expect("none is evaluated on every input")
+            .scores
+            .psnr_db
+    };
+    rows.iter()
+        .filter(|r| bound(r.case.method))
+        .filter_map(|r| {
+            let gain = r.scores.psnr_db - none(r);
+            (gain < -HARM_DB).then(|| {
+                format!(
+                    "frame {} t_ref {} µs {}: {gain:+.2} dB",
+                    r.frame,
+                    r.t_ref_us,
+                    r.case.label()
+                )
+            })
+        })
+        .collect()
+}
+
+/// A photograph of blinds (repetitive slats) behind a nearer brick panel, under a hand-held
+/// camera: jerky pan and shake, roll and a little zoom; the panel moves more than the
+/// background (parallax: it is nearer), so no single motion explains a frame.
+fn hand_held_spec(textures: &Path) -> String {
+    let tex = |name: &str| textures.join(name).display().to_string();
+    format!(
+        r#"name = "hand-held-photos"
+width = 240
+height = 160
+seed = 11
+
+[background]
+texture = {{ kind = "image", path = "{blinds}" }}
+texels_per_px = 1.0
+[background.motion]
+tx = {{ profile = "jerky", velocity = 80, amplitude = 150, segment_s = 0.03 }}
+ty = {{ profile = "jerky", velocity = 0, amplitude = 100, segment_s = 0.04 }}
+rotation = {{ profile = "jerky", velocity = 0, amplitude = 0.05, segment_s = 0.05 }}
+zoom = {{ profile = "jerky", velocity = 0, amplitude = 0.03, segment_s = 0.06 }}
+
+[[objects]]
+name = "panel"
+position = [150, 90]
+depth = 1
+shape = {{ kind = "rect", width = 90, height = 70 }}
+texture = {{ kind = "image", path = "{brick}" }}
+motion = {{ tx = {{ profile = "jerky", velocity = 140, amplitude = 250, segment_s = 0.03 }}, ty = {{ profile = "jerky", velocity = 0, amplitude = 150, segment_s = 0.04 }} }}
+"#,
+        blinds = tex("mate_Blinds.jpg"),
+        brick = tex("brick.png"),
+    )
+}
+
+#[test]
+fn no_method_harms_a_frame_of_photos_under_hand_held_motion() {
+    let Some(textures) = shared_file("textures") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("hand-held.toml");
+    std::fs::write(&spec, hand_held_spec(&textures)).unwrap();
+    let out = dir.path().join("seq");
+    run_evshutter(&[
+        "simulate",
+        "--scene",
+        spec.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "-n",
+        "3",
+        "--fps",
+        "60",
+        "--readout-us",
+        "12000",
+        "--exposure-us",
+        "4000",
+        "--t-ref",
+        "first,middle,last",
+        "--events",
+        "noisy",
+        "--seed",
+        "4",
+        "--no-fsync",
+    ]);
+    let seq = SimSequence::open(&out).unwrap();
+    let rows = evaluate(&seq, &default_cases(), &Options::default(), |_| {}).unwrap();
+    assert_eq!(rows.len(), 3 * 3 * default_cases().len());
+    eprintln!("{}", summary_table(&summarise(&rows, &default_cases())));
+    let harmful = harmful_frames(&rows);
+    assert!(
+        harmful.is_empty(),
+        "worse than none by more than {HARM_DB} dB: {harmful:#?}"
+    );
+}
