@@ -7,20 +7,12 @@ use std::path::Path;
 
 use evshutter::benchmark::scenes::benchmark_scenes;
 use evshutter::benchmark::{run, settings, BenchConfig, Events};
-use evshutter::correct::{Denoise, Method, Options};
-use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table, EvalRow};
+use evshutter::correct::{Denoise, Options};
+use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::sim::output::SimSequence;
 
 mod common;
-use common::{run_evshutter, shared_file};
-
-/// The most a method may lose against the RS image on one frame, dB.
-const HARM_DB: f64 = 0.5;
-
-/// Methods the rule binds (all but the `linear` baseline and `none` itself).
-fn bound(method: Method) -> bool {
-    !matches!(method, Method::Linear | Method::None)
-}
+use common::{bound_by_do_no_harm as bound, harmful_frames, run_evshutter, shared_file, HARM_DB};
 
 fn bench_scenes_with(events: Events) {
     let textures = shared_file("textures");
@@ -62,36 +54,6 @@ fn no_method_harms_a_bench_scene_with_noisy_events() {
 #[test]
 fn no_method_harms_a_bench_scene_with_clean_events() {
     bench_scenes_with(Events::Clean);
-}
-
-/// Per frame and t_ref: each bound method's PSNR against `none` on the same input.
-fn harmful_frames(rows: &[EvalRow]) -> Vec<String> {
-    let none = |r: &EvalRow| {
-        rows.iter()
-            .find(|n| {
-                n.case.method == Method::None
-                    && n.case.input == r.case.input
-                    && n.frame == r.frame
-                    && n.t_ref_us == r.t_ref_us
-            })
-            .expect("none is evaluated on every input")
-            .scores
-            .psnr_db
-    };
-    rows.iter()
-        .filter(|r| bound(r.case.method))
-        .filter_map(|r| {
-            let gain = r.scores.psnr_db - none(r);
-            (gain < -HARM_DB).then(|| {
-                format!(
-                    "frame {} t_ref {} µs {}: {gain:+.2} dB",
-                    r.frame,
-                    r.t_ref_us,
-                    r.case.label()
-                )
-            })
-        })
-        .collect()
 }
 
 /// A photograph of blinds (repetitive slats) behind a nearer brick panel, under a hand-held

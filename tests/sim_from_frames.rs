@@ -7,6 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use evshutter::correct::Options;
+use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::image::io::save_png;
 use evshutter::image::{FloatImage, Transfer};
 use evshutter::metrics::psnr;
@@ -18,6 +20,9 @@ use evshutter::sim::output::SimSequence;
 use evshutter::sim::spec::{parse_scene, BuildOptions};
 use evshutter::sim::{render_gs, render_rs, Scene};
 use evshutter::timing::RowTiming;
+
+mod common;
+use common::{harmful_frames, HARM_DB};
 
 /// A camera panning right at 6 px per 160 fps frame with a little vertical shake, over a
 /// colour-noise plane.
@@ -352,4 +357,25 @@ fn bad_gs_folders_and_settings_are_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("1 frame"), "{e}");
+}
+
+/// Do no harm on this sequence (noisy events, t_ref middle and first): no method but the
+/// `linear` baseline is worse than the RS image by more than 0.5 dB on any frame.
+#[test]
+fn no_method_harms_a_frame_simulated_from_gs_frames() {
+    let gs = tempfile::tempdir().unwrap();
+    write_gs_folder(&scene(), gs.path());
+    let out = tempfile::tempdir().unwrap();
+    let seq_dir = out.path().join("seq");
+    simulate_cli(gs.path(), &seq_dir);
+    let seq = SimSequence::open(&seq_dir).unwrap();
+    let cases = default_cases();
+    let rows = evaluate(&seq, &cases, &Options::default(), |_| {}).unwrap();
+    assert_eq!(rows.len(), 3 * 2 * cases.len());
+    eprintln!("{}", summary_table(&summarise(&rows, &cases)));
+    let harmful = harmful_frames(&rows);
+    assert!(
+        harmful.is_empty(),
+        "worse than none by more than {HARM_DB} dB: {harmful:#?}"
+    );
 }

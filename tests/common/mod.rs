@@ -38,3 +38,44 @@ pub fn run_evshutter(args: &[&str]) -> String {
     );
     text
 }
+
+/// Do no harm: the most a method may lose against the RS image (`none`) on one frame, dB.
+pub const HARM_DB: f64 = 0.5;
+
+/// Methods the do-no-harm rule binds: all but `none` itself and the `linear` baseline (the
+/// paper's constant-velocity strawman, kept to show what FnF is worth).
+pub fn bound_by_do_no_harm(method: evshutter::correct::Method) -> bool {
+    use evshutter::correct::Method;
+    !matches!(method, Method::Linear | Method::None)
+}
+
+/// Frames (and t_refs) where a bound method is worse than `none` on the same input by more
+/// than [`HARM_DB`], described.
+pub fn harmful_frames(rows: &[evshutter::evaluate::EvalRow]) -> Vec<String> {
+    let none = |r: &evshutter::evaluate::EvalRow| {
+        rows.iter()
+            .find(|n| {
+                n.case.method == evshutter::correct::Method::None
+                    && n.case.input == r.case.input
+                    && n.frame == r.frame
+                    && n.t_ref_us == r.t_ref_us
+            })
+            .expect("none is evaluated on every input")
+            .scores
+            .psnr_db
+    };
+    rows.iter()
+        .filter(|r| bound_by_do_no_harm(r.case.method))
+        .filter_map(|r| {
+            let gain = r.scores.psnr_db - none(r);
+            (gain < -HARM_DB).then(|| {
+                format!(
+                    "frame {} t_ref {} µs {}: {gain:+.2} dB",
+                    r.frame,
+                    r.t_ref_us,
+                    r.case.label()
+                )
+            })
+        })
+        .collect()
+}
