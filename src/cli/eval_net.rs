@@ -59,11 +59,11 @@ pub fn run(a: EvalNetArgs) -> Result<()> {
         a.scenes
     );
     outln!(
-        "t_ref   none dB  best model-free dB / SSIM  net dB / SSIM   net − none worst  net wins"
+        "t_ref   none dB  best model-free dB / SSIM  network dB / SSIM  worst − none  wins   --method net dB / SSIM  worst − none"
     );
     for s in &summary {
         outln!(
-            "{:<7} {:7.2}  {:10.2} / {:.4}        {:6.2} / {:.4}  {:+7.2}           {}/{}",
+            "{:<7} {:7.2}  {:10.2} / {:.4}        {:6.2} / {:.4}     {:+7.2}      {:>2}/{:<2}  {:6.2} / {:.4}         {:+7.2}",
             s.t_ref,
             s.none_psnr,
             s.best_model_free_psnr,
@@ -72,19 +72,23 @@ pub fn run(a: EvalNetArgs) -> Result<()> {
             s.net_ssim,
             s.worst_gain_over_none,
             s.net_wins,
-            s.scenes
+            s.scenes,
+            s.method_psnr,
+            s.method_ssim,
+            s.method_worst_gain_over_none
         );
     }
     if a.per_scene {
         for r in &rows {
             outln!(
-                "{:<7} seed {:2}: none {:6.2}, best {} {:6.2}, net {:6.2}",
+                "{:<7} seed {:2}: none {:6.2}, best {} {:6.2}, network {:6.2}, --method net {:6.2}",
                 r.t_ref,
                 r.seed,
                 r.none_psnr,
                 r.best_method,
                 r.best_psnr,
-                r.net_psnr
+                r.net_psnr,
+                r.method_psnr
             );
         }
     }

@@ -1,14 +1,18 @@
 //! `evshutter eval-net`: the network against `none` and every model-free method on the
 //! validation scenes (textures never used in training), with t_ref at the first, central and
-//! last rows — the figures the README's accuracy table reports.
+//! last rows — the figures the README's accuracy table reports. Two network scores: the
+//! network's own output (what training optimises) and `--method net` as users get it, with
+//! tiles the events contradict reverted to the RS image (`correct::guard`).
+use std::sync::Arc;
+
 use serde::Serialize;
 
 use super::train::data::{make_sample, TextureSet, TrefChoice};
 use super::train::validation::{
-    model_free_scores, none_and_best, run_net, scene_settings, score_planes,
+    method_scores, model_free_scores, none_and_best, run_net, scene_settings, score_planes,
 };
 use super::{ModelError, NetCorrector};
-use crate::correct::Method;
+use crate::correct::{Corrector, Method, Options};
 
 #[derive(Clone, Debug, Serialize)]
 pub struct SceneScores {
@@ -20,6 +24,9 @@ pub struct SceneScores {
     pub best_ssim: f64,
     pub net_psnr: f64,
     pub net_ssim: f64,
+    /// `--method net`: the network with its do-no-harm guard.
+    pub method_psnr: f64,
+    pub method_ssim: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -35,14 +42,20 @@ pub struct Summary {
     pub worst_gain_over_none: f64,
     /// Scenes where the network beats the best model-free method.
     pub net_wins: usize,
+    pub method_psnr: f64,
+    pub method_ssim: f64,
+    /// Lowest `--method net` − `none` over the scenes, dB.
+    pub method_worst_gain_over_none: f64,
 }
 
 /// Scores every validation scene `0..scenes` at each t_ref choice.
 pub fn evaluate_net(
-    net: &NetCorrector,
+    net: &Arc<NetCorrector>,
     textures: &TextureSet,
     scenes: u64,
 ) -> Result<(Vec<SceneScores>, Vec<Summary>), ModelError> {
+    let mut corrector = Corrector::new(Options::default())?;
+    corrector.set_network(net.clone());
     let mut rows = Vec::new();
     let mut summaries = Vec::new();
     for (name, choice) in [
@@ -56,6 +69,7 @@ pub fn evaluate_net(
             let sample = make_sample(seed, &settings, textures)?;
             let (none, best) = none_and_best(&model_free_scores(&sample)?);
             let (p, s) = score_planes(&run_net(&net.loaded().net, &sample)?, &sample)?;
+            let (mp, ms) = method_scores(&mut corrector, Method::Net, &sample)?;
             these.push(SceneScores {
                 t_ref: name,
                 seed,
@@ -65,6 +79,8 @@ pub fn evaluate_net(
                 best_ssim: best.2,
                 net_psnr: p,
                 net_ssim: s,
+                method_psnr: mp,
+                method_ssim: ms,
             });
         }
         let n = these.len().max(1) as f64;
@@ -82,6 +98,12 @@ pub fn evaluate_net(
                 .map(|r| r.net_psnr - r.none_psnr)
                 .fold(f64::INFINITY, f64::min),
             net_wins: these.iter().filter(|r| r.net_psnr > r.best_psnr).count(),
+            method_psnr: mean(&|r| r.method_psnr),
+            method_ssim: mean(&|r| r.method_ssim),
+            method_worst_gain_over_none: these
+                .iter()
+                .map(|r| r.method_psnr - r.none_psnr)
+                .fold(f64::INFINITY, f64::min),
         });
         rows.extend(these);
     }

@@ -56,36 +56,46 @@ pub fn score_planes(planes: &[f32], sample: &Sample) -> Result<(f64, f64), Model
 
 /// Scores of every model-free method on the sample (as `eval` computes them).
 pub fn model_free_scores(sample: &Sample) -> Result<Vec<(Method, f64, f64)>, ModelError> {
+    let mut corrector = Corrector::new(Options::default())?;
+    [
+        Method::None,
+        Method::Integrate,
+        Method::Warp,
+        Method::Linear,
+    ]
+    .into_iter()
+    .map(|m| {
+        let (psnr, ssim) = method_scores(&mut corrector, m, sample)?;
+        Ok((m, psnr, ssim))
+    })
+    .collect()
+}
+
+/// PSNR and SSIM (sRGB) of `method` through `corrector` on the sample's linear data.
+pub fn method_scores(
+    corrector: &mut Corrector,
+    method: Method,
+    sample: &Sample,
+) -> Result<(f64, f64), ModelError> {
     let lin = sample
         .linear
         .as_ref()
         .expect("validation samples keep linear data");
     let alignment = lin.alignment()?;
     let input = lin.input(&alignment);
-    let mut corrector = Corrector::new(Options::default())?;
-    let truth = for_metrics(&lin.gt, Transfer::Srgb);
-    let mut out = Vec::new();
-    for m in [
-        Method::None,
-        Method::Integrate,
-        Method::Warp,
-        Method::Linear,
-    ] {
-        let c = match corrector.correct(m, &input) {
-            Ok(c) => c,
-            // No events at all: every method is the RS image.
-            Err(_) => corrector.correct(Method::None, &input)?,
-        };
-        let s = ImageScores::compute(
-            m.name(),
-            &for_metrics(&c.image, Transfer::Srgb),
-            &truth,
-            1.0,
-        )
-        .map_err(|e| ModelError::Input(e.to_string()))?;
-        out.push((m, s.psnr_db, s.ssim));
-    }
-    Ok(out)
+    let c = match corrector.correct(method, &input) {
+        Ok(c) => c,
+        // No events at all: every method is the RS image.
+        Err(_) => corrector.correct(Method::None, &input)?,
+    };
+    let s = ImageScores::compute(
+        method.name(),
+        &for_metrics(&c.image, Transfer::Srgb),
+        &for_metrics(&lin.gt, Transfer::Srgb),
+        1.0,
+    )
+    .map_err(|e| ModelError::Input(e.to_string()))?;
+    Ok((s.psnr_db, s.ssim))
 }
 
 /// `none`'s scores and the best method's (by PSNR; `none` when nothing beats it), from
