@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use evshutter::alignment::EventToFrame;
-use evshutter::calibrate::{CalibrationFile, CALIBRATION_FILE};
 use evshutter::correct::{
     frame_transfer, Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options,
 };
@@ -14,6 +13,7 @@ use evshutter::rig::events::EventBuffer;
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
 use evshutter::rig::sequence::{Manifest, SequenceReader};
 use evshutter::rig::Geometry;
+use evshutter::sequence_setup;
 use evshutter::sim::output::SimSequence;
 use evshutter::sim::pipeline::RefPoint;
 use evshutter::timing::RowTiming;
@@ -90,31 +90,7 @@ fn t_refs(a: &CorrectArgs, timing: &RowTiming) -> Vec<i64> {
 }
 
 fn event_model(a: &CorrectArgs, manifest: Option<&Manifest>) -> Result<(Contrast, f32)> {
-    let sim = manifest.and_then(|m| EventModel::from_simulation(&m.simulation).ok());
-    let contrast = match (a.contrast, sim) {
-        (Some(c), _) => Contrast::symmetric(c),
-        (None, Some(m)) => m.contrast,
-        (None, None) => bail!(
-            "the contrast threshold is unknown: the sequence has no [simulation] contrast_pos/contrast_neg; give --contrast C"
-        ),
-    };
-    let log_eps = a.log_eps.or(sim.map(|m| m.log_eps)).unwrap_or(1e-3);
-    Ok((contrast, log_eps))
-}
-
-/// The event→frame mapping: a calibration file in the sequence, else `[simulation]`, else the
-/// identity.
-fn alignment(dir: &Path, m: &Manifest, w: usize, h: usize) -> Result<EventToFrame> {
-    let g = m.event_sensor.geometry();
-    let cal = dir.join(CALIBRATION_FILE);
-    if cal.exists() {
-        if let Some(e) = CalibrationFile::load(&cal)?.event_to_frame {
-            let mut hm = [0.0; 9];
-            hm.copy_from_slice(&e.homography);
-            return Ok(EventToFrame::homography(g, w, h, hm)?);
-        }
-    }
-    Ok(EventToFrame::from_table(&m.simulation, g, w, h)?)
+    sequence_setup::event_model(a.contrast, a.log_eps, manifest)
 }
 
 pub fn run(a: CorrectArgs) -> Result<()> {
@@ -165,7 +141,8 @@ pub fn run(a: CorrectArgs) -> Result<()> {
         None
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let align = alignment(&dir, &manifest, fs.width as usize, fs.height as usize)?;
+    let align =
+        sequence_setup::sequence_alignment(&dir, &manifest, fs.width as usize, fs.height as usize)?;
     for (i, record) in reader.frames().iter().enumerate() {
         let (image, timing) = match &sim {
             Some(s) => (s.read_blurry(i)?, s.frames()[i].blurry),
@@ -178,7 +155,7 @@ pub fn run(a: CorrectArgs) -> Result<()> {
                 })?;
                 let img = io::from_rig_image(&reader.read_frame(i)?, transfer)
                     .map_err(anyhow::Error::msg)?;
-                let t = RowTiming::new(fs.height, w.mid_t(), readout, w.len_us())?;
+                let t = sequence_setup::frame_timing(&w, fs.height, readout)?;
                 (img, t)
             }
         };

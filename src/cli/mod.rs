@@ -23,6 +23,7 @@ mod bench_driver;
 mod bench_events;
 mod bench_flow;
 mod bench_net;
+mod bench_preview;
 mod bench_record;
 mod bench_render;
 mod calibrate;
@@ -35,6 +36,7 @@ mod eval;
 mod eval_net;
 mod info;
 mod inspect;
+mod preview;
 mod record;
 mod render;
 mod replay;
@@ -113,6 +115,11 @@ enum Command {
     BenchNet(bench_net::BenchNetArgs),
     /// Score the network against the model-free methods on held-out validation scenes.
     EvalNet(eval_net::EvalNetArgs),
+    /// A live page of a replay or a rig: RS frame, its correction and the events side by side,
+    /// counters; --record records at the same time.
+    Preview(preview::PreviewArgs),
+    /// The preview pipeline's sustained frame rate and latency per method.
+    BenchPreview(bench_preview::BenchPreviewArgs),
 }
 
 /// How to read an input whose header does not say everything.
@@ -197,6 +204,8 @@ pub fn run() -> ExitCode {
         Command::Train(args) => train::run(args),
         Command::BenchNet(args) => bench_net::run(args),
         Command::EvalNet(args) => eval_net::run(args),
+        Command::Preview(args) => preview::run(args),
+        Command::BenchPreview(args) => bench_preview::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

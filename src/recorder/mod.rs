@@ -6,6 +6,8 @@
 //!   on an emulated camera).
 //! - [`replay_sequence`] (`replay`): plays a sequence through the mock devices and counts it.
 //! - [`sequence_info`] (`info`): what a sequence holds, for `evshutter info`.
+//! - [`stream_live`] (`live`): the same readers and decoder without writers, feeding a
+//!   [`Tap`] (the preview without `--record`); [`RecordConfig::tap`] taps a recording.
 //! - [`bench`]: recorder throughput against the disk, and window-read latency.
 //!
 //! Nothing acknowledged is lost: every count in [`Written`] is durable on disk when `record`
@@ -17,6 +19,7 @@ mod decode;
 mod devices;
 mod exposures;
 mod info;
+mod live;
 mod losses;
 mod messages;
 mod pipeline;
@@ -26,6 +29,7 @@ mod readers;
 mod replay;
 mod report;
 mod synchroniser;
+mod tap;
 mod watermark;
 mod writers;
 
@@ -37,10 +41,12 @@ pub use exposures::{
     strobe_sync_config, ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport,
 };
 pub use info::{sequence_info, SequenceInfo};
+pub use live::{stream_live, LiveReport};
 pub use pipeline::{record, RecordConfig, Recording};
 pub use readers::DeviceEnd;
 pub use replay::{replay_sequence, ReplayReport};
 pub use report::{EventDeviceReport, FrameDeviceReport, LossReport, RecordReport, Written};
+pub use tap::{tap, Tap, TapDrops, TapMsg};
 
 /// Loss kinds the recorder writes to `losses.csv`.
 pub mod loss_kinds {

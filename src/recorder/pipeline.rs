@@ -56,6 +56,9 @@ pub struct RecordConfig {
     /// Set from outside (e.g. by Ctrl-C) to end the recording cleanly: the devices stop, the
     /// queues drain, and the sequence is finished as if the devices had ended.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// A copy of every event batch and frame for a live consumer (`evshutter preview`),
+    /// offered without blocking: the recording never waits for it.
+    pub tap: Option<super::tap::Tap>,
 }
 
 impl Default for RecordConfig {
@@ -69,6 +72,7 @@ impl Default for RecordConfig {
             progress: false,
             store_camera_bytes: true,
             interrupt: None,
+            tap: None,
         }
     }
 }

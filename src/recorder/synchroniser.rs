@@ -45,6 +45,9 @@ pub fn synchronise(
                 events.note_received();
                 match msg {
                     Ok(EventMsg::Batch { events, triggers, raw }) => {
+                        if let Some(tap) = &ctx.config.tap {
+                            tap.offer_events(&events, &triggers);
+                        }
                         writer.send(WriterMsg::Events { events, triggers, raw }).is_ok()
                     }
                     Ok(EventMsg::Loss(l)) => note(l, &writer),
@@ -60,6 +63,9 @@ pub fn synchronise(
                             true
                         } else {
                             seq += 1;
+                            if let Some(tap) = &ctx.config.tap {
+                                tap.offer_frame(&frame);
+                            }
                             writer.send(WriterMsg::Checkpoint(seq)).is_ok()
                                 && encoder.send(EncodeJob { seq, frame }).is_ok()
                         }

@@ -1,0 +1,120 @@
+//! `evshutter bench-preview`: the preview pipeline's sustained frame rate and latency
+//! (events complete → JPEGs ready) per method on a synthetic real-time RS stream.
+use anyhow::Result;
+use clap::Args;
+use evshutter::correct::{Denoise, Method, Options};
+use evshutter::preview::bench::{run as bench, BenchConfig, DEFAULT_METHODS};
+use evshutter::preview::MethodChoice;
+
+#[derive(Args)]
+pub struct BenchPreviewArgs {
+    /// Methods, comma-separated (auto too).
+    #[arg(long, value_delimiter = ',')]
+    methods: Vec<String>,
+    #[arg(long, default_value_t = 970)]
+    width: usize,
+    #[arg(long, default_value_t = 625)]
+    height: usize,
+    /// Events per frame.
+    #[arg(long, default_value_t = 300_000)]
+    events: usize,
+    /// Frames offered per second (real time).
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Seconds of frames per method.
+    #[arg(long, default_value_t = 5.0)]
+    seconds: f64,
+    #[arg(long, default_value_t = 2)]
+    workers: usize,
+    #[arg(long, default_value_t = 2)]
+    queue: usize,
+    /// Event denoising (as `preview --denoise`).
+    #[arg(long, default_value = "auto")]
+    denoise: Denoise,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: BenchPreviewArgs) -> Result<()> {
+    if !(a.fps.is_finite() && a.fps > 0.0) || !(a.seconds.is_finite() && a.seconds > 0.0) {
+        anyhow::bail!("--fps and --seconds must be positive");
+    }
+    let methods: Vec<MethodChoice> = if a.methods.is_empty() {
+        DEFAULT_METHODS
+            .iter()
+            .map(|m| MethodChoice::Fixed(*m))
+            .collect()
+    } else {
+        a.methods
+            .iter()
+            .map(|m| {
+                m.parse()
+                    .map_err(|e: String| anyhow::anyhow!("--methods: {e}"))
+            })
+            .collect::<Result<_>>()?
+    };
+    let config = BenchConfig {
+        width: a.width,
+        height: a.height,
+        events: a.events,
+        fps: a.fps,
+        seconds: a.seconds,
+        workers: a.workers,
+        queue: a.queue,
+        correct: Options {
+            denoise: a.denoise,
+            ..Options::default()
+        },
+    };
+    let _ = Method::ALL;
+    let mut rows = Vec::new();
+    if !a.json {
+        outln!(
+            "{}x{}, {} events/frame, offered {} frames/s for {} s, {} workers, queue {}",
+            a.width,
+            a.height,
+            a.events,
+            a.fps,
+            a.seconds,
+            a.workers,
+            a.queue
+        );
+        outln!(
+            "{:<10} {:>8} {:>8} {:>8} {:>8} {:>11} {:>11} {:>11} {:>10} {:>9}",
+            "method",
+            "offered",
+            "out",
+            "out/s",
+            "skipped",
+            "p50 ms",
+            "p95 ms",
+            "max ms",
+            "correct",
+            "jpeg"
+        );
+    }
+    for m in methods {
+        let r = bench(&config, m)?;
+        if !a.json {
+            let f = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.1}"));
+            outln!(
+                "{:<10} {:>8} {:>8} {:>8.1} {:>8} {:>11} {:>11} {:>11} {:>10} {:>9}",
+                r.method,
+                r.frames_offered,
+                r.frames_out,
+                r.output_fps,
+                r.skipped,
+                f(r.latency_p50_ms),
+                f(r.latency_p95_ms),
+                f(r.latency_max_ms),
+                f(r.correct_p50_ms),
+                f(r.jpeg_p50_ms)
+            );
+        }
+        rows.push(r);
+    }
+    if a.json {
+        outln!("{}", serde_json::to_string_pretty(&rows)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,119 @@
+//! What a sequence says about correcting its frames — shared by `evshutter correct` and
+//! `evshutter preview`, so the live preview corrects a frame exactly as the offline command
+//! does: the row timing from a frame's exposure window, the event → frame alignment, and the
+//! event model (contrast thresholds, log ε).
+use std::path::Path;
+
+use anyhow::Result;
+use evshutter_rig::sequence::Manifest;
+use evshutter_rig::sync::ExposureWindow;
+
+use crate::alignment::EventToFrame;
+use crate::calibrate::{CalibrationFile, CALIBRATION_FILE};
+use crate::correct::{Contrast, EventModel};
+use crate::timing::{RowTiming, TimingError};
+
+/// The row timing of a frame of `height` rows with `readout_us` from its exposure window on
+/// the event clock.
+///
+/// - A strobe window (the GS/RS camera's exposure-active output: first row's start to last
+///   row's end, so at least the readout long): each row is exposed `len − readout` µs, row 0's
+///   mid-exposure is `start + (len − readout)/2`.
+/// - A shorter window (a simulated sharp RS frame stores `start = end = t_0`): row 0's
+///   mid-exposure is the window's middle and the exposure its length.
+pub fn frame_timing(
+    window: &ExposureWindow,
+    height: u32,
+    readout_us: i64,
+) -> Result<RowTiming, TimingError> {
+    let len = window.len_us();
+    if len > 0 && len >= readout_us {
+        let exposure = len - readout_us;
+        RowTiming::new(height, window.start + exposure / 2, readout_us, exposure)
+    } else {
+        RowTiming::new(height, window.mid_t(), readout_us, len)
+    }
+}
+
+/// The event→frame mapping of a sequence: its calibration file, else `[simulation]
+/// event_to_frame`, else the identity.
+pub fn sequence_alignment(dir: &Path, m: &Manifest, w: usize, h: usize) -> Result<EventToFrame> {
+    let cal = dir.join(CALIBRATION_FILE);
+    let file = if cal.exists() {
+        Some(CalibrationFile::load(&cal)?)
+    } else {
+        None
+    };
+    alignment(file.as_ref(), m, w, h)
+}
+
+/// The event→frame mapping from a calibration (if it has one), else the manifest's
+/// `[simulation] event_to_frame`, else the identity.
+pub fn alignment(
+    calibration: Option<&CalibrationFile>,
+    m: &Manifest,
+    w: usize,
+    h: usize,
+) -> Result<EventToFrame> {
+    let g = m.event_sensor.geometry();
+    if let Some(e) = calibration.and_then(|c| c.event_to_frame.as_ref()) {
+        let mut hm = [0.0; 9];
+        if e.homography.len() != 9 {
+            anyhow::bail!(
+                "event_to_frame.homography has {} numbers, expected 9",
+                e.homography.len()
+            );
+        }
+        hm.copy_from_slice(&e.homography);
+        return Ok(EventToFrame::homography(g, w, h, hm)?);
+    }
+    Ok(EventToFrame::from_table(&m.simulation, g, w, h)?)
+}
+
+/// Contrast thresholds and log ε: `contrast` if given, else the manifest's `[simulation]`.
+pub fn event_model(
+    contrast: Option<f32>,
+    log_eps: Option<f32>,
+    m: Option<&Manifest>,
+) -> Result<(Contrast, f32)> {
+    let sim = m.and_then(|m| EventModel::from_simulation(&m.simulation).ok());
+    let c = match (contrast, sim) {
+        (Some(c), _) => Contrast::symmetric(c),
+        (None, Some(s)) => s.contrast,
+        (None, None) => anyhow::bail!(
+            "the contrast threshold is unknown: the sequence has no [simulation] contrast_pos/contrast_neg; give --contrast C"
+        ),
+    };
+    Ok((c, log_eps.or(sim.map(|s| s.log_eps)).unwrap_or(1e-3)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use evshutter_rig::sync::WindowOrigin;
+
+    fn w(start: i64, end: i64) -> ExposureWindow {
+        ExposureWindow {
+            start,
+            end,
+            origin: WindowOrigin::Measured,
+        }
+    }
+
+    #[test]
+    fn sharp_simulated_window_is_row_zero() {
+        let t = frame_timing(&w(1000, 1000), 100, 20_000).unwrap();
+        assert_eq!((t.first_row_mid_us, t.exposure_us), (1000, 0));
+    }
+
+    #[test]
+    fn strobe_window_spans_readout_and_exposure() {
+        // Rows exposed 5000 µs, readout 20000: the strobe is high 25000 µs from row 0's start.
+        let t = frame_timing(&w(10_000, 35_000), 100, 20_000).unwrap();
+        assert_eq!((t.first_row_mid_us, t.exposure_us), (12_500, 5_000));
+        assert_eq!(t.last_row_mid_us(), 32_500);
+        // A global shutter: the window is the exposure.
+        let g = frame_timing(&w(10_000, 15_000), 100, 0).unwrap();
+        assert_eq!((g.first_row_mid_us, g.exposure_us), (12_500, 5_000));
+    }
+}
