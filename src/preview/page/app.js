@@ -65,7 +65,7 @@ function showStats(st) {
 
 function showEnded(why) {
   page.ended = why;
-  $("state").textContent = "replay ended" + (why ? ` (${why})` : "");
+  $("state").textContent = why || "replay ended";
   $("state").className = "ended";
   $("state").dataset.ended = "1";
 }
