@@ -46,7 +46,10 @@ fn free_port() -> u16 {
 fn wait_http(agent: &ureq::Agent, url: &str) {
     let t = Instant::now();
     while agent.get(url).call().is_err() {
-        assert!(t.elapsed() < Duration::from_secs(30), "{url} never answered");
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "{url} never answered"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -107,7 +110,9 @@ return { seq: st.shownSeq, frame_id: st.lastFrame.frame_id, method: st.lastFrame
 "#;
 
 fn decode_png_data_url(url: &str) -> image::RgbImage {
-    let b64 = url.strip_prefix("data:image/png;base64,").expect("a PNG data URL");
+    let b64 = url
+        .strip_prefix("data:image/png;base64,")
+        .expect("a PNG data URL");
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(b64)
         .unwrap();
@@ -151,12 +156,27 @@ fn preview_page_in_headless_chromium() {
     let seq = tmp.path().join("seq");
     let s = seq.to_str().unwrap();
     common::run_evshutter(&[
-        "simulate", "--scene", "demo", "-o", s, "-n", "8", "--width", "192", "--height", "120",
+        "simulate",
+        "--scene",
+        "demo",
+        "-o",
+        s,
+        "-n",
+        "8",
+        "--width",
+        "192",
+        "--height",
+        "120",
         "--no-fsync",
     ]);
     let off = tmp.path().join("offline");
     common::run_evshutter(&[
-        "correct", s, "--method", "integrate", "-o", off.to_str().unwrap(),
+        "correct",
+        s,
+        "--method",
+        "integrate",
+        "-o",
+        off.to_str().unwrap(),
     ]);
 
     let port = free_port();
@@ -166,8 +186,17 @@ fn preview_page_in_headless_chromium() {
     let preview = Kill(
         Command::new(env!("CARGO_BIN_EXE_evshutter"))
             .args([
-                "preview", "--mock", s, "--speed", "0.08", "--method", "integrate", "--listen",
-                &listen, "--exit-after-end", "60",
+                "preview",
+                "--mock",
+                s,
+                "--speed",
+                "0.08",
+                "--method",
+                "integrate",
+                "--listen",
+                &listen,
+                "--exit-after-end",
+                "60",
             ])
             .stdout(Stdio::null())
             .spawn()
@@ -191,7 +220,10 @@ fn preview_page_in_headless_chromium() {
         let body = r.body_mut().read_to_string().unwrap();
         assert!(body.contains(says), "{q}: {body}");
     }
-    let r = agent.get(&format!("{page}frame/1/thumbnail.jpg")).call().unwrap();
+    let r = agent
+        .get(&format!("{page}frame/1/thumbnail.jpg"))
+        .call()
+        .unwrap();
     assert_eq!(r.status(), 400);
 
     let dport = free_port();
@@ -266,7 +298,10 @@ fn preview_page_in_headless_chromium() {
     let wimg = decode_png_data_url(warped["png"].as_str().unwrap());
     let wid = warped["frame_id"].as_u64().unwrap();
     let against = psnr(&wimg, &offline(&off, wid));
-    assert!(against < 60.0, "warp looks exactly like integrate: {against:.1} dB");
+    assert!(
+        against < 60.0,
+        "warp looks exactly like integrate: {against:.1} dB"
+    );
     assert_ne!(wimg.as_raw(), offline(&off, wid).as_raw());
 
     // The end of the replay is shown.

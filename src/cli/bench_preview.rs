@@ -2,7 +2,7 @@
 //! (events complete → JPEGs ready) per method on a synthetic real-time RS stream.
 use anyhow::Result;
 use clap::Args;
-use evshutter::correct::{Denoise, Method, Options};
+use evshutter::correct::{Denoise, Options};
 use evshutter::preview::bench::{run as bench, BenchConfig, DEFAULT_METHODS};
 use evshutter::preview::MethodChoice;
 
@@ -36,7 +36,7 @@ pub struct BenchPreviewArgs {
 }
 
 pub fn run(a: BenchPreviewArgs) -> Result<()> {
-    if !(a.fps.is_finite() && a.fps > 0.0) || !(a.seconds.is_finite() && a.seconds > 0.0) {
+    if !(a.fps.is_finite() && a.fps > 0.0 && a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--fps and --seconds must be positive");
     }
     let methods: Vec<MethodChoice> = if a.methods.is_empty() {
@@ -66,7 +66,6 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
             ..Options::default()
         },
     };
-    let _ = Method::ALL;
     let mut rows = Vec::new();
     if !a.json {
         outln!(

@@ -82,6 +82,15 @@ pub struct PreviewArgs {
     digests: bool,
 }
 
+/// The opened devices, the manifest they record, the replayed sequence, the rig description.
+type Opened = (
+    Box<dyn EventCamera>,
+    Option<Box<dyn FrameCamera>>,
+    Manifest,
+    Option<PathBuf>,
+    Option<RigDescription>,
+);
+
 pub fn run(a: PreviewArgs) -> Result<()> {
     let method: MethodChoice = a
         .method
@@ -104,57 +113,52 @@ pub fn run(a: PreviewArgs) -> Result<()> {
         bail!("--speed 0: the preview replays in real time (a positive factor)");
     }
     // Open the devices and say what they will record.
-    let (events, frames, manifest, source_dir, rig): (
-        Box<dyn EventCamera>,
-        Option<Box<dyn FrameCamera>>,
-        Manifest,
-        Option<PathBuf>,
-        Option<RigDescription>,
-    ) = match (&a.mock, &a.rig, &a.event_camera) {
-        (Some(seq), None, _) => {
-            let d = DeviceSpec::MockSequence {
-                dir: seq.clone(),
-                replay: ReplayOptions {
-                    pacing,
-                    ..ReplayOptions::default()
-                },
-            }
-            .open()?;
-            (d.events, d.frames, d.manifest, Some(seq.clone()), None)
-        }
-        (mock, Some(path), _) => {
-            let rig = RigDescription::load(path)?;
-            let source = match mock {
-                Some(seq) => DeviceSource::Mock {
-                    sequence: seq.clone(),
+    let (events, frames, manifest, source_dir, rig): Opened =
+        match (&a.mock, &a.rig, &a.event_camera) {
+            (Some(seq), None, _) => {
+                let d = DeviceSpec::MockSequence {
+                    dir: seq.clone(),
                     replay: ReplayOptions {
                         pacing,
                         ..ReplayOptions::default()
                     },
-                },
-                None => DeviceSource::Rig,
-            };
-            let mut d = open_devices(&rig, &source)?;
-            let applied =
-                apply_settings(&rig, &mut d.events, d.frames.as_mut(), d.recorded.is_some())?;
-            for n in &applied.notes {
-                tracing::info!("setup: {n}");
+                }
+                .open()?;
+                (d.events, d.frames, d.manifest, Some(seq.clone()), None)
             }
-            let m = capture_manifest(
-                &rig,
-                &d.events,
-                d.frames.as_ref(),
-                d.recorded.as_ref(),
-                &d.source,
-            );
-            (d.events, d.frames, m, mock.clone(), Some(rig))
-        }
-        (None, None, Some(spec)) => {
-            let d = event_camera_spec(spec, a.speed)?.open()?;
-            (d.events, d.frames, d.manifest, None, None)
-        }
-        _ => bail!("choose the source: --mock SEQ, --rig RIG.toml or --event-camera"),
-    };
+            (mock, Some(path), _) => {
+                let rig = RigDescription::load(path)?;
+                let source = match mock {
+                    Some(seq) => DeviceSource::Mock {
+                        sequence: seq.clone(),
+                        replay: ReplayOptions {
+                            pacing,
+                            ..ReplayOptions::default()
+                        },
+                    },
+                    None => DeviceSource::Rig,
+                };
+                let mut d = open_devices(&rig, &source)?;
+                let applied =
+                    apply_settings(&rig, &mut d.events, d.frames.as_mut(), d.recorded.is_some())?;
+                for n in &applied.notes {
+                    tracing::info!("setup: {n}");
+                }
+                let m = capture_manifest(
+                    &rig,
+                    &d.events,
+                    d.frames.as_ref(),
+                    d.recorded.as_ref(),
+                    &d.source,
+                );
+                (d.events, d.frames, m, mock.clone(), Some(rig))
+            }
+            (None, None, Some(spec)) => {
+                let d = event_camera_spec(spec, a.speed)?.open()?;
+                (d.events, d.frames, d.manifest, None, None)
+            }
+            _ => bail!("choose the source: --mock SEQ, --rig RIG.toml or --event-camera"),
+        };
     let calibration = load_calibration(a.calibration.as_deref(), source_dir.as_deref())?;
     let info = stream_info(&manifest, calibration.as_ref(), a.contrast)?;
     let height = info.frame.as_ref().map_or(0, |f| f.height as u32);
