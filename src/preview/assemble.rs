@@ -263,9 +263,12 @@ pub fn assemble(
             }
         }
         lock(&hub.stats).sync = sync.state();
-        // Trim events no frame still needs.
+        // Trim events no frame still needs — once they are half the buffer, so that each
+        // event is moved O(1) times: trimming after every packet moved the whole kept window
+        // (600 ms, millions of events at EVK4 rates) per millisecond packet, which took half
+        // a core in memmove at 300 k events per frame and 30 frames/s.
         let cut = events.t.partition_point(|&t| t < oldest_needed);
-        if cut > 0 {
+        if cut > 0 && 2 * cut >= events.len() {
             events.drain_front(cut);
         }
     }

@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::assemble::{FrameDesc, Job, StreamInfo};
 use super::auto::Auto;
 use super::hub::{lock, Hub, Published};
-use super::jpeg::encode_jpeg;
+use super::jpeg::{encode_jpeg, encode_jpeg_at, VIEW_QUALITY};
 use super::queue::DropOldest;
 use super::render::{encode_linear, event_image, frame_codes, overlay, Rgb8};
 use super::settings::MethodChoice;
@@ -71,7 +71,7 @@ fn process(
             g.height as usize,
         );
         let ready_at = Instant::now();
-        let jpeg = encode_jpeg(&ev)?;
+        let jpeg = encode_jpeg_at(&ev, VIEW_QUALITY)?;
         let mut s = lock(&hub.stats);
         s.to_ready.add(ready_at - job.complete_at);
         return Ok(Published {
@@ -109,8 +109,13 @@ fn process(
         desc.height,
     );
     let ((rs_j, second_j), ev_j) = rayon::join(
-        || rayon::join(|| encode_jpeg(&rs_codes), || encode_jpeg(&second)),
-        || encode_jpeg(&events),
+        || {
+            rayon::join(
+                || encode_jpeg_at(&rs_codes, VIEW_QUALITY),
+                || encode_jpeg(&second),
+            )
+        },
+        || encode_jpeg_at(&events, VIEW_QUALITY),
     );
     let (rs_j, second_j, ev_j) = (rs_j?, second_j?, ev_j?);
     let ready_at = Instant::now();
