@@ -148,9 +148,10 @@ impl LiveSync {
     }
 
     fn resync(&mut self) {
-        let ClockSource::Strobe { channel, config } = &self.source else {
+        let ClockSource::Strobe { channel, config } = self.source.clone() else {
             return;
         };
+        let (channel, config) = (&channel, &config);
         if !std::mem::take(&mut self.dirty) {
             return;
         }
@@ -163,6 +164,25 @@ impl LiveSync {
         };
         match sync_frames(&edges, *channel, &stamps, config) {
             Ok(sync) => {
+                // Live, the newest frames' edges are often still in flight, and a regular
+                // strobe then fits as well shifted by a frame. The first offset measured
+                // settles that for the rest of the stream (as host arrival times do for a
+                // recording).
+                if config.matching.offset_hint_us.is_none() {
+                    let mut offsets: Vec<i64> = sync
+                        .frames
+                        .iter()
+                        .filter(|f| f.window.origin == WindowOrigin::Measured && !f.outlier)
+                        .map(|f| f.window.start - f.device_t)
+                        .collect();
+                    if offsets.len() >= 2 {
+                        let mid = offsets.len() / 2;
+                        let hint = *offsets.select_nth_unstable(mid).1;
+                        if let ClockSource::Strobe { config, .. } = &mut self.source {
+                            config.matching.offset_hint_us = Some(hint);
+                        }
+                    }
+                }
                 let s = &sync.summary;
                 state.matched = s.measured;
                 state.predicted = s.predicted;
@@ -233,16 +253,13 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "sync_frames gives no window on this hand-made strobe yet (cause not found); the strobe path is covered end to end by tests/preview_record.rs"]
     fn strobe_windows_once_edges_arrive() {
         let (edges, frames) = strobe(12);
-        let mut s = LiveSync::new(
-            ClockSource::Strobe {
-                channel: 0,
-                config: SyncConfig::default(),
-            },
-            0,
-        );
+        // Twelve frames and eleven windows of a regular strobe fit equally well shifted by one
+        // frame: the coarse offset (a rig has it from host arrival times) picks the reading.
+        let mut config = SyncConfig::default();
+        config.matching.offset_hint_us = Some(1_000_000);
+        let mut s = LiveSync::new(ClockSource::Strobe { channel: 0, config }, 0);
         for (id, ns) in &frames[..12] {
             s.add_frame(*id, *ns);
         }
@@ -269,6 +286,37 @@ mod tests {
         let st = s.state();
         assert_eq!(st.edges, 22);
         assert!(st.matched >= 10, "{st:?}");
+    }
+
+    #[test]
+    fn the_first_complete_sync_settles_the_frame_offset() {
+        let (edges, frames) = strobe(12);
+        let mut s = LiveSync::new(
+            ClockSource::Strobe {
+                channel: 0,
+                config: SyncConfig::default(),
+            },
+            0,
+        );
+        // Five frames with all their edges: unambiguous.
+        for (id, ns) in &frames[..5] {
+            s.add_frame(*id, *ns);
+        }
+        s.add_triggers(&edges[..10]);
+        let Decision::Ready(w) = s.decide(12, frames[2].1, 2_200_000, false) else {
+            panic!("frame 12 has both edges");
+        };
+        assert_eq!((w.start, w.end), (2_066_666, 2_071_666));
+        // Then frames arrive ahead of their edges, as they do live.
+        for (id, ns) in &frames[5..12] {
+            s.add_frame(*id, *ns);
+        }
+        s.add_triggers(&edges[10..22]);
+        let Decision::Ready(w) = s.decide(20, frames[10].1, 2_400_000, false) else {
+            panic!("frame 20 has both edges");
+        };
+        assert_eq!(w.start, 2_000_000 + 10 * 33_333);
+        assert_eq!(s.decide(21, frames[11].1, 2_370_000, false), Decision::Wait);
     }
 
     #[test]
