@@ -26,7 +26,10 @@ pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::alignment::EventToFrame;
-use crate::correct::{Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options};
+use crate::correct::{
+    Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, MotionOptions, Options,
+    Search,
+};
 use crate::evaluate::{frame_events, InputKind};
 use crate::metrics::{for_metrics, ImageScores};
 use crate::sim::spec::{parse_scene, BuildOptions};
@@ -71,6 +74,9 @@ pub struct Setting {
     pub contrast_factor: f32,
     pub tile: usize,
     pub skip: bool,
+    /// The motion search of `warp`/`linear` (`previous-search`: [`Search::Exhaustive`], the
+    /// search before issue 15, run beside the default to compare).
+    pub search: Search,
 }
 
 impl Setting {
@@ -81,6 +87,7 @@ impl Setting {
             contrast_factor: 1.0,
             tile: Options::default().tile,
             skip: true,
+            search: Search::default(),
         }
     }
 
@@ -101,6 +108,9 @@ impl Setting {
         if !self.skip {
             parts.push("no skip".to_string());
         }
+        if self.search == Search::Exhaustive {
+            parts.push("previous-search".to_string());
+        }
         if parts.is_empty() {
             "default".into()
         } else {
@@ -110,7 +120,9 @@ impl Setting {
 }
 
 /// The settings benchmarked: per method the defaults, C off by ±20 % (a miscalibrated
-/// threshold) where a method reads it, tile sizes 16 and 64, and skipping off.
+/// threshold) where a method reads it, tile sizes 16 and 64, and skipping off; for the
+/// warping methods also the previous (exhaustive) motion search, in every run, so that one run
+/// shows the speed and accuracy of both.
 pub fn settings(quick: bool) -> Vec<Setting> {
     let mut out = vec![
         Setting::new(Method::None, InputKind::Sharp),
@@ -125,6 +137,12 @@ pub fn settings(quick: bool) -> Vec<Setting> {
     ] {
         let base = Setting::new(method, input);
         out.push(base);
+        if matches!(method, Method::Warp | Method::Linear) {
+            out.push(Setting {
+                search: Search::Exhaustive,
+                ..base
+            });
+        }
         // The network has no tiles to size or skip, and never reads C.
         if quick || method == Method::Net {
             continue;
@@ -313,6 +331,10 @@ impl Loaded {
             skip: s.skip,
             denoise: denoise.for_stream(self.model.noise_free),
             net_weights: net_weights.clone(),
+            motion: MotionOptions {
+                search: s.search,
+                ..MotionOptions::default()
+            },
             ..Options::default()
         })?;
         let first = corrector.correct(s.method, &input)?;
@@ -420,13 +442,13 @@ pub fn table(summary: &[BenchSummary]) -> String {
 /// Every row as CSV (one line per scene, events and setting).
 pub fn csv(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "scene,events,input,method,contrast_factor,tile,skip,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles\n",
+        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles\n",
     );
     for r in rows {
         let st = &r.setting;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{}",
+            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{}",
             r.scene,
             r.events.name(),
             st.input.name(),
@@ -434,6 +456,7 @@ pub fn csv(rows: &[BenchRow]) -> String {
             st.contrast_factor,
             st.tile,
             st.skip,
+            st.search.name(),
             r.psnr_db,
             r.ssim,
             r.gain_db,

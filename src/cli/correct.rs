@@ -215,6 +215,18 @@ pub fn run(a: CorrectArgs) -> Result<()> {
                 c.stats.tiles_skipped,
                 c.stats.tiles
             );
+            if let Some(m) = &c.stats.motion {
+                outln!(
+                    "  motion: {} tiles estimated ({} at rest, {} warm-started), {} evaluations, max {:.2} px; fallback (events disagree): {} tiles, {} pixels",
+                    m.tiles_estimated,
+                    m.tiles_at_rest,
+                    m.tiles_warm,
+                    m.evaluations,
+                    m.max_displacement_px,
+                    m.tiles_fallback,
+                    m.pixels_fallback
+                );
+            }
         }
     }
     Ok(())

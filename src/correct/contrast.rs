@@ -36,7 +36,18 @@ pub fn estimate_contrast(
     let frame = input.frame()?;
     let mut ws = Workspace::default();
     // No integrate fallback: it would use the contrast being estimated.
-    let warped = warp::correct(&mut ws, input, &frame, options, Method::Warp, copy, false).image;
+    let warped = warp::correct(
+        &mut ws,
+        input,
+        &frame,
+        options,
+        Method::Warp,
+        copy,
+        false,
+        None,
+    )
+    .0
+    .image;
     let (w, h, ch) = input.rs.dims();
     ws.prepare(w, h, options.tile, false);
     ws.accumulate(&frame, input.contrast, false);

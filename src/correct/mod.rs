@@ -30,6 +30,7 @@ mod photometric;
 pub mod scene;
 mod stats;
 mod tiles;
+mod trust;
 mod warp;
 
 use std::fmt;
@@ -42,6 +43,7 @@ pub use contrast::{estimate_contrast, ContrastEstimate};
 pub use denoise::{Denoise, DenoiseStats};
 pub use error::CorrectError;
 pub use input::{frame_transfer, Contrast, CorrectionInput, EventModel};
+pub use motion::Trajectory;
 pub use stats::{CorrectionStats, DeblurStats, MotionStats};
 
 use crate::fnf::{FnfError, RowClock};
@@ -111,6 +113,29 @@ impl FromStr for Method {
     }
 }
 
+/// How thoroughly the warping methods search each tile's motion.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Search {
+    /// The search before issue 15: a 13×13 coarse grid, ±2 steps per coarse-to-fine level,
+    /// every event (up to `max_events`) at the fine levels. Kept to measure against.
+    Exhaustive,
+    /// The same stages with smaller budgets: a 7×7 coarse grid, ±1 step per level, a few
+    /// hundred evenly thinned events at the search steps (every event for the model choice and
+    /// the significance test).
+    #[default]
+    Fast,
+}
+
+impl Search {
+    pub fn name(self) -> &'static str {
+        match self {
+            Search::Exhaustive => "exhaustive",
+            Search::Fast => "fast",
+        }
+    }
+}
+
 /// Settings of the warping methods.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MotionOptions {
@@ -120,6 +145,7 @@ pub struct MotionOptions {
     pub min_events: usize,
     /// Events per tile beyond this are thinned evenly (cost control).
     pub max_events: usize,
+    pub search: Search,
 }
 
 impl Default for MotionOptions {
@@ -128,6 +154,7 @@ impl Default for MotionOptions {
             max_displacement_px: 24.0,
             min_events: 32,
             max_events: 1200,
+            search: Search::default(),
         }
     }
 }
@@ -144,6 +171,10 @@ pub struct Options {
     pub denoise: Denoise,
     /// Weights for [`Method::Net`] (default: the built-in ones), loaded on first use.
     pub net_weights: Option<std::path::PathBuf>,
+    /// `warp`/`linear` in a [`Corrector`] start each tile's search from the previous frame's
+    /// trajectory of that tile (a live preview: motion changes little from frame to frame).
+    /// Off by default, so that a frame's result does not depend on the frames before it.
+    pub warm_start: bool,
 }
 
 impl Default for Options {
@@ -154,6 +185,7 @@ impl Default for Options {
             motion: MotionOptions::default(),
             denoise: Denoise::DEFAULT,
             net_weights: None,
+            warm_start: false,
         }
     }
 }
@@ -201,6 +233,8 @@ pub struct Corrector {
     workspace: Workspace,
     /// The network for [`Method::Net`]: set, or the built-in weights on first use.
     network: Option<Arc<NetCorrector>>,
+    /// The last warping correction's per-tile trajectories ([`Options::warm_start`]).
+    warm: Option<warp::Warm>,
 }
 
 impl fmt::Debug for Corrector {
@@ -222,6 +256,7 @@ impl Corrector {
             options,
             workspace: Workspace::default(),
             network: None,
+            warm: None,
         })
     }
 
@@ -286,7 +321,25 @@ impl Corrector {
             Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
             Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
             Method::Warp | Method::Linear => {
-                warp::correct(&mut self.workspace, input, &frame, o, method, image, true)
+                let warm = if o.warm_start {
+                    self.warm.as_ref()
+                } else {
+                    None
+                };
+                let (c, tiles) = warp::correct(
+                    &mut self.workspace,
+                    input,
+                    &frame,
+                    o,
+                    method,
+                    image,
+                    true,
+                    warm,
+                );
+                if o.warm_start {
+                    self.warm = Some(tiles);
+                }
+                c
             }
         };
         c.stats.denoise = denoised.map(|d| d.1);

@@ -26,8 +26,60 @@
 /// test: 21.8 vs 26.3 dB); the search still moves in 1/8 px steps.
 const FINE_CELL: f32 = 1.0;
 
-/// Events the coarse levels evaluate (thinned evenly).
-const COARSE_EVENTS: usize = 400;
+/// How thoroughly [`Estimator::estimate`] searches: the same stages for every
+/// [`super::Search`], with these budgets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Plan {
+    /// Events the coarse levels evaluate (thinned evenly).
+    coarse_events: usize,
+    /// The coarse grid's cell is the largest power of two with `cell × ratio ≤ R`: 8 gives a
+    /// (2R/cell + 1)² grid of about 13², 4 about 7².
+    grid_ratio: f32,
+    /// Coarse-grid optima refined to the end (a second candidate rescues tiles whose coarse
+    /// best was an aliased alignment of a periodic-looking texture).
+    candidates: usize,
+    /// Steps tried on each side per coarse-to-fine level of the constant velocity.
+    reach: i32,
+    /// First step of the quadratic pattern search, px.
+    pattern_start: f32,
+    /// Most sweeps of the pattern search per step size.
+    pattern_sweeps: usize,
+}
+
+impl Plan {
+    pub(crate) fn of(search: super::Search) -> Self {
+        match search {
+            // The search as it was before `Search::Fast` (kept as the reference).
+            super::Search::Exhaustive => Plan {
+                coarse_events: 400,
+                grid_ratio: 8.0,
+                candidates: 2,
+                reach: 2,
+                pattern_start: 2.0,
+                pattern_sweeps: 4,
+            },
+            // A 7×7 coarse grid at twice the cell, and ±1 step per coarse-to-fine level (each
+            // level only has to resolve the previous level's half step). Measured on `evshutter
+            // bench` (width 320, warp/linear gains over none, both event sensors): thinning the
+            // fine levels to 300 events, a 1 px first pattern step or 2 sweeps each lost
+            // 1–7 dB on noisy scenes (translate, oscillate, photo); this plan loses < 1 dB.
+            super::Search::Fast => Plan {
+                coarse_events: 400,
+                grid_ratio: 4.0,
+                candidates: 2,
+                reach: 1,
+                pattern_start: 2.0,
+                pattern_sweeps: 4,
+            },
+        }
+    }
+}
+
+impl Default for Plan {
+    fn default() -> Self {
+        Plan::of(super::Search::default())
+    }
+}
 
 /// How much sharper (relative objective) the quadratic must make a tile's events than the
 /// best straight line to be used.
@@ -46,10 +98,6 @@ pub(crate) const SIGNIFICANCE_Z: f64 = 2.0;
 /// The objective of two coinciding events (twice their overlap, `(Σ w²)²` of the quadratic
 /// B-spline at a cell centre): the largest one pair can add.
 const PAIR_OVERLAP: f64 = 2.0 * 0.3525;
-
-/// Coarse-grid optima refined to the end (a second candidate rescues tiles whose coarse best
-/// was an aliased alignment of a periodic-looking texture).
-const CANDIDATES: usize = 2;
 
 /// Displacement of content from t_ref to t_ref + τ: `d(τ) = b·τ + c·τ²`, τ in ms.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -113,6 +161,8 @@ pub(crate) struct Estimator {
     /// Every `stride`-th event enters the objective (coarse stages).
     stride: usize,
     pub evaluations: usize,
+    /// The search budgets.
+    pub plan: Plan,
 }
 
 /// The IWE geometry at one cell size.
@@ -142,6 +192,9 @@ impl Frame {
 impl Estimator {
     /// Estimates the tile's trajectory; `bounds = (x0, y0, x1, y1)` in pixels, `range` the
     /// largest displacement searched (px). Events beyond `max_events` are thinned evenly.
+    ///
+    /// `warm`: a trajectory expected to be close (the previous frame's, for a live preview):
+    /// the search then starts from it instead of the coarse grid over `[−R, R]²`.
     pub fn estimate(
         &mut self,
         ev: &TileEvents<'_>,
@@ -149,10 +202,12 @@ impl Estimator {
         range: f32,
         model: Model,
         max_events: usize,
+        warm: Option<Trajectory>,
     ) -> Estimate {
         let Some(tau_max) = self.load(ev, max_events) else {
             return Estimate::default();
         };
+        let plan = self.plan;
         let range = range.max(1.0);
         let frame_at = |scale: f32| Frame::new(bounds, range, scale);
         // Stage 1: constant velocity (b = displacement at τn = 1). For the quadratic model it
@@ -174,30 +229,44 @@ impl Estimator {
                 ));
             }
         }
-        let mut scale = FINE_CELL;
-        while scale * 8.0 <= range {
-            scale *= 2.0;
-        }
         // The coarse levels need the gist of the tile, not every event.
-        let coarse_stride = self.x.len().div_ceil(COARSE_EVENTS).max(1);
-        self.stride = coarse_stride;
-        let f = frame_at(scale);
-        let m = (range / scale).ceil() as i32;
-        let mut grid: Vec<(f64, [f32; 2])> =
-            Vec::with_capacity(((2 * m + 1) * (2 * m + 1)) as usize);
-        for j in -m..=m {
-            for i in -m..=m {
-                let b = [i as f32 * scale, j as f32 * scale];
-                grid.push((self.score(f, |t| [b[0] * t, b[1] * t]), b));
+        let coarse_stride = self.x.len().div_ceil(plan.coarse_events).max(1);
+        let mut starts: Vec<[f32; 2]> = Vec::new();
+        let mut first_cell;
+        if let Some(w) = warm {
+            // The line through the warm trajectory's displacement at half the time range
+            // (what stage 1 fits on the near half), and rest; refined from 2 px cells.
+            let d = w.at(0.5 * tau_max);
+            starts.push([2.0 * d[0], 2.0 * d[1]]);
+            starts.push([0.0, 0.0]);
+            first_cell = 2.0 * FINE_CELL;
+        } else {
+            let mut scale = FINE_CELL;
+            while scale * plan.grid_ratio <= range {
+                scale *= 2.0;
             }
+            self.stride = coarse_stride;
+            let f = frame_at(scale);
+            let m = (range / scale).ceil() as i32;
+            let mut grid: Vec<(f64, [f32; 2])> =
+                Vec::with_capacity(((2 * m + 1) * (2 * m + 1)) as usize);
+            for j in -m..=m {
+                for i in -m..=m {
+                    let b = [i as f32 * scale, j as f32 * scale];
+                    grid.push((self.score(f, |t| [b[0] * t, b[1] * t]), b));
+                }
+            }
+            // Best first; among equals the smaller displacement (flat directions of the
+            // objective, e.g. along an edge, then stay at rest).
+            grid.sort_by(|a, b| b.0.total_cmp(&a.0).then(norm(a.1).total_cmp(&norm(b.1))));
+            starts.extend(grid.iter().take(plan.candidates).map(|g| g.1));
+            first_cell = scale / 2.0;
         }
-        // Best first; among equals the smaller displacement (flat directions of the objective,
-        // e.g. along an edge, then stay at rest).
-        grid.sort_by(|a, b| b.0.total_cmp(&a.0).then(norm(a.1).total_cmp(&norm(b.1))));
+        first_cell = first_cell.max(FINE_CELL);
         let mut best = [0f32; 2];
         let mut best_score = f64::NEG_INFINITY;
-        for &(_, start) in grid.iter().take(CANDIDATES) {
-            let (b, score) = self.refine_constant(start, bounds, range, scale / 2.0, coarse_stride);
+        for start in starts {
+            let (b, score) = self.refine_constant(start, bounds, range, first_cell, coarse_stride);
             if score > best_score {
                 best_score = score;
                 best = b;
@@ -207,6 +276,7 @@ impl Estimator {
         if let Some((x, y, t)) = stashed {
             (self.x, self.y, self.t) = (x, y, t);
         }
+        let fine = frame_at(FINE_CELL);
         if model == Model::Constant {
             return self.judge(
                 Trajectory {
@@ -214,7 +284,7 @@ impl Estimator {
                     c: [0.0; 2],
                 },
                 best_score,
-                frame_at(FINE_CELL),
+                fine,
             );
         }
         // Stage 2: displacements K1, K2 at knot times k1, k2 (normalised).
@@ -236,19 +306,30 @@ impl Estimator {
             }
             (b, c)
         };
-        let mut p = [best[0] * k1, best[1] * k1, best[0] * k2, best[1] * k2];
         let eval = |est: &mut Self, f: Frame, p: &[f32; 4]| {
             let (b, c) = coeffs(p);
             est.score(f, |t| [b[0] * t + c[0] * t * t, b[1] * t + c[1] * t * t])
         };
         let limit = range;
-        // From the near-half line, steps of 2 px down to 1/8 px: the bend is found within a
-        // few pixels of the line's extrapolation, larger steps jump to aliased optima.
-        let mut step = 2.0f32;
+        let mut p = [best[0] * k1, best[1] * k1, best[0] * k2, best[1] * k2];
+        // From the near-half line, steps of 2 px down to 1/8 px: the bend is found within a few
+        // pixels of the line's extrapolation, larger steps jump to aliased optima.
+        let mut step = plan.pattern_start;
+        if let Some(w) = warm {
+            // The warm trajectory's own knots compete with the line's extrapolation; from
+            // there, the bend is already close.
+            let (a, b) = (w.at(k1 * tau_max), w.at(k2 * tau_max));
+            let q = [a[0], a[1], b[0], b[1]];
+            let f = frame_at(FINE_CELL);
+            if eval(self, f, &q) > eval(self, f, &p) {
+                p = q;
+            }
+            step = step.min(0.5);
+        }
         while step >= 0.125 {
             let f = frame_at(step.max(FINE_CELL));
             let mut score = eval(self, f, &p);
-            for _ in 0..4 {
+            for _ in 0..plan.pattern_sweeps {
                 let mut improved = false;
                 for k in 0..4 {
                     for dir in [-1.0f32, 1.0] {
@@ -272,9 +353,10 @@ impl Estimator {
         // the whole range, refined from the near-half line, competes; the quadratic wins only
         // if it sharpens the events by a clear margin (with few events the extra freedom
         // otherwise fits chance alignments).
-        let f = frame_at(FINE_CELL);
-        let score_q = eval(self, f, &p);
         let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1);
+        self.stride = 1;
+        let f = fine;
+        let score_q = eval(self, f, &p);
         if score_q <= score_c * (1.0 + QUADRATIC_MARGIN) {
             return self.judge(
                 Trajectory {
@@ -311,10 +393,10 @@ impl Estimator {
         Estimate { trajectory, z }
     }
 
-    /// Coarse-to-fine local search of a constant velocity from `start`: ±2 steps at cells
-    /// from `first_cell` down to the finest, then ½ and ¼ px steps. Levels coarser than the
-    /// finest cell use every `coarse_stride`-th event. Returns the velocity and its score at
-    /// the finest cell.
+    /// Coarse-to-fine local search of a constant velocity from `start`: ±[`Plan::reach`]
+    /// steps at cells from `first_cell` down to the finest, then ½ and ¼ px steps. Levels
+    /// coarser than the finest cell use every `coarse_stride`-th event. Returns the velocity
+    /// and its score at the finest cell.
     fn refine_constant(
         &mut self,
         start: [f32; 2],
@@ -323,14 +405,15 @@ impl Estimator {
         first_cell: f32,
         coarse_stride: usize,
     ) -> ([f32; 2], f64) {
+        let reach = self.plan.reach;
         let mut levels = Vec::new();
         let mut s = first_cell;
         while s > FINE_CELL {
-            levels.push((s, s, 2));
+            levels.push((s, s, reach));
             s /= 2.0;
         }
         levels.extend([
-            (FINE_CELL, FINE_CELL, 2),
+            (FINE_CELL, FINE_CELL, reach),
             (0.5, FINE_CELL, 1),
             (0.25, FINE_CELL, 1),
         ]);
@@ -520,7 +603,7 @@ mod tests {
             tau_ms: &t,
         };
         let got = est
-            .estimate(&ev, bounds, 12.0, Model::Constant, 10_000)
+            .estimate(&ev, bounds, 12.0, Model::Constant, 10_000, None)
             .trajectory;
         let d = got.at(4.0);
         assert!(
@@ -539,7 +622,7 @@ mod tests {
             tau_ms: &t,
         };
         let q = est
-            .estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000)
+            .estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000, None)
             .trajectory;
         for tau in [1.0, 2.0, 4.0] {
             let (a, b) = (q.at(tau), truth.at(tau));
@@ -550,7 +633,7 @@ mod tests {
         }
         // The constant model cannot follow the bend: it misses the midpoint.
         let c = est
-            .estimate(&ev, bounds, 12.0, Model::Constant, 10_000)
+            .estimate(&ev, bounds, 12.0, Model::Constant, 10_000, None)
             .trajectory;
         let (a, b) = (c.at(2.0), truth.at(2.0));
         assert!((a[0] - b[0]).abs() > 0.5, "{c:?}");

@@ -60,6 +60,14 @@ pub struct MotionStats {
     pub tiles_at_rest: usize,
     /// Objective evaluations over all tiles.
     pub evaluations: usize,
+    /// Tiles whose search started from the previous frame's trajectory
+    /// ([`super::Options::warm_start`]) and kept its result.
+    pub tiles_warm: usize,
+    /// Tiles with motion whose warp the events contradicted on at least half of the pixels it
+    /// changed (those pixels keep the RS image; `warp`'s do-no-harm check).
+    pub tiles_fallback: usize,
+    /// Pixels the warp changed that the events contradicted (kept at the RS value).
+    pub pixels_fallback: usize,
     /// Largest per-row displacement of an estimated tile's model over its rows, px.
     pub max_displacement_px: f32,
 }
@@ -98,8 +106,15 @@ impl fmt::Display for CorrectionStats {
         if let Some(m) = &self.motion {
             write!(
                 f,
-                "; motion: {} tiles estimated ({} at rest), {} with too few events, {} evaluations, max {:.2} px",
-                m.tiles_estimated, m.tiles_at_rest, m.tiles_too_few_events, m.evaluations, m.max_displacement_px
+                "; motion: {} tiles estimated ({} at rest, {} warm-started), {} with too few events, {} evaluations, max {:.2} px; fallback (events disagree): {} tiles, {} pixels",
+                m.tiles_estimated,
+                m.tiles_at_rest,
+                m.tiles_warm,
+                m.tiles_too_few_events,
+                m.evaluations,
+                m.max_displacement_px,
+                m.tiles_fallback,
+                m.pixels_fallback
             )?;
         }
         Ok(())

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 
 use super::accumulate::Workspace;
 use super::motion::{
-    significance, Estimator, Model, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z,
+    significance, Estimator, Model, Plan, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z,
 };
 use super::photometric::apply;
 use super::tiles::Tiling;
@@ -79,8 +79,25 @@ impl Buckets {
     }
 }
 
+/// One correction's per-tile trajectories, kept by [`super::Corrector`] to start the next
+/// frame's search from ([`Options::warm_start`]).
+#[derive(Clone, Debug)]
+pub(crate) struct Warm {
+    method: Method,
+    width: usize,
+    height: usize,
+    tile: usize,
+    tiles: Vec<Option<Trajectory>>,
+}
+
 /// `fill`: pixels whose RS sample lies outside the image (content that entered the view
-/// during the readout) take `integrate`'s value instead of a replicated border.
+/// during the readout) take `integrate`'s value instead of a replicated border, and the
+/// events then also judge the warp ([`super::trust`]): where they contradict it, the pixel
+/// keeps the RS image.
+///
+/// `warm`: the previous frame's trajectories; used where they are of the same method and
+/// tiling. Returns the correction and this frame's trajectories.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn correct(
     ws: &mut Workspace,
     input: &CorrectionInput<'_>,
@@ -89,7 +106,8 @@ pub(crate) fn correct(
     method: Method,
     mut image: FloatImage,
     fill: bool,
-) -> Correction {
+    warm: Option<&Warm>,
+) -> (Correction, Warm) {
     let (w, h, _) = input.rs.dims();
     let tiling = Tiling::new(w, h, options.tile);
     let t_ref = frame.t_ref_us();
@@ -153,34 +171,63 @@ pub(crate) fn correct(
     }
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let mo = &options.motion;
-    // Per tile: its best trajectory (`None`: too few events), the evaluations it took, and
-    // how significantly it beats zero motion (see `consensus` for what is accepted).
-    let estimates: Vec<(Option<Trajectory>, usize, f64)> = (0..tiling.count())
+    let previous = warm
+        .filter(|p| {
+            (p.method, p.width, p.height, p.tile) == (method, w, h, tiling.size)
+                && p.tiles.len() == tiling.count()
+        })
+        .map(|p| &p.tiles[..]);
+    let plan = Plan::of(mo.search);
+    // Per tile: its best trajectory (`None`: too few events), the evaluations it took, how
+    // significantly it beats zero motion (see `consensus` for what is accepted), and whether
+    // the warm start gave it.
+    let estimates: Vec<(Option<Trajectory>, usize, f64, bool)> = (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
+            est.plan = plan;
             let n = buckets.count(k);
             if options.skip && n < mo.min_events {
-                return (None, 0, 0.0);
+                return (None, 0, 0.0, false);
             }
             let before = est.evaluations;
             let bounds = supports[k].bounds();
-            let e = est.estimate(
-                &buckets.tile(k),
-                bounds,
-                mo.max_displacement_px,
-                model,
-                mo.max_events,
-            );
+            let search = |est: &mut Estimator, start| {
+                est.estimate(
+                    &buckets.tile(k),
+                    bounds,
+                    mo.max_displacement_px,
+                    model,
+                    mo.max_events,
+                    start,
+                )
+            };
+            let start = previous.and_then(|p| p[k]);
+            let mut e = search(est, start);
+            let mut warmed = start.is_some();
+            // A warm start that does not lead to significant motion may have started in the
+            // wrong basin (the motion changed): the full search decides.
+            if warmed && e.z < SIGNIFICANCE_Z {
+                e = search(est, None);
+                warmed = false;
+            }
             (
                 (n >= mo.min_events).then_some(e.trajectory),
                 est.evaluations - before,
                 e.z,
+                warmed,
             )
         })
         .collect();
-    let tiles = consensus(&tiling, &supports, &buckets, &estimates, mo, clock, t_ref);
+    let estimates3: Vec<(Option<Trajectory>, usize, f64)> =
+        estimates.iter().map(|e| (e.0, e.1, e.2)).collect();
+    let tiles = consensus(&tiling, &supports, &buckets, &estimates3, mo, clock, t_ref);
     let mut motion = MotionStats {
         evaluations: estimates.iter().map(|e| e.1).sum(),
+        tiles_warm: estimates
+            .iter()
+            .zip(&tiles)
+            .filter(|(e, t)| e.3 && t.is_some())
+            .count(),
         tiles_at_rest: estimates
             .iter()
             .filter(|e| e.0.is_some() && e.2 < SIGNIFICANCE_Z)
@@ -208,7 +255,6 @@ pub(crate) fn correct(
     } else {
         0
     };
-    stats.motion = Some(motion);
 
     let fallback = fill.then(|| {
         ws.prepare(w, h, options.tile, false);
@@ -229,7 +275,33 @@ pub(crate) fn correct(
         options.skip,
         fallback.as_ref(),
     );
-    Correction { image, stats }
+    if let Some(f) = &fallback {
+        let moving: Vec<bool> = tiles
+            .iter()
+            .map(|t| t.is_some_and(|t| t != Trajectory::default()))
+            .collect();
+        let verdict = super::trust::revert_untrusted(
+            &mut image,
+            input.rs,
+            f.eps,
+            0.5 * (f.contrast.pos + f.contrast.neg),
+            &tiling,
+            &moving,
+            |i| -f.ws.delta(i, f.contrast),
+        );
+        motion.tiles_fallback = verdict.tiles_reverted;
+        motion.pixels_fallback = verdict.pixels_reverted;
+        stats.pixels_changed -= verdict.pixels_reverted.min(stats.pixels_changed);
+    }
+    stats.motion = Some(motion);
+    let warm = Warm {
+        method,
+        width: w,
+        height: h,
+        tile: tiling.size,
+        tiles: tiles.clone(),
+    };
+    (Correction { image, stats }, warm)
 }
 
 /// `integrate` for the pixels warping cannot fill.
