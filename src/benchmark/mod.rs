@@ -467,3 +467,79 @@ pub fn csv(rows: &[BenchRow]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Do no harm on every built-in benchmark scene, with both sensors: `warp` and `linear`
+    /// (fast and previous search) never more than 0.5 dB below `none`; and the fast search's
+    /// mean gain within 1 dB of the previous one's. Small frames (`bench --quick`'s width), so
+    /// that it runs in seconds.
+    #[test]
+    fn warping_never_loses_to_none_on_the_benchmark_scenes() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut settings = vec![Setting::new(Method::None, InputKind::Sharp)];
+        for method in [Method::Warp, Method::Linear] {
+            for search in [Search::Fast, Search::Exhaustive] {
+                settings.push(Setting {
+                    search,
+                    ..Setting::new(method, InputKind::Sharp)
+                });
+            }
+        }
+        let config = BenchConfig {
+            width: 160,
+            events: vec![Events::Noisy, Events::Clean],
+            settings,
+            repeats: 1,
+            seed: 1,
+            denoise: Denoise::OFFLINE_DEFAULT,
+            net_weights: None,
+        };
+        let rows = run(
+            &benchmark_scenes(None, false),
+            &config,
+            dir.path(),
+            |_, _, _| {},
+        )
+        .unwrap();
+        let mut worst = f64::INFINITY;
+        for r in rows.iter().filter(|r| r.setting.method != Method::None) {
+            eprintln!(
+                "{:<14} {:<6} {:<7} {:<16} {:+.2} dB",
+                r.scene,
+                r.events.name(),
+                r.setting.method.name(),
+                r.label,
+                r.gain_db
+            );
+            worst = worst.min(r.gain_db);
+        }
+        for r in rows.iter().filter(|r| r.setting.method != Method::None) {
+            assert!(
+                r.gain_db > -0.5,
+                "{} {} {} {}: {:+.2} dB",
+                r.scene,
+                r.events.name(),
+                r.setting.method.name(),
+                r.label,
+                r.gain_db
+            );
+        }
+        for method in [Method::Warp, Method::Linear] {
+            let mean = |search| {
+                let sel: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.setting.method == method && r.setting.search == search)
+                    .map(|r| r.gain_db)
+                    .collect();
+                sel.iter().sum::<f64>() / sel.len() as f64
+            };
+            let (fast, previous) = (mean(Search::Fast), mean(Search::Exhaustive));
+            eprintln!("{method}: mean gain fast {fast:+.2}, previous {previous:+.2} dB");
+            assert!(fast > previous - 1.0, "{method}: {fast} vs {previous}");
+        }
+        eprintln!("worst gain {worst:+.2} dB");
+    }
+}

@@ -610,3 +610,110 @@ fn warp_copes_with_sparse_events() {
     );
     assert!(lin > none + 6.0);
 }
+
+/// Do no harm: the disc's motion must not move the still background around it. Without the
+/// events' check the warp moved it (`static-mostly` lost 9 dB to `none` on the benchmark); the
+/// pixels it reverts are counted.
+#[test]
+fn warp_falls_back_where_the_events_contradict_it() {
+    let timing = RowTiming::new(96, 10_000, 4_000, 0).unwrap();
+    let case = Case::new(mostly_static(128, 96), timing, Contrast::symmetric(0.15));
+    let t_ref = timing.middle_mid_us();
+    let opts = Options::default();
+    let (none, _) = case.score(Method::None, t_ref, &opts);
+    for method in [Method::Warp, Method::Linear] {
+        let (got, c) = case.score(method, t_ref, &opts);
+        let m = c.stats.motion.clone().unwrap();
+        eprintln!("{method}: none {none:.2} → {got:.2}; {}", c.stats);
+        assert!(got > none - 0.5, "{method} {got} vs none {none}");
+        assert!(m.pixels_fallback > 0, "{method}: nothing fell back: {m:?}");
+        assert!(m.pixels_fallback <= c.stats.tiles * 32 * 32);
+    }
+}
+
+/// The fast search (the default) against the previous exhaustive one on a translating and an
+/// accelerating texture: within 1 dB, with fewer evaluations.
+#[test]
+fn fast_search_matches_the_exhaustive_one() {
+    let timing = RowTiming::new(64, 10_000, 4_000, 0).unwrap();
+    let t_ref = timing.middle_mid_us();
+    for (v, a) in [([1500.0, 500.0], [0.0; 2]), ([4500.0, 0.0], [1.5e6, 0.0])] {
+        let scene = Scene::translating(96, 64, 11, moving(v, a, t_ref));
+        let case = Case::new(scene, timing, Contrast::symmetric(0.15));
+        let mut scores = Vec::new();
+        for search in [Search::Fast, Search::Exhaustive] {
+            let opts = Options {
+                motion: MotionOptions {
+                    search,
+                    ..MotionOptions::default()
+                },
+                ..Options::default()
+            };
+            let (p, c) = case.score(Method::Warp, t_ref, &opts);
+            scores.push((p, c.stats.motion.unwrap().evaluations));
+        }
+        let [(fast, n_fast), (exh, n_exh)] = scores[..] else {
+            unreachable!()
+        };
+        eprintln!("v {v:?} a {a:?}: fast {fast:.2} dB / {n_fast} evaluations, exhaustive {exh:.2} / {n_exh}");
+        assert!(fast > exh - 1.0, "fast {fast} vs exhaustive {exh}");
+        assert!(n_fast * 10 < n_exh * 8, "{n_fast} vs {n_exh} evaluations");
+    }
+}
+
+/// A live preview: consecutive frames of one accelerating sequence, corrected frame after frame
+/// by one `Corrector`. With `warm_start` every frame after the first starts from the previous
+/// one's trajectories: as accurate, fewer evaluations.
+#[test]
+fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
+    let frame_us = 5_000;
+    let scene = Scene::translating(96, 64, 11, moving([3000.0, 800.0], [2e5, 0.0], 10_000));
+    let frames: Vec<Case> = (0..3)
+        .map(|i| {
+            let t = RowTiming::new(64, 10_000 + i * frame_us, 4_000, 0).unwrap();
+            Case::new(scene.clone(), t, Contrast::symmetric(0.15))
+        })
+        .collect();
+    let mut runs = Vec::new();
+    for warm_start in [false, true] {
+        let mut corrector = Corrector::new(Options {
+            warm_start,
+            ..Options::default()
+        })
+        .unwrap();
+        let mut per_frame = Vec::new();
+        for case in &frames {
+            let t_ref = case.timing.middle_mid_us();
+            let c = corrector.correct(Method::Warp, &case.input(t_ref)).unwrap();
+            let truth = for_metrics(&case.scene.render_gs(t_ref), Transfer::Srgb);
+            let p = psnr(&for_metrics(&c.image, Transfer::Srgb), &truth, 1.0).unwrap();
+            let m = c.stats.motion.unwrap();
+            per_frame.push((p, m.evaluations, m.tiles_warm));
+        }
+        runs.push(per_frame);
+    }
+    for (k, (cold, warm)) in runs[0].iter().zip(&runs[1]).enumerate() {
+        eprintln!(
+            "frame {k}: cold {:.2} dB / {} evaluations, warm {:.2} / {} ({} tiles warm)",
+            cold.0, cold.1, warm.0, warm.1, warm.2
+        );
+        if k == 0 {
+            assert_eq!(cold.1, warm.1, "the first frame has nothing to start from");
+            assert_eq!(warm.2, 0);
+            continue;
+        }
+        assert!(warm.2 > 0, "frame {k}: no tile started warm");
+        assert!(
+            warm.1 < cold.1,
+            "frame {k}: {} vs {} evaluations",
+            warm.1,
+            cold.1
+        );
+        assert!(
+            warm.0 > cold.0 - 0.3,
+            "frame {k}: warm {} vs cold {} dB",
+            warm.0,
+            cold.0
+        );
+    }
+}
