@@ -197,6 +197,8 @@ pub struct BenchRow {
     /// Best wall time of one correction, ms.
     pub runtime_ms: f64,
     pub tiles_skipped: usize,
+    /// `warp`/`linear`: tiles whose warp the events contradicted (they keep the RS image).
+    pub tiles_fallback: usize,
     pub tiles: usize,
 }
 
@@ -366,6 +368,7 @@ impl Loaded {
             gain_db: f64::NAN,
             runtime_ms: best,
             tiles_skipped: first.stats.tiles_skipped,
+            tiles_fallback: first.stats.motion.as_ref().map_or(0, |m| m.tiles_fallback),
             tiles: first.stats.tiles,
         })
     }
@@ -442,13 +445,13 @@ pub fn table(summary: &[BenchSummary]) -> String {
 /// Every row as CSV (one line per scene, events and setting).
 pub fn csv(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles\n",
+        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles_fallback,tiles\n",
     );
     for r in rows {
         let st = &r.setting;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{}",
+            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{},{}",
             r.scene,
             r.events.name(),
             st.input.name(),
@@ -462,6 +465,7 @@ pub fn csv(rows: &[BenchRow]) -> String {
             r.gain_db,
             r.runtime_ms,
             r.tiles_skipped,
+            r.tiles_fallback,
             r.tiles
         );
     }

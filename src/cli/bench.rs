@@ -7,7 +7,7 @@ use clap::Args;
 use evshutter::benchmark::{
     benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig, Events,
 };
-use evshutter::correct::Denoise;
+use evshutter::correct::{Denoise, Method};
 use evshutter::image::{io::save_png, Transfer};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -137,7 +137,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         outln!();
         for r in &rows {
             outln!(
-                "{:<14} {:<6} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>10.2}",
+                "{:<14} {:<6} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>10.2} {:>9}",
                 r.scene,
                 r.events.name(),
                 r.setting.input.name(),
@@ -146,7 +146,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 r.psnr_db,
                 r.ssim,
                 r.gain_db,
-                r.runtime_ms
+                r.runtime_ms,
+                if matches!(r.setting.method, Method::Warp | Method::Linear) {
+                    format!("{}/{} fb", r.tiles_fallback, r.tiles)
+                } else {
+                    String::new()
+                }
             );
         }
     }
