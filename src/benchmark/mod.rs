@@ -26,7 +26,10 @@ pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::alignment::EventToFrame;
-use crate::correct::{Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options};
+use crate::correct::{
+    Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, MotionOptions, Options,
+    Search,
+};
 use crate::evaluate::{frame_events, InputKind};
 use crate::metrics::{for_metrics, ImageScores};
 use crate::sim::spec::{parse_scene, BuildOptions};
@@ -71,6 +74,9 @@ pub struct Setting {
     pub contrast_factor: f32,
     pub tile: usize,
     pub skip: bool,
+    /// The motion search of `warp`/`linear` (`previous-search`: [`Search::Exhaustive`], the
+    /// search before issue 15, run beside the default to compare).
+    pub search: Search,
 }
 
 impl Setting {
@@ -81,6 +87,7 @@ impl Setting {
             contrast_factor: 1.0,
             tile: Options::default().tile,
             skip: true,
+            search: Search::default(),
         }
     }
 
@@ -101,6 +108,9 @@ impl Setting {
         if !self.skip {
             parts.push("no skip".to_string());
         }
+        if self.search == Search::Exhaustive {
+            parts.push("previous-search".to_string());
+        }
         if parts.is_empty() {
             "default".into()
         } else {
@@ -110,7 +120,9 @@ impl Setting {
 }
 
 /// The settings benchmarked: per method the defaults, C off by ±20 % (a miscalibrated
-/// threshold) where a method reads it, tile sizes 16 and 64, and skipping off.
+/// threshold) where a method reads it, tile sizes 16 and 64, and skipping off; for the
+/// warping methods also the previous (exhaustive) motion search, in every run, so that one run
+/// shows the speed and accuracy of both.
 pub fn settings(quick: bool) -> Vec<Setting> {
     let mut out = vec![
         Setting::new(Method::None, InputKind::Sharp),
@@ -125,6 +137,12 @@ pub fn settings(quick: bool) -> Vec<Setting> {
     ] {
         let base = Setting::new(method, input);
         out.push(base);
+        if matches!(method, Method::Warp | Method::Linear) {
+            out.push(Setting {
+                search: Search::Exhaustive,
+                ..base
+            });
+        }
         // The network has no tiles to size or skip, and never reads C.
         if quick || method == Method::Net {
             continue;
@@ -179,6 +197,8 @@ pub struct BenchRow {
     /// Best wall time of one correction, ms.
     pub runtime_ms: f64,
     pub tiles_skipped: usize,
+    /// `warp`/`linear`: tiles whose warp the events contradicted (they keep the RS image).
+    pub tiles_fallback: usize,
     pub tiles: usize,
 }
 
@@ -313,6 +333,10 @@ impl Loaded {
             skip: s.skip,
             denoise: denoise.for_stream(self.model.noise_free),
             net_weights: net_weights.clone(),
+            motion: MotionOptions {
+                search: s.search,
+                ..MotionOptions::default()
+            },
             ..Options::default()
         })?;
         let first = corrector.correct(s.method, &input)?;
@@ -344,6 +368,7 @@ impl Loaded {
             gain_db: f64::NAN,
             runtime_ms: best,
             tiles_skipped: first.stats.tiles_skipped,
+            tiles_fallback: first.stats.motion.as_ref().map_or(0, |m| m.tiles_fallback),
             tiles: first.stats.tiles,
         })
     }
@@ -420,13 +445,13 @@ pub fn table(summary: &[BenchSummary]) -> String {
 /// Every row as CSV (one line per scene, events and setting).
 pub fn csv(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "scene,events,input,method,contrast_factor,tile,skip,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles\n",
+        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles_fallback,tiles\n",
     );
     for r in rows {
         let st = &r.setting;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{}",
+            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{},{}",
             r.scene,
             r.events.name(),
             st.input.name(),
@@ -434,13 +459,91 @@ pub fn csv(rows: &[BenchRow]) -> String {
             st.contrast_factor,
             st.tile,
             st.skip,
+            st.search.name(),
             r.psnr_db,
             r.ssim,
             r.gain_db,
             r.runtime_ms,
             r.tiles_skipped,
+            r.tiles_fallback,
             r.tiles
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Do no harm on every built-in benchmark scene, with both sensors: `warp` and `linear`
+    /// (fast and previous search) never more than 0.5 dB below `none`; and the fast search's
+    /// mean gain within 1 dB of the previous one's. Small frames (`bench --quick`'s width), so
+    /// that it runs in seconds.
+    #[test]
+    fn warping_never_loses_to_none_on_the_benchmark_scenes() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut settings = vec![Setting::new(Method::None, InputKind::Sharp)];
+        for method in [Method::Warp, Method::Linear] {
+            for search in [Search::Fast, Search::Exhaustive] {
+                settings.push(Setting {
+                    search,
+                    ..Setting::new(method, InputKind::Sharp)
+                });
+            }
+        }
+        let config = BenchConfig {
+            width: 160,
+            events: vec![Events::Noisy, Events::Clean],
+            settings,
+            repeats: 1,
+            seed: 1,
+            denoise: Denoise::OFFLINE_DEFAULT,
+            net_weights: None,
+        };
+        let rows = run(
+            &benchmark_scenes(None, false),
+            &config,
+            dir.path(),
+            |_, _, _| {},
+        )
+        .unwrap();
+        let mut worst = f64::INFINITY;
+        for r in rows.iter().filter(|r| r.setting.method != Method::None) {
+            eprintln!(
+                "{:<14} {:<6} {:<7} {:<16} {:+.2} dB",
+                r.scene,
+                r.events.name(),
+                r.setting.method.name(),
+                r.label,
+                r.gain_db
+            );
+            worst = worst.min(r.gain_db);
+        }
+        for r in rows.iter().filter(|r| r.setting.method != Method::None) {
+            assert!(
+                r.gain_db > -0.5,
+                "{} {} {} {}: {:+.2} dB",
+                r.scene,
+                r.events.name(),
+                r.setting.method.name(),
+                r.label,
+                r.gain_db
+            );
+        }
+        for method in [Method::Warp, Method::Linear] {
+            let mean = |search| {
+                let sel: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.setting.method == method && r.setting.search == search)
+                    .map(|r| r.gain_db)
+                    .collect();
+                sel.iter().sum::<f64>() / sel.len() as f64
+            };
+            let (fast, previous) = (mean(Search::Fast), mean(Search::Exhaustive));
+            eprintln!("{method}: mean gain fast {fast:+.2}, previous {previous:+.2} dB");
+            assert!(fast > previous - 1.0, "{method}: {fast} vs {previous}");
+        }
+        eprintln!("worst gain {worst:+.2} dB");
+    }
 }
