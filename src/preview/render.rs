@@ -18,6 +18,36 @@ pub struct Rgb8 {
     pub data: Vec<u8>,
 }
 
+/// Panels at least this wide are shown at half size where that is all the page shows (three
+/// side by side on a screen): the RS and event panels.
+pub const HALF_FROM_WIDTH: usize = 640;
+
+/// `img` at half size (2×2 means), when it is at least [`HALF_FROM_WIDTH`] wide; JPEG then
+/// encodes a quarter of the pixels.
+pub fn for_view(img: Rgb8) -> Rgb8 {
+    if img.width < HALF_FROM_WIDTH || img.height < 2 {
+        return img;
+    }
+    let (w, h) = (img.width / 2, img.height / 2);
+    let mut data = vec![0u8; w * h * 3];
+    let row = img.width * 3;
+    for (y, out) in data.chunks_exact_mut(w * 3).enumerate() {
+        let (a, b) = (&img.data[2 * y * row..], &img.data[(2 * y + 1) * row..]);
+        for x in 0..w {
+            for c in 0..3 {
+                let i = 6 * x + c;
+                let sum = a[i] as u16 + a[i + 3] as u16 + b[i] as u16 + b[i + 3] as u16;
+                out[3 * x + c] = ((sum + 2) / 4) as u8;
+            }
+        }
+    }
+    Rgb8 {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
 const LUT_SIZE: usize = 1 << 16;
 
 fn lut(transfer: Transfer) -> &'static [u8] {
@@ -179,6 +209,30 @@ mod tests {
     use super::*;
     use evshutter_rig::events::EventBuffer;
     use evshutter_rig::Geometry;
+
+    #[test]
+    fn wide_panels_are_halved_by_2x2_means() {
+        let (w, h) = (HALF_FROM_WIDTH + 2, 3);
+        let data = (0..w * h * 3).map(|i| (i % 251) as u8).collect();
+        let img = Rgb8 {
+            width: w,
+            height: h,
+            data,
+        };
+        let half = for_view(img.clone());
+        assert_eq!((half.width, half.height), (w / 2, 1));
+        let at = |x: usize, y: usize, c: usize| img.data[(y * w + x) * 3 + c] as u16;
+        for x in [0, 5, w / 2 - 1] {
+            let sum = at(2 * x, 0, 1) + at(2 * x + 1, 0, 1) + at(2 * x, 1, 1) + at(2 * x + 1, 1, 1);
+            assert_eq!(half.data[3 * x + 1] as u16, (sum + 2) / 4);
+        }
+        let small = Rgb8 {
+            width: 100,
+            height: 10,
+            data: vec![7; 3000],
+        };
+        assert_eq!(for_view(small.clone()), small);
+    }
 
     #[test]
     fn lut_matches_the_transfer() {

@@ -10,7 +10,7 @@ use super::auto::Auto;
 use super::hub::{lock, Hub, Published};
 use super::jpeg::{encode_jpeg, encode_jpeg_at, VIEW_QUALITY};
 use super::queue::DropOldest;
-use super::render::{encode_linear, event_image, frame_codes, overlay, Rgb8};
+use super::render::{encode_linear, event_image, for_view, frame_codes, overlay, Rgb8};
 use super::settings::MethodChoice;
 use crate::correct::{CorrectionInput, CorrectionStats, Corrector, Method, Options};
 use crate::image::io::from_rig_image;
@@ -108,14 +108,15 @@ fn process(
         desc.width,
         desc.height,
     );
+    // The corrected panel at full size (it is the one compared); the others as shown.
     let ((rs_j, second_j), ev_j) = rayon::join(
         || {
             rayon::join(
-                || encode_jpeg_at(&rs_codes, VIEW_QUALITY),
+                || encode_jpeg_at(&for_view(rs_codes.clone()), VIEW_QUALITY),
                 || encode_jpeg(&second),
             )
         },
-        || encode_jpeg_at(&events, VIEW_QUALITY),
+        || encode_jpeg_at(&for_view(events), VIEW_QUALITY),
     );
     let (rs_j, second_j, ev_j) = (rs_j?, second_j?, ev_j?);
     let ready_at = Instant::now();
