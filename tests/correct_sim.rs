@@ -121,7 +121,9 @@ motion = { tx = { profile = "accelerating", velocity = -4850, acceleration = 100
 /// Non-linear camera motion over the readout, clean events at the default C = 0.2: `warp`
 /// (FnF events, quadratic-in-time model) beats `linear` (one velocity per tile from the whole
 /// readout, the paper's baseline). The vibration departs from a line by pixels over the readout
-/// (8 Hz, ±10 px: 0.24 of a period); the accelerating pan by about 1 px.
+/// (8 Hz, ±10 px: 0.24 of a period); the accelerating pan by about 1 px. The vibration margin
+/// is 2.5 dB since the do-no-harm check (`correct::trust`, pixels the events do not confirm
+/// keep the RS value) landed: 37.98 vs 35.26 dB, either motion search.
 #[test]
 fn warp_beats_linear_on_non_linear_motion() {
     let cases = [
@@ -132,7 +134,7 @@ fn warp_beats_linear_on_non_linear_motion() {
     let rec = Recording::clean(0.2);
     let p = psnr("vibration", OSCILLATE, 240, &rec, &cases);
     assert!(
-        p[1] > p[2] + 3.0,
+        p[1] > p[2] + 2.5,
         "vibration: warp {:.2} vs linear {:.2}",
         p[1],
         p[2]

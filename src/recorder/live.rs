@@ -2,22 +2,19 @@
 //! offers everything to a [`Tap`]. `evshutter preview` runs this when it does not record, so
 //! what it shows comes through exactly the readers and decoder a recording uses.
 use std::sync::atomic::Ordering::Relaxed;
-use std::sync::atomic::{AtomicBool, AtomicI64};
-use std::sync::Mutex;
 use std::time::Duration;
 
 use anyhow::{anyhow, Result};
 use crossbeam_channel::{never, select};
 use evshutter_rig::device::{EventCamera, FrameCamera};
 
-use super::counters::{CounterSnapshot, Counters};
+use super::counters::CounterSnapshot;
 use super::decode::{decode, decoder_for};
 use super::messages::{EventMsg, FrameMsg};
 use super::pipeline::{Context, RecordConfig};
 use super::queue::queue;
 use super::readers::{read_events, read_frames, DeviceEnd};
 use super::tap::Tap;
-use super::watermark::Watermark;
 
 /// How a live stream ended.
 #[derive(Clone, Debug)]
@@ -42,15 +39,7 @@ pub fn stream_live<E: EventCamera, F: FrameCamera>(
     if let Some(f) = &mut frames {
         f.start()?;
     }
-    let ctx = Context {
-        config: config.clone(),
-        counters: Counters::default(),
-        stop: AtomicBool::new(false),
-        stop_host_ns: AtomicI64::new(i64::MAX),
-        watermark: Watermark::default(),
-        losses: Mutex::new(Vec::new()),
-        event_minus_host_us: Mutex::new(Vec::new()),
-    };
+    let ctx = Context::new(config);
     let cap = config.queue_capacity.max(1);
     let (packets_tx, packets_rx, _) = queue("packets", cap);
     let (batches_tx, batches_rx, _) = queue("batches", cap);

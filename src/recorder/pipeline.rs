@@ -93,6 +93,21 @@ pub struct Context {
     pub event_minus_host_us: Mutex<Vec<i64>>,
 }
 
+impl Context {
+    /// A fresh context: no counts, nothing stopped, no losses.
+    pub fn new(config: &RecordConfig) -> Self {
+        Self {
+            config: config.clone(),
+            counters: Counters::default(),
+            stop: AtomicBool::new(false),
+            stop_host_ns: AtomicI64::new(i64::MAX),
+            watermark: Watermark::default(),
+            losses: Mutex::new(Vec::new()),
+            event_minus_host_us: Mutex::new(Vec::new()),
+        }
+    }
+}
+
 /// A finished recording: the report, and the devices handed back (stopped).
 pub struct Recording<E, F> {
     pub report: RecordReport,
@@ -122,15 +137,7 @@ pub fn record<E: EventCamera, F: FrameCamera>(
     if let Some(f) = &mut frames {
         f.start()?;
     }
-    let ctx = Context {
-        config: config.clone(),
-        counters: Counters::default(),
-        stop: AtomicBool::new(false),
-        stop_host_ns: AtomicI64::new(i64::MAX),
-        watermark: Watermark::default(),
-        losses: Mutex::new(Vec::new()),
-        event_minus_host_us: Mutex::new(Vec::new()),
-    };
+    let ctx = Context::new(config);
     let cap = config.queue_capacity.max(1);
     let (packets_tx, packets_rx, q1) = queue("packets", cap);
     let (batches_tx, batches_rx, q2) = queue("batches", cap);
