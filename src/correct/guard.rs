@@ -6,8 +6,9 @@
 //! same scene point change brightness, up to each pixel's threshold quantisation (below one
 //! contrast threshold). That quantisation is independent from pixel to pixel, so averaging
 //! log brightness over small blocks washes it out while keeping the structure a correction
-//! moves. A tile is kept corrected when the correction is closer to `integrate`, block by
-//! block, than the RS image is; otherwise the RS image stays and the tile is counted.
+//! moves. A tile is kept corrected unless the correction is several times ([`MARGIN`])
+//! farther from `integrate`, block by block, than the RS image is; then the RS image stays and
+//! the tile is counted.
 //!
 //! Where `integrate` itself is wrong (content that enters the view, textureless motion) it
 //! is wrong for both candidates alike, so the comparison still favours the one that agrees
@@ -19,6 +20,16 @@ use crate::image::FloatImage;
 /// a quarter of one pixel's spread, while a 32 px tile still holds 64 blocks of structure.
 const BLOCK: usize = 4;
 
+/// A tile reverts only when the correction is this many times farther from the referee than
+/// the RS image: `integrate` is a noisy referee (quantisation, noise events, textureless
+/// motion), and a tie or a small loss against it is no evidence the network is wrong.
+/// Measured with the step-4,000 weights (`bench --defaults-only --per-scene`, mean `net` gain
+/// over `none`, noisy / clean events): no guard +0.96 / +1.49 dB but −1.53 on `static-mostly`
+/// noisy; margin 1: +0.52 / +0.90; 1.5: +0.70 / +1.31; 2: +1.09 / +1.40; 3: +1.21 / +1.49 and
+/// no scene under `none` (`static-mostly` noisy +1.45). `eval-net` validation is unchanged
+/// from the raw network at 3 (26.80 dB at the central row) and 0.22 dB under it at 1.
+const MARGIN: f64 = 3.0;
+
 /// What the guard decided.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GuardReport {
@@ -28,8 +39,9 @@ pub struct GuardReport {
     pub reverted: usize,
 }
 
-/// Per tile of `tiling`: replaces `corrected` by `rs` where `corrected` is farther from
-/// `reference` (the `integrate` output) than `rs` is, in block-averaged log brightness.
+/// Per tile of `tiling`: replaces `corrected` by `rs` where `corrected` is more than
+/// [`MARGIN`] times farther from `reference` (the `integrate` output) than `rs` is, in
+/// block-averaged log brightness.
 /// Tiles where `corrected` equals `rs` count as neither.
 pub fn revert_untrusted_tiles(
     corrected: &mut FloatImage,
@@ -59,7 +71,7 @@ pub fn revert_untrusted_tiles(
         if !moved {
             continue;
         }
-        if e_corrected <= e_rs {
+        if e_corrected <= e_rs * MARGIN {
             report.kept += 1;
             continue;
         }
@@ -107,10 +119,11 @@ mod tests {
         // The events say: an edge at x = 20 in the left tile, x = 52 in the right one.
         let truth = image(w, h, |x, _| if x % 32 < 20 { 0.2 } else { 0.8 });
         let rs = image(w, h, |x, _| if x % 32 < 16 { 0.2 } else { 0.8 });
-        // The correction moves the left edge right (to 20) and the right edge wrong (to 10).
+        // The correction moves the left edge right (to 20) and the right edge far the wrong
+        // way (to 2: 18 columns off where the RS image is 4).
         let mut corrected = image(w, h, |x, _| match x {
             0..32 => truth.pixel(x, 0)[0],
-            _ if x % 32 < 10 => 0.2,
+            _ if x % 32 < 2 => 0.2,
             _ => 0.8,
         });
         let report = revert_untrusted_tiles(&mut corrected, &rs, &truth, &tiling, 1e-3);

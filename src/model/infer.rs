@@ -267,7 +267,7 @@ mod tests {
 /// figure; the regression test below fails when the built-in weights fall under it.
 pub const SHIPPED_MIN_PSNR_DB: f64 = SHIPPED_PSNR_DB - 0.25;
 /// The measured figure (see [`SHIPPED_MIN_PSNR_DB`]).
-pub const SHIPPED_PSNR_DB: f64 = 22.22;
+pub const SHIPPED_PSNR_DB: f64 = 24.77;
 
 #[cfg(test)]
 mod shipped {
