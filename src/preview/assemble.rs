@@ -1,7 +1,7 @@
 //! The assembler: the tap's events and frames → frames whose events are complete.
 //!
-//! It keeps the recent events (a time-sorted buffer trimmed behind the oldest frame still
-//! waiting), feeds strobe edges and frame stamps to [`LiveSync`], and hands a frame to the
+//! It keeps the recent events (the tap's packets, dropped whole behind the oldest frame still
+//! waiting: [`EventWindow`]), feeds strobe edges and frame stamps to [`LiveSync`], and hands a frame to the
 //! correction queue once its window is known and the event stream has passed its last row's
 //! exposure end (every event of the frame has then arrived: the decoder delivers events in time
 //! order). The queue drops its oldest frame when full; drops are counted.
@@ -12,6 +12,8 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{Receiver, RecvTimeoutError};
 use evshutter_rig::device::{FrameInfo, Image};
 use evshutter_rig::events::EventBuffer;
+
+use super::window::EventWindow;
 use evshutter_rig::Geometry;
 
 use super::hub::{lock, Hub};
@@ -92,7 +94,7 @@ pub fn assemble(
             }
         }),
     );
-    let mut events = EventBuffer::new();
+    let mut events = EventWindow::default();
     let mut watermark = i64::MIN;
     let mut pending: VecDeque<Pending> = VecDeque::new();
     let mut arrivals: VecDeque<Instant> = VecDeque::new();
@@ -116,7 +118,7 @@ pub fn assemble(
                 if let Some(t) = triggers.iter().map(|t| t.t).max() {
                     watermark = watermark.max(t);
                 }
-                events.extend_from_slice(e.as_slice());
+                events.push(e);
             }
             Ok(TapMsg::Frame { info: fi, image }) => {
                 lock(&hub.stats).frames_in.add(1);
@@ -151,7 +153,7 @@ pub fn assemble(
         match &info.frame {
             None => {
                 // Events only: one event image per EVENT_FRAME_US of event time.
-                let Some(first) = events.t.first().copied() else {
+                let Some(first) = events.first_t() else {
                     if ended {
                         break;
                     }
@@ -160,7 +162,7 @@ pub fn assemble(
                 let mut t = *next_event_frame.get_or_insert(first + EVENT_FRAME_US);
                 while t <= watermark || (ended && t <= watermark + EVENT_FRAME_US) {
                     seq += 1;
-                    let ev = events.time_range(t - EVENT_FRAME_US, t).to_buffer();
+                    let ev = events.time_range(t - EVENT_FRAME_US, t);
                     let job = Job {
                         seq,
                         info: FrameInfo {
@@ -247,7 +249,7 @@ pub fn assemble(
                         info: p.info,
                         image: Some(p.image),
                         timing: Some(timing),
-                        events: events.time_range(lo, hi + 1).to_buffer(),
+                        events: events.time_range(lo, hi + 1),
                         settings: hub.settings(),
                         complete_at: Instant::now(),
                         incomplete: !complete,
@@ -263,14 +265,8 @@ pub fn assemble(
             }
         }
         lock(&hub.stats).sync = sync.state();
-        // Trim events no frame still needs — once they are half the buffer, so that each
-        // event is moved O(1) times: trimming after every packet moved the whole kept window
-        // (600 ms, millions of events at EVK4 rates) per millisecond packet, which took half
-        // a core in memmove at 300 k events per frame and 30 frames/s.
-        let cut = events.t.partition_point(|&t| t < oldest_needed);
-        if cut > 0 && 2 * cut >= events.len() {
-            events.drain_front(cut);
-        }
+        // Drop the packets no frame still needs ([`EventWindow`]: nothing is moved).
+        events.drop_before(oldest_needed);
     }
     lock(&hub.stats).sync = sync.state();
     queue.close();

@@ -29,6 +29,7 @@ mod render;
 mod server;
 mod settings;
 mod stats;
+mod window;
 mod worker;
 
 use std::path::Path;
