@@ -1324,3 +1324,37 @@ fn convert_of_a_damaged_stream_warns_naming_the_file() {
         text(&out.stderr)
     );
 }
+
+/// The benchmark and preview commands name the bad argument and its value, and never panic
+/// (a zero-sized synthetic scene used to).
+#[test]
+fn bench_and_preview_arguments_are_checked() {
+    for (args, want) in [
+        (
+            &["bench-preview", "--width", "0", "--seconds", "1"][..],
+            "--width 0",
+        ),
+        (&["bench-correct", "--height", "5"][..], "--height 5"),
+        (
+            &["bench-preview", "--workers", "0", "--seconds", "1"][..],
+            "--workers 0",
+        ),
+        (
+            &["bench-preview", "--methods", "bogus", "--seconds", "1"][..],
+            "bogus",
+        ),
+        (
+            &["preview", "--mock", "/nonexistent-seq"][..],
+            "/nonexistent-seq",
+        ),
+        (
+            &["preview", "--mock", "/nonexistent-seq", "--method", "bogus"][..],
+            "bogus",
+        ),
+    ] {
+        let out = evshutter(args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = text(&out.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}

@@ -34,6 +34,8 @@ pub struct BenchCorrectArgs {
 /// Builds a dense and a mostly static synthetic frame, then times each method on both, the
 /// static one with and without skipping (outputs must agree exactly).
 pub fn run(args: BenchCorrectArgs) -> Result<()> {
+    evshutter::correct::bench::check_scene_size(args.width, args.height)
+        .map_err(anyhow::Error::msg)?;
     let methods = if args.methods.is_empty() {
         Method::ALL.to_vec()
     } else {

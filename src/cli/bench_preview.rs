@@ -39,6 +39,15 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
     if !(a.fps.is_finite() && a.fps > 0.0 && a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--fps and --seconds must be positive");
     }
+    evshutter::correct::bench::check_scene_size(a.width, a.height).map_err(anyhow::Error::msg)?;
+    if a.events == 0 || a.workers == 0 || a.queue == 0 {
+        anyhow::bail!(
+            "--events {}, --workers {}, --queue {}: each must be at least 1",
+            a.events,
+            a.workers,
+            a.queue
+        );
+    }
     let methods: Vec<MethodChoice> = if a.methods.is_empty() {
         DEFAULT_METHODS
             .iter()

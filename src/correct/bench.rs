@@ -74,6 +74,18 @@ fn build(name: &'static str, scene: Scene, max_events: Option<usize>) -> BenchSc
 }
 
 /// A textured plane moving diagonally over the whole frame, its events thinned to `events`.
+/// Frame sizes the synthetic bench scenes can be built at (a scene of fewer than 16 rows or
+/// columns has no tiles to time), as `--width`/`--height` errors.
+pub fn check_scene_size(width: usize, height: usize) -> Result<(), String> {
+    const RANGE: std::ops::RangeInclusive<usize> = 16..=8192;
+    for (name, v) in [("--width", width), ("--height", height)] {
+        if !RANGE.contains(&v) {
+            return Err(format!("{name} {v}: must be 16..=8192 pixels"));
+        }
+    }
+    Ok(())
+}
+
 pub fn dense_scene(width: usize, height: usize, events: usize) -> BenchScene {
     let motion = Motion {
         velocity: [400.0, 150.0],
