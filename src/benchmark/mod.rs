@@ -508,29 +508,29 @@ mod tests {
             |_, _, _| {},
         )
         .unwrap();
-        let mut worst = f64::INFINITY;
-        for r in rows.iter().filter(|r| r.setting.method != Method::None) {
-            eprintln!(
-                "{:<14} {:<6} {:<7} {:<16} {:+.2} dB",
-                r.scene,
-                r.events.name(),
-                r.setting.method.name(),
-                r.label,
-                r.gain_db
-            );
-            worst = worst.min(r.gain_db);
-        }
-        for r in rows.iter().filter(|r| r.setting.method != Method::None) {
-            assert!(
-                r.gain_db > -0.5,
+        let describe = |r: &BenchRow| {
+            format!(
                 "{} {} {} {}: {:+.2} dB",
                 r.scene,
                 r.events.name(),
                 r.setting.method.name(),
                 r.label,
                 r.gain_db
-            );
+            )
+        };
+        let warping: Vec<&BenchRow> = rows
+            .iter()
+            .filter(|r| r.setting.method != Method::None)
+            .collect();
+        for r in &warping {
+            eprintln!("{}", describe(r));
         }
+        let harmful: Vec<String> = warping
+            .iter()
+            .filter(|r| r.gain_db <= -0.5)
+            .map(|r| describe(r))
+            .collect();
+        assert!(harmful.is_empty(), "{harmful:#?}");
         for method in [Method::Warp, Method::Linear] {
             let mean = |search| {
                 let sel: Vec<f64> = rows
@@ -544,6 +544,5 @@ mod tests {
             eprintln!("{method}: mean gain fast {fast:+.2}, previous {previous:+.2} dB");
             assert!(fast > previous - 1.0, "{method}: {fast} vs {previous}");
         }
-        eprintln!("worst gain {worst:+.2} dB");
     }
 }
