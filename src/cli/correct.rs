@@ -155,7 +155,13 @@ pub fn run(a: CorrectArgs) -> Result<()> {
                 })?;
                 let img = io::from_rig_image(&reader.read_frame(i)?, transfer)
                     .map_err(anyhow::Error::msg)?;
-                let t = sequence_setup::frame_timing(&w, fs.height, readout)?;
+                let t = sequence_setup::frame_timing(
+                    &w,
+                    fs.height,
+                    readout,
+                    sequence_setup::WindowMeaning::of_sequence(&manifest),
+                )
+                .with_context(|| format!("{}: frame {i}", record.file))?;
                 (img, t)
             }
         };

@@ -207,10 +207,18 @@ pub fn assemble(
                     };
                     let timing = match desc.readout_us {
                         Some(r) => {
-                            crate::sequence_setup::frame_timing(&window, desc.height as u32, r)
+                            // Live windows are strobe spans, or built like them
+                            // (`LiveSync`: exposure + readout, 0 for a sharp frame).
+                            crate::sequence_setup::frame_timing(
+                                &window,
+                                desc.height as u32,
+                                r,
+                                crate::sequence_setup::WindowMeaning::StrobeSpan,
+                            )
                         }
                         None => {
                             RowTiming::global(desc.height as u32, window.mid_t(), window.len_us())
+                                .map_err(anyhow::Error::from)
                         }
                     };
                     let timing = match timing {
