@@ -26,6 +26,7 @@ pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::alignment::EventToFrame;
+use crate::correct::bench::process_cpu_ns;
 use crate::correct::{
     Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, MotionOptions, Options,
     Search,
@@ -196,6 +197,9 @@ pub struct BenchRow {
     pub gain_db: f64,
     /// Best wall time of one correction, ms.
     pub runtime_ms: f64,
+    /// On-CPU time of all threads in that best run, ms: unlike the wall time it does not grow
+    /// when other processes share the cores.
+    pub cpu_ms: f64,
     pub tiles_skipped: usize,
     /// `warp`/`linear`: tiles whose warp the events contradicted (they keep the RS image).
     pub tiles_fallback: usize,
@@ -345,11 +349,19 @@ impl Loaded {
             Method::Net => 1,
             _ => repeats.max(1),
         };
-        let mut best = f64::INFINITY;
+        let (mut best, mut best_cpu) = (f64::INFINITY, f64::NAN);
         for _ in 0..repeats {
+            let cpu_start = process_cpu_ns();
             let start = Instant::now();
             let c = corrector.correct(s.method, &input)?;
-            best = best.min(start.elapsed().as_secs_f64() * 1e3);
+            let wall = start.elapsed().as_secs_f64() * 1e3;
+            if wall < best {
+                best = wall;
+                best_cpu = match (cpu_start, process_cpu_ns()) {
+                    (Some(a), Some(b)) => b.saturating_sub(a) as f64 / 1e6,
+                    _ => f64::NAN,
+                };
+            }
             std::hint::black_box(&c);
         }
         let scores = ImageScores::compute(
@@ -367,6 +379,7 @@ impl Loaded {
             ssim: scores.ssim,
             gain_db: f64::NAN,
             runtime_ms: best,
+            cpu_ms: best_cpu,
             tiles_skipped: first.stats.tiles_skipped,
             tiles_fallback: first.stats.motion.as_ref().map_or(0, |m| m.tiles_fallback),
             tiles: first.stats.tiles,
@@ -445,13 +458,13 @@ pub fn table(summary: &[BenchSummary]) -> String {
 /// Every row as CSV (one line per scene, events and setting).
 pub fn csv(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,tiles_skipped,tiles_fallback,tiles\n",
+        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,cpu_ms,tiles_skipped,tiles_fallback,tiles\n",
     );
     for r in rows {
         let st = &r.setting;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{},{}",
+            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{:.4},{},{},{}",
             r.scene,
             r.events.name(),
             st.input.name(),
@@ -464,6 +477,7 @@ pub fn csv(rows: &[BenchRow]) -> String {
             r.ssim,
             r.gain_db,
             r.runtime_ms,
+            r.cpu_ms,
             r.tiles_skipped,
             r.tiles_fallback,
             r.tiles

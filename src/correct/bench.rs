@@ -203,7 +203,7 @@ pub fn time_method(
 }
 
 /// Nanoseconds all threads of this process have run on a CPU (`CLOCK_PROCESS_CPUTIME_ID`).
-fn process_cpu_ns() -> Option<u64> {
+pub(crate) fn process_cpu_ns() -> Option<u64> {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,

@@ -11,7 +11,10 @@
 //! - Search: constant velocity first, on a grid over `[−R, R]²` at a coarse IWE cell size,
 //!   refined coarse to fine to 1/4 px; then, for the quadratic model, a pattern search over the
 //!   displacements at two knot times (better conditioned than the polynomial coefficients),
-//!   down to 1/8 px.
+//!   down to 1/8 px. With [`super::Search::Fast`] the quadratic's fine levels (the near-half
+//!   line's last steps, the knots, the model-selection line) are a quasi-Newton ascent on the
+//!   objective's analytic gradient instead ([`Estimator::ascend`]): on `evshutter bench` (320 px)
+//!   `warp`'s mean gain is within 0.05 dB of the exhaustive search at 2.5× less CPU time.
 //!
 //! - Significance: the result is judged against zero motion ([`Estimator::judge`], a
 //!   compound-Poisson bound on the chance difference of two scores), so that `warp` can tell
@@ -44,6 +47,10 @@ pub(crate) struct Plan {
     pattern_start: f32,
     /// Most sweeps of the pattern search per step size.
     pattern_sweeps: usize,
+    /// Refine at the finest cell by quasi-Newton ascent on the objective's analytic gradient
+    /// ([`Estimator::ascend`]) instead of the pattern and ±1-step searches: a few gradient
+    /// evaluations (each about two objective evaluations) instead of 8 per step size.
+    ascent: bool,
 }
 
 impl Plan {
@@ -57,12 +64,15 @@ impl Plan {
                 reach: 2,
                 pattern_start: 2.0,
                 pattern_sweeps: 4,
+                ascent: false,
             },
             // A 7×7 coarse grid at twice the cell, and ±1 step per coarse-to-fine level (each
             // level only has to resolve the previous level's half step). Measured on `evshutter
             // bench` (width 320, warp/linear gains over none, both event sensors): thinning the
             // fine levels to 300 events, a 1 px first pattern step or 2 sweeps each lost
             // 1–7 dB on noisy scenes (translate, oscillate, photo); this plan loses < 1 dB.
+            // The gradient ascent then halved `warp`'s evaluations at the same mean gain
+            // (noisy +6.69 against +6.71 dB exhaustive, clean +6.73 against +6.78).
             super::Search::Fast => Plan {
                 coarse_events: 400,
                 grid_ratio: 4.0,
@@ -70,6 +80,7 @@ impl Plan {
                 reach: 1,
                 pattern_start: 2.0,
                 pattern_sweeps: 4,
+                ascent: true,
             },
         }
     }
@@ -155,6 +166,8 @@ pub(crate) struct Estimate {
 pub(crate) struct Estimator {
     grid: Vec<f32>,
     cells: Vec<u32>,
+    /// [`Estimator::score_grad`]'s votes: cell, offsets in it, event.
+    votes: Vec<Vote>,
     x: Vec<f32>,
     y: Vec<f32>,
     t: Vec<f32>,
@@ -164,6 +177,22 @@ pub(crate) struct Estimator {
     /// The search budgets.
     pub plan: Plan,
 }
+
+/// One event's vote in [`Estimator::score_grad`]: the top-left of its 3×3 cells, its offset
+/// from the centre cell (cells), and its index.
+#[derive(Clone, Copy)]
+struct Vote {
+    base: u32,
+    u: f32,
+    v: f32,
+    event: u32,
+}
+
+/// Most quasi-Newton iterations of one [`Estimator::ascend`].
+const ASCENT_ITERATIONS: usize = 12;
+
+/// [`Estimator::ascend`] stops when no parameter moved more than this, px.
+const ASCENT_TOLERANCE: f32 = 1.0 / 32.0;
 
 /// The IWE geometry at one cell size.
 #[derive(Clone, Copy)]
@@ -208,6 +237,10 @@ impl Estimator {
             return Estimate::default();
         };
         let plan = self.plan;
+        // The constant-velocity baseline keeps the lattice search: on accelerating motion the
+        // best straight line sits on a flat, rippled ridge that the gradient stalls on (the
+        // `accelerate` bench scene, clean events: −3.2 dB with the ascent).
+        let ascent = plan.ascent && model == Model::Quadratic;
         let range = range.max(1.0);
         let frame_at = |scale: f32| Frame::new(bounds, range, scale);
         // Stage 1: constant velocity (b = displacement at τn = 1). For the quadratic model it
@@ -266,7 +299,8 @@ impl Estimator {
         let mut best = [0f32; 2];
         let mut best_score = f64::NEG_INFINITY;
         for start in starts {
-            let (b, score) = self.refine_constant(start, bounds, range, first_cell, coarse_stride);
+            let (b, score) =
+                self.refine_constant(start, bounds, range, first_cell, coarse_stride, ascent);
             if score > best_score {
                 best_score = score;
                 best = b;
@@ -326,6 +360,14 @@ impl Estimator {
             }
             step = step.min(0.5);
         }
+        if ascent {
+            let det = k1 * k2 * (k2 - k1);
+            let phi = move |t: f32| [k2 * t * (k2 - t) / det, k1 * t * (t - k1) / det];
+            for (cell, first) in [(2.0 * FINE_CELL, step.min(1.0)), (FINE_CELL, 0.25)] {
+                p = self.ascend(frame_at(cell), p, 4, limit, first, phi).0;
+            }
+            step = 0.0;
+        }
         while step >= 0.125 {
             let f = frame_at(step.max(FINE_CELL));
             let mut score = eval(self, f, &p);
@@ -353,7 +395,7 @@ impl Estimator {
         // the whole range, refined from the near-half line, competes; the quadratic wins only
         // if it sharpens the events by a clear margin (with few events the extra freedom
         // otherwise fits chance alignments).
-        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1);
+        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1, ascent);
         self.stride = 1;
         let f = fine;
         let score_q = eval(self, f, &p);
@@ -404,6 +446,7 @@ impl Estimator {
         range: f32,
         first_cell: f32,
         coarse_stride: usize,
+        ascent: bool,
     ) -> ([f32; 2], f64) {
         let reach = self.plan.reach;
         let mut levels = Vec::new();
@@ -412,11 +455,13 @@ impl Estimator {
             levels.push((s, s, reach));
             s /= 2.0;
         }
-        levels.extend([
-            (FINE_CELL, FINE_CELL, reach),
-            (0.5, FINE_CELL, 1),
-            (0.25, FINE_CELL, 1),
-        ]);
+        if !ascent {
+            levels.extend([
+                (FINE_CELL, FINE_CELL, reach),
+                (0.5, FINE_CELL, 1),
+                (0.25, FINE_CELL, 1),
+            ]);
+        }
         let mut b = start;
         let mut score = 0.0;
         for &(step, cell, reach) in &levels {
@@ -439,6 +484,11 @@ impl Estimator {
             }
         }
         self.stride = 1;
+        if ascent {
+            let f = Frame::new(bounds, range, FINE_CELL);
+            let (p, s) = self.ascend(f, [b[0], b[1], 0.0, 0.0], 2, range, 0.5, |t| [t, 0.0]);
+            (b, score) = ([p[0], p[1]], s);
+        }
         (b, score)
     }
 
@@ -535,6 +585,186 @@ impl Estimator {
         }
         sum - self_term
     }
+    /// The objective and its gradient for a displacement linear in four parameters,
+    /// `d(τn) = (p[0], p[1])·φ(τn)[0] + (p[2], p[3])·φ(τn)[1]` (the knot displacements of the
+    /// quadratic, or a velocity with `φ = [τn, 0]`).
+    ///
+    /// With `S = Σ_c H_c² − Σ_i Σ_c w_ic²`, `∂S/∂x'_i = 2 Σ_c (H_c − w_ic) ∂w_ic/∂x'_i`: a
+    /// second pass over the votes reads the finished IWE. The quadratic B-spline has a
+    /// continuous derivative, so the gradient is exact and continuous. Costs about two
+    /// [`Estimator::score`]s and counts as two evaluations.
+    fn score_grad(
+        &mut self,
+        f: Frame,
+        p: &[f32; 4],
+        phi: impl Fn(f32) -> [f32; 2],
+    ) -> (f64, [f64; 4]) {
+        self.evaluations += 2;
+        let cells = f.gw * f.gh;
+        if self.grid.len() < cells {
+            self.grid.resize(cells, 0.0);
+        }
+        self.votes.clear();
+        for i in (0..self.x.len()).step_by(self.stride.max(1)) {
+            let b = phi(self.t[i]);
+            let gx = (self.x[i] - p[0] * b[0] - p[2] * b[1] - f.ox) * f.inv;
+            let gy = (self.y[i] - p[1] * b[0] - p[3] * b[1] - f.oy) * f.inv;
+            if !(gx >= 0.5 && gy >= 0.5) {
+                continue;
+            }
+            let (cx, cy) = ((gx + 0.5) as usize as f32, (gy + 0.5) as usize as f32);
+            if !((cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
+                continue;
+            }
+            let (u, v) = (gx - cx, gy - cy);
+            let wx = spline(u);
+            let wy = spline(v);
+            let base = (cy as usize - 1) * f.gw + cx as usize - 1;
+            for (r, wyr) in wy.iter().enumerate() {
+                let row = &mut self.grid[base + r * f.gw..base + r * f.gw + 3];
+                for (g, wxc) in row.iter_mut().zip(wx) {
+                    *g += wxc * wyr;
+                }
+            }
+            self.votes.push(Vote {
+                base: base as u32,
+                u,
+                v,
+                event: i as u32,
+            });
+        }
+        let mut score = 0f64;
+        let mut grad = [0f64; 4];
+        for vote in &self.votes {
+            let base = vote.base as usize;
+            let (wx, wy) = (spline(vote.u), spline(vote.v));
+            let (dx, dy) = (spline_derivative(vote.u), spline_derivative(vote.v));
+            let (mut s, mut gx, mut gy) = (0f32, 0f32, 0f32);
+            for r in 0..3 {
+                let row = &self.grid[base + r * f.gw..base + r * f.gw + 3];
+                for c in 0..3 {
+                    let w = wx[c] * wy[r];
+                    let e = row[c] - w;
+                    s += e * w;
+                    gx += e * dx[c] * wy[r];
+                    gy += e * wx[c] * dy[r];
+                }
+            }
+            let b = phi(self.t[vote.event as usize]);
+            score += s as f64;
+            grad[0] += (gx * b[0]) as f64;
+            grad[1] += (gy * b[0]) as f64;
+            grad[2] += (gx * b[1]) as f64;
+            grad[3] += (gy * b[1]) as f64;
+        }
+        for vote in &self.votes {
+            let base = vote.base as usize;
+            for r in 0..3 {
+                self.grid[base + r * f.gw..base + r * f.gw + 3].fill(0.0);
+            }
+        }
+        // x' = x − d: ∂x'/∂p = −φ, in cells ×inv.
+        let k = -2.0 * f.inv as f64;
+        (score, grad.map(|g| g * k))
+    }
+
+    /// Local ascent of the objective from `p` over its first `dims` parameters (see
+    /// [`Estimator::score_grad`] for `phi`), each kept within ±`limit`: quasi-Newton (BFGS)
+    /// with a backtracking line search, the first step `first_step` px along the gradient.
+    /// Stops after [`ASCENT_ITERATIONS`] or when no parameter moves by
+    /// [`ASCENT_TOLERANCE`]. Returns the parameters and their objective.
+    #[allow(clippy::too_many_arguments)]
+    fn ascend(
+        &mut self,
+        f: Frame,
+        mut p: [f32; 4],
+        dims: usize,
+        limit: f32,
+        first_step: f32,
+        phi: impl Fn(f32) -> [f32; 2] + Copy,
+    ) -> ([f32; 4], f64) {
+        let masked = |mut g: [f64; 4]| {
+            g[dims..].fill(0.0);
+            g
+        };
+        let (mut score, g) = self.score_grad(f, &p, phi);
+        let mut g = masked(g);
+        let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm <= 0.0 {
+            return (p, score);
+        }
+        // Inverse Hessian of −S, started as a scaled identity that makes the first step
+        // `first_step` long.
+        let mut h = [[0f64; 4]; 4];
+        for (i, row) in h.iter_mut().enumerate().take(dims) {
+            row[i] = first_step as f64 / norm;
+        }
+        for _ in 0..ASCENT_ITERATIONS {
+            let mut d = [0f64; 4];
+            for i in 0..dims {
+                d[i] = (0..dims).map(|j| h[i][j] * g[j]).sum();
+            }
+            // No step longer than the coarse cell that found the start (a far jump lands in
+            // another basin).
+            let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let cap = 2.0 * first_step as f64;
+            if len > cap {
+                d.iter_mut().for_each(|v| *v *= cap / len);
+            }
+            let slope: f64 = (0..dims).map(|i| g[i] * d[i]).sum();
+            if slope <= 0.0 {
+                break;
+            }
+            let mut alpha = 1.0f64;
+            let mut accepted = None;
+            for _ in 0..4 {
+                let mut q = p;
+                for i in 0..dims {
+                    q[i] = (p[i] as f64 + alpha * d[i]).clamp(-limit as f64, limit as f64) as f32;
+                }
+                let (sq, gq) = self.score_grad(f, &q, phi);
+                if sq >= score + 1e-4 * alpha * slope {
+                    accepted = Some((q, sq, masked(gq)));
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some((q, sq, gq)) = accepted else {
+                break;
+            };
+            let step: Vec<f64> = (0..4).map(|i| (q[i] - p[i]) as f64).collect();
+            // y = ∇(−S)(q) − ∇(−S)(p).
+            let y: Vec<f64> = (0..4).map(|i| g[i] - gq[i]).collect();
+            let sy: f64 = (0..dims).map(|i| step[i] * y[i]).sum();
+            let moved = step.iter().fold(0f64, |m, v| m.max(v.abs()));
+            (p, score, g) = (q, sq, gq);
+            if moved < ASCENT_TOLERANCE as f64 {
+                break;
+            }
+            if sy > 1e-12 {
+                // H ← (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ.
+                let rho = 1.0 / sy;
+                let mut hy = [0f64; 4];
+                for i in 0..dims {
+                    hy[i] = (0..dims).map(|j| h[i][j] * y[j]).sum();
+                }
+                let yhy: f64 = (0..dims).map(|i| y[i] * hy[i]).sum();
+                for i in 0..dims {
+                    for j in 0..dims {
+                        h[i][j] += -rho * (step[i] * hy[j] + hy[i] * step[j])
+                            + (rho * rho * yhy + rho) * step[i] * step[j];
+                    }
+                }
+            }
+        }
+        (p, score)
+    }
+}
+
+/// Derivatives of [`spline`]'s weights with respect to `u`.
+#[inline(always)]
+fn spline_derivative(u: f32) -> [f32; 3] {
+    [-(0.5 - u), -2.0 * u, 0.5 + u]
 }
 
 /// Quadratic B-spline weights of the cells at −1, 0, +1 for an offset `u` ∈ [−½, ½].
@@ -637,5 +867,56 @@ mod tests {
             .trajectory;
         let (a, b) = (c.at(2.0), truth.at(2.0));
         assert!((a[0] - b[0]).abs() > 0.5, "{c:?}");
+    }
+
+    #[test]
+    fn objective_gradient_matches_central_differences() {
+        let truth = Trajectory {
+            b: [0.5, 0.25],
+            c: [0.5, -0.2],
+        };
+        let (x, y, t) = edge_events(|tau| truth.at(tau));
+        let ev = TileEvents {
+            x: &x,
+            y: &y,
+            tau_ms: &t,
+        };
+        let mut est = Estimator::default();
+        let tau_max = est.load(&ev, 10_000).unwrap();
+        let (k1, k2) = (0.5f32, 1.0f32);
+        let det = k1 * k2 * (k2 - k1);
+        let phi = move |t: f32| [k2 * t * (k2 - t) / det, k1 * t * (t - k1) / det];
+        let displacement = |p: &[f32; 4], t: f32| {
+            let b = phi(t);
+            [p[0] * b[0] + p[2] * b[1], p[1] * b[0] + p[3] * b[1]]
+        };
+        assert!(tau_max > 0.0);
+        for cell in [1.0f32, 2.0] {
+            let f = Frame::new((0.0, 0.0, 32.0, 32.0), 12.0, cell);
+            // Off the optimum, where the gradient is large, and near it.
+            for p in [[0.3f32, -0.7, 1.9, 0.4], [1.2, 0.2, 3.0, 0.6]] {
+                let (score, grad) = est.score_grad(f, &p, phi);
+                let direct = est.score(f, |t| displacement(&p, t));
+                assert!(
+                    (score - direct).abs() <= 1e-3 * direct.abs(),
+                    "{score} vs {direct}"
+                );
+                let h = 1e-2f32;
+                for k in 0..4 {
+                    let (mut hi, mut lo) = (p, p);
+                    hi[k] += h;
+                    lo[k] -= h;
+                    let d = (est.score(f, |t| displacement(&hi, t))
+                        - est.score(f, |t| displacement(&lo, t)))
+                        / (2.0 * h as f64);
+                    let scale = grad.iter().fold(1.0f64, |m, g| m.max(g.abs()));
+                    assert!(
+                        (grad[k] - d).abs() <= 0.01 * scale,
+                        "cell {cell}, p {p:?}, ∂{k}: analytic {} vs differences {d}",
+                        grad[k]
+                    );
+                }
+            }
+        }
     }
 }
