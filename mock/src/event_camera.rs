@@ -9,6 +9,7 @@ use evshutter_rig::device::{
     RawPacket, TriggerChannel, TriggerInput,
 };
 use evshutter_rig::events::Geometry;
+use evshutter_rig::formats::raw_header::TIME_BASE_KEY;
 use evshutter_rig::formats::{EventFormat, FormatError};
 
 use crate::faults::{EventFaults, FaultLog};
@@ -117,6 +118,12 @@ impl MockEventCamera {
                 "a headerless stream needs its sensor size",
             )
         })?;
+        let time_base_us = match stream.header() {
+            Some(h) => h.time_base_us(EventFormat::Evt3).map_err(|reason| {
+                DeviceError::invalid_setting(&name, TIME_BASE_KEY, "header", reason)
+            })?,
+            None => 0,
+        };
         let info = EventCameraInfo {
             name,
             model: "replay".into(),
@@ -131,6 +138,7 @@ impl MockEventCamera {
                 .header()
                 .and_then(|h| h.get("system_ID"))
                 .and_then(|v| v.trim().parse().ok()),
+            time_base_us,
         };
         Self::new(
             info,

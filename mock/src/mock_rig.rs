@@ -99,6 +99,7 @@ impl MockRig {
             geometry: reader.geometry(),
             format: EventFormat::Evt3,
             system_id: m.event_sensor.system_id,
+            time_base_us: reader.time_base_us(),
         };
         let source = SequenceSource::new(&reader, options.packet_bytes, origin_us, host_origin_ns)
             .map_err(|e| DeviceError::data(&info.name, e))?;

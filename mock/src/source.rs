@@ -209,7 +209,8 @@ impl SequenceSource {
             cuts: reader.index().iter().map(|e| e.offset).collect(),
             // Whole words only.
             packet_bytes: (packet_bytes.max(2) & !1) as u64,
-            decoder: Evt3Decoder::new(Some(geometry), TimePolicy::Monotonic),
+            decoder: Evt3Decoder::new(Some(geometry), TimePolicy::Monotonic)
+                .with_time_base(reader.time_base_us()),
             scratch: EventBuffer::new(),
             scratch_triggers: Vec::new(),
             last_t: origin_us,

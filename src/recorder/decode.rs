@@ -24,12 +24,24 @@ const MAX_OFFSET_SAMPLES: usize = 1 << 16;
 pub fn decoder_for(info: &EventCameraInfo) -> Result<Box<dyn StreamDecoder>> {
     let g = Some(info.geometry);
     let p = TimePolicy::Monotonic;
+    let base = info.time_base_us;
     Ok(match info.format {
-        EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, p)),
-        EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, p)),
-        EventFormat::Evt21 { legacy } => Box::new(Evt21Decoder::new(g, p, legacy)),
+        EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, p).with_time_base(base)),
+        EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, p).with_time_base(base)),
+        EventFormat::Evt21 { legacy } => {
+            Box::new(Evt21Decoder::new(g, p, legacy).with_time_base(base))
+        }
         other => bail!("{}: cannot record a {other} stream", info.name),
     })
+}
+
+/// CD events a decoder has dropped so far for want of state (time, row, vector base) or for
+/// lying off the sensor.
+fn events_dropped(stats: &DecodeStats) -> u64 {
+    stats.events_before_time
+        + stats.events_missing_y
+        + stats.events_missing_base
+        + stats.out_of_bounds_events
 }
 
 /// Decodes until the reader is gone or the duration is reached. With `keep_bytes`, every
@@ -91,7 +103,13 @@ pub fn decode(
                 if std::mem::take(&mut realign) && (stream_offset - packet.len() as u64) % 2 == 1 {
                     packet = &packet[packet.len().min(1)..];
                 }
+                let dropped_before = events_dropped(decoder.stats());
                 decoder.decode(packet, &mut events, &mut triggers);
+                // A packet whose events the decoder dropped (no row or vector base yet, off the
+                // sensor) is stored re-encoded: restatements name only the row and base the
+                // decoder has, so a reader of the whole file may still hold older ones and would
+                // decode what the live decoder dropped.
+                let dropped = events_dropped(decoder.stats()) != dropped_before;
                 let mut raw = keep_bytes.then(|| {
                     let mut bytes = Vec::with_capacity(packet.len() + 1);
                     bytes.extend(held.take());
@@ -120,8 +138,9 @@ pub fn decode(
                 if let Some(end) = end_t {
                     cut = truncate_at(&mut events, &mut triggers, end);
                 }
-                if cut {
-                    // The bytes hold events beyond the cut: store the kept events re-encoded.
+                if cut || dropped {
+                    // The bytes hold events beyond the cut, or events dropped (above): store the kept
+                    // events re-encoded.
                     raw = None;
                 }
                 let last = [events.t.last(), triggers.last().map(|t| &t.t)]
@@ -143,7 +162,7 @@ pub fn decode(
                 }
                 Counters::add(&c.events_decoded, events.len() as u64);
                 Counters::add(&c.triggers_decoded, triggers.len() as u64);
-                if cut {
+                if cut || dropped {
                     // Frames are cut on the devices' shared host clock at this packet.
                     ctx.stop_host_ns.store(host_ns, Relaxed);
                     ctx.stop.store(true, Relaxed);

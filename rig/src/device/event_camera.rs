@@ -23,6 +23,9 @@ pub struct EventCameraInfo {
     pub format: EventFormat,
     /// The Prophesee system id (`system_ID` of `.raw` headers), where known.
     pub system_id: Option<u32>,
+    /// Absolute time of the packets' stream time 0, µs: 0 for a camera, a replayed file's time
+    /// base (`% evshutter_time_base_us`) for a replay. A decoder of the packets starts there.
+    pub time_base_us: i64,
 }
 
 /// How the transport queues bulk transfers (OpenEB: 20 × 128 KiB; neuromorphic-drivers: 32 in

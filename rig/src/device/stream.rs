@@ -57,10 +57,13 @@ impl<C: EventCamera> EventStream<C> {
     pub fn new(camera: C, policy: TimePolicy) -> Result<Self, DeviceError> {
         let info = camera.info();
         let g = Some(info.geometry);
+        let base = info.time_base_us;
         let decoder: Box<dyn StreamDecoder> = match info.format {
-            EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, policy)),
-            EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, policy)),
-            EventFormat::Evt21 { legacy } => Box::new(Evt21Decoder::new(g, policy, legacy)),
+            EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, policy).with_time_base(base)),
+            EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, policy).with_time_base(base)),
+            EventFormat::Evt21 { legacy } => {
+                Box::new(Evt21Decoder::new(g, policy, legacy).with_time_base(base))
+            }
             other => {
                 return Err(DeviceError::Unsupported {
                     device: info.name.clone(),

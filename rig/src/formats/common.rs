@@ -190,12 +190,63 @@ pub trait StreamDecoder: Send {
 pub struct ResyncPoint {
     /// The time the next events get (after the time policy; the index entry's `t_us`), µs.
     pub t_us: i64,
-    /// TIME_HIGH, TIME_LOW, EVT_ADDR_Y, VECT_BASE_X restating the state; `None` while half a
-    /// word is pending (no word boundary here). A row or vector base the decoder does not have
-    /// is restated as 2047, which lies off every sensor narrower or lower than 2048 pixels, so
-    /// events a live decoder drops for want of it are dropped by a resumed decoder too (`None`
-    /// for 2048-pixel sensors).
-    pub words: Option<[u16; 4]>,
+    /// The words restating the state; `None` while half a word is pending (no word boundary
+    /// here).
+    pub words: Option<Restatement>,
+}
+
+/// TIME_HIGH and TIME_LOW, then EVT_ADDR_Y and VECT_BASE_X only where the decoder has a row and
+/// a vector base: only values the camera itself sent, so every EVT 3.0 reader accepts them
+/// (faery 0.7.1 refuses a VECT_BASE_X or EVT_ADDR_Y off the sensor). A decoder resumed after
+/// them lacks exactly what the live decoder lacked, so it drops the same events.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Restatement {
+    words: [u16; 4],
+    len: u8,
+}
+
+impl Restatement {
+    /// The restatement of time `high`/`low` (12-bit fields), row `y` and vector base word
+    /// payload `base` (x in bits 10..0, polarity in bit 11), each where known.
+    pub(crate) fn new(high: u16, low: u16, y: Option<u16>, base: Option<u16>) -> Self {
+        use crate::formats::evt3::word;
+        let mut words = [
+            word::TIME_HIGH << 12 | (high & 0xFFF),
+            word::TIME_LOW << 12 | (low & 0xFFF),
+            0,
+            0,
+        ];
+        let mut len = 2;
+        for w in [
+            y.map(|y| word::ADDR_Y << 12 | (y & 0x7FF)),
+            base.map(|b| word::VECT_BASE_X << 12 | (b & 0xFFF)),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            words[len] = w;
+            len += 1;
+        }
+        Self {
+            words,
+            len: len as u8,
+        }
+    }
+
+    /// The words, in stream order (2 to 4).
+    pub fn as_slice(&self) -> &[u16] {
+        &self.words[..self.len as usize]
+    }
+
+    /// Whether the live decoder had a row (EVT_ADDR_Y restated).
+    pub fn has_row(&self) -> bool {
+        self.as_slice().iter().any(|w| w >> 12 == 0x0)
+    }
+
+    /// Whether the live decoder had a vector base (VECT_BASE_X restated).
+    pub fn has_vector_base(&self) -> bool {
+        self.as_slice().iter().any(|w| w >> 12 == 0x3)
+    }
 }
 
 /// Why events cannot be encoded.
@@ -205,6 +256,16 @@ pub enum EncodeError {
     Unsorted { index: u64, t: i64, previous: i64 },
     #[error("event {index}: negative time {t} µs cannot be encoded")]
     NegativeTime { index: u64, t: i64 },
+    /// Gaps are bridged with time words, a few per clock period, so a gap's cost grows with its
+    /// length; beyond `max_gap` (a few hundred KiB of bridge) it is refused instead.
+    #[error("event {index}: time {t} µs is {gap} µs after the previous time {previous} µs; {format} bridges gaps with time words, so gaps over {max_gap} µs are refused (split the stream there)", gap = *t as i128 - *previous as i128)]
+    GapTooLong {
+        index: u64,
+        t: i64,
+        previous: i64,
+        max_gap: i64,
+        format: &'static str,
+    },
     #[error("event {index}: {field} = {value} does not fit the {format} format (max {max})")]
     FieldTooLarge {
         index: u64,

@@ -16,6 +16,7 @@ mod read_state;
 mod vector;
 
 pub use common::{
-    DecodeStats, EncodeError, EventFormat, ResyncPoint, StreamDecoder, TimePolicy, UnknownFormat,
+    DecodeStats, EncodeError, EventFormat, Restatement, ResyncPoint, StreamDecoder, TimePolicy,
+    UnknownFormat,
 };
 pub use error::FormatError;

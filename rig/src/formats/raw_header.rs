@@ -25,7 +25,47 @@ pub struct StreamDescription {
     pub geometry: Option<Geometry>,
 }
 
+/// Header key (this crate's extension, also in `.dat` files) holding the absolute time of the
+/// stream's time 0, µs: a non-negative multiple of the format's clock period
+/// ([`time_period_us`]). Writers set it to the period's multiple at or below the first event, so
+/// a stream starts at its first event whatever its absolute time; a reader that ignores the key
+/// sees every time less the base, as after OpenEB's time shifting.
+pub const TIME_BASE_KEY: &str = "evshutter_time_base_us";
+
+/// The period of a stream format's sensor clock, µs: EVT 3.0 2²⁴, EVT 2.0 / 2.1 2³⁴, `.dat` 2³²
+/// (`None` for CSV, which holds absolute times).
+pub fn time_period_us(format: EventFormat) -> Option<i64> {
+    match format {
+        EventFormat::Evt3 => Some(1 << 24),
+        EventFormat::Evt2 | EventFormat::Evt21 { .. } => Some(1 << 34),
+        EventFormat::Dat => Some(1 << 32),
+        EventFormat::Csv => None,
+    }
+}
+
+/// The time base for a stream of `format` whose first time is `t` (≥ 0): the multiple of the
+/// format's clock period at or below it.
+pub fn time_base_for(format: EventFormat, t: i64) -> i64 {
+    time_period_us(format).map_or(0, |p| t - t.rem_euclid(p))
+}
+
 impl RawHeader {
+    /// The stream's time base ([`TIME_BASE_KEY`]; 0 when absent), checked to be a non-negative
+    /// multiple of the clock period of `format`. The error names the key and the value.
+    pub fn time_base_us(&self, format: EventFormat) -> Result<i64, String> {
+        let Some(value) = self.get(TIME_BASE_KEY) else {
+            return Ok(0);
+        };
+        let period = time_period_us(format).unwrap_or(1);
+        match value.trim().parse::<i64>() {
+            Ok(base) if base >= 0 && base % period == 0 => Ok(base),
+            _ => Err(format!(
+                "header {TIME_BASE_KEY} = {value:?}: expected a non-negative multiple of \
+                 {period} µs (the {format} clock period)"
+            )),
+        }
+    }
+
     /// Parses the header at the start of `bytes`: the run of lines starting with `"% "`, up to
     /// `% end` or the first other line. Value tokens are re-joined with single spaces.
     pub fn parse(bytes: &[u8]) -> Self {
@@ -184,6 +224,7 @@ impl RawHeader {
             "width",
             "height",
             "end",
+            TIME_BASE_KEY,
         ] {
             header.remove(key);
         }

@@ -251,6 +251,7 @@ impl PropheseeCamera {
                 geometry: IMX636_GEOMETRY,
                 format: EventFormat::Evt3,
                 system_id: Some(identity.system.byte() as u32),
+                time_base_us: 0,
             },
             identity,
             transport,

@@ -53,6 +53,20 @@ impl AppendFile {
         Ok(())
     }
 
+    /// Replaces bytes already written at `offset` (they must lie inside the file) with `bytes`,
+    /// without moving the end; durable at the next [`AppendFile::sync`].
+    pub fn overwrite_at(&mut self, offset: u64, bytes: &[u8]) -> Result<(), FormatError> {
+        use std::os::unix::fs::FileExt;
+        debug_assert!(offset + bytes.len() as u64 <= self.len);
+        self.file
+            .flush()
+            .map_err(|e| FormatError::io(&self.path, e))?;
+        self.file
+            .get_ref()
+            .write_all_at(bytes, offset)
+            .map_err(|e| FormatError::io(&self.path, e))
+    }
+
     /// Makes everything written so far durable (per [`Durability`]).
     pub fn sync(&mut self) -> Result<(), FormatError> {
         self.file

@@ -7,13 +7,17 @@ use super::triggers;
 use super::writer::Shared;
 use super::{LossRecord, EVENTS_FILE, INDEX_FILE, TRIGGERS_FILE};
 use crate::events::{EventSlice, Geometry, StreamSummary, TriggerEvent};
-use crate::formats::evt3::Evt3Encoder;
-use crate::formats::raw_header::RawHeader;
-use crate::formats::{EventFormat, FormatError, ResyncPoint};
+use crate::formats::evt3::{Evt3Encoder, MAX_GAP_US};
+use crate::formats::raw_header::{RawHeader, TIME_BASE_KEY};
+use crate::formats::{EventFormat, FormatError, Restatement, ResyncPoint};
 
 /// Times at or beyond this cannot come from a sensor (146 000 years of µs), and refusing them
 /// keeps every sum and difference of times in range.
 const MAX_TIME_US: i64 = 1 << 62;
+
+/// Digits of the time base in `events.raw`'s header: written as zeros when the sequence is
+/// created, overwritten in place by the first event's time base (i64 has at most 19 digits).
+const TIME_BASE_DIGITS: usize = 19;
 
 /// Totals of the event stream written so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -55,6 +59,8 @@ pub struct EventsWriter {
     /// `Some` while the end of `events.raw` is a camera's bytes stored as they came
     /// ([`EventsWriter::write_live`]): the live decoder's state there.
     live_tail: Option<ResyncPoint>,
+    /// Byte offset of the time base's digits in the header, until the first data fixed it.
+    time_base_at: Option<u64>,
 }
 
 /// A camera packet for [`EventsWriter::write_live`]: its bytes and what the live decoder made
@@ -88,7 +94,14 @@ impl EventsWriter {
             base.set("system_ID", id.to_string());
         }
         base.set("evshutter_sequence", super::FORMAT_VERSION.to_string());
-        let header = RawHeader::for_stream(EventFormat::Evt3, geometry, Some(&base)).to_bytes();
+        let mut header = RawHeader::for_stream(EventFormat::Evt3, geometry, Some(&base));
+        header.set(TIME_BASE_KEY, "0".repeat(TIME_BASE_DIGITS));
+        let header = header.to_bytes();
+        let key = format!("% {TIME_BASE_KEY} ");
+        let time_base_at = header
+            .windows(key.len())
+            .position(|w| w == key.as_bytes())
+            .map(|p| (p + key.len()) as u64);
         let mut raw = AppendFile::create(&dir.join(EVENTS_FILE), durability, 1 << 20)?;
         raw.write(&header)?;
         let mut idx = AppendFile::create(&dir.join(INDEX_FILE), durability, 1 << 14)?;
@@ -120,6 +133,7 @@ impl EventsWriter {
             summary,
             failed: None,
             live_tail: None,
+            time_base_at,
         })
     }
 
@@ -152,14 +166,14 @@ impl EventsWriter {
     fn write_live_valid(
         &mut self,
         chunk: &LiveChunk<'_>,
-        restate: Option<(ResyncPoint, [u16; 4])>,
+        restate: Option<(ResyncPoint, Restatement)>,
         after: ResyncPoint,
     ) -> Result<(), FormatError> {
         let started = self.last_time().is_some();
         if let Some((before, words)) = restate {
             // The file's decoder state (from the encoder or an earlier live section) is
             // replaced by the camera's.
-            self.write_words(&words)?;
+            self.write_words(words.as_slice())?;
             self.live_tail = Some(before);
         }
         let first = [chunk.events.t.first(), chunk.triggers.first().map(|t| &t.t)]
@@ -272,8 +286,25 @@ impl EventsWriter {
         self.encoder
             .encode(events, triggers, &mut self.buf)
             .map_err(|e| FormatError::encode(&path, e))?;
+        self.fix_time_base()?;
         self.raw.write(&self.buf)?;
         self.account(events, triggers)
+    }
+
+    /// Once the encoder has set the stream's time base (at the first time), writes it into the
+    /// header's reserved digits; it is durable with the next checkpoint, which syncs the file
+    /// before any record says the events after it are.
+    fn fix_time_base(&mut self) -> Result<(), FormatError> {
+        let Some(base) = self.encoder.time_base_us() else {
+            return Ok(());
+        };
+        if let Some(at) = self.time_base_at.take() {
+            if base != 0 {
+                let digits = format!("{base:0width$}", width = TIME_BASE_DIGITS);
+                self.raw.overwrite_at(at, digits.as_bytes())?;
+            }
+        }
+        Ok(())
     }
 
     /// Counts what was stored and writes the triggers' CSV rows.
@@ -329,7 +360,7 @@ impl EventsWriter {
             return Ok(());
         }
         match restate {
-            Some(words) => self.write_words(&words)?,
+            Some(words) => self.write_words(words.as_slice())?,
             None => self.encoder.force_resync(),
         }
         let entry = IndexEntry {
@@ -472,6 +503,30 @@ impl EventsWriter {
                 ),
             );
         }
+        // Gaps the encoder would refuse, refused before anything is written (each list's steps
+        // bound the merged stream's).
+        let started = self.last_time();
+        let gaps = [
+            ("event", base, first_long_gap(started, t.iter().copied())),
+            (
+                "trigger",
+                self.counts.triggers,
+                first_long_gap(started, triggers.iter().map(|t| t.t)),
+            ),
+        ];
+        for (what, first_index, gap) in gaps {
+            if let Some((i, ti, p)) = gap {
+                return bad(
+                    format!("{what} {} t", first_index + i as u64),
+                    &ti,
+                    format!(
+                        "{} µs after the previous time {p} µs: EVT 3.0 bridges gaps with \
+                         TIME_HIGH words, so gaps over 2^40 µs are refused",
+                        ti - p
+                    ),
+                );
+            }
+        }
         for (k, trig) in triggers.iter().enumerate() {
             let index = self.counts.triggers + k as u64;
             let prev = if k == 0 { last } else { triggers[k - 1].t };
@@ -492,4 +547,22 @@ impl EventsWriter {
         }
         Ok(())
     }
+}
+
+/// The first time of `times` (index, time, previous time) more than the encoder's longest gap
+/// after the one before it (or after `previous`, the stream's last time, if any).
+fn first_long_gap(
+    previous: Option<i64>,
+    times: impl Iterator<Item = i64>,
+) -> Option<(usize, i64, i64)> {
+    let mut prev = previous;
+    for (i, t) in times.enumerate() {
+        if let Some(p) = prev {
+            if t - p > MAX_GAP_US {
+                return Some((i, t, p));
+            }
+        }
+        prev = Some(t);
+    }
+    None
 }

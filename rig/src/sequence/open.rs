@@ -56,7 +56,7 @@ pub(super) fn open(dir: &Path) -> Result<SequenceReader, FormatError> {
             },
         ));
     }
-    let (header_len, geometry, file_len) = read_events_header(&events_path)?;
+    let (header_len, geometry, time_base, file_len) = read_events_header(&events_path)?;
     let manifest = match manifest {
         Some(m) => {
             if m.event_sensor.geometry() != geometry {
@@ -128,6 +128,7 @@ pub(super) fn open(dir: &Path) -> Result<SequenceReader, FormatError> {
         report: RecoveryReport::default(),
         geometry,
         header_len,
+        time_base,
         events_end,
         index,
         triggers: Vec::new(),
@@ -203,7 +204,8 @@ impl SequenceReader {
         }
         let mut decoder = match entry {
             Some(e) => Evt3Decoder::resume_at(Some(self.geometry), TimePolicy::Monotonic, e.t_us),
-            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic),
+            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic)
+                .with_time_base(self.time_base),
         };
         let mut file = self.open_stream(from)?;
         let mut buf = vec![0u8; ((to - from) as usize).min(SCAN_CHUNK)];
@@ -359,8 +361,9 @@ fn table_issues(file: &'static str, read: &TableRead, issues: &mut Vec<RecoveryI
     }
 }
 
-/// (header length, geometry, file length) of `events.raw`; it must be EVT 3.0 with a geometry.
-fn read_events_header(path: &Path) -> Result<(u64, Geometry, u64), FormatError> {
+/// (header length, geometry, time base, file length) of `events.raw`; it must be EVT 3.0 with a
+/// geometry.
+fn read_events_header(path: &Path) -> Result<(u64, Geometry, i64, u64), FormatError> {
     let mut probe = Vec::new();
     let file_len = File::open(path)
         .and_then(|f| {
@@ -375,7 +378,12 @@ fn read_events_header(path: &Path) -> Result<(u64, Geometry, u64), FormatError> 
         .map_err(|reason| FormatError::unusable(path, reason))?;
     match described {
         Some(d) if d.format == EventFormat::Evt3 => match d.geometry {
-            Some(g) => Ok((header.len as u64, g, file_len)),
+            Some(g) => {
+                let base = header
+                    .time_base_us(EventFormat::Evt3)
+                    .map_err(|reason| FormatError::unusable(path, reason))?;
+                Ok((header.len as u64, g, base, file_len))
+            }
             None => Err(FormatError::unusable(
                 path,
                 "the header gives no sensor geometry",

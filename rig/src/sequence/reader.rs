@@ -37,6 +37,8 @@ pub struct SequenceReader {
     pub(super) report: RecoveryReport,
     pub(super) geometry: Geometry,
     pub(super) header_len: u64,
+    /// `events.raw`'s time base (header `evshutter_time_base_us`), µs.
+    pub(super) time_base: i64,
     /// End of the usable stream (a torn last byte excluded).
     pub(super) events_end: u64,
     pub(super) index: Vec<IndexEntry>,
@@ -54,6 +56,12 @@ impl SequenceReader {
     /// (each error names the file, byte offset, field and value).
     pub fn open(dir: &Path) -> Result<Self, FormatError> {
         super::open::open(dir)
+    }
+
+    /// The absolute time of `events.raw`'s stream time 0 (a multiple of 2²⁴ µs): what a
+    /// decoder reading the stream from its start adds ([`Evt3Decoder::with_time_base`]).
+    pub fn time_base_us(&self) -> i64 {
+        self.time_base
     }
 
     pub fn dir(&self) -> &Path {
@@ -132,7 +140,8 @@ impl SequenceReader {
         let mut file = self.open_stream(from)?;
         let mut decoder = match start {
             Some(e) => Evt3Decoder::resume_at(Some(self.geometry), TimePolicy::Monotonic, e.t_us),
-            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic),
+            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic)
+                .with_time_base(self.time_base),
         };
         // Small steps: the buffer stays in the allocator's reused memory (no fresh pages per
         // call), and decoding goes straight into the caller's buffers, trimmed per step.

@@ -32,7 +32,7 @@ pub(crate) const MAX_COORDINATE: u16 = (1 << 14) - 1;
 /// Largest trigger id of an EventExtTrigger record (6-bit field).
 pub(crate) const MAX_TRIGGER_CHANNEL: u8 = (1 << 6) - 1;
 /// Header key (this crate's extension) holding the absolute time of raw time 0, in µs.
-pub(crate) const TIME_BASE_KEY: &str = "evshutter_time_base_us";
+pub(crate) const TIME_BASE_KEY: &str = crate::formats::raw_header::TIME_BASE_KEY;
 
 /// Event type bytes.
 pub(crate) mod event_type {

@@ -24,6 +24,11 @@ impl Evt2Clock {
         }
     }
 
+    /// Starts the unrolled time at `shift_us` (a stream's time base) instead of 0.
+    pub fn set_shift(&mut self, shift_us: i64) {
+        self.shift_us = shift_us;
+    }
+
     #[inline]
     pub fn time_high(&mut self, th28: u32, stats: &mut DecodeStats) {
         let new = (th28 as i64) << 6;

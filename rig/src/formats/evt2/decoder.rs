@@ -31,6 +31,13 @@ impl Evt2Decoder {
         }
     }
 
+    /// Adds `base_us` (a stream's [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY),
+    /// a multiple of the 2³⁴ µs clock period) to every time: the wrap count starts there.
+    pub fn with_time_base(mut self, base_us: i64) -> Self {
+        self.clock.set_shift(base_us);
+        self
+    }
+
     #[inline(always)]
     fn word(&mut self, w: u32, events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>) {
         let kind = w >> 28;

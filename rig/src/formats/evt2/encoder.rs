@@ -5,22 +5,37 @@ use crate::formats::common::EncodeError;
 /// Tracks which TIME_HIGH an EVT 2.x reader holds and emits the TIME_HIGH words that move it to a
 /// new time. Shared by the EVT 2.0 and EVT 2.1 encoders.
 ///
-/// Crossing a 2³⁴ µs period is written as TIME_HIGH(max), TIME_HIGH(0), which every reader that
-/// follows OpenEB's loop rule unrolls, so absolute times of any size survive a round trip.
+/// The stream's time starts at its first event: the time base ([`Evt2TimeEncoder::time_base_us`],
+/// written to the header as `% evshutter_time_base_us`) is the multiple of 2³⁴ µs at or below
+/// the first time, so the output's size follows the events, not their absolute time. Crossing a
+/// 2³⁴ µs period later is written as TIME_HIGH(max), TIME_HIGH(0), which every reader that
+/// follows OpenEB's loop rule unrolls; gaps over [`MAX_GAP_US`] are refused.
 #[derive(Debug, Default)]
 pub(crate) struct Evt2TimeEncoder {
     started: bool,
+    /// Absolute time of the stream's time 0, set by the first time.
+    time_base: Option<i64>,
     /// Absolute `t >> 6` of the last TIME_HIGH written.
     high: i64,
     last_t: i64,
 }
 
+/// Longest gap between consecutive times the EVT 2.x encoders bridge: 2⁵⁰ µs (35.7 years) takes
+/// 65 536 periods of two TIME_HIGH words (512 KiB in EVT 2.0, 1 MiB in EVT 2.1).
+pub const MAX_GAP_US: i64 = 1 << 50;
+
 impl Evt2TimeEncoder {
+    /// The absolute time of the stream's time 0 (`None` before the first time).
+    pub fn time_base_us(&self) -> Option<i64> {
+        self.time_base
+    }
+
     /// Emits (through `emit`, as 28-bit TIME_HIGH payloads) what is needed before an event at `t`.
     pub fn advance(
         &mut self,
         t: i64,
         index: u64,
+        format: &'static str,
         mut emit: impl FnMut(u32),
     ) -> Result<(), EncodeError> {
         if t < 0 {
@@ -33,6 +48,15 @@ impl Evt2TimeEncoder {
                 previous: self.last_t,
             });
         }
+        if self.started && t - self.last_t > MAX_GAP_US {
+            return Err(EncodeError::GapTooLong {
+                index,
+                t,
+                previous: self.last_t,
+                max_gap: MAX_GAP_US,
+                format,
+            });
+        }
         self.last_t = t;
         let high = t >> 6;
         if self.started && high == self.high {
@@ -40,11 +64,11 @@ impl Evt2TimeEncoder {
         }
         let period = |h: i64| h >> 28;
         if !self.started {
+            // The time base: the first TIME_HIGH is the first time's, with no periods before.
             self.started = true;
-            if period(high) > 0 {
-                emit(0);
-                self.high = 0;
-            }
+            let base = t - t % super::TIME_LOOP_US;
+            self.time_base = Some(base);
+            self.high = base >> 6;
         }
         while period(self.high) < period(high) {
             emit(0x0FFF_FFFF);
@@ -68,6 +92,13 @@ pub struct Evt2Encoder {
 impl Evt2Encoder {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The absolute time of the stream's time 0: the multiple of 2³⁴ µs at or below the first
+    /// time encoded (`None` before it). A reader adds it to every time (header key
+    /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
+    pub fn time_base_us(&self) -> Option<i64> {
+        self.time.time_base_us()
     }
 
     pub fn encode(
@@ -99,7 +130,7 @@ impl Evt2Encoder {
                 }
             }
             self.time
-                .advance(t, index, |th| push(word::TIME_HIGH << 28 | th))?;
+                .advance(t, index, "EVT 2.0", |th| push(word::TIME_HIGH << 28 | th))?;
             let kind = if events.on[i] {
                 word::CD_ON
             } else {
@@ -130,7 +161,9 @@ fn encode_trigger(
             format: "EVT 2.0",
         });
     }
-    time.advance(trig.t, index, |th| push(word::TIME_HIGH << 28 | th))?;
+    time.advance(trig.t, index, "EVT 2.0", |th| {
+        push(word::TIME_HIGH << 28 | th)
+    })?;
     push(
         word::EXT_TRIGGER << 28
             | ((trig.t & 0x3F) as u32) << 22

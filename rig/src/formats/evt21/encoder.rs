@@ -20,6 +20,13 @@ impl Evt21Encoder {
         }
     }
 
+    /// The absolute time of the stream's time 0: the multiple of 2³⁴ µs at or below the first
+    /// time encoded (`None` before it). A reader adds it to every time (header key
+    /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
+    pub fn time_base_us(&self) -> Option<i64> {
+        self.time.time_base_us()
+    }
+
     pub fn encode(
         &mut self,
         events: EventSlice<'_>,
@@ -42,8 +49,9 @@ impl Evt21Encoder {
                         format: "EVT 2.1",
                     });
                 }
-                self.time
-                    .advance(trig.t, k as u64, |th| push(word::TIME_HIGH << 28 | th, 0))?;
+                self.time.advance(trig.t, k as u64, "EVT 2.1", |th| {
+                    push(word::TIME_HIGH << 28 | th, 0)
+                })?;
                 let head = word::EXT_TRIGGER << 28
                     | ((trig.t & 0x3F) as u32) << 22
                     | (trig.channel as u32) << 8
@@ -65,8 +73,9 @@ impl Evt21Encoder {
                     });
                 }
             }
-            self.time
-                .advance(t, index, |th| push(word::TIME_HIGH << 28 | th, 0))?;
+            self.time.advance(t, index, "EVT 2.1", |th| {
+                push(word::TIME_HIGH << 28 | th, 0)
+            })?;
             let mut mask = 1u32;
             let mut j = i + 1;
             while j < events.len()

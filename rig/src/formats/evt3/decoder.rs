@@ -2,7 +2,7 @@ use super::word;
 use super::{TIME_LOOP_US, WRAP_THRESHOLD_HIGH};
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::carry::WordCarry;
-use crate::formats::common::{DecodeStats, ResyncPoint, StreamDecoder, TimePolicy};
+use crate::formats::common::{DecodeStats, Restatement, ResyncPoint, StreamDecoder, TimePolicy};
 use crate::formats::vector::append_mask;
 
 /// Streaming EVT 3.0 decoder.
@@ -99,6 +99,14 @@ impl Evt3Decoder {
             have_base: false,
             path: Evt3Path::fastest(),
         }
+    }
+
+    /// Adds `base_us` (a stream's [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY),
+    /// a multiple of 2²⁴ µs) to every time: the 24-bit clock's wraps are counted from there.
+    /// (A decoder made by [`Evt3Decoder::resume_at`] needs none: its absolute time has it.)
+    pub fn with_time_base(mut self, base_us: i64) -> Self {
+        self.loops = base_us.max(0) / TIME_LOOP_US;
+        self
     }
 
     /// Walks the words by `path` instead of the fastest this CPU runs (for comparisons); a path
@@ -483,25 +491,14 @@ impl StreamDecoder for Evt3Decoder {
         if !self.started {
             return None;
         }
-        let y = match (self.have_y, self.height < 2048) {
-            (true, _) => Some(self.y),
-            (false, true) => Some(2047),
-            (false, false) => None,
-        };
-        let base = match (self.have_base, self.width < 2048) {
-            (true, _) => Some(self.base_x as u16 | (self.vector_on as u16) << 11),
-            (false, true) => Some(2047),
-            (false, false) => None,
-        };
-        let words = match (self.carry.pending(), y, base) {
-            (0, Some(y), Some(base)) => Some([
-                word::TIME_HIGH << 12 | self.high as u16,
-                word::TIME_LOW << 12 | self.low as u16,
-                word::ADDR_Y << 12 | y,
-                word::VECT_BASE_X << 12 | base,
-            ]),
-            _ => None,
-        };
+        // A row or base off the sensor (possible after vectors ran past the right edge) is not
+        // restated: it would be refused by readers that check addresses, and the events a
+        // decoder drops for it are the same as those dropped for want of one.
+        let y = (self.have_y && (self.y as u32) < self.height).then_some(self.y);
+        let base = (self.have_base && self.base_x < self.width)
+            .then_some(self.base_x as u16 | (self.vector_on as u16) << 11);
+        let words = (self.carry.pending() == 0)
+            .then(|| Restatement::new(self.high as u16, self.low as u16, y, base));
         Some(ResyncPoint {
             t_us: self.t,
             words,

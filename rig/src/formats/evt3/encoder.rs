@@ -1,10 +1,13 @@
-use super::word;
+use super::{word, TIME_LOOP_US};
 use crate::events::{EventSlice, TriggerEvent};
 use crate::formats::common::EncodeError;
 
 /// Largest forward TIME_HIGH step the encoder takes in one word. Any decoder (OpenEB's wrap rule,
 /// neuromorphic-drivers' "forward jump < 2048" rule) follows steps this small.
 const MAX_HIGH_STEP: i64 = 2047;
+/// Longest gap between consecutive times the encoder bridges: 2⁴⁰ µs (12.7 days) takes 65 536
+/// wraps of 4 TIME_HIGH words, 512 KiB. Longer gaps are refused (`EncodeError::GapTooLong`).
+pub const MAX_GAP_US: i64 = 1 << 40;
 /// Vectors are considered for runs whose x span stays below this many pixels.
 const MAX_VECTOR_SPAN: u32 = 96;
 
@@ -16,13 +19,19 @@ const MAX_VECTOR_SPAN: u32 = 96;
 /// increasing x whenever that takes fewer words than one EVT_ADDR_X per event. Stream order is
 /// kept exactly, so decode(encode(events)) == events.
 ///
-/// Gaps longer than 2047 × 4096 µs are bridged with intermediate TIME_HIGH words (each step
-/// < 2048 units, each wrap written as 4095 → 0, see `step_high_to`), and a stream that starts
-/// after the first 2²⁴ µs starts with TIME_HIGH 0 and steps up to its first time, so every reader
-/// counts every wrap of the 24-bit clock: absolute times survive (4 words per 16.8 s of offset).
+/// The stream's time starts at its first event: its time base ([`Evt3Encoder::time_base_us`])
+/// is the multiple of 2²⁴ µs at or below the first time, which the file's header carries
+/// (`% evshutter_time_base_us`), and the first TIME_HIGH holds the rest (reached in steps of
+/// ≤ 2047 units from TIME_HIGH 0 where it is larger: at most 3 more words). So the output's size
+/// follows the events, not their absolute time. Gaps longer than 2047 × 4096 µs are bridged
+/// with intermediate TIME_HIGH words (each step < 2048 units, each wrap written as 4095 → 0, see
+/// `step_high_to`), so every reader counts every wrap of the 24-bit clock (4 words per 16.8 s of
+/// gap); gaps over [`MAX_GAP_US`] are refused.
 #[derive(Debug, Default)]
 pub struct Evt3Encoder {
     started: bool,
+    /// Absolute time of the stream's time 0 (a multiple of 2²⁴ µs), set by the first time.
+    time_base: Option<i64>,
     /// Absolute `t >> 12` the decoder currently holds.
     high: i64,
     /// Absolute time the decoder currently holds.
@@ -57,11 +66,21 @@ impl Evt3Encoder {
     /// encoder's own row and time state are forgotten.
     pub fn continue_at(&mut self, t_us: i64) {
         let t = t_us.max(0);
+        // Bytes stored as they came count their time from the file's time base (0 unless this
+        // encoder set one before).
+        self.time_base.get_or_insert(0);
         self.started = true;
         self.high = t >> 12;
         self.t = t;
         self.y = None;
         self.resync = true;
+    }
+
+    /// The absolute time of the stream's time 0, µs: the multiple of 2²⁴ µs at or below the
+    /// first time encoded (`None` before it). A reader adds it to every time (header key
+    /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
+    pub fn time_base_us(&self) -> Option<i64> {
+        self.time_base
     }
 
     /// The time the decoder holds after everything encoded so far, µs (`None` before the first
@@ -187,20 +206,33 @@ impl Evt3Encoder {
         }
         let high = t >> 12;
         if !self.started {
+            // The time base: the stream starts in the first time's loop of the 24-bit clock.
             self.started = true;
-            if high < 4096 {
+            let base = t - t % TIME_LOOP_US;
+            self.time_base = Some(base);
+            if high - (base >> 12) > MAX_HIGH_STEP {
+                // Readers that start at TIME_HIGH 0 and follow only small forward steps (faery
+                // 0.7.1 ignores a first TIME_HIGH of 4094 or more) get there in steps.
+                self.emit_high(base >> 12, out);
+                self.step_high_to(high, out);
+            } else {
                 self.emit_high(high, out);
-                self.emit_low(t, out);
-                return Ok(());
             }
-            // Start from 0 so the decoder counts the wraps up to the first time.
-            self.emit_high(0, out);
-            self.t = 0;
+            self.emit_low(t, out);
+            return Ok(());
         } else if t < self.t {
             return Err(EncodeError::Unsorted {
                 index,
                 t,
                 previous: self.t,
+            });
+        } else if t - self.t > MAX_GAP_US {
+            return Err(EncodeError::GapTooLong {
+                index,
+                t,
+                previous: self.t,
+                max_gap: MAX_GAP_US,
+                format: "EVT 3.0",
             });
         }
         if high != self.high || self.resync {

@@ -7,7 +7,7 @@ mod simd;
 mod sse2;
 
 pub use decoder::{Evt3Decoder, Evt3Path};
-pub use encoder::Evt3Encoder;
+pub use encoder::{Evt3Encoder, MAX_GAP_US};
 
 /// Word types (bits 15..12).
 pub(crate) mod word {

@@ -132,11 +132,21 @@ impl EventReader {
                 file.seek(SeekFrom::Start(skip))
                     .map_err(|e| FormatError::io(path, e))?;
                 let policy = options.time_policy;
+                let base = match &detected.header {
+                    Some(h) => h
+                        .time_base_us(format)
+                        .map_err(|reason| FormatError::unusable(path, reason))?,
+                    None => 0,
+                };
                 let decoder: Box<dyn StreamDecoder> = match format {
-                    EventFormat::Evt3 => Box::new(Evt3Decoder::new(geometry, policy)),
-                    EventFormat::Evt2 => Box::new(Evt2Decoder::new(geometry, policy)),
+                    EventFormat::Evt3 => {
+                        Box::new(Evt3Decoder::new(geometry, policy).with_time_base(base))
+                    }
+                    EventFormat::Evt2 => {
+                        Box::new(Evt2Decoder::new(geometry, policy).with_time_base(base))
+                    }
                     EventFormat::Evt21 { legacy } => {
-                        Box::new(Evt21Decoder::new(geometry, policy, legacy))
+                        Box::new(Evt21Decoder::new(geometry, policy, legacy).with_time_base(base))
                     }
                     _ => unreachable!("record formats handled above"),
                 };

@@ -10,7 +10,7 @@ use crate::formats::error::FormatError;
 use crate::formats::evt2::Evt2Encoder;
 use crate::formats::evt21::Evt21Encoder;
 use crate::formats::evt3::Evt3Encoder;
-use crate::formats::raw_header::RawHeader;
+use crate::formats::raw_header::{RawHeader, TIME_BASE_KEY};
 
 /// Writes events and triggers in any supported format, chunk by chunk.
 ///
@@ -30,6 +30,9 @@ enum Sink {
         file: BufWriter<File>,
         encoder: RawEncoder,
         buf: Vec<u8>,
+        /// The header, until the first time has set the stream's time base (then it is
+        /// written, with the base, before the first encoded bytes).
+        pending_header: Option<RawHeader>,
     },
     Dat {
         cd: DatWriter,
@@ -57,6 +60,29 @@ impl RawEncoder {
             Self::Evt21(e) => e.encode(events, triggers, out),
         }
     }
+
+    fn time_base_us(&self) -> Option<i64> {
+        match self {
+            Self::Evt3(e) => e.time_base_us(),
+            Self::Evt2(e) => e.time_base_us(),
+            Self::Evt21(e) => e.time_base_us(),
+        }
+    }
+}
+
+/// Writes `header` with the stream's time base (only where it is not 0, so most files carry no
+/// key of ours).
+fn write_header(
+    file: &mut BufWriter<File>,
+    mut header: RawHeader,
+    time_base: i64,
+    path: &Path,
+) -> Result<(), FormatError> {
+    if time_base != 0 {
+        header.set(TIME_BASE_KEY, time_base.to_string());
+    }
+    file.write_all(&header.to_bytes())
+        .map_err(|e| FormatError::io(path, e))
 }
 
 impl EventWriter {
@@ -81,12 +107,10 @@ impl EventWriter {
                     )
                 })?;
                 let header = RawHeader::for_stream(format, geometry, base_header);
-                let mut file = BufWriter::with_capacity(
+                let file = BufWriter::with_capacity(
                     1 << 20,
                     File::create(path).map_err(|e| FormatError::io(path, e))?,
                 );
-                file.write_all(&header.to_bytes())
-                    .map_err(|e| FormatError::io(path, e))?;
                 let encoder = match format {
                     EventFormat::Evt2 => RawEncoder::Evt2(Evt2Encoder::new()),
                     EventFormat::Evt21 { legacy } => RawEncoder::Evt21(Evt21Encoder::new(legacy)),
@@ -96,6 +120,7 @@ impl EventWriter {
                     file,
                     encoder,
                     buf: Vec::new(),
+                    pending_header: Some(header),
                 }
             }
         };
@@ -118,11 +143,21 @@ impl EventWriter {
     ) -> Result<(), FormatError> {
         self.check_geometry(events)?;
         match &mut self.sink {
-            Sink::Raw { file, encoder, buf } => {
+            Sink::Raw {
+                file,
+                encoder,
+                buf,
+                pending_header,
+            } => {
                 buf.clear();
                 encoder
                     .encode(events, triggers, buf)
                     .map_err(|e| FormatError::encode(&self.path, e))?;
+                if let Some(base) = encoder.time_base_us() {
+                    if let Some(header) = pending_header.take() {
+                        write_header(file, header, base, &self.path)?;
+                    }
+                }
                 file.write_all(buf)
                     .map_err(|e| FormatError::io(&self.path, e))?;
             }
@@ -172,7 +207,14 @@ impl EventWriter {
     /// Flushes and syncs everything to disk.
     pub fn finish(self) -> Result<(), FormatError> {
         match self.sink {
-            Sink::Raw { file, .. } => {
+            Sink::Raw {
+                mut file,
+                pending_header,
+                ..
+            } => {
+                if let Some(header) = pending_header {
+                    write_header(&mut file, header, 0, &self.path)?;
+                }
                 let file = file
                     .into_inner()
                     .map_err(|e| FormatError::io(&self.path, e.into_error()))?;
