@@ -162,7 +162,7 @@ pub fn decode(
                 }
                 Counters::add(&c.events_decoded, events.len() as u64);
                 Counters::add(&c.triggers_decoded, triggers.len() as u64);
-                if cut || dropped {
+                if cut {
                     // Frames are cut on the devices' shared host clock at this packet.
                     ctx.stop_host_ns.store(host_ns, Relaxed);
                     ctx.stop.store(true, Relaxed);
