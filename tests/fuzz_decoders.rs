@@ -952,7 +952,23 @@ fn harness_decodes_valid_streams_exactly() {
                 input: &bytes,
             };
             let cuts = random_cuts(&mut rng, bytes.len(), kind.word_bytes());
-            let d = decode(kind, None, TimePolicy::Monotonic, &bytes, &cuts);
+            let mut d = decode(kind, None, TimePolicy::Monotonic, &bytes, &cuts);
+            // A bare stream counts from its time base (the loop of the sensor clock its first
+            // time lies in), which a file's header carries.
+            let first = [events.t.first(), triggers.first().map(|t| &t.t)]
+                .into_iter()
+                .flatten()
+                .min()
+                .copied()
+                .unwrap_or(0);
+            let period = if matches!(kind, Kind::Evt3) {
+                1 << 24
+            } else {
+                1 << 34
+            };
+            let base = first - first % period;
+            d.events.t.iter_mut().for_each(|t| *t += base);
+            d.triggers.iter_mut().for_each(|t| t.t += base);
             assert_eq!(d.events, events);
             assert_eq!(d.triggers, triggers);
             assert!(d.stats.anomalies().is_empty(), "{:?}", d.stats.anomalies());

@@ -86,32 +86,53 @@ enum Codec {
     Evt21 { legacy: bool },
 }
 
-fn encode(codec: Codec, events: &EventBuffer, triggers: &[TriggerEvent]) -> Vec<u8> {
+/// The stream and its time base (what a file's `% evshutter_time_base_us` header carries).
+fn encode(codec: Codec, events: &EventBuffer, triggers: &[TriggerEvent]) -> (Vec<u8>, i64) {
     let mut out = Vec::new();
-    let result = match codec {
-        Codec::Evt3 => Evt3Encoder::new().encode(events.as_slice(), triggers, &mut out),
-        Codec::Evt2 => Evt2Encoder::new().encode(events.as_slice(), triggers, &mut out),
+    let (result, base) = match codec {
+        Codec::Evt3 => {
+            let mut e = Evt3Encoder::new();
+            (
+                e.encode(events.as_slice(), triggers, &mut out),
+                e.time_base_us(),
+            )
+        }
+        Codec::Evt2 => {
+            let mut e = Evt2Encoder::new();
+            (
+                e.encode(events.as_slice(), triggers, &mut out),
+                e.time_base_us(),
+            )
+        }
         Codec::Evt21 { legacy } => {
-            Evt21Encoder::new(legacy).encode(events.as_slice(), triggers, &mut out)
+            let mut e = Evt21Encoder::new(legacy);
+            (
+                e.encode(events.as_slice(), triggers, &mut out),
+                e.time_base_us(),
+            )
         }
     };
     result.expect("sorted input encodes");
-    out
+    (out, base.unwrap_or(0))
 }
 
-fn decoder(codec: Codec) -> Box<dyn StreamDecoder> {
+fn decoder(codec: Codec, base: i64) -> Box<dyn StreamDecoder> {
     let g = Some(GEOMETRY);
     let p = TimePolicy::Monotonic;
     match codec {
-        Codec::Evt3 => Box::new(Evt3Decoder::new(g, p)),
-        Codec::Evt2 => Box::new(Evt2Decoder::new(g, p)),
-        Codec::Evt21 { legacy } => Box::new(Evt21Decoder::new(g, p, legacy)),
+        Codec::Evt3 => Box::new(Evt3Decoder::new(g, p).with_time_base(base)),
+        Codec::Evt2 => Box::new(Evt2Decoder::new(g, p).with_time_base(base)),
+        Codec::Evt21 { legacy } => Box::new(Evt21Decoder::new(g, p, legacy).with_time_base(base)),
     }
 }
 
-/// Decodes `bytes` fed in pieces of the sizes `sizes` yields (cycled).
-fn decode_split(codec: Codec, bytes: &[u8], sizes: &[usize]) -> (EventBuffer, Vec<TriggerEvent>) {
-    let mut d = decoder(codec);
+/// Decodes `bytes` (time base `base`) fed in pieces of the sizes `sizes` yields (cycled).
+fn decode_split(
+    codec: Codec,
+    (bytes, base): &(Vec<u8>, i64),
+    sizes: &[usize],
+) -> (EventBuffer, Vec<TriggerEvent>) {
+    let mut d = decoder(codec, *base);
     let mut events = EventBuffer::new();
     let mut triggers = Vec::new();
     let mut pos = 0;
@@ -153,7 +174,7 @@ proptest! {
         let (events, triggers) = build(start, &pieces);
         for codec in CODECS {
             let bytes = encode(codec, &events, &triggers);
-            for sizes in [vec![bytes.len().max(1)], vec![1], odd.clone(), vec![16 * 1024]] {
+            for sizes in [vec![bytes.0.len().max(1)], vec![1], odd.clone(), vec![16 * 1024]] {
                 let (ev, tr) = decode_split(codec, &bytes, &sizes);
                 prop_assert_eq!(&ev, &events, "{:?} split {:?}", codec, &sizes[..sizes.len().min(4)]);
                 prop_assert_eq!(&tr, &triggers, "{:?}", codec);
@@ -170,7 +191,7 @@ fn evt3_vectors_pay_off_on_dense_runs() {
     }
     let bytes = encode(Codec::Evt3, &events, &[]);
     // 1200 events in 100 runs of 12 bits: ~2 words per 12 events instead of 1 word per event.
-    assert!(bytes.len() / 2 < 1200 / 4, "{} words", bytes.len() / 2);
+    assert!(bytes.0.len() / 2 < 1200 / 4, "{} words", bytes.0.len() / 2);
     let (ev, _) = decode_split(Codec::Evt3, &bytes, &[7]);
     assert_eq!(ev, events);
 }
@@ -191,6 +212,18 @@ fn huge_time_offsets_survive_in_every_format() {
         let (ev, tr) = decode_split(codec, &bytes, &[16 * 1024]);
         assert_eq!(ev, events, "{codec:?}");
         assert_eq!(tr, triggers, "{codec:?}");
+        // The stream starts at its first event: the 2⁴⁰ µs offset costs nothing (bridged from 0
+        // it took 512 KiB in EVT 3.0), the 2³⁵ µs gap 2048 wraps of 4 words (16 KiB) at most.
+        assert!(
+            bytes.0.len() < 20 << 10,
+            "{codec:?}: {} bytes",
+            bytes.0.len()
+        );
+        assert!(
+            bytes.1 > 0 && bytes.1 <= base,
+            "{codec:?}: time base {}",
+            bytes.1
+        );
     }
 }
 

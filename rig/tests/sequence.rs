@@ -853,7 +853,9 @@ proptest! {
             done = cut;
         }
         enc.encode(events.as_slice().range(done, events.len()), &[], &mut out).unwrap();
-        let mut full = Evt3Decoder::new(None, TimePolicy::Monotonic);
+        // From the start of the stream, times count from the encoder's time base.
+        let mut full = Evt3Decoder::new(None, TimePolicy::Monotonic)
+            .with_time_base(enc.time_base_us().unwrap_or(0));
         let (mut all, mut none) = (EventBuffer::new(), Vec::new());
         full.decode(&out, &mut all, &mut none);
         prop_assert_eq!(&all, &events);
