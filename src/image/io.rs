@@ -120,15 +120,14 @@ pub fn from_rig_image(image: &RigImage, transfer: Transfer) -> Result<FloatImage
     let channels = layout.format.channels();
     let view = image.view();
     let data: Vec<f32> = match layout.format {
-        PixelFormat::Mono8 | PixelFormat::Rgb8 => view
-            .bytes()
-            .iter()
-            .map(|&v| transfer.to_linear(v as f32 / 255.0))
-            .collect(),
-        PixelFormat::Mono16 | PixelFormat::Rgb16 => view
-            .samples_u16()
-            .map(|v| transfer.to_linear(v as f32 / 65535.0))
-            .collect(),
+        PixelFormat::Mono8 | PixelFormat::Rgb8 => {
+            let table = transfer.table_u8();
+            view.bytes().iter().map(|&v| table[v as usize]).collect()
+        }
+        PixelFormat::Mono16 | PixelFormat::Rgb16 => {
+            let table = transfer.table_u16();
+            view.samples_u16().map(|v| table[v as usize]).collect()
+        }
         PixelFormat::Mono32f | PixelFormat::Rgb32f => view.samples_f32().collect(),
     };
     FloatImage::from_vec(w, h, channels, data).map_err(|e| e.to_string())

@@ -1,6 +1,7 @@
 //! Transfer functions: how a stored or delivered pixel value relates to linear irradiance.
 use std::fmt;
 use std::str::FromStr;
+use std::sync::OnceLock;
 
 /// The photometric encoding of stored pixel values.
 ///
@@ -32,6 +33,25 @@ impl Transfer {
             Transfer::Linear => v,
             Transfer::Srgb => srgb_to_linear(v),
         }
+    }
+
+    /// Linear values of every 8-bit code (`to_linear(code / 255)`), computed once: decoding a
+    /// frame by table instead of a `powf` per sample (a 970×625 RGB frame: 1.8 M of them, the
+    /// largest cost of a live preview frame before this table).
+    pub fn table_u8(self) -> &'static [f32; 256] {
+        static TABLES: [OnceLock<Box<[f32; 256]>>; 2] = [OnceLock::new(), OnceLock::new()];
+        TABLES[self as usize]
+            .get_or_init(|| Box::new(std::array::from_fn(|c| self.to_linear(c as f32 / 255.0))))
+    }
+
+    /// Linear values of every 16-bit code (`to_linear(code / 65535)`), computed once (256 KiB).
+    pub fn table_u16(self) -> &'static [f32] {
+        static TABLES: [OnceLock<Vec<f32>>; 2] = [OnceLock::new(), OnceLock::new()];
+        TABLES[self as usize].get_or_init(|| {
+            (0..=u16::MAX)
+                .map(|c| self.to_linear(c as f32 / 65535.0))
+                .collect()
+        })
     }
 
     /// Linear value → encoded value (0..1 for inputs in 0..1).
@@ -102,6 +122,28 @@ mod tests {
         assert!((srgb_to_linear(0.5) - 0.214_041).abs() < 1e-5);
         assert_eq!(srgb_to_linear(0.0), 0.0);
         assert!((srgb_to_linear(1.0) - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn decoding_tables_equal_the_function_bit_for_bit() {
+        for t in Transfer::ALL {
+            for c in 0..=255u16 {
+                let want = t.to_linear(c as f32 / 255.0);
+                assert_eq!(
+                    t.table_u8()[c as usize].to_bits(),
+                    want.to_bits(),
+                    "{t} {c}"
+                );
+            }
+            for c in (0..=u16::MAX).step_by(97).chain([u16::MAX]) {
+                let want = t.to_linear(c as f32 / 65535.0);
+                assert_eq!(
+                    t.table_u16()[c as usize].to_bits(),
+                    want.to_bits(),
+                    "{t} {c}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -159,18 +159,23 @@ pub fn event_image(
     h: usize,
 ) -> Rgb8 {
     let acc = counts(events, alignment, w, h);
-    let full = 3.0f32;
-    let mut data = Vec::with_capacity(w * h * 3);
-    for &n in &acc {
-        let a = (n.unsigned_abs() as f32 / full).min(1.0);
+    // A net count saturates at ±FULL, so a pixel has one of 2·FULL + 1 colours: mixed once.
+    const FULL: i32 = 3;
+    let colours: [[u8; 3]; (2 * FULL + 1) as usize] = std::array::from_fn(|k| {
+        let n = k as i32 - FULL;
+        let a = n.unsigned_abs() as f32 / FULL as f32;
         let mix = |to: f32| (128.0 + (to - 128.0) * a).round() as u8;
-        data.extend(if n > 0 {
+        if n > 0 {
             [mix(255.0), mix(20.0), mix(20.0)]
         } else if n < 0 {
             [mix(20.0), mix(60.0), mix(255.0)]
         } else {
             [128, 128, 128]
-        });
+        }
+    });
+    let mut data = Vec::with_capacity(w * h * 3);
+    for &n in &acc {
+        data.extend(colours[(n.clamp(-FULL, FULL) + FULL) as usize]);
     }
     Rgb8 {
         width: w,
