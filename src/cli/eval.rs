@@ -36,6 +36,13 @@ pub struct EvalArgs {
 
 pub fn run(a: EvalArgs) -> Result<()> {
     let seq = SimSequence::open(&a.seq)?;
+    check_frames(&a.seq)?;
+    if seq.len() == 0 {
+        anyhow::bail!(
+            "{}: no frames (frames.csv lists none): nothing to evaluate",
+            a.seq.join("frames.csv").display()
+        );
+    }
     let mut cases = default_cases();
     if !a.methods.is_empty() {
         let wanted: Vec<Method> = a
@@ -70,6 +77,27 @@ pub fn run(a: EvalArgs) -> Result<()> {
             seq.frames().first().map_or(0, |f| f.gt.len())
         );
         out!("{}", summary_table(&summary));
+    }
+    Ok(())
+}
+
+/// A frame the reader had to drop (file missing or not whole), or rows missing from a complete
+/// `frames.csv`, is an error naming it: scores over the frames that happen to remain would be
+/// silently about another set of frames.
+fn check_frames(dir: &std::path::Path) -> Result<()> {
+    use evshutter::rig::sequence::{RecoveryIssue, SequenceReader};
+    let reader = SequenceReader::open(dir)?;
+    for issue in &reader.recovery().issues {
+        if matches!(
+            issue,
+            RecoveryIssue::FrameDropped { .. }
+                | RecoveryIssue::RowsMissing {
+                    file: "frames.csv",
+                    ..
+                }
+        ) {
+            anyhow::bail!("{}: {issue}", dir.display());
+        }
     }
     Ok(())
 }

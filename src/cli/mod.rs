@@ -34,6 +34,7 @@ mod demo;
 mod devices;
 mod eval;
 mod eval_net;
+mod guard;
 mod info;
 mod inspect;
 mod preview;

@@ -131,7 +131,7 @@ pub fn run(args: RecordArgs) -> Result<()> {
     let interrupt = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = interrupt.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")?;
+        .context("installing the handler of SIGINT, SIGTERM and SIGHUP")?;
     let config = RecordConfig {
         interrupt: Some(interrupt),
         writer: WriterOptions {

@@ -136,6 +136,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         return Ok(());
     }
     let out = a.out.clone().context("--out is required")?;
+    check_timing(&a)?;
     let mut events = match a.events.as_str() {
         "clean" => EventSimConfig::clean(),
         "noisy" => EventSimConfig::noisy(),
@@ -392,5 +393,42 @@ fn run_frames(
         report.event_time.as_secs_f64(),
         report.latent_frames
     );
+    Ok(())
+}
+
+/// The frame timing must describe frames a camera could make: a positive readout shorter than
+/// the frame interval, and GS times inside the frame (a t_ref seconds away made tens of
+/// seconds of events for nothing).
+fn check_timing(a: &SimulateArgs) -> Result<()> {
+    if a.readout_us <= 0 {
+        anyhow::bail!(
+            "--readout-us {}: must be positive (a rolling shutter reads its rows over time; use a GS camera for 0)",
+            a.readout_us
+        );
+    }
+    if a.exposure_us < 0 {
+        anyhow::bail!("--exposure-us {}: must be ≥ 0", a.exposure_us);
+    }
+    if !(a.fps.is_finite() && a.fps > 0.0) {
+        anyhow::bail!("--fps {}: must be positive", a.fps);
+    }
+    let interval_us = 1e6 / a.fps;
+    if a.readout_us as f64 >= interval_us {
+        anyhow::bail!(
+            "--readout-us {}: not shorter than the frame interval {interval_us:.0} µs of --fps {} (the next frame would start before this one is read out)",
+            a.readout_us,
+            a.fps
+        );
+    }
+    for t in &a.t_ref {
+        if let RefPoint::Offset(d) = t {
+            if *d < 0 || *d > a.readout_us {
+                anyhow::bail!(
+                    "--t-ref {d}: µs after row 0 must lie within the readout 0 ..= {} µs",
+                    a.readout_us
+                );
+            }
+        }
+    }
     Ok(())
 }

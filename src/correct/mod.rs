@@ -403,30 +403,53 @@ impl Corrector {
     }
 
     /// Corrects one RS image to each of `t_refs_us` (in that order; `input.t_ref_us` is not
-    /// used). `integrate` and `edi` share one pass over the frame's events and then move t_ref
-    /// forward incrementally, reading only the events between consecutive t_refs; the images
-    /// are bit-identical to separate corrections. The warping methods estimate motion per t_ref.
+    /// used), keeping every image: for a few t_refs. A video of many goes through
+    /// [`Corrector::sweep_each`], which holds one image at a time.
     pub fn sweep(
         &mut self,
         method: Method,
         input: &CorrectionInput<'_>,
         t_refs_us: &[i64],
     ) -> Result<Vec<Correction>, CorrectError> {
+        let mut out: Vec<Option<Correction>> = vec![None; t_refs_us.len()];
+        self.sweep_each(method, input, t_refs_us, |i, c| -> Result<(), CorrectError> {
+            out[i] = Some(c);
+            Ok(())
+        })?;
+        Ok(out
+            .into_iter()
+            .map(|c| c.expect("every t_ref rendered"))
+            .collect())
+    }
+
+    /// Corrects one RS image to each of `t_refs_us` (in that order; `input.t_ref_us` is not
+    /// used). `integrate` and `edi` share one pass over the frame's events and then move t_ref
+    /// forward incrementally, reading only the events between consecutive t_refs; the images
+    /// are bit-identical to separate corrections. The warping methods estimate motion per t_ref.
+    pub fn sweep_each<E: From<CorrectError>>(
+        &mut self,
+        method: Method,
+        input: &CorrectionInput<'_>,
+        t_refs_us: &[i64],
+        mut emit: impl FnMut(usize, Correction) -> Result<(), E>,
+    ) -> Result<(), E> {
         let Some(&first) = t_refs_us.first() else {
-            return Ok(Vec::new());
+            return Ok(());
         };
         if !matches!(method, Method::Integrate | Method::Edi) {
-            return t_refs_us
-                .iter()
-                .map(|&t_ref_us| self.correct(method, &CorrectionInput { t_ref_us, ..*input }))
-                .collect();
+            for (i, &t_ref_us) in t_refs_us.iter().enumerate() {
+                let c = self.correct(method, &CorrectionInput { t_ref_us, ..*input })?;
+                emit(i, c)?;
+            }
+            return Ok(());
         }
-        let image = input.checked_copy()?;
+        let image = input.checked_copy().map_err(CorrectError::from)?;
         let frame = CorrectionInput {
             t_ref_us: first,
             ..*input
         }
-        .frame()?;
+        .frame()
+        .map_err(CorrectError::from)?;
         let denoised = self.denoise(method, input);
         let clean;
         let (input, frame) = match &denoised {
@@ -441,31 +464,30 @@ impl Corrector {
                     Ok(f) => (&clean, f),
                     Err(_) => {
                         for &t in t_refs_us {
-                            frame.check_t_ref(t)?;
+                            frame.check_t_ref(t).map_err(CorrectError::from)?;
                         }
-                        return t_refs_us
-                            .iter()
-                            .map(|&t_ref_us| {
-                                let one = CorrectionInput { t_ref_us, ..*input };
-                                denoised_away(method, &one, image.clone(), *stats)
-                            })
-                            .collect();
+                        for (i, &t_ref_us) in t_refs_us.iter().enumerate() {
+                            let one = CorrectionInput { t_ref_us, ..*input };
+                            emit(i, denoised_away(method, &one, image.clone(), *stats)?)?;
+                        }
+                        return Ok(());
                     }
                 }
             }
         };
         for &t in t_refs_us {
-            frame.check_t_ref(t)?;
+            frame.check_t_ref(t).map_err(CorrectError::from)?;
         }
         let mut order: Vec<usize> = (0..t_refs_us.len()).collect();
         order.sort_by_key(|&i| t_refs_us[i]);
-        let start = frame.with_t_ref(t_refs_us[order[0]])?;
+        let start = frame
+            .with_t_ref(t_refs_us[order[0]])
+            .map_err(CorrectError::from)?;
         let (w, h, _) = input.rs.dims();
         let deblur = method == Method::Edi && input.timing.exposure_us > 0;
         let ws = &mut self.workspace;
         ws.prepare(w, h, self.options.tile, deblur);
         let mut report = ws.accumulate(&start, input.contrast, deblur);
-        let mut out: Vec<Option<Correction>> = vec![None; t_refs_us.len()];
         let mut current = t_refs_us[order[0]];
         for (k, &i) in order.iter().enumerate() {
             let t_ref = t_refs_us[i];
@@ -490,12 +512,9 @@ impl Corrector {
             );
             c.stats.incremental = k > 0;
             c.stats.denoise = denoised.as_ref().map(|d| d.1);
-            out[i] = Some(c);
+            emit(i, c)?;
         }
-        Ok(out
-            .into_iter()
-            .map(|c| c.expect("every t_ref rendered"))
-            .collect())
+        Ok(())
     }
 }
 

@@ -6,6 +6,7 @@
 //! at the file/sensor boundary ([`io`]), so no algorithm has to guess.
 mod float_image;
 pub mod io;
+pub mod save;
 mod transfer;
 
 pub use float_image::{FloatImage, ImageSizeError};

@@ -238,7 +238,7 @@ pub fn record<E: EventCamera, F: FrameCamera>(
 
     let mut summary = StreamSummary::new();
     summary.add_triggers(&ev_out.triggers);
-    let counts = ev_out.writer.counts();
+    let mut counts = ev_out.writer.counts();
     let frames_written = fr_out.records.len() as u64;
     let writer = SequenceWriter::from_parts(ev_out.writer, fr_out.writer)?;
     let mut complete = false;
@@ -255,6 +255,10 @@ pub fn record<E: EventCamera, F: FrameCamera>(
             writer.note_loss(l)?;
         }
         let m = writer.finish()?;
+        // Finishing places a last checkpoint (an index entry, maybe restated words): report
+        // the totals the manifest records, not those from before it.
+        counts.raw_bytes = m.status.events_raw_bytes.unwrap_or(counts.raw_bytes);
+        counts.index_entries = m.status.index_entries.unwrap_or(counts.index_entries);
         digests = m.status.digests.clone();
         complete = true;
         if !synced.updates.is_empty() {

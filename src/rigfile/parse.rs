@@ -103,9 +103,9 @@ fn event_camera(s: &mut Section<'_>) -> Option<EventCameraSpec> {
     let biases = s.integer_table("biases", "an integer offset from the factory value");
     for (name, value) in &biases {
         let key = format!("biases.{name}");
-        if spec.as_ref().is_some_and(|e| e.driver == "evk4")
-            && !IMX636_BIASES.contains(&name.as_str())
-        {
+        // Every driver takes IMX636 offsets (the mock replays them into the manifest): a name
+        // outside that list is a typo whatever the driver.
+        if !IMX636_BIASES.contains(&name.as_str()) {
             s.problem(
                 &key,
                 format!(

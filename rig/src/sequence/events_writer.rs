@@ -377,6 +377,8 @@ impl EventsWriter {
 
     pub(super) fn close(mut self) -> Result<(EventCounts, Option<StreamSummary>), FormatError> {
         self.checkpoint()?;
+        // The final checkpoint may append words (a restated decoder state): count them.
+        self.counts.raw_bytes = self.raw.len();
         Ok((self.counts, self.summary.take()))
     }
 

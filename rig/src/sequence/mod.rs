@@ -9,6 +9,7 @@
 //!   events.raw      EVT 3.0 with a Prophesee `%` header (Metavision, OpenEB, faery open it);
 //!                   CD events and trigger edges on the event clock
 //!   events.idx      seek index: resume points of events.raw (time, byte offset, counts)
+//!   events.sums     CRC-32 per MiB block of events.raw (written when the recording finishes)
 //!   triggers.csv    the trigger edges again as text: t,channel,rising
 //!   frames.csv      one row per frame: id, exposure start/end (event clock), device and host
 //!                   timestamps, file, file size
@@ -31,8 +32,10 @@ mod manifest;
 mod open;
 mod reader;
 mod recovery;
+mod sums;
 mod table;
 mod triggers;
+mod verify;
 mod writer;
 
 pub use durable::{write_atomic, Durability};
@@ -49,8 +52,10 @@ pub use manifest::{
 };
 pub use reader::{SequenceReader, WindowRead};
 pub use recovery::{RecoveryIssue, RecoveryReport};
+pub use sums::{BadBlock, BlockSums, SumsCheck, BLOCK_BYTES, SUMS_FILE};
 pub use table::TornLine;
 pub use triggers::TRIGGER_COLUMNS;
+pub use verify::{AfterCheckpoint, Verification};
 pub use writer::{SequenceWriter, WriterOptions};
 
 /// The manifest.

@@ -216,6 +216,8 @@ impl SequenceWriter {
             raw_bytes,
             index_entries,
         } = counts;
+        // Before the completion marker: a complete sequence always has its sums.
+        super::sums::write_for(&shared.dir, shared.options.durability)?;
         let mut m = shared.manifest.clone();
         m.status = Status {
             complete: true,

@@ -30,6 +30,7 @@ pub fn detect(
     format: Option<EventFormat>,
     geometry: Option<Geometry>,
 ) -> Result<Detected, FormatError> {
+    refuse_non_regular(path)?;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -65,6 +66,15 @@ pub fn detect(
         _ => None,
     };
     let format = match (format, described) {
+        (Some(f), Some(d)) if !same_family(f, d.format) => {
+            return Err(FormatError::unusable(
+                path,
+                format!(
+                    "the header names {} but {} was asked for: drop --format (the header is right unless the file was mislabelled)",
+                    d.format, f
+                ),
+            ))
+        }
         (Some(f), _) => f,
         (None, Some(d)) => d.format,
         (None, None) => by_evt_ext.ok_or_else(|| {
@@ -93,4 +103,30 @@ pub fn detect(
         geometry,
         header: (header.len > 0).then_some(header),
     })
+}
+
+/// EVT 2.1 and its legacy word order are one format as far as a header is concerned.
+fn same_family(a: EventFormat, b: EventFormat) -> bool {
+    match (a, b) {
+        (EventFormat::Evt21 { .. }, EventFormat::Evt21 { .. }) => true,
+        _ => a == b,
+    }
+}
+
+/// Event files are read twice (the header probe, then the stream): a FIFO, a pipe or a
+/// terminal would hang or fail with "Illegal seek", so only regular files are accepted.
+fn refuse_non_regular(path: &Path) -> Result<(), FormatError> {
+    let meta = std::fs::metadata(path).map_err(|e| FormatError::io(path, e))?;
+    if meta.is_file() {
+        return Ok(());
+    }
+    let what = if meta.is_dir() {
+        "a folder"
+    } else {
+        "not a regular file (a FIFO, pipe or device)"
+    };
+    Err(FormatError::unusable(
+        path,
+        format!("{what}: event files are read twice (header, then stream), so give a regular file (save a stream to a file first)"),
+    ))
 }
