@@ -401,8 +401,8 @@ fn single(a: &CorrectArgs, corrector: &mut Corrector, rs: &Path, events: &Path) 
     let transfer = a
         .transfer
         .context("--transfer is required with --rs: say whether the image is linear or srgb")?;
-    ImageFileKind::of_path(&a.out)?;
     guard::refuse_overwrite(&a.out, &[rs, events])?;
+    ImageFileKind::of_path(&a.out)?;
     let row0 = a.row0_us.context("--row0-us is required with --rs")?;
     let readout = a.readout_us.context("--readout-us is required with --rs")?;
     let image: FloatImage = io::load(rs, transfer)?;

@@ -286,3 +286,17 @@ fn the_documented_examples_parse() {
     }
     assert!(blocks >= 2, "docs/rig.md shows the GS rig and a V4L2 rig");
 }
+
+#[test]
+fn an_unknown_bias_is_refused_whatever_the_driver() {
+    // Issue 17: with `device = "mock"` the name was not checked, so a typo passed parsing.
+    let text = BFS_EVK4
+        .replace("device = \"evk4:00050423\"", "device = \"mock\"")
+        .replace("biases = { diff_on = 10, diff_off = -5 }", "biases = { turbo = 5 }");
+    let p = problems(&text);
+    assert!(
+        p.iter()
+            .any(|l| l.starts_with("event_camera.biases.turbo: unknown IMX636 bias")),
+        "{p:?}"
+    );
+}
