@@ -64,11 +64,34 @@ pub fn convert(
         ),
     };
     let mut reader = EventReader::open(input, &options.open)?;
-    let mut writer = EventWriter::create(output, to, reader.geometry(), reader.header())?;
-    let summary = summarise_chunks(&mut reader, progress, |events, triggers| {
-        Ok(writer.write(events.as_slice(), triggers)?)
-    })?;
-    writer.finish()?;
+    // A single-file format is written under a temporary name and renamed when whole, so a full
+    // disk or a kill never leaves a partial file under the output's name; DAT and CSV (which
+    // write sidecars named after the output) remove their partial output on error instead.
+    let single_file = !matches!(to, EventFormat::Dat | EventFormat::Csv);
+    let target = if single_file {
+        crate::image::save::temporary_name(output)
+    } else {
+        output.to_path_buf()
+    };
+    let written = (|| -> Result<_> {
+        let mut writer = EventWriter::create(&target, to, reader.geometry(), reader.header())?;
+        let summary = summarise_chunks(&mut reader, progress, |events, triggers| {
+            Ok(writer.write(events.as_slice(), triggers)?)
+        })?;
+        writer.finish()?;
+        if single_file {
+            std::fs::rename(&target, output)
+                .with_context(|| format!("renaming {} to {}", target.display(), output.display()))?;
+        }
+        Ok(summary)
+    })();
+    let summary = match written {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = std::fs::remove_file(&target);
+            return Err(e);
+        }
+    };
     if let Some(stats) = reader.decode_stats() {
         for warning in stats.anomalies() {
             tracing::warn!("{}: {warning}", input.display());

@@ -48,6 +48,8 @@ struct Totals {
     unclear_errors: u64,
     inputs_changed: u64,
     failures: Vec<String>,
+    /// Per case name: (runs, clear errors, correct results).
+    by_case: BTreeMap<String, (u64, u64, u64)>,
 }
 
 /// What a run must give.
@@ -158,6 +160,15 @@ impl Totals {
         let o = limited(args);
         let after: Vec<u64> = inputs.iter().map(|p| tree_hash(p)).collect();
         self.runs += 1;
+        let (e0, c0) = (self.clear_errors, self.correct_results);
+        self.judge(name, args, &o, before != after, expect);
+        let row = self.by_case.entry(name.to_string()).or_default();
+        row.0 += 1;
+        row.1 += self.clear_errors - e0;
+        row.2 += self.correct_results - c0;
+    }
+
+    fn judge(&mut self, name: &str, args: &[String], o: &Outcome, changed: bool, expect: Expect) {
         let fail = |what: &str, t: &mut Totals| {
             t.failures.push(format!(
                 "{name}: {what} (exit {:?}, signal {:?}): evshutter {}\n{}",
@@ -167,7 +178,7 @@ impl Totals {
                 o.out.chars().take(1500).collect::<String>()
             ))
         };
-        if before != after {
+        if changed {
             self.inputs_changed += 1;
             fail("an input changed", self);
         }
@@ -314,7 +325,7 @@ fn corruption_campaign() {
     };
 
     // 1. events.raw truncated at random points: the complete manifest's size gives it away.
-    for k in 0..10 {
+    for k in 0..24 {
         let at = 200 + rng.below(raw_len - 400);
         let d = damaged("truncated", &mut |d| {
             let f = std::fs::OpenOptions::new()
@@ -347,7 +358,7 @@ fn corruption_campaign() {
     }
 
     // 2. Bit flips in the stream (1, 8 or 200 of them).
-    for k in 0..12 {
+    for k in 0..30 {
         let flips = [1u64, 8, 200][k % 3];
         let mut at: Vec<(u64, u8)> = (0..flips)
             .map(|_| (120 + rng.below(raw_len - 120), 1u8 << rng.below(8)))
@@ -385,7 +396,7 @@ fn corruption_campaign() {
     }
 
     // 3. The seek index and the checksum file damaged.
-    for k in 0..6 {
+    for k in 0..12 {
         let d = damaged("index", &mut |d| {
             let (file, keep) = if k % 2 == 0 {
                 ("events.idx", 16)
@@ -449,7 +460,7 @@ fn corruption_campaign() {
     // 5. Broken manifests: a line deleted, a value replaced, the file cut or garbled.
     let manifest = std::fs::read_to_string(seq.join("sequence.toml")).unwrap();
     let lines: Vec<&str> = manifest.lines().collect();
-    for k in 0..16 {
+    for k in 0..40 {
         let text = match k % 4 {
             0 => {
                 let i = rng.below(lines.len() as u64) as usize;
@@ -493,7 +504,7 @@ fn corruption_campaign() {
     }
 
     // 6. Broken tables and frames.
-    for k in 0..8 {
+    for k in 0..12 {
         let d = damaged("frames", &mut |d| match k % 4 {
             0 => std::fs::remove_file(d.join("frames/000001.png")).unwrap(),
             1 => std::fs::write(d.join("frames/000000.png"), b"").unwrap(),
@@ -518,7 +529,7 @@ fn corruption_campaign() {
     }
 
     // 7. Broken rig files.
-    for k in 0..12 {
+    for k in 0..24 {
         let text = match k % 4 {
             0 => RIG.replace("diff_on = 10", ["turbo = 5", "diff_on = \"high\"", "diff_on = 99999999999"][k / 4 % 3]),
             1 => RIG[..rng.below(RIG.len() as u64) as usize].to_string(),
@@ -544,7 +555,7 @@ fn corruption_campaign() {
     // 8. Recordings killed with SIGKILL at random moments: they read back exactly up to their
     // last checkpoint, and `info --verify` reports what lies after it.
     let source = SequenceReader::open(&seq).unwrap();
-    for k in 0..5 {
+    for k in 0..8 {
         let out = work.path().join(format!("rec-{k}"));
         let mut child = Command::new(bin())
             .args(["record", "--mock", &p(&seq), "--speed", "0.05", "--no-fsync", "-o", &p(&out)])
@@ -586,6 +597,9 @@ fn corruption_campaign() {
         libc::getrusage(libc::RUSAGE_CHILDREN, &mut u);
         u.ru_maxrss
     };
+    for (name, (runs, errors, correct)) in &t.by_case {
+        println!("  {name}: {runs} runs, {errors} clear errors, {correct} correct results");
+    }
     let mut summary = BTreeMap::new();
     summary.insert("runs", t.runs);
     summary.insert("clear errors", t.clear_errors);

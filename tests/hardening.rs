@@ -441,3 +441,48 @@ fn kill_9_reads_back_up_to_the_last_checkpoint_and_verify_reports_the_rest() {
     let len = std::fs::metadata(out.join("events.raw")).unwrap().len();
     assert!(t.contains(&format!("byte {}): {} bytes", cp.offset, len - cp.offset)), "{t}");
 }
+
+/// Runs `evshutter args` as on a disk that is full after `bytes` bytes of any one file
+/// (`RLIMIT_FSIZE`, with SIGXFSZ ignored so that writes fail with EFBIG as on a full disk).
+fn on_full_disk(args: &[&str], bytes: u64) -> Output {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = bin();
+    cmd.args(args);
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            let lim = libc::rlimit {
+                rlim_cur: bytes,
+                rlim_max: bytes,
+            };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    cmd.output().unwrap()
+}
+
+#[test]
+fn a_full_disk_leaves_no_partial_output_under_the_final_name() {
+    // Smaller: on a full disk a partial output file was left behind under its final name.
+    let raw = sequence().join("events.raw");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ev.evt2");
+    let o = on_full_disk(&["convert", s(&raw), s(&out)], 1 << 20);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(!out.exists(), "a partial {} was left", out.display());
+    let png = dir.path().join("x.png");
+    let rs = sequence().join("frames/000001.png");
+    let o = on_full_disk(
+        &[
+            "correct", "--rs", s(&rs), "--events", s(&raw), "--row0-us", "133333",
+            "--readout-us", "20000", "--transfer", "linear", "--contrast", "0.2", "-o", s(&png),
+        ],
+        4096,
+    );
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(!png.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "temporary files left");
+}

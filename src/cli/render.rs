@@ -1,9 +1,11 @@
-//! `evshutter render`: one simulator image (GS, sharp RS or blurry RS) of a scene, as a PNG.
+//! `evshutter render`: one simulator image (GS, sharp RS or blurry RS) of a scene, as a PNG,
+//! EXR or JPEG (the extension of `-o` picks).
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::image::{io::save_png, Transfer};
+use evshutter::image::save::{self, ImageFileKind};
+use evshutter::image::Transfer;
 use evshutter::sim::builtin::scene_or_file;
 use evshutter::sim::render_rs;
 use evshutter::sim::spec::BuildOptions;
@@ -14,7 +16,7 @@ pub struct RenderArgs {
     /// Built-in scene or scene spec file (.toml).
     #[arg(long, default_value = "demo")]
     scene: String,
-    /// Output PNG (16-bit sRGB).
+    /// Output image: .png (16-bit sRGB), .exr (linear float) or .jpg/.jpeg (8-bit sRGB).
     #[arg(short, long)]
     out: PathBuf,
     /// Mid-exposure of row 0, µs.
@@ -33,6 +35,8 @@ pub struct RenderArgs {
 }
 
 pub fn run(a: RenderArgs) -> Result<()> {
+    ImageFileKind::of_path(&a.out)?;
+    super::guard::refuse_overwrite(&a.out, &[std::path::Path::new(&a.scene)])?;
     let scene = scene_or_file(
         &a.scene,
         &BuildOptions {
@@ -43,7 +47,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     )?;
     let timing = RowTiming::new(scene.height as u32, a.t_us, a.readout_us, a.exposure_us)?;
     let img = render_rs(&scene, &timing)?;
-    save_png(&a.out, &img, 16, Transfer::Srgb)
+    save::save(&a.out, &img, Transfer::Srgb)
         .with_context(|| format!("writing {}", a.out.display()))?;
     outln!(
         "{}: {}x{} {} at t_0 = {} µs, readout {} µs, exposure {} µs",
