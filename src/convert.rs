@@ -80,8 +80,9 @@ pub fn convert(
         })?;
         writer.finish()?;
         if single_file {
-            std::fs::rename(&target, output)
-                .with_context(|| format!("renaming {} to {}", target.display(), output.display()))?;
+            std::fs::rename(&target, output).with_context(|| {
+                format!("renaming {} to {}", target.display(), output.display())
+            })?;
         }
         Ok(summary)
     })();

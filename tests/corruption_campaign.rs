@@ -197,7 +197,10 @@ impl Totals {
             Expect::Error(needle) => {
                 if ok {
                     self.silently_wrong += 1;
-                    fail(&format!("exit 0 where an error naming {needle:?} was due"), self);
+                    fail(
+                        &format!("exit 0 where an error naming {needle:?} was due"),
+                        self,
+                    );
                 } else if clear && o.out.contains(needle) {
                     self.clear_errors += 1;
                 } else {
@@ -311,7 +314,9 @@ fn corruption_campaign() {
         "pristine info --verify",
         &strs(&["info", seq.to_str().unwrap(), "--verify"]),
         &[&seq],
-        Expect::OkIf(Box::new(move |o| o.contains("verified    ok") && o.contains(&el))),
+        Expect::OkIf(Box::new(move |o| {
+            o.contains("verified    ok") && o.contains(&el)
+        })),
     );
 
     let raw_len = std::fs::metadata(seq.join("events.raw")).unwrap().len();
@@ -413,7 +418,11 @@ fn corruption_campaign() {
             "damaged events.idx / events.sums: info --verify",
             &strs(&["info", &p(&d), "--verify"]),
             &[&d],
-            Expect::Error(if k % 2 == 0 { "events.idx" } else { "events.sums" }),
+            Expect::Error(if k % 2 == 0 {
+                "events.idx"
+            } else {
+                "events.sums"
+            }),
         );
     }
 
@@ -432,7 +441,11 @@ fn corruption_campaign() {
     let random: Vec<u8> = (0..50_000).map(|_| rng.next() as u8).collect();
     std::fs::write(junk.join("random.raw"), &random).unwrap();
     std::fs::write(junk.join("empty.raw"), b"").unwrap();
-    std::fs::write(junk.join("header-only.raw"), b"% evt 3.0\n% geometry 640x480\n").unwrap();
+    std::fs::write(
+        junk.join("header-only.raw"),
+        b"% evt 3.0\n% geometry 640x480\n",
+    )
+    .unwrap();
     let header = std::fs::read(&raw).unwrap();
     std::fs::write(junk.join("cut-header.raw"), &header[..40]).unwrap();
     for (name, needle) in [
@@ -531,7 +544,10 @@ fn corruption_campaign() {
     // 7. Broken rig files.
     for k in 0..24 {
         let text = match k % 4 {
-            0 => RIG.replace("diff_on = 10", ["turbo = 5", "diff_on = \"high\"", "diff_on = 99999999999"][k / 4 % 3]),
+            0 => RIG.replace(
+                "diff_on = 10",
+                ["turbo = 5", "diff_on = \"high\"", "diff_on = 99999999999"][k / 4 % 3],
+            ),
             1 => RIG[..rng.below(RIG.len() as u64) as usize].to_string(),
             2 => {
                 let l: Vec<&str> = RIG.lines().filter(|l| l.contains(" = ")).collect();
@@ -546,7 +562,16 @@ fn corruption_campaign() {
         let out = work.path().join(format!("cap-{k}"));
         t.case(
             "broken rig file: capture",
-            &strs(&["capture", "--rig", &p(&f), "--mock", &p(&seq), "--fast", "-o", &p(&out)]),
+            &strs(&[
+                "capture",
+                "--rig",
+                &p(&f),
+                "--mock",
+                &p(&seq),
+                "--fast",
+                "-o",
+                &p(&out),
+            ]),
             &[&f, &seq],
             Expect::Either,
         );
@@ -558,7 +583,16 @@ fn corruption_campaign() {
     for k in 0..8 {
         let out = work.path().join(format!("rec-{k}"));
         let mut child = Command::new(bin())
-            .args(["record", "--mock", &p(&seq), "--speed", "0.05", "--no-fsync", "-o", &p(&out)])
+            .args([
+                "record",
+                "--mock",
+                &p(&seq),
+                "--speed",
+                "0.05",
+                "--no-fsync",
+                "-o",
+                &p(&out),
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -573,20 +607,25 @@ fn corruption_campaign() {
             "killed recording: info --verify",
             &strs(&["info", &p(&out), "--verify"]),
             &[&out],
-            Expect::OkIf(Box::new(|o| o.contains("verified    ok") || o.contains("status      complete"))),
+            Expect::OkIf(Box::new(|o| {
+                o.contains("verified    ok") || o.contains("status      complete")
+            })),
         );
         // Up to the last checkpoint the events are the source's, exactly.
         if let Ok(r) = SequenceReader::open(&out) {
             if let Some(until) = r.recovery().durable_until_us {
                 let (mut a, mut b) = (EventBuffer::new(), EventBuffer::new());
                 r.read_window(0, until, &mut a, &mut Vec::new()).unwrap();
-                source.read_window(0, until, &mut b, &mut Vec::new()).unwrap();
+                source
+                    .read_window(0, until, &mut b, &mut Vec::new())
+                    .unwrap();
                 t.runs += 1;
                 if a.as_slice().t == b.as_slice().t && a.as_slice().x == b.as_slice().x {
                     t.correct_results += 1;
                 } else {
                     t.silently_wrong += 1;
-                    t.failures.push(format!("rec-{k}: events before the checkpoint differ"));
+                    t.failures
+                        .push(format!("rec-{k}: events before the checkpoint differ"));
                 }
             }
         }
@@ -624,6 +663,11 @@ fn corruption_campaign() {
         TIME_LIMIT.as_secs(),
         MEMORY_LIMIT_BYTES >> 30
     );
-    assert!(t.failures.is_empty(), "{} failures:\n{}", t.failures.len(), t.failures.join("\n\n"));
+    assert!(
+        t.failures.is_empty(),
+        "{} failures:\n{}",
+        t.failures.len(),
+        t.failures.join("\n\n")
+    );
     assert_eq!(t.runs, t.clear_errors + t.correct_results, "{summary:?}");
 }

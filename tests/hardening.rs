@@ -13,8 +13,28 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_evshutter"))
 }
 
+/// Runs `evshutter args`, killing it after 120 s (a hang fails the test instead of stalling it).
 fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("running evshutter")
+    let mut child = bin()
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("running evshutter");
+    let started = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed() > Duration::from_secs(120) {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!(
+                "evshutter {args:?} hung (killed after 120 s):\n{}",
+                text(&o)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
 }
 
 fn text(o: &Output) -> String {
@@ -125,7 +145,10 @@ fn video_counts_are_checked_up_front_and_images_are_written_as_made() {
     let out = tempfile::tempdir().unwrap();
     let o = s(out.path());
     // Issue 17 (2): `--video 100000` had no bound and kept every image in memory.
-    fails(&["correct", seq, "--video", "100000", "-o", o], &["--video 100000", "10000"]);
+    fails(
+        &["correct", seq, "--video", "100000", "-o", o],
+        &["--video 100000", "10000"],
+    );
     // Smaller: `--video 0` was silently no video.
     fails(&["correct", seq, "--video", "0", "-o", o], &["--video 0"]);
     let t = succeeds(&["correct", seq, "--video", "3", "-o", o]);
@@ -149,9 +172,18 @@ fn a_corrupt_time_word_in_a_complete_sequence_is_an_error() {
     raw[i..i + 2].copy_from_slice(&0x8FFFu16.to_le_bytes());
     std::fs::write(&raw_path, &raw).unwrap();
     let out = tempfile::tempdir().unwrap();
-    fails(&["info", s(&seq), "--verify"], &["CRC-32", "verification failed"]);
-    fails(&["replay", s(&seq), "--speed", "0"], &["CRC-32", "--salvage"]);
-    fails(&["correct", s(&seq), "-o", s(out.path())], &["CRC-32", "--salvage"]);
+    fails(
+        &["info", s(&seq), "--verify"],
+        &["CRC-32", "verification failed"],
+    );
+    fails(
+        &["replay", s(&seq), "--speed", "0"],
+        &["CRC-32", "--salvage"],
+    );
+    fails(
+        &["correct", s(&seq), "-o", s(out.path())],
+        &["CRC-32", "--salvage"],
+    );
     assert_eq!(std::fs::read_dir(out.path()).unwrap().count(), 0);
     // Without the sums (an older sequence) the decoded times give it away.
     std::fs::remove_file(seq.join("events.sums")).unwrap();
@@ -159,7 +191,10 @@ fn a_corrupt_time_word_in_a_complete_sequence_is_an_error() {
         &["info", s(&seq), "--verify"],
         &["outside the recorded time range 96000 ..= 224000"],
     );
-    fails(&["replay", s(&seq), "--speed", "0"], &["outside the recorded range"]);
+    fails(
+        &["replay", s(&seq), "--speed", "0"],
+        &["outside the recorded range"],
+    );
 }
 
 #[test]
@@ -178,7 +213,10 @@ fn random_byte_flips_are_an_error_not_an_empty_correction() {
     }
     std::fs::write(&raw_path, &raw).unwrap();
     let out = tempfile::tempdir().unwrap();
-    fails(&["correct", s(&seq), "-o", s(out.path())], &["fail their CRC-32"]);
+    fails(
+        &["correct", s(&seq), "-o", s(out.path())],
+        &["fail their CRC-32"],
+    );
     fails(&["info", s(&seq), "--verify"], &["verification failed"]);
 }
 
@@ -219,15 +257,30 @@ fn a_missing_or_empty_frame_is_named_or_skipped_and_outputs_carry_frame_ids() {
         }
         let out = tempfile::tempdir().unwrap();
         let o = s(out.path());
-        fails(&["correct", s(&seq), "-o", o], &["frame 0", "--skip-bad-frames"]);
+        fails(
+            &["correct", s(&seq), "-o", o],
+            &["frame 0", "--skip-bad-frames"],
+        );
         let t = succeeds(&["correct", s(&seq), "--skip-bad-frames", "-o", o]);
         assert!(!out.path().join("000000_000.png").exists(), "{damage}: {t}");
         for id in 1..4 {
-            assert!(out.path().join(format!("{id:06}_000.png")).is_file(), "{damage}: {t}");
+            assert!(
+                out.path().join(format!("{id:06}_000.png")).is_file(),
+                "{damage}: {t}"
+            );
         }
         let list = std::fs::read_to_string(out.path().join("skipped_frames.csv")).unwrap();
-        assert!(list.lines().nth(1).unwrap().starts_with("0,frames/000000.png,"), "{list}");
-        assert!(t.contains("3 frames corrected (3 images), 1 skipped"), "{damage}: {t}");
+        assert!(
+            list.lines()
+                .nth(1)
+                .unwrap()
+                .starts_with("0,frames/000000.png,"),
+            "{list}"
+        );
+        assert!(
+            t.contains("3 frames corrected (3 images), 1 skipped"),
+            "{damage}: {t}"
+        );
     }
 }
 
@@ -332,7 +385,10 @@ fn a_format_that_contradicts_the_header_is_refused() {
     let raw = sequence().join("events.raw");
     fails(
         &["inspect", s(&raw), "--format", "evt2"],
-        &["the header names evt3 but evt2 was asked for", "drop --format"],
+        &[
+            "the header names evt3 but evt2 was asked for",
+            "drop --format",
+        ],
     );
 }
 
@@ -343,11 +399,24 @@ fn simulate_refuses_timings_no_camera_makes() {
     let dir = tempfile::tempdir().unwrap();
     let x = dir.path().join("x");
     let o = s(&x);
-    let base = ["simulate", "--scene", "calib-board", "--count", "1", "--width", "64", "-o", o];
+    let base = [
+        "simulate",
+        "--scene",
+        "calib-board",
+        "--count",
+        "1",
+        "--width",
+        "64",
+        "-o",
+        o,
+    ];
     let with = |extra: &[&'static str]| -> Vec<&str> {
         base.iter().copied().chain(extra.iter().copied()).collect()
     };
-    fails(&with(&["--t-ref", "27000000"]), &["--t-ref 27000000", "readout"]);
+    fails(
+        &with(&["--t-ref", "27000000"]),
+        &["--t-ref 27000000", "readout"],
+    );
     fails(&with(&["--readout-us", "0"]), &["--readout-us 0"]);
     fails(&with(&["--readout-us", "40000"]), &["frame interval"]);
     assert!(!dir.path().join("x").exists());
@@ -387,7 +456,10 @@ fn start_recording(out: &Path) -> std::process::Child {
 fn wait_for_index(out: &Path) {
     let started = Instant::now();
     while std::fs::metadata(out.join("events.idx")).map_or(0, |m| m.len()) < 16 + 3 * 40 {
-        assert!(started.elapsed() < Duration::from_secs(60), "recording never started");
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "recording never started"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -431,7 +503,9 @@ fn kill_9_reads_back_up_to_the_last_checkpoint_and_verify_reports_the_rest() {
     let source = SequenceReader::open(sequence()).unwrap();
     let (mut a, mut b) = (EventBuffer::new(), EventBuffer::new());
     r.read_window(0, until, &mut a, &mut Vec::new()).unwrap();
-    source.read_window(0, until, &mut b, &mut Vec::new()).unwrap();
+    source
+        .read_window(0, until, &mut b, &mut Vec::new())
+        .unwrap();
     assert!(!a.is_empty());
     assert_eq!(a.as_slice().t, b.as_slice().t);
     assert_eq!(a.as_slice().x, b.as_slice().x);
@@ -439,7 +513,10 @@ fn kill_9_reads_back_up_to_the_last_checkpoint_and_verify_reports_the_rest() {
     // The numbers it reports: bytes after the checkpoint = file length - its offset.
     let cp = r.index().iter().rev().find(|e| e.checkpoint).unwrap();
     let len = std::fs::metadata(out.join("events.raw")).unwrap().len();
-    assert!(t.contains(&format!("byte {}): {} bytes", cp.offset, len - cp.offset)), "{t}");
+    assert!(
+        t.contains(&format!("byte {}): {} bytes", cp.offset, len - cp.offset)),
+        "{t}"
+    );
 }
 
 /// Runs `evshutter args` as on a disk that is full after `bytes` bytes of any one file
@@ -477,12 +554,29 @@ fn a_full_disk_leaves_no_partial_output_under_the_final_name() {
     let rs = sequence().join("frames/000001.png");
     let o = on_full_disk(
         &[
-            "correct", "--rs", s(&rs), "--events", s(&raw), "--row0-us", "133333",
-            "--readout-us", "20000", "--transfer", "linear", "--contrast", "0.2", "-o", s(&png),
+            "correct",
+            "--rs",
+            s(&rs),
+            "--events",
+            s(&raw),
+            "--row0-us",
+            "133333",
+            "--readout-us",
+            "20000",
+            "--transfer",
+            "linear",
+            "--contrast",
+            "0.2",
+            "-o",
+            s(&png),
         ],
         4096,
     );
     assert!(!o.status.success(), "{}", text(&o));
     assert!(!png.exists());
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "temporary files left");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "temporary files left"
+    );
 }

@@ -3,12 +3,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use evshutter::image::save::{self, ImageFileKind};
 use clap::Args;
 use evshutter::alignment::EventToFrame;
 use evshutter::correct::{
     frame_transfer, Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, Options,
 };
+use evshutter::image::save::{self, ImageFileKind};
 use evshutter::image::{io, FloatImage, Transfer};
 use evshutter::rig::events::EventBuffer;
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
@@ -227,7 +227,10 @@ pub fn run(a: CorrectArgs) -> Result<()> {
                 skipped.push((id, record.file.clone(), format!("{e:#}")));
                 continue;
             }
-            Err(e) => bail!("frame {id} ({}): {e:#} (--skip-bad-frames skips such frames)", record.file),
+            Err(e) => bail!(
+                "frame {id} ({}): {e:#} (--skip-bad-frames skips such frames)",
+                record.file
+            ),
         };
         let refs = t_refs(&a, &timing);
         let (s0, s1) = timing.span_us();

@@ -37,7 +37,7 @@ pub struct EvalArgs {
 pub fn run(a: EvalArgs) -> Result<()> {
     let seq = SimSequence::open(&a.seq)?;
     check_frames(&a.seq)?;
-    if seq.len() == 0 {
+    if seq.is_empty() {
         anyhow::bail!(
             "{}: no frames (frames.csv lists none): nothing to evaluate",
             a.seq.join("frames.csv").display()

@@ -56,9 +56,9 @@ pub fn run(args: InfoArgs) -> Result<()> {
 
 fn verification_text(v: &Verification) -> String {
     let mut s = String::new();
-    let sums = v
-        .blocks_checked
-        .map_or("no events.sums".to_string(), |n| format!("{n} blocks checksummed"));
+    let sums = v.blocks_checked.map_or("no events.sums".to_string(), |n| {
+        format!("{n} blocks checksummed")
+    });
     s += &format!(
         "verified    {}: {sums}; decoded {} CD events, {} triggers\n",
         if v.ok() { "ok" } else { "FAILED" },

@@ -80,17 +80,20 @@ fn disagreements(m: &Manifest, r: &ReplayReport) -> Vec<String> {
             ));
         }
     };
-    differs("events", s.events.map(|x| x.to_string()), Some(r.events.to_string()));
+    differs(
+        "events",
+        s.events.map(|x| x.to_string()),
+        Some(r.events.to_string()),
+    );
     differs(
         "triggers",
         s.triggers.map(|x| x.to_string()),
         Some(r.triggers.to_string()),
     );
     // The manifest's range covers triggers too: CD events must lie inside it.
-    if let (Some((lo, hi)), Some((a, b))) = (
-        s.t_first_us.zip(s.t_last_us),
-        r.t_first_us.zip(r.t_last_us),
-    ) {
+    if let (Some((lo, hi)), Some((a, b))) =
+        (s.t_first_us.zip(s.t_last_us), r.t_first_us.zip(r.t_last_us))
+    {
         if a < lo || b > hi {
             out.push(format!(
                 "the replay decoded events from {a} to {b} µs, outside the recorded range {lo} ..= {hi} µs: a time word is corrupt"

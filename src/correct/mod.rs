@@ -412,10 +412,15 @@ impl Corrector {
         t_refs_us: &[i64],
     ) -> Result<Vec<Correction>, CorrectError> {
         let mut out: Vec<Option<Correction>> = vec![None; t_refs_us.len()];
-        self.sweep_each(method, input, t_refs_us, |i, c| -> Result<(), CorrectError> {
-            out[i] = Some(c);
-            Ok(())
-        })?;
+        self.sweep_each(
+            method,
+            input,
+            t_refs_us,
+            |i, c| -> Result<(), CorrectError> {
+                out[i] = Some(c);
+                Ok(())
+            },
+        )?;
         Ok(out
             .into_iter()
             .map(|c| c.expect("every t_ref rendered"))
@@ -443,13 +448,12 @@ impl Corrector {
             }
             return Ok(());
         }
-        let image = input.checked_copy().map_err(CorrectError::from)?;
+        let image = input.checked_copy()?;
         let frame = CorrectionInput {
             t_ref_us: first,
             ..*input
         }
-        .frame()
-        .map_err(CorrectError::from)?;
+        .frame()?;
         let denoised = self.denoise(method, input);
         let clean;
         let (input, frame) = match &denoised {

@@ -144,8 +144,8 @@ mod tests {
     #[test]
     fn the_extension_picks_the_format_and_others_are_refused() {
         let dir = tempfile::tempdir().unwrap();
-        let img = FloatImage::from_vec(4, 2, 3, (0..24).map(|i| i as f32 / 24.0).collect())
-            .unwrap();
+        let img =
+            FloatImage::from_vec(4, 2, 3, (0..24).map(|i| i as f32 / 24.0).collect()).unwrap();
         for (name, magic) in [
             ("a.png", &b"\x89PNG"[..]),
             ("a.exr", &[0x76, 0x2f, 0x31, 0x01][..]),

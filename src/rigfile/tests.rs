@@ -292,7 +292,10 @@ fn an_unknown_bias_is_refused_whatever_the_driver() {
     // Issue 17: with `device = "mock"` the name was not checked, so a typo passed parsing.
     let text = BFS_EVK4
         .replace("device = \"evk4:00050423\"", "device = \"mock\"")
-        .replace("biases = { diff_on = 10, diff_off = -5 }", "biases = { turbo = 5 }");
+        .replace(
+            "biases = { diff_on = 10, diff_off = -5 }",
+            "biases = { turbo = 5 }",
+        );
     let p = problems(&text);
     assert!(
         p.iter()

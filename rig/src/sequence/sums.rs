@@ -241,7 +241,8 @@ pub fn check(events_path: &Path, sums: &BlockSums) -> Result<SumsCheck, FormatEr
         let mut short = false;
         while left > 0 {
             let k = left.min(buf.len());
-            let n = read_block(&mut file, &mut buf[..k]).map_err(|e| FormatError::io(events_path, e))?;
+            let n = read_block(&mut file, &mut buf[..k])
+                .map_err(|e| FormatError::io(events_path, e))?;
             hasher.update(&buf[..n]);
             left -= n;
             if n < k {
@@ -295,7 +296,11 @@ mod tests {
     #[test]
     fn a_broken_sums_file_is_an_error_naming_it() {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join(SUMS_FILE), "evshutter-sums 1\nblock_bytes 4\nfile_bytes 9\n0000000g\n").unwrap();
+        std::fs::write(
+            dir.path().join(SUMS_FILE),
+            "evshutter-sums 1\nblock_bytes 4\nfile_bytes 9\n0000000g\n",
+        )
+        .unwrap();
         let e = load(dir.path()).unwrap_err().to_string();
         assert!(e.contains("events.sums") && e.contains("0000000g"), "{e}");
         assert_eq!(load(tempfile::tempdir().unwrap().path()).unwrap(), None);

@@ -148,7 +148,11 @@ impl SequenceReader {
                     ));
                 }
             };
-            differs("events", m.events.map(|x| x.to_string()), v.events.to_string());
+            differs(
+                "events",
+                m.events.map(|x| x.to_string()),
+                v.events.to_string(),
+            );
             differs(
                 "on_events",
                 m.on_events.map(|x| x.to_string()),
@@ -190,10 +194,9 @@ impl SequenceReader {
             v.problems.extend(problems);
         } else {
             let cp = index::last_checkpoint(&self.index).copied();
-            let (offset, events, triggers) =
-                cp.map_or((self.header_len, 0, 0), |e| {
-                    (e.offset, e.events_before, e.triggers_before)
-                });
+            let (offset, events, triggers) = cp.map_or((self.header_len, 0, 0), |e| {
+                (e.offset, e.events_before, e.triggers_before)
+            });
             let file_len = std::fs::metadata(self.events_path())
                 .map_err(|e| FormatError::io(&self.events_path(), e))?
                 .len();
@@ -220,7 +223,11 @@ impl SequenceReader {
     /// the complete manifest's range (one bad time word is enough to push later events out).
     fn decode_all(&self, v: &mut Verification) -> Result<DecodeStats, FormatError> {
         let path = self.events_path();
-        let range = self.manifest.status.t_first_us.zip(self.manifest.status.t_last_us);
+        let range = self
+            .manifest
+            .status
+            .t_first_us
+            .zip(self.manifest.status.t_last_us);
         let range = range.filter(|_| self.report.complete);
         let mut decoder = Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic);
         let mut file = self.open_stream(self.header_len)?;
