@@ -447,8 +447,8 @@ fn start_recording(out: &Path) -> std::process::Child {
             "-o",
             s(out),
         ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap()
 }
@@ -471,17 +471,27 @@ fn sigterm_and_sighup_finish_a_recording_like_sigint_with_exact_counts() {
     for signal in [libc::SIGTERM, libc::SIGHUP] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("rec");
-        let mut child = start_recording(&out);
+        let child = start_recording(&out);
         wait_for_index(&out);
         unsafe { libc::kill(child.id() as i32, signal) };
-        let status = child.wait().unwrap();
-        assert!(status.success(), "signal {signal}: {status:?}");
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "signal {signal}: {:?}", o.status);
         let r = SequenceReader::open(&out).unwrap();
         assert!(r.recovery().complete, "signal {signal}: {:?}", r.recovery());
         let st = &r.manifest().status;
         let len = std::fs::metadata(out.join("events.raw")).unwrap().len();
         assert_eq!(st.events_raw_bytes, Some(len), "signal {signal}");
         assert_eq!(st.index_entries, Some(r.index().len() as u64));
+        // The recorder's own report printed the counts from before the final checkpoint.
+        let report = String::from_utf8_lossy(&o.stdout);
+        let line = format!(
+            "events.raw  {len} bytes, {} index entries;",
+            r.index().len()
+        );
+        assert!(
+            report.contains(&line),
+            "signal {signal}: no {line:?} in\n{report}"
+        );
         succeeds(&["info", s(&out), "--verify"]);
     }
 }

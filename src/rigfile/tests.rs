@@ -105,6 +105,8 @@ polarity = "high"
         [
             "event_camera.device: unknown driver \"dvs128\"; expected a driver name, optionally with a serial (`evk4:00050423`); drivers: `evk4`, `mock`",
             "event_camera.biases.diff_on: expected an integer offset from the factory value, found the string \"high\"",
+            // Checked whatever the driver (issue 17: `device = "mock"` let any name through).
+            "event_camera.biases.fo_p: unknown IMX636 bias; expected one of `diff_on`, `diff_off`, `fo`, `hpf`, `refr`, `diff`",
             "frame_camera.buffers: expected an integer in 2..=4096 (frames), found 1",
             "frame_camera.readout_us: only a rolling shutter has a readout time; set `shutter = \"rolling\"` or remove it",
             "frame_camera.exposure_us: 8000 µs is longer than the frame period (6250.0 µs at frame_rate_hz = 160)",
