@@ -422,7 +422,6 @@ fn single(a: &CorrectArgs, corrector: &mut Corrector, rs: &Path, events: &Path) 
             events.display()
         )
     })?;
-    let (ev, _) = reader.read_all()?;
     let (w, h, _) = image.dims();
     let align = EventToFrame::identity(geometry, w, h)
         .with_context(|| format!("{} and {}", rs.display(), events.display()))?;
@@ -430,6 +429,7 @@ fn single(a: &CorrectArgs, corrector: &mut Corrector, rs: &Path, events: &Path) 
     let timing = RowTiming::new(h as u32, row0, readout, a.exposure_us)?;
     check_video(a.video, readout)?;
     let refs = t_refs(a, &timing);
+    let ev = window_of_file(&mut reader, &timing, &refs, events)?;
     let input = CorrectionInput {
         rs: &image,
         timing,
@@ -459,4 +459,45 @@ fn single(a: &CorrectArgs, corrector: &mut Corrector, rs: &Path, events: &Path) 
         outln!("{}: t_ref {} µs", path.display(), c.stats.t_ref_us);
         Ok(())
     })
+}
+
+/// Support kept on either side of the frame's span when reading a whole event file: far more
+/// than any denoising window needs, and a bound on memory whatever the file's length.
+const FILE_MARGIN_US: i64 = 1_000_000;
+
+/// The events of `path` that one frame's correction can use (its span and t_refs, with
+/// [`FILE_MARGIN_US`] either side), read chunk by chunk so the file's length costs no memory;
+/// more than [`MAX_WINDOW_EVENTS`] is an error.
+fn window_of_file(
+    reader: &mut EventReader,
+    timing: &RowTiming,
+    refs: &[i64],
+    path: &Path,
+) -> Result<EventBuffer> {
+    let (s0, s1) = timing.span_us();
+    let lo = [s0, timing.first_row_mid_us]
+        .into_iter()
+        .chain(refs.iter().copied())
+        .min()
+        .unwrap_or(s0)
+        .saturating_sub(FILE_MARGIN_US);
+    let hi = [s1, timing.last_row_mid_us()]
+        .into_iter()
+        .chain(refs.iter().copied())
+        .max()
+        .unwrap_or(s1)
+        .saturating_add(FILE_MARGIN_US);
+    let (mut kept, mut chunk, mut triggers) = (EventBuffer::new(), EventBuffer::new(), Vec::new());
+    while reader.read_chunk(&mut chunk, &mut triggers)? {
+        kept.extend_from_slice(chunk.time_range(lo, hi.saturating_add(1)));
+        chunk.clear();
+        triggers.clear();
+        if kept.len() as u64 > MAX_WINDOW_EVENTS {
+            bail!(
+                "{}: more than {MAX_WINDOW_EVENTS} events within {lo} .. {hi} µs; correct reads at most that many per frame",
+                path.display()
+            );
+        }
+    }
+    Ok(kept)
 }
