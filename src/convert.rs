@@ -34,7 +34,7 @@ pub struct ConvertReport {
 }
 
 /// The format an output path asks for: `.raw`/`.evt3` → EVT 3.0, `.evt2` → EVT 2.0,
-/// `.evt21` → EVT 2.1, `.dat`, `.csv`.
+/// `.evt21` → EVT 2.1, `.dat`, `.csv`, `.h5`/`.hdf5` → DSEC-style HDF5.
 pub fn format_for_output(path: &Path) -> Option<EventFormat> {
     let ext = path.extension()?.to_str()?.to_ascii_lowercase();
     match ext.as_str() {
@@ -43,6 +43,7 @@ pub fn format_for_output(path: &Path) -> Option<EventFormat> {
         "evt21" => Some(EventFormat::Evt21 { legacy: true }),
         "dat" => Some(EventFormat::Dat),
         "csv" => Some(EventFormat::Csv),
+        "h5" | "hdf5" => Some(EventFormat::Hdf5),
         _ => None,
     }
 }
@@ -59,7 +60,7 @@ pub fn convert(
     let to = match options.to.or_else(|| format_for_output(output)) {
         Some(f) => f,
         None => bail!(
-            "{}: cannot tell the output format from the extension; pass --to evt3|evt2|dat|csv",
+            "{}: cannot tell the output format from the extension; pass --to evt3|evt2|dat|csv|hdf5",
             output.display()
         ),
     };

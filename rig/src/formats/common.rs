@@ -9,10 +9,15 @@ use crate::events::{EventBuffer, TriggerEvent};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum EventFormat {
     Evt2,
-    Evt21 { legacy: bool },
+    Evt21 {
+        legacy: bool,
+    },
     Evt3,
     Dat,
     Csv,
+    /// DSEC-style HDF5 (`events/{x,y,t,p}`, `ms_to_idx`, `t_offset`); reading and writing need
+    /// the `hdf5` feature.
+    Hdf5,
 }
 
 impl EventFormat {
@@ -24,6 +29,7 @@ impl EventFormat {
             Self::Evt3 => "evt3",
             Self::Dat => "dat",
             Self::Csv => "csv",
+            Self::Hdf5 => "hdf5",
         }
     }
 }
@@ -36,7 +42,7 @@ impl fmt::Display for EventFormat {
 
 /// An unknown format name given by a user.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
-#[error("unknown event format {0:?} (known: evt2, evt21, evt21-legacy, evt3, dat, csv)")]
+#[error("unknown event format {0:?} (known: evt2, evt21, evt21-legacy, evt3, dat, csv, hdf5)")]
 pub struct UnknownFormat(pub String);
 
 impl FromStr for EventFormat {
@@ -49,6 +55,7 @@ impl FromStr for EventFormat {
             "evt3" | "evt3.0" | "evt30" => Ok(Self::Evt3),
             "dat" => Ok(Self::Dat),
             "csv" => Ok(Self::Csv),
+            "hdf5" | "h5" => Ok(Self::Hdf5),
             _ => Err(UnknownFormat(s.to_string())),
         }
     }

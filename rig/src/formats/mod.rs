@@ -11,6 +11,8 @@ pub mod evt2;
 pub mod evt21;
 pub mod evt3;
 pub mod file;
+#[cfg(feature = "hdf5")]
+pub mod hdf5;
 pub mod raw_header;
 mod read_state;
 mod vector;

@@ -16,13 +16,16 @@ pub struct Detected {
     pub header: Option<RawHeader>,
 }
 
+/// The first bytes of every HDF5 file (its format signature at offset 0).
+const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
+
 /// How many bytes are read to find the header (real headers are well below 4 KiB).
 const HEADER_PROBE: u64 = 64 * 1024;
 
 /// Decides the format and geometry of `path`.
 ///
-/// The format comes from `format` if given, else from the file's extension (`.dat`, `.csv`),
-/// else from the `.raw` header, else from an EVT extension (`.evt3`, `.evt2`, `.evt21`). The
+/// The format comes from `format` if given, else from the file's extension (`.dat`, `.csv`,
+/// `.h5`/`.hdf5`), else from the HDF5 signature, else from the `.raw` header, else from an EVT extension (`.evt3`, `.evt2`, `.evt21`). The
 /// geometry comes from the header (or `.dat` header, read later), else from `geometry`; the two
 /// must agree when both exist.
 pub fn detect(
@@ -38,9 +41,10 @@ pub fn detect(
     let by_ext = match ext.as_str() {
         "dat" => Some(EventFormat::Dat),
         "csv" => Some(EventFormat::Csv),
+        "h5" | "hdf5" => Some(EventFormat::Hdf5),
         _ => None,
     };
-    if let Some(f @ (EventFormat::Dat | EventFormat::Csv)) = format.or(by_ext) {
+    if let Some(f @ (EventFormat::Dat | EventFormat::Csv | EventFormat::Hdf5)) = format.or(by_ext) {
         return Ok(Detected {
             format: f,
             geometry,
@@ -53,6 +57,13 @@ pub fn detect(
         .map_err(|e| FormatError::io(path, e))?;
     if probe.is_empty() {
         return Err(FormatError::unusable(path, "the file is empty"));
+    }
+    if format.is_none() && probe.starts_with(HDF5_SIGNATURE) {
+        return Ok(Detected {
+            format: EventFormat::Hdf5,
+            geometry,
+            header: None,
+        });
     }
     let header = RawHeader::parse(&probe);
     let described = header

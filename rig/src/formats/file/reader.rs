@@ -104,6 +104,52 @@ impl RecordReader for CsvReader {
     }
 }
 
+#[cfg(feature = "hdf5")]
+impl RecordReader for crate::formats::hdf5::Hdf5Reader {
+    fn read_chunk(
+        &mut self,
+        max_records: usize,
+        events: &mut EventBuffer,
+        _triggers: &mut Vec<TriggerEvent>,
+    ) -> Result<usize, FormatError> {
+        crate::formats::hdf5::Hdf5Reader::read_chunk(self, max_records, events)
+    }
+    /// HDF5 reads are not sequential bytes: progress is the share of events read, in bytes.
+    fn bytes_read(&self) -> u64 {
+        let size = std::fs::metadata(self.path()).map_or(0, |m| m.len());
+        if self.is_empty() {
+            return size;
+        }
+        (size as u128 * self.position() as u128 / self.len() as u128) as u64
+    }
+    fn stats(&self) -> Option<&DecodeStats> {
+        None
+    }
+}
+
+/// Opens an HDF5 event file as a record source, its triggers pending.
+#[cfg(feature = "hdf5")]
+fn open_hdf5(path: &Path, geometry: &mut Option<Geometry>) -> Result<Source, FormatError> {
+    let mut reader = crate::formats::hdf5::Hdf5Reader::open(path)?;
+    *geometry = merge_geometry(path, reader.geometry(), *geometry)?;
+    reader.set_geometry(*geometry);
+    Ok(Source::Records {
+        pending_triggers: reader.take_triggers(),
+        reader: Box::new(reader),
+        done: false,
+    })
+}
+
+#[cfg(not(feature = "hdf5"))]
+fn open_hdf5(path: &Path, _geometry: &mut Option<Geometry>) -> Result<Source, FormatError> {
+    Err(FormatError::unusable(path, HDF5_MISSING))
+}
+
+/// Why an HDF5 file cannot be read or written by a build without the feature.
+#[cfg(not(feature = "hdf5"))]
+pub(crate) const HDF5_MISSING: &str =
+    "HDF5 event files need evshutter built with the `hdf5` cargo feature (and libhdf5-dev)";
+
 impl EventReader {
     pub fn open(path: &Path, options: &OpenOptions) -> Result<Self, FormatError> {
         let detected = detect(path, options.format, options.geometry)?;
@@ -121,6 +167,7 @@ impl EventReader {
                     done: false,
                 }
             }
+            EventFormat::Hdf5 => open_hdf5(path, &mut geometry)?,
             EventFormat::Csv => Source::Records {
                 reader: Box::new(CsvReader::open(path)?),
                 pending_triggers: read_csv_triggers(path)?,

@@ -36,6 +36,8 @@ enum Sink {
         triggers: Option<DatWriter>,
     },
     Csv(CsvWriter),
+    #[cfg(feature = "hdf5")]
+    Hdf5(crate::formats::hdf5::Hdf5Writer),
 }
 
 enum RawEncoder {
@@ -73,6 +75,14 @@ impl EventWriter {
                 triggers: None,
             },
             EventFormat::Csv => Sink::Csv(CsvWriter::create(path)?),
+            #[cfg(feature = "hdf5")]
+            EventFormat::Hdf5 => {
+                Sink::Hdf5(crate::formats::hdf5::Hdf5Writer::create(path, geometry)?)
+            }
+            #[cfg(not(feature = "hdf5"))]
+            EventFormat::Hdf5 => {
+                return Err(FormatError::unusable(path, super::reader::HDF5_MISSING))
+            }
             format => {
                 let geometry = geometry.ok_or_else(|| {
                     FormatError::unusable(
@@ -146,6 +156,8 @@ impl EventWriter {
                 w.write_events(events)?;
                 w.write_triggers(triggers)?;
             }
+            #[cfg(feature = "hdf5")]
+            Sink::Hdf5(w) => w.write(events, triggers)?,
         }
         self.events_written += events.len() as u64;
         Ok(())
@@ -183,6 +195,8 @@ impl EventWriter {
                 triggers.map_or(Ok(()), DatWriter::finish)
             }
             Sink::Csv(w) => w.finish(),
+            #[cfg(feature = "hdf5")]
+            Sink::Hdf5(w) => w.finish(),
         }
     }
 }
