@@ -316,3 +316,59 @@ fn bad_h5py_files_are_refused_naming_dataset_index_and_value() {
         assert!(err.contains(&path.display().to_string()), "{name}: {err}");
     }
 }
+
+#[test]
+fn cli_simulate_writes_h5_events_that_inspect_and_correct_take() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let h5 = dir.path().join("sim.h5");
+    let (seq_s, h5_s) = (seq.to_str().unwrap(), h5.to_str().unwrap());
+    let out = common::run_evshutter(&[
+        "simulate",
+        "--scene",
+        "demo",
+        "-n",
+        "1",
+        "--width",
+        "96",
+        "--events-out",
+        h5_s,
+        "-o",
+        seq_s,
+    ]);
+    assert!(out.contains("digests verified"), "{out}");
+    let json = |path: &str| -> serde_json::Value {
+        serde_json::from_str(&common::run_evshutter(&["inspect", "--json", path])).unwrap()
+    };
+    let raw = seq.join("events.raw");
+    let (a, b) = (json(h5_s), json(raw.to_str().unwrap()));
+    assert_eq!(a["format"], "hdf5");
+    assert_eq!(a["digests"], b["digests"]);
+    assert_eq!(a["events"], b["events"]);
+    assert!(a["events"].as_u64().unwrap() > 0);
+    // correct's single-image form takes the .h5 as its events and gives the .raw's image.
+    let frame = seq.join("frames/000000.png");
+    let correct = |events: &str, png: &Path| {
+        common::run_evshutter(&[
+            "correct",
+            "--rs",
+            frame.to_str().unwrap(),
+            "--events",
+            events,
+            "--transfer",
+            "srgb",
+            "--row0-us",
+            "100000",
+            "--readout-us",
+            "20000",
+            "--contrast",
+            "0.2",
+            "-o",
+            png.to_str().unwrap(),
+        ]);
+        std::fs::read(png).unwrap()
+    };
+    let from_h5 = correct(h5_s, &dir.path().join("a.png"));
+    let from_raw = correct(raw.to_str().unwrap(), &dir.path().join("b.png"));
+    assert_eq!(from_h5, from_raw);
+}

@@ -4,9 +4,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
+use evshutter::convert::{convert, ConvertOptions};
 use evshutter::flow::FlowParams;
 use evshutter::image::Transfer;
-use evshutter::rig::sequence::{Durability, WriterOptions};
+use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
 use evshutter::rig::Geometry;
 use evshutter::sim::builtin;
 use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
@@ -126,6 +127,10 @@ pub struct SimulateArgs {
     /// Skip fdatasync (faster; not power-cut safe).
     #[arg(long)]
     no_fsync: bool,
+    /// Also write the simulated events (and triggers) to this file, in the format of its
+    /// extension (.h5 with the hdf5 feature, .raw, .dat, .csv); checked by digests.
+    #[arg(long, value_name = "FILE")]
+    events_out: Option<PathBuf>,
 }
 
 pub fn run(a: SimulateArgs) -> Result<()> {
@@ -161,9 +166,32 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         ..WriterOptions::default()
     };
     match a.frames.clone() {
-        Some(dir) => run_frames(&a, &dir, &out, events, writer),
-        None => run_scene(&a, &out, events, writer),
+        Some(dir) => run_frames(&a, &dir, &out, events, writer)?,
+        None => run_scene(&a, &out, events, writer)?,
     }
+    if let Some(path) = &a.events_out {
+        export_events(&out, path)?;
+    }
+    Ok(())
+}
+
+/// Converts the sequence's `events/events.raw` to `path` (verified by reading it back).
+fn export_events(sequence: &Path, path: &Path) -> Result<()> {
+    let reader = SequenceReader::open(sequence)?;
+    let options = ConvertOptions {
+        verify: true,
+        ..ConvertOptions::default()
+    };
+    let report = convert(&reader.events_path(), path, &options, None)
+        .with_context(|| format!("--events-out {}", path.display()))?;
+    outln!(
+        "  events also in {} ({}, {} events, {} triggers, digests verified)",
+        path.display(),
+        report.to,
+        report.events,
+        report.triggers
+    );
+    Ok(())
 }
 
 /// The event sensor of `--event-geometry` and friends over a `frame` = (width, height) image.
