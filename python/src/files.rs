@@ -27,7 +27,7 @@ fn open_options(format: Option<&str>, geometry: Option<(u32, u32)>) -> PyResult<
 }
 
 fn open(
-    path: &PathBuf,
+    path: &std::path::Path,
     format: Option<&str>,
     geometry: Option<(u32, u32)>,
 ) -> PyResult<EventReader> {

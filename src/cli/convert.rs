@@ -12,7 +12,7 @@ pub struct ConvertArgs {
     input: PathBuf,
     /// Output file; `.dat` and `.csv` write triggers to a sibling file (`_trigger.dat`, `_triggers.csv`).
     output: PathBuf,
-    /// Output format (default: from the output extension; `.raw` = EVT 3.0): evt3, evt2, evt21, dat, csv.
+    /// Output format (default: from the output extension; `.raw` = EVT 3.0, `.h5` = DSEC HDF5): evt3, evt2, evt21, dat, csv, hdf5 (feature hdf5).
     #[arg(long)]
     to: Option<EventFormat>,
     /// Skip reading the output back to check its digests.

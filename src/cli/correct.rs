@@ -49,7 +49,7 @@ pub struct CorrectArgs {
     /// Single-image form: the RS image (PNG/JPEG/EXR).
     #[arg(long, requires = "events")]
     rs: Option<PathBuf>,
-    /// Single-image form: its events (.raw, .evt3, .dat, .csv).
+    /// Single-image form: its events (.raw, .evt3, .dat, .csv, .h5 with the hdf5 feature).
     #[arg(long, requires = "rs")]
     events: Option<PathBuf>,
     /// Single-image form: row 0's mid-exposure on the event clock, µs.

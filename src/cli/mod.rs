@@ -125,7 +125,7 @@ enum Command {
 /// How to read an input whose header does not say everything.
 #[derive(Args, Clone, Debug)]
 pub struct InputArgs {
-    /// Input format for headerless streams or to override detection: evt2, evt21, evt21-legacy, evt3, dat, csv.
+    /// Input format for headerless streams or to override detection: evt2, evt21, evt21-legacy, evt3, dat, csv, hdf5.
     #[arg(long)]
     format: Option<EventFormat>,
     /// Sensor geometry WIDTHxHEIGHT for files that do not carry it.
