@@ -39,6 +39,8 @@ enum Sink {
         triggers: Option<DatWriter>,
     },
     Csv(CsvWriter),
+    #[cfg(feature = "hdf5")]
+    Hdf5(crate::formats::hdf5::Hdf5Writer),
 }
 
 enum RawEncoder {
@@ -99,6 +101,14 @@ impl EventWriter {
                 triggers: None,
             },
             EventFormat::Csv => Sink::Csv(CsvWriter::create(path)?),
+            #[cfg(feature = "hdf5")]
+            EventFormat::Hdf5 => {
+                Sink::Hdf5(crate::formats::hdf5::Hdf5Writer::create(path, geometry)?)
+            }
+            #[cfg(not(feature = "hdf5"))]
+            EventFormat::Hdf5 => {
+                return Err(FormatError::unusable(path, super::reader::HDF5_MISSING))
+            }
             format => {
                 let geometry = geometry.ok_or_else(|| {
                     FormatError::unusable(
@@ -181,6 +191,8 @@ impl EventWriter {
                 w.write_events(events)?;
                 w.write_triggers(triggers)?;
             }
+            #[cfg(feature = "hdf5")]
+            Sink::Hdf5(w) => w.write(events, triggers)?,
         }
         self.events_written += events.len() as u64;
         Ok(())
@@ -225,6 +237,8 @@ impl EventWriter {
                 triggers.map_or(Ok(()), DatWriter::finish)
             }
             Sink::Csv(w) => w.finish(),
+            #[cfg(feature = "hdf5")]
+            Sink::Hdf5(w) => w.finish(),
         }
     }
 }
