@@ -543,28 +543,11 @@ impl Estimator {
         self.cells.clear();
         let mut self_term = 0f64;
         for i in (0..self.x.len()).step_by(self.stride.max(1)) {
-            let dd = d(self.t[i]);
-            let gx = (self.x[i] - dd[0] - f.ox) * f.inv;
-            let gy = (self.y[i] - dd[1] - f.oy) * f.inv;
-            // Nearest cell by truncation (no libm call on baseline x86-64; `round` is one):
-            // exact for the cells that matter, which are ≥ 1.
-            if !(gx >= 0.5 && gy >= 0.5) {
+            let Some((base, u, v)) = vote(&mut self.grid, f, self.x[i], self.y[i], d(self.t[i]))
+            else {
                 continue;
-            }
-            let (cx, cy) = ((gx + 0.5) as usize as f32, (gy + 0.5) as usize as f32);
-            if !((cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
-                continue;
-            }
-            let (u, v) = (gx - cx, gy - cy);
-            let wx = spline(u);
-            let wy = spline(v);
-            let base = (cy as usize - 1) * f.gw + cx as usize - 1;
-            for (r, wyr) in wy.iter().enumerate() {
-                let row = &mut self.grid[base + r * f.gw..base + r * f.gw + 3];
-                for (g, wxc) in row.iter_mut().zip(wx) {
-                    *g += wxc * wyr;
-                }
-            }
+            };
+            let (wx, wy) = (spline(u), spline(v));
             let sx: f32 = wx.iter().map(|w| w * w).sum();
             let sy: f32 = wy.iter().map(|w| w * w).sum();
             self_term += (sx * sy) as f64;
@@ -607,25 +590,10 @@ impl Estimator {
         self.votes.clear();
         for i in (0..self.x.len()).step_by(self.stride.max(1)) {
             let b = phi(self.t[i]);
-            let gx = (self.x[i] - p[0] * b[0] - p[2] * b[1] - f.ox) * f.inv;
-            let gy = (self.y[i] - p[1] * b[0] - p[3] * b[1] - f.oy) * f.inv;
-            if !(gx >= 0.5 && gy >= 0.5) {
+            let d = [p[0] * b[0] + p[2] * b[1], p[1] * b[0] + p[3] * b[1]];
+            let Some((base, u, v)) = vote(&mut self.grid, f, self.x[i], self.y[i], d) else {
                 continue;
-            }
-            let (cx, cy) = ((gx + 0.5) as usize as f32, (gy + 0.5) as usize as f32);
-            if !((cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
-                continue;
-            }
-            let (u, v) = (gx - cx, gy - cy);
-            let wx = spline(u);
-            let wy = spline(v);
-            let base = (cy as usize - 1) * f.gw + cx as usize - 1;
-            for (r, wyr) in wy.iter().enumerate() {
-                let row = &mut self.grid[base + r * f.gw..base + r * f.gw + 3];
-                for (g, wxc) in row.iter_mut().zip(wx) {
-                    *g += wxc * wyr;
-                }
-            }
+            };
             self.votes.push(Vote {
                 base: base as u32,
                 u,
@@ -759,6 +727,34 @@ impl Estimator {
         }
         (p, score)
     }
+}
+
+/// Adds the quadratic B-spline votes of an event at (`x`, `y`) displaced by `−d` to `grid`;
+/// returns the top-left of its 3×3 cells and its offsets from the centre cell, or `None` when
+/// it falls off the grid.
+#[inline(always)]
+fn vote(grid: &mut [f32], f: Frame, x: f32, y: f32, d: [f32; 2]) -> Option<(usize, f32, f32)> {
+    let gx = (x - d[0] - f.ox) * f.inv;
+    let gy = (y - d[1] - f.oy) * f.inv;
+    // Nearest cell by truncation (no libm call on baseline x86-64; `round` is one): exact for
+    // the cells that matter, which are ≥ 1.
+    if !(gx >= 0.5 && gy >= 0.5) {
+        return None;
+    }
+    let (cx, cy) = ((gx + 0.5) as usize as f32, (gy + 0.5) as usize as f32);
+    if !((cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
+        return None;
+    }
+    let (u, v) = (gx - cx, gy - cy);
+    let (wx, wy) = (spline(u), spline(v));
+    let base = (cy as usize - 1) * f.gw + cx as usize - 1;
+    for (r, wyr) in wy.iter().enumerate() {
+        let row = &mut grid[base + r * f.gw..base + r * f.gw + 3];
+        for (g, wxc) in row.iter_mut().zip(wx) {
+            *g += wxc * wyr;
+        }
+    }
+    Some((base, u, v))
 }
 
 /// Derivatives of [`spline`]'s weights with respect to `u`.

@@ -33,13 +33,13 @@ pub struct StreamDescription {
 pub const TIME_BASE_KEY: &str = "evshutter_time_base_us";
 
 /// The period of a stream format's sensor clock, µs: EVT 3.0 2²⁴, EVT 2.0 / 2.1 2³⁴, `.dat` 2³²
-/// (`None` for CSV, which holds absolute times).
+/// (`None` for CSV and HDF5, which hold absolute times: HDF5's `t_offset` plus 32-bit times).
 pub fn time_period_us(format: EventFormat) -> Option<i64> {
     match format {
         EventFormat::Evt3 => Some(1 << 24),
         EventFormat::Evt2 | EventFormat::Evt21 { .. } => Some(1 << 34),
         EventFormat::Dat => Some(1 << 32),
-        EventFormat::Csv => None,
+        EventFormat::Csv | EventFormat::Hdf5 => None,
     }
 }
 
