@@ -61,29 +61,51 @@ fn open(cam: &EmulatedCamera, options: CameraOptions) -> Result<PropheseeCamera,
     PropheseeCamera::open(cam.transport(), "emulated", options)
 }
 
-// §3 "ISSD stop" (internal clock).
-fn stop_seq() -> Vec<Step> {
+/// `roi_ctrl` after open: the stopped word with OpenEB's ROI enable fields (roi_td_en, ROI
+/// mode, px_td_rstn, shadow trigger) set.
+const ROI_CTRL_OPENED: u32 = 0xF000_5462;
+
+// §3 "ISSD stop" as OpenEB's `issd_evk3_imx636_stop`: 0x0004 bit 10 and 0x9008 bit 0 are field
+// writes, so the words written are what the registers held (`roi`, `time_base`) with that bit
+// cleared.
+fn stop_seq_from(roi: u32, time_base: u32) -> Vec<Step> {
     vec![
-        w(0x0004, 0xF000_5042),
+        w(0x0004, roi & !0x400),
         w(0x002C, 0x0022_C324),
         w(0x9028, 0x2),
         wait(1_000),
-        w(0x9008, 0x644),
+        w(0x9008, time_base & !1),
         w(0xB000, 0x2F8),
         wait(300),
     ]
 }
 
-// §3 "ISSD start" (internal clock).
+fn stop_seq() -> Vec<Step> {
+    stop_seq_from(ROI_CTRL_OPENED, 0x645)
+}
+
+// §3 "ISSD start" (internal clock), OpenEB's field writes of 0x9008 bit 0 and 0x0004 bit 10.
 fn start_seq() -> Vec<Step> {
     vec![
         w(0xB000, 0x2F9),
         w(0x9028, 0),
         w(0x9008, 0x645),
         w(0x002C, 0x0022_C724),
-        w(0x0004, 0xF000_5442),
+        w(0x0004, ROI_CTRL_OPENED),
     ]
 }
+
+/// The factory bias words written back at close (emulated defaults unless a test sets them).
+fn restore_seq(factory: [u8; 6]) -> Vec<Step> {
+    [0x1004, 0x100C, 0x1010, 0x1014, 0x1018, 0x1020]
+        .into_iter()
+        .zip(factory)
+        .map(|(a, b)| w(a, 0x11A1_0000 | b as u32))
+        .collect()
+}
+
+/// The emulated camera's factory bytes (the bias table's defaults).
+const DEFAULT_FACTORY: [u8; 6] = [0x53, 0x00, 0x66, 0x4D, 0x49, 0x14];
 
 // §3 "ISSD destroy".
 fn destroy_seq() -> Vec<Step> {
@@ -191,33 +213,37 @@ fn init_holds_every_write_the_notes_quote_in_their_order() {
     );
 }
 
-// §5 "ERC": rate words for `target` events per 200 µs (None: off).
+// §5 "ERC": the limit as OpenEB's `Gen41Erc::enable` writes it (None: off).
 fn erc_rate_seq(target: Option<u32>) -> Vec<Step> {
-    vec![
-        w(0x6008, 200),
-        w(0x600C, target.unwrap_or(640_000)),
-        w(0x6028, if target.is_some() { 0b11 } else { 0b10 }),
-        w(0x6050, target.is_some() as u32),
-    ]
+    let mut s = Vec::new();
+    if let Some(n) = target {
+        s.push(w(0x600C, n));
+    }
+    s.push(w(0x6050, target.is_some() as u32));
+    s
 }
 
+// OpenEB's `Gen41Erc::initialize` on registers that start at 0: 0x6000 bits 1:0 = 0, delay
+// FIFO, period, target, erc_enable = 0b011, LUT with 0x602C bit 0 set then cleared, t_drop
+// LUT, t/h/v dropping off, 0x6000 bits 1:0 = 1; then the limit.
 fn erc_init_seq(target: Option<u32>) -> Vec<Step> {
     let mut s = vec![
-        w(0x6000, 0x155400),
+        w(0x6000, 0),
         w(0x6004, 1),
-        w(0x6060, 0),
-        w(0x6070, 0),
+        w(0x6008, 200),
+        w(0x600C, target.unwrap_or(640_000)),
+        w(0x6028, 0b011),
         w(0x602C, 1),
     ];
     for i in 0..230 {
         s.push(w(0x6800 + 4 * i, 0x0808_0808));
     }
-    s.push(w(0x602C, 2));
+    s.push(w(0x602C, 0));
     for i in 0..256 {
         s.push(w(0x6400 + 4 * i, ((2 * i + 1) << 16) | (2 * i)));
     }
+    s.extend([w(0x6050, 0), w(0x6060, 0), w(0x6070, 0), w(0x6000, 1)]);
     s.extend(erc_rate_seq(target));
-    s.push(w(0x6000, 0x155401));
     s
 }
 
@@ -267,11 +293,11 @@ fn open_sends_the_notes_sequences_in_order() {
         ..CameraOptions::default()
     };
     let dev = open(&cam, options).unwrap();
-    let mut expected = stop_seq();
+    let mut expected = stop_seq_from(0xF000_5042, 0x644);
     expected.extend(destroy_seq());
     expected.extend(init_seq());
-    // Filters: AFK bypassed, STC disabled and bypassed (§5).
-    expected.extend([w(0xC000, 0b101), w(0xD004, 0), w(0xD000, 0b100)]);
+    // Filters: AFK bypassed, STC disabled and bypassed with OpenEB's 0b101 (§5).
+    expected.extend([w(0xC000, 0b101), w(0xD004, 0), w(0xD000, 0b101)]);
     expected.extend(erc_init_seq(Some(4_000)));
     expected.push(w(0x7004, 0xC5FF));
     // Biases: factory byte + offset, in register order, with BIAS_CONF 0x11A10000 (§4).
@@ -283,17 +309,21 @@ fn open_sends_the_notes_sequences_in_order() {
         w(0x1018, 0x11A1_0049),
         w(0x1020, 0x11A1_0014),
     ]);
-    expected.extend(roi_seq(0..=1279, 0..=719, 0xF000_5062));
+    expected.extend(roi_seq(0..=1279, 0..=719, ROI_CTRL_OPENED));
     expected.extend((0..64).map(|i| w(0x9100 + 4 * i, 0)));
     let log = cam.log();
     assert_eq!(log.len(), expected.len());
     for (i, (got, want)) in log.iter().zip(&expected).enumerate() {
         assert_eq!(got, want, "step {i}");
     }
-    // Chip check, then the factory biases, before anything is written.
+    // Chip check before anything is written; the field writes' reads; the factory biases
+    // after the reset (ISSD init) and ERC, as OpenEB reads them.
     assert_eq!(
         cam.reads(),
-        [0x0014, 0xF128, 0x1004, 0x100C, 0x1010, 0x1014, 0x1018, 0x1020]
+        [
+            0x0014, 0xF128, 0x0004, 0x9008, 0x6000, 0x6004, 0x6008, 0x6028, 0x602C, 0x602C, 0x6050,
+            0x6060, 0x6070, 0x6000, 0x6050, 0x1004, 0x100C, 0x1010, 0x1014, 0x1018, 0x1020, 0x0004
+        ]
     );
     assert_eq!(dev.info().serial, "00004A2F");
     assert_eq!(dev.info().system_id, Some(0x31));
@@ -323,16 +353,23 @@ fn start_stop_and_close_leave_the_camera_stopped() {
     cam.take_log();
     drop(dev);
     let mut expected = stop_seq();
+    expected.extend(restore_seq(DEFAULT_FACTORY));
     expected.extend(destroy_seq());
-    assert_eq!(cam.take_log(), expected, "drop stops, then destroys");
+    assert_eq!(
+        cam.take_log(),
+        expected,
+        "drop stops, restores the factory biases, then destroys"
+    );
     assert!(!cam.is_streaming());
     assert_eq!(cam.register(0x9028), 2, "output disabled");
 
-    // close() reports; a stopped camera is only destroyed.
+    // close() reports; a stopped camera is only restored and destroyed.
     let dev = open(&cam, CameraOptions::default()).unwrap();
     cam.take_log();
     dev.close().unwrap();
-    assert_eq!(cam.take_log(), destroy_seq());
+    let mut expected = restore_seq(DEFAULT_FACTORY);
+    expected.extend(destroy_seq());
+    assert_eq!(cam.take_log(), expected);
 }
 
 #[test]
@@ -356,7 +393,7 @@ fn sync_clock_modes_follow_the_notes() {
             wait(1_000),
             w(0x9008, 0x64F),
             w(0x002C, 0x0022_C724),
-            w(0x0004, 0xF000_5442),
+            w(0x0004, ROI_CTRL_OPENED),
         ]
     );
     dev.stop().unwrap();
@@ -479,11 +516,14 @@ fn roi_masks_and_latch() {
         y1: 519,
     };
     dev.set_roi(Some(r)).unwrap();
-    assert_eq!(cam.take_log(), roi_seq(100..=739, 40..=519, 0xF000_5062));
+    assert_eq!(
+        cam.take_log(),
+        roi_seq(100..=739, 40..=519, ROI_CTRL_OPENED)
+    );
     dev.start().unwrap();
     cam.take_log();
     dev.set_roi(None).unwrap();
-    assert_eq!(cam.take_log(), roi_seq(0..=1279, 0..=719, 0xF000_5462));
+    assert_eq!(cam.take_log(), roi_seq(0..=1279, 0..=719, ROI_CTRL_OPENED));
     assert_eq!(dev.roi(), None);
     let e = dev
         .set_roi(Some(Roi {
@@ -824,4 +864,107 @@ fn discovery_lists_and_opens_by_serial() {
         e.to_string().contains("no Prophesee camera is connected"),
         "{e}"
     );
+}
+
+// Issue 19: what OpenEB (`hal_psee_plugins/`, 5.1.1) does that the driver did differently.
+
+#[test]
+fn factory_biases_are_read_after_the_reset_and_written_back_at_close() {
+    let config = EmulatedConfig {
+        factory_biases: vec![("diff_on", 0x70)],
+        ..EmulatedConfig::default()
+    };
+    let cam = emulated(synthetic(10).0, 4096, config);
+    // An earlier run (or another program) left diff_on at factory + 0x20.
+    cam.poke(0x1010, 0x11A1_0090);
+    let mut settings = EventSettings::default();
+    settings.biases.insert("diff_on".into(), 10);
+    let dev = open(
+        &cam,
+        CameraOptions {
+            settings,
+            ..CameraOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        dev.factory_biases()["diff_on"],
+        0x70,
+        "the baseline is the chip's trim, not what the last run left"
+    );
+    assert_eq!(cam.register(0x1010), 0x11A1_007A);
+    dev.close().unwrap();
+    assert_eq!(
+        cam.register(0x1010),
+        0x11A1_0070,
+        "close writes the factory trim back"
+    );
+    let dev = open(&cam, CameraOptions::default()).unwrap();
+    assert_eq!(dev.factory_biases()["diff_on"], 0x70);
+    assert_eq!(dev.bias_values()["diff_on"], 0x70);
+}
+
+#[test]
+fn start_stop_and_erc_change_only_their_fields() {
+    let cam = plain();
+    // Bits the driver does not own: ERC control's upper bits, a reserved roi_ctrl bit, a
+    // time-base bit. OpenEB's field writes keep them; whole-word writes would not.
+    cam.poke(0x6000, 0x0015_5500);
+    let mut dev = open(&cam, CameraOptions::default()).unwrap();
+    assert_eq!(cam.register(0x6000), 0x0015_5501, "only bits 1:0 set");
+    assert_eq!(
+        cam.register(0x6028),
+        0b011,
+        "erc_enable as OpenEB leaves it"
+    );
+    assert_eq!(cam.register(0x602C), 0, "LUT load flag cleared");
+    assert_eq!(cam.register(0x6050), 0, "no limit: t_dropping off");
+    assert_eq!(
+        cam.register(0xD000),
+        0b101,
+        "STC bypassed as OpenEB writes it"
+    );
+    let roi = cam.register(0x0004);
+    assert_eq!(
+        roi & 0x462,
+        0x462,
+        "ROI enabled with px_td_rstn = 1: 0x{roi:08X}"
+    );
+    cam.poke(0x0004, roi | 1 << 8);
+    cam.poke(0x9008, 0x644 | 1 << 12);
+    dev.start().unwrap();
+    assert_eq!(cam.register(0x9008), 0x645 | 1 << 12);
+    assert_eq!(cam.register(0x0004), roi | 1 << 8 | 0x400);
+    dev.stop().unwrap();
+    assert_eq!(cam.register(0x9008), 0x644 | 1 << 12);
+    assert_eq!(cam.register(0x0004), (roi | 1 << 8) & !0x400);
+}
+
+#[test]
+fn bias_offsets_outside_the_recommended_range_need_the_bypass() {
+    let cam = plain();
+    let mut dev = open(&cam, CameraOptions::default()).unwrap();
+    cam.take_log();
+    let mut s = EventSettings::default();
+    s.biases.insert("fo".into(), 56);
+    let e = dev.configure(&s).unwrap_err().to_string();
+    assert!(e.contains("bias fo` = 56"), "{e}");
+    assert!(e.contains("recommended range -35..=55"), "{e}");
+    assert!(e.contains("bias_range_check_bypass"), "{e}");
+    assert!(cam.take_log().is_empty());
+    s.bias_range_check_bypass = true;
+    dev.configure(&s).unwrap();
+    assert_eq!(cam.take_log(), [w(0x1004, 0x11A1_0000 | (0x53 + 56))]);
+}
+
+#[test]
+fn serials_are_read_as_64_bits() {
+    let config = EmulatedConfig {
+        serial: 0x0000_0001_0000_4A2F,
+        ..EmulatedConfig::default()
+    };
+    let cam = emulated(synthetic(10).0, 4096, config);
+    let dev = open(&cam, CameraOptions::default()).unwrap();
+    assert_eq!(dev.identity().serial, 0x0000_0001_0000_4A2F);
+    assert_eq!(dev.info().serial, "100004A2F");
 }

@@ -118,6 +118,7 @@ pub fn evk4_options(spec: &EventCameraSpec, trigger: Option<&TriggerWiring>) -> 
     };
     options.settings.biases = spec.biases.clone();
     options.settings.event_rate_limit = spec.event_rate_limit;
+    options.settings.bias_range_check_bypass = spec.bias_range_check_bypass;
     options
 }
 
@@ -197,6 +198,7 @@ mod tests {
             serial: Some("00050423".into()),
             biases: [("diff_on".to_string(), 12), ("refr".to_string(), -5)].into(),
             event_rate_limit: Some(20_000_000),
+            bias_range_check_bypass: false,
         }
     }
 

@@ -34,6 +34,7 @@ pub fn apply_settings<E: EventCamera, F: FrameCamera>(
         .configure(&EventSettings {
             biases: ev.biases.clone(),
             event_rate_limit: ev.event_rate_limit,
+            bias_range_check_bypass: ev.bias_range_check_bypass,
             transfer: TransferSettings::default(),
         })
         .context("applying [event_camera]")?;

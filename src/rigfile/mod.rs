@@ -53,6 +53,9 @@ pub struct EventCameraSpec {
     pub biases: BTreeMap<String, i32>,
     /// Event-rate controller limit, events per second.
     pub event_rate_limit: Option<u64>,
+    /// Bias offsets checked against the allowed instead of the recommended range (OpenEB's
+    /// `biases_range_check_bypass`).
+    pub bias_range_check_bypass: bool,
 }
 
 /// How the frame camera is reached.

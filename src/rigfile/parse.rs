@@ -98,6 +98,7 @@ fn event_camera(s: &mut Section<'_>) -> Option<EventCameraSpec> {
             serial,
             biases: BTreeMap::new(),
             event_rate_limit: None,
+            bias_range_check_bypass: false,
         })
     });
     let biases = s.integer_table("biases", "an integer offset from the factory value");
@@ -129,12 +130,14 @@ fn event_camera(s: &mut Section<'_>) -> Option<EventCameraSpec> {
         }
         None => None,
     };
+    let bypass = s.boolean("bias_range_check_bypass");
     if let Some(e) = &mut spec {
         e.biases = biases
             .into_iter()
             .filter_map(|(k, v)| i32::try_from(v).ok().map(|v| (k, v)))
             .collect();
         e.event_rate_limit = limit;
+        e.bias_range_check_bypass = bypass.unwrap_or(false);
     }
     spec
 }

@@ -211,6 +211,12 @@ impl EmulatedCamera {
         self.shared.lock().regs.get(addr)
     }
 
+    /// Sets a register behind the driver's back, as another program (or an earlier run that
+    /// crashed) would have left it. Not logged.
+    pub fn poke(&self, addr: u32, value: u32) {
+        self.shared.lock().regs.poke(addr, value);
+    }
+
     /// The sensor streams (output enabled, time base running).
     pub fn is_streaming(&self) -> bool {
         self.shared.lock().regs.streaming()

@@ -51,7 +51,8 @@ pub struct UsbFaults {
 pub struct EmulatedConfig {
     /// The system-id byte (0x31 = EVK4; anything else tests the driver's refusal).
     pub system_id: u8,
-    pub serial: u32,
+    /// The TZ serial (answered as 64 bits, as current firmware does).
+    pub serial: u64,
     /// TZ release version (0x79).
     pub release_version: u32,
     pub build_date: u32,

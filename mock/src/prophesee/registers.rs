@@ -11,6 +11,9 @@ use evshutter_rig::prophesee::registers::{self, addr, Step};
 
 use super::config::EmulatedConfig;
 
+/// The board register whose write of 1 resets the sensor (ISSD init, §3).
+const SENSOR_RESET: u32 = 0x40_0004;
+
 /// The sensor state the stream depends on, plus the log.
 #[derive(Debug)]
 pub struct RegisterFile {
@@ -19,7 +22,9 @@ pub struct RegisterFile {
     pub log: Vec<Step>,
     /// Reads, in order (addresses).
     pub reads: Vec<u32>,
-    serial: u32,
+    serial: u64,
+    /// Factory bias words, restored by the sensor reset of ISSD init.
+    factory: Vec<(u32, u32)>,
     release_version: u32,
     build_date: u32,
     silent: Option<u32>,
@@ -40,19 +45,24 @@ impl RegisterFile {
                 .iter()
                 .filter_map(|s| match *s {
                     Step::Write { addr, value } => Some((addr, value)),
-                    Step::Wait { .. } => None,
+                    _ => None,
                 }),
         );
-        for b in IMX636_BIASES {
-            let byte = config
-                .factory_biases
-                .iter()
-                .find(|(n, _)| *n == b.name)
-                .map_or(b.default, |&(_, v)| v);
-            values.insert(b.register, biases::register_value(byte));
-        }
+        let factory: Vec<(u32, u32)> = IMX636_BIASES
+            .iter()
+            .map(|b| {
+                let byte = config
+                    .factory_biases
+                    .iter()
+                    .find(|(n, _)| *n == b.name)
+                    .map_or(b.default, |&(_, v)| v);
+                (b.register, biases::register_value(byte))
+            })
+            .collect();
+        values.extend(factory.iter().copied());
         Self {
             values,
+            factory,
             log: Vec::new(),
             reads: Vec::new(),
             serial: config.serial,
@@ -60,6 +70,10 @@ impl RegisterFile {
             build_date: config.build_date,
             silent: config.faults.silent_register,
         }
+    }
+
+    pub fn poke(&mut self, a: u32, v: u32) {
+        self.values.insert(a, v);
     }
 
     pub fn get(&self, a: u32) -> u32 {
@@ -98,6 +112,11 @@ impl RegisterFile {
                     }
                     self.values.insert(a, v);
                     self.log.push(Step::Write { addr: a, value: v });
+                    if a == SENSOR_RESET && v == 1 {
+                        // The reset reloads the factory trims; what a previous run wrote to
+                        // the bias registers is gone.
+                        self.values.extend(self.factory.iter().copied());
+                    }
                 }
                 frame.to_vec()
             }
@@ -116,7 +135,10 @@ impl RegisterFile {
                 }
                 protocol::encode_words(p, &out)
             }
-            prop::SERIAL => protocol::encode_words(prop::SERIAL, &[self.serial, 0]),
+            prop::SERIAL => protocol::encode_words(
+                prop::SERIAL,
+                &[self.serial as u32, (self.serial >> 32) as u32],
+            ),
             prop::RELEASE_VERSION => protocol::encode_words(f.property, &[self.release_version]),
             prop::BUILD_DATE => protocol::encode_words(f.property, &[self.build_date]),
             prop::DEVICES => protocol::encode_words(f.property, &[1]),

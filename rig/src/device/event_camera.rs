@@ -56,6 +56,9 @@ pub struct EventSettings {
     pub biases: BTreeMap<String, i32>,
     /// Event-rate controller limit, CD events per second (`None`: off).
     pub event_rate_limit: Option<u64>,
+    /// Check bias offsets against the sensor's *allowed* range instead of its *recommended*
+    /// one (OpenEB's `biases_range_check_bypass`); off by default, as in OpenEB.
+    pub bias_range_check_bypass: bool,
     pub transfer: TransferSettings,
 }
 

@@ -2,8 +2,10 @@
 //!
 //! A bias is set as a signed *offset from the chip's factory value* (read from the low byte of
 //! its register when the camera opens), as OpenEB exposes them: the same offset means the
-//! same behaviour on two chips whose factory trims differ. Offsets outside OpenEB's allowed
-//! range are refused with the range in the message; the final byte is clamped to 0..=255.
+//! same behaviour on two chips whose factory trims differ. As in OpenEB
+//! (`I_LL_Biases::set`, `LL_Bias_Info::get_bias_range`), offsets are checked against the
+//! *recommended* range unless the range check is bypassed, and then against the *allowed*
+//! range; a refused offset names the range. The final byte is clamped to 0..=255.
 use std::collections::BTreeMap;
 use std::ops::RangeInclusive;
 
@@ -78,14 +80,32 @@ pub enum BiasError {
     Fixed,
     #[error("offset outside the allowed range {}..={} (offsets are from the factory value)", .0.start(), .0.end())]
     OutOfRange(RangeInclusive<i32>),
+    #[error("offset outside the recommended range {}..={} (offsets are from the factory value; `bias_range_check_bypass = true` allows {}..={})", .recommended.start(), .recommended.end(), .allowed.start(), .allowed.end())]
+    NotRecommended {
+        recommended: RangeInclusive<i32>,
+        allowed: RangeInclusive<i32>,
+    },
 }
 
-/// The byte to write for `offset` from `factory`: checked against the allowed range, then
-/// clamped to a byte.
-pub fn apply_offset(spec: &BiasSpec, factory: u8, offset: i32) -> Result<u8, BiasError> {
+/// The byte to write for `offset` from `factory`: checked against the recommended range (the
+/// allowed one with `bypass`), then clamped to a byte.
+pub fn apply_offset(
+    spec: &BiasSpec,
+    factory: u8,
+    offset: i32,
+    bypass: bool,
+) -> Result<u8, BiasError> {
     let allowed = spec.allowed.clone().ok_or(BiasError::Fixed)?;
     if !allowed.contains(&offset) {
         return Err(BiasError::OutOfRange(allowed));
+    }
+    if let (false, Some(recommended)) = (bypass, spec.recommended.clone()) {
+        if !recommended.contains(&offset) {
+            return Err(BiasError::NotRecommended {
+                recommended,
+                allowed,
+            });
+        }
     }
     Ok((factory as i32 + offset).clamp(0, 255) as u8)
 }
@@ -95,11 +115,15 @@ pub fn register_value(byte: u8) -> u32 {
     BIAS_CONF | byte as u32
 }
 
-/// Checks every offset of `offsets` (names resolved to their short form). Errors name the bias.
-pub fn check_offsets(offsets: &BTreeMap<String, i32>) -> Result<(), (String, i32, BiasError)> {
+/// Checks every offset of `offsets` (names resolved to their short form; `bypass`: against
+/// the allowed range instead of the recommended one). Errors name the bias.
+pub fn check_offsets(
+    offsets: &BTreeMap<String, i32>,
+    bypass: bool,
+) -> Result<(), (String, i32, BiasError)> {
     for (name, &offset) in offsets {
         let spec = find(name).ok_or_else(|| (name.clone(), offset, BiasError::Unknown))?;
-        apply_offset(spec, 0x80, offset).map_err(|e| (name.clone(), offset, e))?;
+        apply_offset(spec, 0x80, offset, bypass).map_err(|e| (name.clone(), offset, e))?;
     }
     Ok(())
 }
@@ -135,20 +159,37 @@ mod tests {
     fn offsets_are_checked_and_clamped() {
         let fo = find("bias_fo").unwrap();
         assert_eq!(fo.register, 0x1004);
-        assert_eq!(apply_offset(fo, 0x53, 10), Ok(0x5D));
-        assert_eq!(apply_offset(fo, 0x53, -150), Ok(0), "clamped to a byte");
-        assert_eq!(apply_offset(fo, 0x53, 200), Ok(255));
+        assert_eq!(apply_offset(fo, 0x53, 10, false), Ok(0x5D));
         assert_eq!(
-            apply_offset(fo, 0x53, 201),
+            apply_offset(fo, 0x53, -150, true),
+            Ok(0),
+            "clamped to a byte"
+        );
+        assert_eq!(apply_offset(fo, 0x53, 200, true), Ok(255));
+        assert_eq!(
+            apply_offset(fo, 0x53, 201, true),
             Err(BiasError::OutOfRange(-150..=200))
         );
+        // OpenEB: outside the recommended range is refused unless the check is bypassed.
+        assert_eq!(
+            apply_offset(fo, 0x53, 56, false),
+            Err(BiasError::NotRecommended {
+                recommended: -35..=55,
+                allowed: -150..=200
+            })
+        );
+        assert_eq!(apply_offset(fo, 0x53, 56, true), Ok(0x53 + 56));
         let refr = find("refr").unwrap();
         assert_eq!(
-            apply_offset(refr, 20, -51).unwrap_err().to_string(),
+            apply_offset(refr, 20, -51, true).unwrap_err().to_string(),
             "offset outside the allowed range -50..=255 (offsets are from the factory value)"
         );
+        assert!(apply_offset(refr, 20, -21, false)
+            .unwrap_err()
+            .to_string()
+            .contains("recommended range -20..=235"));
         assert_eq!(
-            apply_offset(find("pr").unwrap(), 1, 0),
+            apply_offset(find("pr").unwrap(), 1, 0, false),
             Err(BiasError::Fixed)
         );
         assert_eq!(register_value(0x4D), 0x11A1_004D);

@@ -1,9 +1,13 @@
 //! The camera driver: a Prophesee EVK4 (IMX636) on any [`UsbTransport`], as an
 //! [`EventCamera`].
 //!
-//! Opening follows the notes' open order (§3): identify (system id, info frames, serial), read
-//! the factory biases, ISSD stop / destroy / init, filters bypassed, ERC, trigger-in, drain
-//! stale data, serial again, then the full configuration (biases, ROI, pixel masks). `start`
+//! Opening follows the notes' open order (§3): identify (system id, info frames, serial), ISSD
+//! stop / destroy / init, filters bypassed, ERC, then the factory biases are read — after the
+//! reset and init, as OpenEB's `Imx636_LL_Biases` reads them, so what an earlier run (ours or
+//! another program's) left in the bias registers never becomes the baseline — trigger-in,
+//! drain stale data, serial again, then the full configuration (biases, ROI, pixel masks).
+//! Closing writes the factory biases back before ISSD destroy (as neuromorphic-drivers does).
+//! `start`
 //! clears a halt on the data endpoint, puts the transfer ring in flight and runs ISSD start;
 //! `stop` runs ISSD stop and winds the ring down (what it already received stays readable).
 //! Dropping or [`PropheseeCamera::close`] stops a running camera and runs ISSD destroy, so a
@@ -44,7 +48,9 @@ const SYSTEM_ID_TIMEOUT: Duration = Duration::from_secs(1);
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Identity {
     pub system: SystemId,
-    pub serial: u32,
+    /// The TZ serial: 64 bits where the firmware answers 8 bytes, as OpenEB reads it
+    /// (`TzLibUSBBoardCommand::get_serial`: `get64`, falling back to `get32`).
+    pub serial: u64,
     /// TZ release version (0x79), e.g. 0x30800.
     pub release_version: Option<u32>,
     pub build_date: Option<u32>,
@@ -278,16 +284,17 @@ impl PropheseeCamera {
             cam.check_channel(ch)?;
         }
         cam.check_chip()?;
-        cam.factory = biases::adjustable()
-            .map(|b| cam.read(b.register).map(|v| v as u8))
-            .collect::<Result<_, _>>()?;
         cam.closed = false;
-        cam.run(&registers::issd_stop(cam.clock))?;
+        cam.run(&registers::issd_stop())?;
         cam.run(registers::ISSD_DESTROY)?;
         cam.run(registers::ISSD_INIT)?;
         cam.run(registers::FILTERS_BYPASSED)?;
         cam.run(&registers::erc_init(erc))?;
         cam.erc = erc;
+        // After the reset: these are the chip's own trims, not a previous run's offsets.
+        cam.factory = biases::adjustable()
+            .map(|b| cam.read(b.register).map(|v| v as u8))
+            .collect::<Result<_, _>>()?;
         let trigger = !options.trigger_in.is_empty();
         cam.run(&registers::trigger_in(trigger))?;
         cam.trigger_enabled = trigger;
@@ -306,9 +313,9 @@ impl PropheseeCamera {
             ));
         }
         // Step 11, the full configuration.
-        let bytes = cam.bias_bytes(&options.settings.biases)?;
+        let bytes = cam.bias_bytes(&options.settings)?;
         cam.write_biases(&bytes, true)?;
-        cam.run(&registers::roi(options.roi, false))?;
+        cam.run(&registers::roi(options.roi))?;
         cam.roi = options.roi;
         cam.run(&registers::pixel_masks_off())?;
         cam.settings = normalised(&options.settings);
@@ -352,7 +359,7 @@ impl PropheseeCamera {
     pub fn set_roi(&mut self, roi: Option<Roi>) -> Result<(), DeviceError> {
         self.check_live()?;
         self.check_roi(roi)?;
-        self.run(&registers::roi(roi, self.running))?;
+        self.run(&registers::roi(roi))?;
         self.roi = roi;
         Ok(())
     }
@@ -377,7 +384,14 @@ impl PropheseeCamera {
         if matches!(self.end, Some(StreamEnd::Disconnected(_))) {
             return stopped;
         }
-        stopped.and(self.run(registers::ISSD_DESTROY))
+        // The factory trims back, so the next program to open the camera reads them.
+        let factory = self.factory.clone();
+        let restored = if factory.is_empty() {
+            Ok(())
+        } else {
+            self.write_biases(&factory, true)
+        };
+        stopped.and(restored).and(self.run(registers::ISSD_DESTROY))
     }
 
     fn check_live(&self) -> Result<(), DeviceError> {
@@ -477,14 +491,16 @@ impl PropheseeCamera {
                 state: "streaming",
             });
         }
-        biases::check_offsets(&settings.biases).map_err(|(name, offset, e)| {
-            DeviceError::invalid_setting(
-                &self.info.name,
-                format!("bias {name}"),
-                offset,
-                e.to_string(),
-            )
-        })?;
+        biases::check_offsets(&settings.biases, settings.bias_range_check_bypass).map_err(
+            |(name, offset, e)| {
+                DeviceError::invalid_setting(
+                    &self.info.name,
+                    format!("bias {name}"),
+                    offset,
+                    e.to_string(),
+                )
+            },
+        )?;
         match settings.event_rate_limit {
             None => Ok(None),
             Some(rate) => registers::erc_events_per_period(rate)
@@ -506,9 +522,11 @@ impl PropheseeCamera {
         }
     }
 
-    /// The byte of every adjustable bias for `offsets` (absent names: offset 0).
-    fn bias_bytes(&self, offsets: &BTreeMap<String, i32>) -> Result<Vec<u8>, DeviceError> {
-        let by_name: BTreeMap<&str, i32> = offsets
+    /// The byte of every adjustable bias for the offsets of `settings` (absent names: offset 0).
+    fn bias_bytes(&self, settings: &EventSettings) -> Result<Vec<u8>, DeviceError> {
+        let bypass = settings.bias_range_check_bypass;
+        let by_name: BTreeMap<&str, i32> = settings
+            .biases
             .iter()
             .filter_map(|(n, &o)| biases::find(n).map(|b| (b.name, o)))
             .collect();
@@ -516,7 +534,7 @@ impl PropheseeCamera {
             .zip(&self.factory)
             .map(|(b, &factory): (&BiasSpec, &u8)| {
                 let offset = by_name.get(b.name).copied().unwrap_or(0);
-                biases::apply_offset(b, factory, offset).map_err(|e| {
+                biases::apply_offset(b, factory, offset, bypass).map_err(|e| {
                     DeviceError::invalid_setting(
                         &self.info.name,
                         format!("bias {}", b.name),
@@ -546,17 +564,26 @@ impl PropheseeCamera {
             .map_err(|e| command_error(&self.info.name, e))
     }
 
-    /// Runs a register sequence.
+    /// Runs a register sequence; a field write reads the register first.
     fn run(&mut self, steps: &[Step]) -> Result<(), DeviceError> {
         for &step in steps {
             match step {
-                Step::Write { addr, value } => Tz::new(&mut *self.transport)
-                    .write_register(addr, value)
-                    .map_err(|e| command_error(&self.info.name, e))?,
+                Step::Write { addr, value } => self.write(addr, value)?,
+                Step::Modify { addr, .. } => {
+                    let old = self.read(addr)?;
+                    let value = step.merged(old).expect("a field write has a value");
+                    self.write(addr, value)?;
+                }
                 Step::Wait { .. } => self.transport.wait(step.duration()),
             }
         }
         Ok(())
+    }
+
+    fn write(&mut self, register: u32, value: u32) -> Result<(), DeviceError> {
+        Tz::new(&mut *self.transport)
+            .write_register(register, value)
+            .map_err(|e| command_error(&self.info.name, e))
     }
 
     /// Reads and drops what the data endpoint still holds from before (§3 open order, step 9).
@@ -673,7 +700,7 @@ impl Acquisition for PropheseeCamera {
         let result = if matches!(self.end, Some(StreamEnd::Disconnected(_))) {
             Ok(())
         } else {
-            self.run(&registers::issd_stop(self.clock))
+            self.run(&registers::issd_stop())
         };
         if let Some(r) = &mut self.ring {
             r.shutdown();
@@ -694,7 +721,7 @@ impl EventCamera for PropheseeCamera {
     fn configure(&mut self, settings: &EventSettings) -> Result<(), DeviceError> {
         self.check_live()?;
         let erc = self.check_settings(settings)?;
-        let bytes = self.bias_bytes(&settings.biases)?;
+        let bytes = self.bias_bytes(settings)?;
         self.write_biases(&bytes, false)?;
         if erc != self.erc {
             self.run(&registers::erc_rate(erc))?;

@@ -123,8 +123,9 @@ pub fn known_id(vendor_id: u16, product_id: u16) -> Option<&'static KnownId> {
         .find(|k| k.vendor_id == vendor_id && k.product_id == product_id)
 }
 
-/// The serial as Prophesee prints it: bytes 8..11 of the TZ serial answer, LE, `%08X`.
-pub fn format_serial(serial: u32) -> String {
+/// The serial as hex, at least 8 digits (OpenEB: `setw(8)` hex of the 64-bit value, so a
+/// serial above 32 bits prints all its digits; lookups ignore case).
+pub fn format_serial(serial: u64) -> String {
     format!("{serial:08X}")
 }
 

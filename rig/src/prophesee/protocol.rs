@@ -243,17 +243,19 @@ impl<'a> Tz<'a> {
         Ok(le32(&payload, 8))
     }
 
-    /// The serial (§1 "Serial"): TZ property 0x72 with no payload; bytes 8..11 of the answer
-    /// frame (the payload's first word) are the serial, LE.
-    pub fn serial(&mut self) -> Result<u32, CommandError> {
+    /// The serial (§1 "Serial"): TZ property 0x72 with no payload. As OpenEB reads it
+    /// (`TzLibUSBBoardCommand::get_serial`): a 64-bit LE value where the answer carries 8
+    /// bytes, else the 32-bit one of older firmware (the notes quote only bytes 8..11).
+    pub fn serial(&mut self) -> Result<u64, CommandError> {
         let payload = self.request(prop::SERIAL, &[], || "serial number (0x72)".into())?;
-        if payload.len() < 4 {
-            return Err(CommandError {
+        match payload.len() {
+            n if n >= 8 => Ok(u64::from(le32(&payload, 0)) | u64::from(le32(&payload, 4)) << 32),
+            n if n >= 4 => Ok(u64::from(le32(&payload, 0))),
+            n => Err(CommandError {
                 command: "serial number (0x72)".into(),
-                kind: CommandErrorKind::Malformed(format!("{} payload bytes", payload.len())),
-            });
+                kind: CommandErrorKind::Malformed(format!("{n} payload bytes")),
+            }),
         }
-        Ok(le32(&payload, 0))
     }
 
     /// A property whose answer is one u32 (release version, build date, device count).

@@ -13,15 +13,37 @@ use super::biases;
 /// One step of a register sequence.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Step {
-    Write { addr: u32, value: u32 },
-    Wait { us: u32 },
+    Write {
+        addr: u32,
+        value: u32,
+    },
+    /// Read-modify-write of the bits in `mask` (OpenEB's `WriteField` and its register-map
+    /// field writes): the register is read, the bits of `mask` replaced by those of `value`,
+    /// and the result written, so bits other blocks own (sync mode, ROI mode) are kept.
+    Modify {
+        addr: u32,
+        mask: u32,
+        value: u32,
+    },
+    Wait {
+        us: u32,
+    },
 }
 
 impl Step {
     pub fn duration(self) -> Duration {
         match self {
             Self::Wait { us } => Duration::from_micros(us as u64),
-            Self::Write { .. } => Duration::ZERO,
+            Self::Write { .. } | Self::Modify { .. } => Duration::ZERO,
+        }
+    }
+
+    /// The word a `Modify` writes over `old` (a `Write` writes its value whatever was there).
+    pub fn merged(self, old: u32) -> Option<u32> {
+        match self {
+            Self::Write { value, .. } => Some(value),
+            Self::Modify { mask, value, .. } => Some((old & !mask) | (value & mask)),
+            Self::Wait { .. } => None,
         }
     }
 }
@@ -30,6 +52,9 @@ impl std::fmt::Display for Step {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
             Self::Write { addr, value } => write!(f, "0x{addr:04X} = 0x{value:08X}"),
+            Self::Modify { addr, mask, value } => {
+                write!(f, "0x{addr:04X} bits 0x{mask:08X} = 0x{value:08X}")
+            }
             Self::Wait { us } => write!(f, "wait {us} µs"),
         }
     }
@@ -37,6 +62,10 @@ impl std::fmt::Display for Step {
 
 const fn w(addr: u32, value: u32) -> Step {
     Step::Write { addr, value }
+}
+
+const fn field(addr: u32, mask: u32, value: u32) -> Step {
+    Step::Modify { addr, mask, value }
 }
 
 const fn wait_us(us: u32) -> Step {
@@ -221,12 +250,14 @@ pub const ISSD_DESTROY: &[Step] = &[
 
 /// §3 open order, step 6 (as far as the notes give register facts, §5 "Other blocks"): the
 /// anti-flicker filter bypassed (`0xC000 = 0b101`), STC/Trail disabled (`0xD004` en = 0) and
-/// bypassed (`0xD000` bit 2). The thermometer/illuminometer set-up has no register facts in
-/// the notes and is not sent.
+/// its pipeline bypassed with `0xD000 = 0b101` — the word OpenEB's
+/// `Imx636EventTrailFilterModule::enable(false)` and neuromorphic-drivers both write (bit 2
+/// `stc_trail_bypass` with bit 0 set; `0b100` alone is a pair neither uses). The
+/// thermometer/illuminometer set-up has no register facts in the notes and is not sent.
 pub const FILTERS_BYPASSED: &[Step] = &[
     w(addr::AFK_CTRL, 0b101),
     w(addr::STC_PARAM, 0),
-    w(addr::STC_CTRL, 1 << 2),
+    w(addr::STC_CTRL, 0b101),
 ];
 
 /// How the sensor's 1 µs time base is clocked (§3 "Time base").
@@ -266,16 +297,22 @@ impl std::str::FromStr for ClockMode {
     }
 }
 
-/// §3 "ISSD start" for `mode`.
+/// `time_base_ctrl` bit 0: the time base runs.
+pub const TIME_BASE_ENABLE: u32 = 1;
+/// `roi_ctrl` bit 10 `px_td_rstn`: pixels out of reset.
+pub const ROI_PX_TD_RSTN: u32 = 1 << 10;
+
+/// §3 "ISSD start" for `mode`. As in OpenEB's `issd_evk3_imx636_start`, the time base's
+/// enable (0x9008 bit 0) and the pixel reset (0x0004 bit 10) are field writes: the other
+/// bits of those words (clock mode, ROI enable and mode) stay as they were set.
 pub fn issd_start(mode: ClockMode) -> Vec<Step> {
     let mut s = vec![w(addr::MIPI_CONTROL, 0x2F9), w(addr::RO_CTRL, 0)];
     match mode {
-        ClockMode::Internal => s.push(w(addr::TIME_BASE_CTRL, 0x645)),
+        ClockMode::Internal => {}
         ClockMode::SyncMaster => s.extend([
             w(addr::TIME_BASE_CTRL, 0x64E),
             w(addr::DIG_PAD2_CTRL, 0xCCFC_FCCF),
             wait_us(1_000),
-            w(addr::TIME_BASE_CTRL, 0x64F),
         ]),
         ClockMode::SyncSlave => s.extend([
             w(addr::TIME_BASE_CTRL, 0x64B),
@@ -283,20 +320,23 @@ pub fn issd_start(mode: ClockMode) -> Vec<Step> {
         ]),
     }
     s.extend([
+        field(addr::TIME_BASE_CTRL, TIME_BASE_ENABLE, TIME_BASE_ENABLE),
         w(addr::ANALOG_CTRL, 0x0022_C724),
-        w(addr::ROI_CTRL, ROI_CTRL_RUNNING),
+        field(addr::ROI_CTRL, ROI_PX_TD_RSTN, ROI_PX_TD_RSTN),
     ]);
     s
 }
 
-/// §3 "ISSD stop" for `mode`: step 4 clears bit 0 of the running `time_base_ctrl` value.
-pub fn issd_stop(mode: ClockMode) -> Vec<Step> {
+/// §3 "ISSD stop" (OpenEB's `issd_evk3_imx636_stop`): pixel reset and time-base enable
+/// cleared as field writes, the rest whole words. The same for every clock mode: clearing bit
+/// 0 keeps the mode bits.
+pub fn issd_stop() -> Vec<Step> {
     vec![
-        w(addr::ROI_CTRL, ROI_CTRL_STOPPED),
+        field(addr::ROI_CTRL, ROI_PX_TD_RSTN, 0),
         w(addr::ANALOG_CTRL, 0x0022_C324),
         w(addr::RO_CTRL, 0x2),
         wait_us(1_000),
-        w(addr::TIME_BASE_CTRL, mode.time_base_running() & !1),
+        field(addr::TIME_BASE_CTRL, TIME_BASE_ENABLE, 0),
         w(addr::MIPI_CONTROL, 0x2F8),
         wait_us(300),
     ]
@@ -333,37 +373,52 @@ pub fn erc_events_per_period(events_per_s: u64) -> Option<u32> {
     Some(n.clamp(1, ERC_MAX_EVENTS_PER_PERIOD as u64) as u32)
 }
 
-/// §5 "ERC": the limit of the event-rate controller (`None` = off). The period and target
-/// are written either way; `erc_enable` bit 0 and `t_dropping_control` say whether it limits.
+/// `erc_enable` as OpenEB's `Gen41Erc::initialize` leaves it: `erc_en` and `Reserved_1` set,
+/// `Reserved_2` clear. Whether the ERC limits is `t_dropping_control`, not this word.
+pub const ERC_ENABLE_WORD: u32 = 0b011;
+
+/// §5 "ERC": the limit of the event-rate controller (`None` = off), as OpenEB's
+/// `Gen41Erc::enable`: the target count where there is one, then `t_dropping_en`.
 pub fn erc_rate(events_per_period: Option<u32>) -> Vec<Step> {
-    let on = events_per_period.is_some();
-    vec![
-        w(addr::ERC_REFERENCE_PERIOD, ERC_PERIOD_US),
+    let mut s = Vec::new();
+    if let Some(n) = events_per_period {
+        s.push(w(addr::ERC_TARGET_RATE, n));
+    }
+    s.push(field(
+        addr::ERC_T_DROPPING,
+        1,
+        events_per_period.is_some() as u32,
+    ));
+    s
+}
+
+/// §5 "ERC" at open, in the order and with the field writes of OpenEB's
+/// `Gen41Erc::initialize` (`gen41_erc.cpp`): `0x6000` bits 1:0 cleared, the delay FIFO on,
+/// the period and target, `erc_enable = 0b011`, the LUT load (`0x602C` bit 0 set, 230 words of
+/// `0x08080808`, bit 0 cleared), the 256-word `t_drop_lut` `((2i+1) << 16) | 2i`, t/h/v
+/// dropping off, `0x6000` bits 1:0 = 1; then the limit ([`erc_rate`]).
+pub fn erc_init(events_per_period: Option<u32>) -> Vec<Step> {
+    let mut s = vec![
+        field(addr::ERC_CTRL, 0b11, 0),
+        field(addr::ERC_DELAY_FIFO, 1, 1),
+        field(addr::ERC_REFERENCE_PERIOD, 0x3FF, ERC_PERIOD_US),
         w(
             addr::ERC_TARGET_RATE,
             events_per_period.unwrap_or(ERC_MAX_EVENTS_PER_PERIOD),
         ),
-        w(addr::ERC_ENABLE, 0b10 | on as u32),
-        w(addr::ERC_T_DROPPING, on as u32),
-    ]
-}
-
-/// §5 "ERC" at open: off while configuring, the delay FIFO, no h/v dropping, the LUT load
-/// (230 words of `0x08080808`, then the 256-word `t_drop_lut` `((2i+1) << 16) | 2i`), the rate,
-/// and finally `0x155401`.
-pub fn erc_init(events_per_period: Option<u32>) -> Vec<Step> {
-    let mut s = vec![
-        w(addr::ERC_CTRL, 0x15_5400),
-        w(addr::ERC_DELAY_FIFO, 1),
-        w(addr::ERC_H_DROPPING, 0),
-        w(addr::ERC_V_DROPPING, 0),
-        w(addr::ERC_LUT_LOAD, 1),
+        field(addr::ERC_ENABLE, 0b111, ERC_ENABLE_WORD),
+        field(addr::ERC_LUT_LOAD, 1, 1),
     ];
     s.extend((0..230).map(|i| w(addr::ERC_LUT + 4 * i, 0x0808_0808)));
-    s.push(w(addr::ERC_LUT_LOAD, 2));
+    s.push(field(addr::ERC_LUT_LOAD, 1, 0));
     s.extend((0..256).map(|i| w(addr::ERC_T_DROP_LUT + 4 * i, ((2 * i + 1) << 16) | (2 * i))));
+    s.extend([
+        field(addr::ERC_T_DROPPING, 1, 0),
+        field(addr::ERC_H_DROPPING, 1, 0),
+        field(addr::ERC_V_DROPPING, 1, 0),
+        field(addr::ERC_CTRL, 0b11, 1),
+    ]);
     s.extend(erc_rate(events_per_period));
-    s.push(w(addr::ERC_CTRL, 0x15_5401));
     s
 }
 
@@ -403,15 +458,22 @@ pub const ROI_X_WORDS: u32 = 40;
 /// Row mask words (736 bits for 720 rows).
 pub const ROI_Y_WORDS: u32 = 23;
 
-/// §5 "Other blocks", ROI: the 40 column and 23 row mask words, then `roi_ctrl` with the shadow
-/// trigger to latch them (`running`: the `roi_ctrl` base value of a streaming sensor).
+/// `roi_ctrl` fields OpenEB's `Gen41ROICommand::enable(true)` writes in ROI mode: `roi_td_en`,
+/// `td_roi_roni_n_en`, `px_td_rstn` and `roi_td_shadow_trigger`, all set.
+pub const ROI_ENABLE_FIELDS: u32 = (1 << 1) | (1 << 6) | ROI_PX_TD_RSTN | ROI_SHADOW_TRIGGER;
+
+/// §5 "Other blocks", ROI: the 40 column and 23 row mask words, then the `roi_ctrl` fields of
+/// OpenEB's enable (`gen41_roi_command.cpp`): ROI on, ROI (not RONI) mode, `px_td_rstn = 1` and
+/// the shadow trigger that latches the masks — a field write, so the rest of the word is kept.
+/// With `px_td_rstn = 0` (as a whole-word write of the stopped value would leave it) the masks
+/// may not latch.
 ///
 /// Convention (OpenEB's): bit `b` of word `i` is line `32 i + b`; the written word is the
 /// bitwise NOT of the lines kept, and the top 16 bits of row word 22 (rows 720..735, which do
 /// not exist) are forced to 1. `None` keeps the whole sensor. neuromorphic-drivers orders the
 /// row words and bits differently; the notes do not say which matches the silicon, so this is
 /// unverified on a camera.
-pub fn roi(window: Option<Roi>, running: bool) -> Vec<Step> {
+pub fn roi(window: Option<Roi>) -> Vec<Step> {
     let (x, y) = match window {
         Some(r) => (r.x0 as u32..=r.x1 as u32, r.y0 as u32..=r.y1 as u32),
         None => (0..=1279, 0..=719),
@@ -436,12 +498,7 @@ pub fn roi(window: Option<Roi>, running: bool) -> Vec<Step> {
             },
         )
     }));
-    let base = if running {
-        ROI_CTRL_RUNNING
-    } else {
-        ROI_CTRL_STOPPED
-    };
-    s.push(w(addr::ROI_CTRL, base | ROI_SHADOW_TRIGGER));
+    s.push(field(addr::ROI_CTRL, ROI_ENABLE_FIELDS, ROI_ENABLE_FIELDS));
     s
 }
 
@@ -474,29 +531,46 @@ mod tests {
     }
 
     #[test]
-    fn start_and_stop_follow_the_notes() {
+    fn start_and_stop_follow_openeb() {
+        // OpenEB `issd_evk3_imx636_start`: whole words, then WriteField(0x9008, 0x645, 1)
+        // and WriteField(0x0004, 0xF0005442, 0x400).
         assert_eq!(
             issd_start(ClockMode::Internal),
             [
                 w(0xB000, 0x2F9),
                 w(0x9028, 0),
-                w(0x9008, 0x645),
+                field(0x9008, 1, 1),
                 w(0x002C, 0x0022_C724),
-                w(0x0004, 0xF000_5442)
+                field(0x0004, 0x400, 0x400),
+            ]
+        );
+        assert_eq!(
+            issd_stop(),
+            [
+                field(0x0004, 0x400, 0),
+                w(0x002C, 0x0022_C324),
+                w(0x9028, 2),
+                wait_us(1_000),
+                field(0x9008, 1, 0),
+                w(0xB000, 0x2F8),
+                wait_us(300),
             ]
         );
         assert_eq!(
             value_of(&issd_start(ClockMode::SyncMaster), 0x9008),
-            [0x64E, 0x64F]
+            [0x64E]
         );
         assert_eq!(
             value_of(&issd_start(ClockMode::SyncSlave), 0x0044),
             [0xCCFF_FCCF]
         );
-        assert_eq!(value_of(&issd_stop(ClockMode::Internal), 0x9008), [0x644]);
-        assert_eq!(value_of(&issd_stop(ClockMode::SyncMaster), 0x9008), [0x64E]);
         assert_eq!(trigger_in(true), [w(0x7004, 0xC5FF)]);
         assert_eq!(trigger_in(false), [w(0x7004, 0xC1FF)]);
+        assert_eq!(field(0x9008, 1, 1).merged(0x64E), Some(0x64F));
+        assert_eq!(
+            field(0x0004, 0x400, 0).merged(0xF000_5462),
+            Some(0xF000_5062)
+        );
     }
 
     #[test]
@@ -506,23 +580,28 @@ mod tests {
         assert_eq!(erc_events_per_period(3_200_000_000), Some(640_000));
         assert_eq!(erc_events_per_period(3_200_000_001), None);
         let init = erc_init(Some(4_000));
-        assert_eq!(init.len(), 5 + 230 + 1 + 256 + 4 + 1);
+        assert_eq!(init.len(), 6 + 230 + 1 + 256 + 4 + 2);
         assert_eq!(value_of(&init, 0x6400 + 4 * 255), [(511 << 16) | 510]);
-        assert_eq!(value_of(&init, 0x6000), [0x15_5400, 0x15_5401]);
-        assert_eq!(erc_rate(None)[2..], [w(0x6028, 2), w(0x6050, 0)]);
+        // OpenEB: 0x6000 bits 1:0 only, first 0 then 1; erc_enable 0b011; 0x602C bit 0 1 then 0.
+        assert_eq!(init[0], field(0x6000, 0b11, 0));
+        assert!(init.contains(&field(0x6000, 0b11, 1)));
+        assert!(init.contains(&field(0x6028, 0b111, 0b011)));
+        assert!(init.contains(&field(0x602C, 1, 1)) && init.contains(&field(0x602C, 1, 0)));
+        assert_eq!(erc_rate(None), [field(0x6050, 1, 0)]);
+        assert_eq!(
+            erc_rate(Some(4_000)),
+            [w(0x600C, 4_000), field(0x6050, 1, 1)]
+        );
     }
 
     #[test]
     fn roi_masks_keep_the_window() {
-        let s = roi(
-            Some(Roi {
-                x0: 33,
-                y0: 0,
-                x1: 64,
-                y1: 703,
-            }),
-            false,
-        );
+        let s = roi(Some(Roi {
+            x0: 33,
+            y0: 0,
+            x1: 64,
+            y1: 703,
+        }));
         assert_eq!(s.len(), 40 + 23 + 1);
         // Columns 33..=63 kept in word 1, column 64 in word 2.
         assert_eq!(value_of(&s, 0x2004), [!0xFFFF_FFFEu32]);
@@ -531,9 +610,19 @@ mod tests {
         // Rows 0..=703 fill words 0..=21; word 22 keeps nothing and has its top half forced.
         assert_eq!(value_of(&s, 0x4000), [0]);
         assert_eq!(value_of(&s, 0x4058), [u32::MAX]);
-        assert_eq!(value_of(&roi(None, false), 0x4058), [0xFFFF_0000]);
-        assert_eq!(s.last(), Some(&w(0x0004, 0xF000_5062)));
+        assert_eq!(value_of(&roi(None), 0x4058), [0xFFFF_0000]);
+        // OpenEB's enable: roi_td_en, ROI mode, px_td_rstn = 1, shadow trigger.
+        assert_eq!(s.last(), Some(&field(0x0004, 0x462, 0x462)));
+        assert_eq!(
+            s.last().unwrap().merged(ROI_CTRL_STOPPED),
+            Some(0xF000_5462)
+        );
         assert_eq!("1,2,3,4".parse::<Roi>().unwrap().to_string(), "1,2,3,4");
         assert!("1,2,3".parse::<Roi>().is_err());
+    }
+
+    #[test]
+    fn filters_bypass_stc_as_openeb_writes_it() {
+        assert!(FILTERS_BYPASSED.contains(&w(0xD000, 0b101)));
     }
 }
