@@ -6,7 +6,7 @@ use aravis::{AcquisitionMode, Auto, BufferPayloadType, BufferStatus, Camera, UvU
 
 use super::chunks::{ChunkValues, Chunks};
 use super::features::Features;
-use super::frame_ids::{FrameIdTracker, GVSP_BLOCK_ID_MAX};
+use super::frame_ids::{FrameAccounting, GVSP_BLOCK_ID_MAX};
 use super::stream::{AravisStream, StreamStats};
 use crate::device::{
     host_now_ns, Acquisition, BufferPool, DeviceError, Frame, FrameCamera, FrameCameraInfo,
@@ -25,20 +25,19 @@ use crate::pixels::{convert, CameraFormat, PackedLayout};
 struct LossCount {
     /// The camera assigns the ids (not the host-side fake).
     ids_from_camera: bool,
-    /// Ids skipped, plus buffers that arrived broken.
+    /// Ids skipped (a broken buffer's frame leaves a gap in the good frames' ids).
     id_lost: u64,
-    failed_buffers: u64,
     /// Already added to `FrameStats::frames_lost`.
     reported: u64,
     since_delivery: u64,
 }
 
 impl LossCount {
-    fn update(&mut self, underruns: u64, stats: &mut FrameStats) {
+    fn update(&mut self, underruns: u64, failed_buffers: u64, stats: &mut FrameStats) {
         let total = if self.ids_from_camera {
             self.id_lost
         } else {
-            self.id_lost.max(underruns + self.failed_buffers)
+            self.id_lost.max(underruns + failed_buffers)
         };
         let new = total.saturating_sub(self.reported);
         self.reported += new;
@@ -56,6 +55,85 @@ pub struct Region {
     pub height: Option<u32>,
 }
 
+/// What region the camera accepts: `Width`/`Height` bounds (SFNC `WidthMax`/`HeightMax`,
+/// which are smaller than `SensorWidth` on cameras with binning or a reserved border) and the
+/// increments of sizes and offsets (a Blackfly S takes widths in steps of 4 or 16).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct RegionLimits {
+    pub width_max: u32,
+    pub height_max: u32,
+    pub width_inc: u32,
+    pub height_inc: u32,
+    pub x_inc: u32,
+    pub y_inc: u32,
+}
+
+impl RegionLimits {
+    fn read(camera: &Camera, name: &str) -> Result<Self, DeviceError> {
+        let err = |what: &str, e: aravis::glib::Error| {
+            DeviceError::invalid_setting(name, what, "(read)", e.message().to_string())
+        };
+        let inc = |r: Result<i32, aravis::glib::Error>| r.map_or(1, |v| v.max(1) as u32);
+        // The bounds at offset 0: the largest region there is.
+        let (_, width_max) = camera.width_bounds().map_err(|e| err("WidthMax", e))?;
+        let (_, height_max) = camera.height_bounds().map_err(|e| err("HeightMax", e))?;
+        Ok(Self {
+            width_max: width_max.max(0) as u32,
+            height_max: height_max.max(0) as u32,
+            width_inc: inc(camera.width_increment()),
+            height_inc: inc(camera.height_increment()),
+            x_inc: inc(camera.x_offset_increment()),
+            y_inc: inc(camera.y_offset_increment()),
+        })
+    }
+
+    /// The region's size (`None` sizes: the rest of the largest region, rounded down to the
+    /// increment), or why the camera would refuse or silently round it.
+    pub fn check(&self, r: &Region) -> Result<(u32, u32), String> {
+        let rest = |max: u32, offset: u32, inc: u32| {
+            let left = max.saturating_sub(offset);
+            left - left % inc
+        };
+        let w = r
+            .width
+            .unwrap_or(rest(self.width_max, r.offset_x, self.width_inc));
+        let h = r
+            .height
+            .unwrap_or(rest(self.height_max, r.offset_y, self.height_inc));
+        if w == 0 || h == 0 || r.offset_x + w > self.width_max || r.offset_y + h > self.height_max {
+            return Err(format!(
+                "the largest region is {}x{} (WidthMax x HeightMax)",
+                self.width_max, self.height_max
+            ));
+        }
+        for (what, v, inc) in [
+            ("width", w, self.width_inc),
+            ("height", h, self.height_inc),
+            ("offset_x", r.offset_x, self.x_inc),
+            ("offset_y", r.offset_y, self.y_inc),
+        ] {
+            if v % inc != 0 {
+                return Err(format!(
+                    "{what} {v} is not a multiple of the camera's increment {inc} (try {})",
+                    v - v % inc
+                ));
+            }
+        }
+        Ok((w, h))
+    }
+}
+
+fn describe(r: &Region) -> String {
+    let size = |v: Option<u32>| v.map_or("rest".to_string(), |v| v.to_string());
+    format!(
+        "{}x{} at ({}, {})",
+        size(r.width),
+        size(r.height),
+        r.offset_x,
+        r.offset_y
+    )
+}
+
 /// How to open a GenICam camera.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AravisConfig {
@@ -67,7 +145,8 @@ pub struct AravisConfig {
     /// What frames are stored as (one of `format.storable()`).
     pub store: PixelFormat,
     pub region: Region,
-    /// Analog gain, dB (`None`: leave as it is; auto gain is switched off either way).
+    /// Analog gain, dB (`None`: leave as it is; auto gain is switched off either way, since a
+    /// Blackfly S starts in continuous auto gain). Checked against the camera's bounds.
     pub gain_db: Option<f64>,
     /// Aravis stream buffers, and as many frames again that the consumer may hold.
     pub buffers: usize,
@@ -102,7 +181,7 @@ pub struct AravisCamera {
     layout: ImageLayout,
     settings: FrameSettings,
     pool: BufferPool,
-    ids: FrameIdTracker,
+    ids: FrameAccounting,
     loss: LossCount,
     last_chunks: ChunkValues,
     last_stream_stats: StreamStats,
@@ -168,8 +247,8 @@ impl AravisCamera {
                 "a GenICam camera sends Mono8, Mono16, RGB8 or Bayer*8",
             ));
         }
-        if camera.is_uv_device() {
-            // Asynchronous transfers only became Aravis's default in 0.8.28.
+        if camera.is_uv_device() && super::version::async_usb_is_safe(super::runtime_version()) {
+            // Older libraries keep their synchronous default (see `version`).
             camera.uv_set_usb_mode(UvUsbMode::Async);
         }
         let f = Features {
@@ -188,19 +267,11 @@ impl AravisCamera {
         let (sensor_w, sensor_h) = camera.sensor_size().map_err(|e| {
             DeviceError::invalid_setting(&name, "SensorWidth", "(read)", e.message().to_string())
         })?;
+        let limits = RegionLimits::read(&camera, &name)?;
         let r = config.region;
-        let rest = |sensor: i32, offset: u32| (sensor as u32).saturating_sub(offset);
-        let w = r.width.unwrap_or(rest(sensor_w, r.offset_x));
-        let h = r.height.unwrap_or(rest(sensor_h, r.offset_y));
-        if w == 0 || h == 0 || r.offset_x + w > sensor_w as u32 || r.offset_y + h > sensor_h as u32
-        {
-            return Err(DeviceError::invalid_setting(
-                &name,
-                "region",
-                format!("{w}x{h} at ({}, {})", r.offset_x, r.offset_y),
-                format!("the sensor is {sensor_w}x{sensor_h}"),
-            ));
-        }
+        let (w, h) = limits.check(&r).map_err(|reason| {
+            DeviceError::invalid_setting(&name, "region", describe(&r), reason)
+        })?;
         camera
             .set_region(r.offset_x as i32, r.offset_y as i32, w as i32, h as i32)
             .map_err(|e| {
@@ -220,11 +291,22 @@ impl AravisCamera {
                 DeviceError::invalid_setting(&name, "ExposureAuto", "Off", e.message().to_string())
             })?;
         }
+        if f.available("GainAuto") {
+            camera.set_gain_auto(Auto::Off).map_err(|e| {
+                DeviceError::invalid_setting(&name, "GainAuto", "Off", e.message().to_string())
+            })?;
+        }
         if let Some(g) = config.gain_db {
-            if f.available("GainAuto") {
-                camera.set_gain_auto(Auto::Off).map_err(|e| {
-                    DeviceError::invalid_setting(&name, "GainAuto", "Off", e.message().to_string())
-                })?;
+            // Aravis clamps or ignores a gain outside the bounds without an error.
+            if let Ok((lo, hi)) = camera.gain_bounds() {
+                if !(lo..=hi).contains(&g) {
+                    return Err(DeviceError::invalid_setting(
+                        &name,
+                        "gain_db",
+                        g,
+                        format!("the camera accepts {lo}..={hi} dB"),
+                    ));
+                }
             }
             camera.set_gain(g).map_err(|e| {
                 DeviceError::invalid_setting(&name, "gain_db", g, e.message().to_string())
@@ -261,7 +343,7 @@ impl AravisCamera {
             pool: BufferPool::new(config.buffers.max(2), bytes),
             config: config.clone(),
             layout,
-            ids: FrameIdTracker::new(wrap),
+            ids: FrameAccounting::new(wrap),
             loss: LossCount {
                 ids_from_camera: camera.is_uv_device() || camera.is_gv_device(),
                 ..LossCount::default()
@@ -313,7 +395,7 @@ impl AravisCamera {
 
     /// Buffers Aravis completed with an error (counted as lost frames).
     pub fn failed_buffers(&self) -> u64 {
-        self.loss.failed_buffers
+        self.ids.failed_buffers()
     }
 
     pub(crate) fn set_strobe_state(&mut self, s: Option<StrobeSettings>) {
@@ -472,32 +554,34 @@ impl FrameCamera for AravisCamera {
                     waited: timeout,
                 });
             };
-            let (id, gap) = self.ids.next(buffer.frame_id());
             let image = matches!(
                 buffer.payload_type(),
                 BufferPayloadType::Image | BufferPayloadType::ExtendedChunkData
             );
             let underruns = stream.underruns();
             if buffer.status() != BufferStatus::Success || !image {
+                // Its frame id is the previous fill's: not read (see `FrameAccounting`).
                 stream.push(buffer);
-                self.loss.failed_buffers += 1;
-                self.loss.id_lost += gap + 1;
-                self.loss.update(underruns, &mut self.stats);
+                self.ids.failed();
+                self.loss
+                    .update(underruns, self.ids.failed_buffers(), &mut self.stats);
                 continue;
             }
+            let chunks = self
+                .chunks
+                .as_ref()
+                .map(|c| c.read(&buffer))
+                .unwrap_or_default();
+            let (id, gap) = self.ids.good(buffer.frame_id(), chunks.frame_id);
             self.loss.id_lost += gap;
-            self.loss.update(underruns, &mut self.stats);
+            self.loss
+                .update(underruns, self.ids.failed_buffers(), &mut self.stats);
             let Some(mut pixels) = self.pool.take() else {
                 stream.push(buffer);
                 self.stats.frames_lost_no_buffer += 1;
                 self.loss.since_delivery += 1;
                 continue;
             };
-            let chunks = self
-                .chunks
-                .as_ref()
-                .map(|c| c.read(&buffer))
-                .unwrap_or_default();
             let (w, h) = (buffer.image_width() as u32, buffer.image_height() as u32);
             let (x_pad, _) = buffer.image_padding();
             let bpp = self.config.format.bytes_per_pixel().unwrap_or(1);

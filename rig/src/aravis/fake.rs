@@ -5,7 +5,7 @@
 //! unused addresses are ordinary read/write memory, so features added to the XML store and read
 //! back their values: a `LineSelector` with per-line `LineMode`, `LineInverter`, `LineSource`
 //! and `V3_3Enable` (registers indexed by the selected line), and `ChunkModeActive`,
-//! `ChunkSelector`, `ChunkEnable`. No behaviour is attached (no strobe, no chunk payload); the
+//! `ChunkSelector`, `ChunkEnable`, `AcquisitionFrameRateEnable` and `TriggerOverlap`. No behaviour is attached (no strobe, no chunk payload); the
 //! point is that configuration code paths run against a real GenICam node tree.
 use std::fmt::Write as _;
 use std::path::Path;
@@ -102,6 +102,18 @@ fn extra_nodes() -> String {
         BASE + 0x40,
         Some("LineSelectorRegister"),
     );
+    // Blackfly S trigger features the stock description lacks.
+    s += &boolean(
+        "AcquisitionFrameRateEnable",
+        "AcquisitionFrameRateEnableRegister",
+    );
+    s += &register("AcquisitionFrameRateEnableRegister", BASE + 0x80, None);
+    s += &enumeration(
+        "TriggerOverlap",
+        &[("Off", 0), ("ReadOut", 1)],
+        "TriggerOverlapRegister",
+    );
+    s += &register("TriggerOverlapRegister", BASE + 0x90, None);
     s += &boolean("ChunkModeActive", "ChunkModeActiveRegister");
     s += &register("ChunkModeActiveRegister", BASE + 0x50, None);
     s += &enumeration(

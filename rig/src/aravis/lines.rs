@@ -78,37 +78,75 @@ impl AravisCamera {
     }
 }
 
+/// One GenICam feature write of a trigger set-up.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum FeatureWrite {
+    Entry(&'static str, String),
+    Boolean(&'static str, bool),
+}
+
+/// The feature writes for `trigger`, in the order Spinnaker documents for the Blackfly S
+/// (FLIR's `Trigger` example and "Configuring Synchronized Capture"): `TriggerMode = Off`
+/// first (the source cannot change while triggering is on), then `TriggerSelector =
+/// FrameStart`, the source and activation, `TriggerOverlap = ReadOut` (a trigger may arrive
+/// during readout, else triggers during readout are ignored), `AcquisitionFrameRateEnable =
+/// false` (else the frame-rate limit throttles the triggers), and `TriggerMode = On` last.
+/// Free run switches triggering off and the frame-rate control back on. `has` says which
+/// features (or `Feature=Entry` pairs) the camera offers; absent optional ones are skipped.
+pub(crate) fn trigger_plan(
+    trigger: &FrameTrigger,
+    has: &dyn Fn(&str) -> bool,
+) -> Vec<FeatureWrite> {
+    use FeatureWrite::{Boolean, Entry};
+    let mut plan = vec![Entry("TriggerMode", "Off".into())];
+    if has("TriggerSelector=FrameStart") {
+        plan.push(Entry("TriggerSelector", "FrameStart".into()));
+    }
+    let (source, activation) = match trigger {
+        FrameTrigger::FreeRun => {
+            if has("AcquisitionFrameRateEnable") {
+                plan.push(Boolean("AcquisitionFrameRateEnable", true));
+            }
+            return plan;
+        }
+        FrameTrigger::Software => ("Software".to_string(), None),
+        FrameTrigger::Line { line, activation } => (line.clone(), Some(activation.clone())),
+    };
+    plan.push(Entry("TriggerSource", source));
+    if let Some(a) = activation {
+        if has("TriggerActivation") {
+            plan.push(Entry("TriggerActivation", a));
+        }
+    }
+    if has("TriggerOverlap=ReadOut") {
+        plan.push(Entry("TriggerOverlap", "ReadOut".into()));
+    }
+    if has("AcquisitionFrameRateEnable") {
+        plan.push(Boolean("AcquisitionFrameRateEnable", false));
+    }
+    plan.push(Entry("TriggerMode", "On".into()));
+    plan
+}
+
 impl FrameTriggerInput for AravisCamera {
     fn set_frame_trigger(&mut self, trigger: &FrameTrigger) -> Result<(), DeviceError> {
         let f = self.features();
-        if f.entries("TriggerSelector")
-            .iter()
-            .any(|e| e == "FrameStart")
-        {
-            f.set_string("TriggerSelector", "FrameStart")?;
+        if let FrameTrigger::Line { activation, .. } = trigger {
+            if !f.available("TriggerActivation") && activation != "RisingEdge" {
+                return Err(DeviceError::Unsupported {
+                    device: self.info_name(),
+                    what: format!("TriggerActivation {activation}"),
+                });
+            }
         }
-        match trigger {
-            FrameTrigger::FreeRun => {
-                f.set_entry("TriggerMode", "Off")?;
-                if f.available("AcquisitionFrameRateEnable") {
-                    f.set_boolean("AcquisitionFrameRateEnable", true)?;
-                }
-            }
-            FrameTrigger::Software => {
-                f.set_entry("TriggerSource", "Software")?;
-                f.set_entry("TriggerMode", "On")?;
-            }
-            FrameTrigger::Line { line, activation } => {
-                f.set_entry("TriggerSource", line)?;
-                if f.available("TriggerActivation") {
-                    f.set_entry("TriggerActivation", activation)?;
-                } else if activation != "RisingEdge" {
-                    return Err(DeviceError::Unsupported {
-                        device: self.info_name(),
-                        what: format!("TriggerActivation {activation}"),
-                    });
-                }
-                f.set_entry("TriggerMode", "On")?;
+        let has = |what: &str| match what.split_once('=') {
+            Some((feature, entry)) => f.entries(feature).iter().any(|e| e == entry),
+            None => f.available(what),
+        };
+        for write in trigger_plan(trigger, &has) {
+            match write {
+                FeatureWrite::Entry(feature, value) => f.set_entry(feature, &value)?,
+                FeatureWrite::Boolean(feature, value) => f.set_boolean(feature, value)?,
             }
         }
         self.set_trigger_state(trigger.clone());

@@ -27,10 +27,12 @@ mod frame_ids;
 pub mod interfaces;
 mod lines;
 mod stream;
+mod version;
 
 pub use camera::{AravisCamera, AravisConfig, Region};
-pub use frame_ids::FrameIdTracker;
+pub use frame_ids::{FrameAccounting, FrameIdTracker};
 pub use stream::StreamStats;
+pub use version::{async_usb_is_safe, runtime_version, AravisVersion};
 
 #[cfg(test)]
 mod tests;

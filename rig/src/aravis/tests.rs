@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use aravis::prelude::*;
 
+use super::camera::RegionLimits;
 use super::*;
 use crate::device::{
     Acquisition, DeviceError, FrameCamera, FrameSettings, FrameTrigger, PixelFormat,
@@ -128,7 +129,10 @@ fn the_fake_camera_is_configured_through_genicam_features() {
         ..AravisConfig::default()
     })
     .unwrap_err();
-    assert!(e.to_string().contains("the sensor is 2048x2048"), "{e}");
+    assert!(
+        e.to_string().contains("the largest region is 2048x2048"),
+        "{e}"
+    );
     let e = AravisCamera::open(&AravisConfig {
         id: Some("Fake_1".into()),
         format: CameraFormat::Mono8,
@@ -461,4 +465,126 @@ fn frames_go_through_the_trait_into_trigger_sync() {
         );
     }
     assert!(sync.clock.max_abs_us <= 1.0, "{:?}", sync.clock);
+}
+
+// Issue 19: what a real Blackfly S needs that the Fake camera alone did not show.
+
+#[test]
+fn the_trigger_is_set_up_in_the_order_spinnaker_documents() {
+    use super::lines::{trigger_plan, FeatureWrite};
+    let blackfly = |what: &str| {
+        [
+            "TriggerSelector=FrameStart",
+            "TriggerActivation",
+            "TriggerOverlap=ReadOut",
+            "AcquisitionFrameRateEnable",
+        ]
+        .contains(&what)
+    };
+    let entry = |f: &'static str, v: &str| FeatureWrite::Entry(f, v.into());
+    assert_eq!(
+        trigger_plan(
+            &FrameTrigger::Line {
+                line: "Line3".into(),
+                activation: "RisingEdge".into()
+            },
+            &blackfly
+        ),
+        [
+            entry("TriggerMode", "Off"),
+            entry("TriggerSelector", "FrameStart"),
+            entry("TriggerSource", "Line3"),
+            entry("TriggerActivation", "RisingEdge"),
+            entry("TriggerOverlap", "ReadOut"),
+            FeatureWrite::Boolean("AcquisitionFrameRateEnable", false),
+            entry("TriggerMode", "On"),
+        ]
+    );
+    assert_eq!(
+        trigger_plan(&FrameTrigger::FreeRun, &blackfly),
+        [
+            entry("TriggerMode", "Off"),
+            entry("TriggerSelector", "FrameStart"),
+            FeatureWrite::Boolean("AcquisitionFrameRateEnable", true),
+        ]
+    );
+
+    // On the Fake camera with the Blackfly-S-like nodes: the values read back.
+    let _g = fake_lock();
+    let mut cam = open(CameraFormat::Mono8, PixelFormat::Mono8, 64, 32, 4);
+    let t = cam.frame_trigger_input().unwrap();
+    t.set_frame_trigger(&FrameTrigger::Line {
+        line: "Line0".into(),
+        activation: "RisingEdge".into(),
+    })
+    .unwrap();
+    let c = cam.camera();
+    assert_eq!(c.string("TriggerMode").unwrap(), "On");
+    assert_eq!(c.string("TriggerOverlap").unwrap(), "ReadOut");
+    assert!(!c.boolean("AcquisitionFrameRateEnable").unwrap());
+    // Changing the source while triggering is on: TriggerMode goes Off first, so a camera
+    // that refuses source changes in trigger mode (Spinnaker) accepts it.
+    let t = cam.frame_trigger_input().unwrap();
+    t.set_frame_trigger(&FrameTrigger::Software).unwrap();
+    assert_eq!(cam.camera().string("TriggerSource").unwrap(), "Software");
+    let t = cam.frame_trigger_input().unwrap();
+    t.set_frame_trigger(&FrameTrigger::FreeRun).unwrap();
+    assert!(cam.camera().boolean("AcquisitionFrameRateEnable").unwrap());
+}
+
+#[test]
+fn auto_gain_is_always_off_and_a_gain_outside_the_bounds_is_refused() {
+    let _g = fake_lock();
+    {
+        let cam = open(CameraFormat::Mono8, PixelFormat::Mono8, 64, 32, 4);
+        cam.camera()
+            .set_gain_auto(aravis::Auto::Continuous)
+            .unwrap();
+    }
+    // Opened without a gain: auto gain is switched off anyway.
+    let cam = open(CameraFormat::Mono8, PixelFormat::Mono8, 64, 32, 4);
+    assert_eq!(cam.camera().gain_auto().unwrap(), aravis::Auto::Off);
+    drop(cam);
+    let e = AravisCamera::open(&AravisConfig {
+        id: Some("Fake_1".into()),
+        gain_db: Some(-3.0),
+        ..AravisConfig::default()
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`gain_db` = -3"), "{e}");
+    assert!(e.contains("the camera accepts"), "{e}");
+}
+
+#[test]
+fn regions_follow_width_max_and_the_increments() {
+    let limits = RegionLimits {
+        width_max: 1440,
+        height_max: 1080,
+        width_inc: 16,
+        height_inc: 2,
+        x_inc: 4,
+        y_inc: 2,
+    };
+    let r = |x, y, w, h| Region {
+        offset_x: x,
+        offset_y: y,
+        width: w,
+        height: h,
+    };
+    assert_eq!(limits.check(&r(0, 0, None, None)), Ok((1440, 1080)));
+    assert_eq!(
+        limits.check(&r(8, 0, None, Some(720))),
+        Ok((1424, 720)),
+        "the rest, rounded down to the increment"
+    );
+    let e = limits.check(&r(0, 0, Some(1000), Some(720))).unwrap_err();
+    assert!(
+        e.contains("width 1000 is not a multiple of the camera's increment 16 (try 992)"),
+        "{e}"
+    );
+    let e = limits.check(&r(2, 0, Some(640), Some(480))).unwrap_err();
+    assert!(e.contains("offset_x 2"), "{e}");
+    let e = limits.check(&r(0, 0, Some(1456), Some(480))).unwrap_err();
+    assert!(e.contains("1440x1080 (WidthMax x HeightMax)"), "{e}");
 }
