@@ -168,7 +168,11 @@ fn right_views_are_reported() {
     }
     let found = dets.iter().filter(|(_, d)| d.is_ok()).count();
     println!("right views found: {found} of {}", dets.len());
-    assert!(found >= 10, "only {found} right views");
+    assert_eq!(
+        found,
+        dets.len(),
+        "every right view is found (with the 13 left ones: all 26)"
+    );
     let ok: Vec<&BoardDetection> = dets.iter().filter_map(|(_, d)| d.as_ref().ok()).collect();
     let cal = calibrate_camera(&views_of(&ok), (640, 480), &fixed_aspect()).unwrap();
     let (k, d) = (cal.camera.matrix, cal.camera.distortion);

@@ -146,11 +146,12 @@ pub struct BoardDetection {
     pub spec: BoardSpec,
     /// Sub-pixel corners, row-major in board order (see [`BoardSpec::plane_points`]).
     pub corners: Vec<Point2<f64>>,
-    /// Residuals of the corners against the RANSAC+LM homography from the ideal board (px).
-    /// Includes the lens distortion's bending, so it is a consistency figure, not an accuracy.
+    /// Residuals of the straightened corners against the RANSAC+LM homography from the ideal
+    /// board (px). What the division model leaves of the lens's bending is in it, so it is a
+    /// consistency figure, not an accuracy.
     pub board_fit: ResidualReport,
-    /// Residual of each corner against the homography of its grid neighbours alone (px):
-    /// insensitive to lens distortion, large for a corner off the lattice.
+    /// Residual of each straightened corner against the homography of its grid neighbours
+    /// alone (px): insensitive to lens distortion, large for a corner off the lattice.
     pub local_fit: ResidualReport,
     /// How the 180° ambiguity was resolved.
     pub order: OrderSource,
@@ -250,15 +251,33 @@ pub fn detect_chessboard(
     let revertible: Vec<bool> = (0..corners.len())
         .map(|i| refined[i] && !window.filled[i])
         .collect();
+    // The checks run on straightened corners (see `validate::straighten`), so lens
+    // distortion does not read as corners off the lattice.
+    let centre = Point2::new(img.width() as f64 / 2.0, img.height() as f64 / 2.0);
+    let radius = centre.coords.norm();
+    let (mut straight, lambda) = validate::straighten(&corners, &spec, centre, radius);
+    let straight_detected: Vec<Point2<f64>> = if lambda == 0.0 {
+        detected.clone()
+    } else {
+        let d = |p: &Point2<f64>| {
+            let v = p - centre;
+            centre + v / (1.0 + lambda * v.norm_squared() / (radius * radius))
+        };
+        detected.iter().map(d).collect()
+    };
     let lattice = validate::check_lattice(
         &name,
-        &mut corners,
-        &detected,
+        &mut straight,
+        &straight_detected,
         &revertible,
         &spec,
         options.max_fit_residual_px,
     )?;
-    let board_fit = validate::global_fit(&name, &corners, &spec, options.global_threshold_spacing)?;
+    for &i in &lattice.reverted {
+        corners[i] = detected[i];
+    }
+    let board_fit =
+        validate::global_fit(&name, &straight, &spec, options.global_threshold_spacing)?;
     Ok(BoardDetection {
         source_name: name,
         spec,

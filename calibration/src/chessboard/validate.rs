@@ -6,6 +6,13 @@
 //! single RANSAC homography from the ideal board takes in every corner. The last cannot be held
 //! to a pixel — a wide-angle lens bends a board by several pixels at its rim — so its threshold
 //! is a fraction of the square size: it catches corners labelled a square off, not distortion.
+//!
+//! Under strong distortion (a wide-angle lens, k1 ≈ −0.4) even 3×3 squares at the rim bend by
+//! more than a pixel, so the checks run on *straightened* corners ([`straighten`]): a one-
+//! parameter division model about the image centre, its coefficient chosen so the board is
+//! most nearly one homography. That removes the bulk of any radial distortion (the camera's
+//! own model is fitted later, by the calibration), leaving the checks their one-pixel power to
+//! find a corner detected off its junction.
 
 use nalgebra::Point2;
 
@@ -164,6 +171,67 @@ fn local_residuals(
         }
     }
     Ok(ResidualReport::from_distances(distances))
+}
+
+/// The corners with radial distortion removed, as far as a division model about `centre` can:
+/// `u = centre + (d − centre) / (1 + λ·|d − centre|² / R²)` with `R` the half-diagonal
+/// `radius`, λ in −0.8..=0.5 chosen to make the board most nearly one homography (its DLT
+/// residual relative to the median square). Returns the corners and λ (0 for none).
+pub(super) fn straighten(
+    corners: &[Point2<f64>],
+    spec: &BoardSpec,
+    centre: Point2<f64>,
+    radius: f64,
+) -> (Vec<Point2<f64>>, f64) {
+    let apply = |lambda: f64, p: &Point2<f64>| {
+        let d = p - centre;
+        centre + d / (1.0 + lambda * d.norm_squared() / (radius * radius))
+    };
+    let plane = spec.plane_points();
+    let cost = |lambda: f64| -> f64 {
+        let pts: Vec<Point2<f64>> = corners.iter().map(|p| apply(lambda, p)).collect();
+        let Ok(h) = fit_dlt(&plane, &pts) else {
+            return f64::INFINITY;
+        };
+        let mut sq = 0.0;
+        for (s, p) in plane.iter().zip(&pts) {
+            match h.map(*s) {
+                Ok(q) => sq += (q - p).norm_squared(),
+                Err(_) => return f64::INFINITY,
+            }
+        }
+        let mut steps: Vec<f64> = pts.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+        steps.sort_by(f64::total_cmp);
+        (sq / pts.len() as f64).sqrt() / steps[steps.len() / 2].max(1e-9)
+    };
+    // Coarse grid, then golden-section search in the best cell.
+    let (lo, hi) = (-0.8, 0.5);
+    let n = 26;
+    let grid: Vec<f64> = (0..=n)
+        .map(|k| lo + (hi - lo) * k as f64 / n as f64)
+        .collect();
+    let best = (0..grid.len())
+        .min_by(|&a, &b| cost(grid[a]).total_cmp(&cost(grid[b])))
+        .expect("a grid");
+    let (mut a, mut b) = (
+        grid[best.saturating_sub(1)],
+        grid[(best + 1).min(grid.len() - 1)],
+    );
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..40 {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if cost(c) < cost(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    let mut lambda = (a + b) / 2.0;
+    // Keep the corners as they are when straightening gains nothing.
+    if cost(lambda) >= cost(0.0) {
+        lambda = 0.0;
+    }
+    (corners.iter().map(|p| apply(lambda, p)).collect(), lambda)
 }
 
 /// A window of up to `2·half + 1` indices around `i` in `0..n`, shifted inward at the borders.

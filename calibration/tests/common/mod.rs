@@ -80,7 +80,7 @@ impl BoardScene {
 
     /// Grey value of the scene at a board-plane point. Square (0, 0), the outer one at the
     /// top-left, is dark.
-    fn shade(&self, p: Point2<f64>) -> f64 {
+    pub fn shade(&self, p: Point2<f64>) -> f64 {
         let (sq_w, sq_h) = ((self.cols + 1) as f64, (self.rows + 1) as f64);
         if p.x < 0.0 || p.y < 0.0 || p.x >= sq_w || p.y >= sq_h {
             let margin = 0.6;
