@@ -210,6 +210,36 @@ fn recovers_homography_and_clock_offset_from_real_board_photos() {
     let overlay = load(&seq.join("calibration/overlay.png"), Transfer::Srgb).unwrap();
     assert_eq!(overlay.dims(), (640, 480, 3));
 
+    // With the frame camera's own calibration (`calibrate-camera` on the same photos): the
+    // intrinsics are stored and the fit on undistorted corners is reported.
+    let photos = tmp.path().join("photos");
+    std::fs::create_dir(&photos).unwrap();
+    for i in [1, 2, 3, 4, 5, 6] {
+        let name = format!("left{i:02}.jpg");
+        std::fs::copy(dir.join(&name), photos.join(&name)).unwrap();
+    }
+    let camera = tmp.path().join("camera.toml");
+    common::run_evshutter(&[
+        "calibrate-camera",
+        photos.to_str().unwrap(),
+        "--fix-aspect",
+        "-o",
+        camera.to_str().unwrap(),
+    ]);
+    let text = common::run_evshutter(&[
+        "calibrate",
+        seq.to_str().unwrap(),
+        "--camera",
+        camera.to_str().unwrap(),
+    ]);
+    assert!(
+        text.contains("on undistorted frame corners (--camera): rms"),
+        "{text}"
+    );
+    let stored = CalibrationFile::load(&seq.join("calibration/calibration.toml")).unwrap();
+    let fc = stored.frame_camera.expect("the camera file is stored");
+    assert_eq!((fc.image_width, fc.image_height), (640, 480));
+
     // The stored file reads back and names itself.
     let path = tmp.path().join("c.toml");
     report.file.save(&path).unwrap();

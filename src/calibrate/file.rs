@@ -23,9 +23,12 @@
 //! drift_ppm = 3.2
 //! residual_rms_us = 0.4
 //! samples = 250
+//!
+//!
+//! [frame_camera]                 # with `calibrate --camera camera.toml`: its whole content
 //! ```
 //!
-//! Both tables are optional. Readers check every value and name the key that is wrong.
+//! The tables are optional. Readers check every value and name the key that is wrong.
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
@@ -47,6 +50,11 @@ pub struct CalibrationFile {
     pub event_to_frame: Option<EventToFrameCalibration>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time: Option<TimeCalibration>,
+    /// The frame camera's intrinsics and distortion (`calibrate --camera camera.toml`), as
+    /// `calibrate-camera` found them; the homography above is in the frame's own (distorted)
+    /// pixels either way.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_camera: Option<super::CameraFile>,
 }
 
 /// The homography between the sensors and how well it fits.
@@ -106,6 +114,7 @@ impl CalibrationFile {
             created: evshutter_rig::formats::date::utc_now_string(),
             event_to_frame,
             time,
+            frame_camera: None,
         }
     }
 
@@ -179,6 +188,9 @@ impl CalibrationFile {
                     bail!("event_to_frame.{key} = {v}: must be a finite number ≥ 0");
                 }
             }
+        }
+        if let Some(c) = &self.frame_camera {
+            c.validate(Path::new("[frame_camera]"))?;
         }
         if let Some(t) = &self.time {
             if t.method != "triggers" && t.method != "activity" {

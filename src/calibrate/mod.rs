@@ -7,10 +7,15 @@
 //! - [`pipeline`]: boards in frames and in event images → the event→frame homography; trigger
 //!   edges (or, unwired, scene activity) → the clock offset and drift.
 //! - [`overlay`]: events drawn over a frame through the homography, for a person to check.
+//! - [`camera_file`] and [`photos`]: the frame camera's intrinsics and distortion from a folder
+//!   of chessboard photos (`evshutter calibrate-camera`), which `calibrate SEQ --camera` takes.
+pub mod camera_file;
 pub mod event_image;
 pub mod file;
 pub mod overlay;
+pub mod photos;
 pub mod pipeline;
 
+pub use camera_file::{CameraFile, CameraFileError};
 pub use file::{CalibrationFile, EventToFrameCalibration, TimeCalibration, CALIBRATION_FILE};
 pub use pipeline::{calibrate_sequence, CalibrateOptions, CalibrationReport, ViewResult};

@@ -34,6 +34,10 @@ pub struct CalibrateOptions {
     /// Refine the frame's corners on linear light after detecting them on the encoded image
     /// (see `refine_in_linear_light`).
     pub refine_frame_in_linear_light: bool,
+    /// The frame camera's intrinsics (`calibrate-camera`'s `camera.toml`): checked against the
+    /// frame size, stored with the result, and used to report how well the homography holds
+    /// once the frame corners are undistorted.
+    pub frame_camera: Option<crate::calibrate::CameraFile>,
 }
 
 impl Default for CalibrateOptions {
@@ -48,6 +52,7 @@ impl Default for CalibrateOptions {
             event_window_us: 20_000,
             max_offset_us: 100_000,
             refine_frame_in_linear_light: true,
+            frame_camera: None,
         }
     }
 }
@@ -69,6 +74,9 @@ pub struct CalibrationReport {
     pub views: Vec<ViewResult>,
     /// The event → frame homography with its residuals, when boards were paired.
     pub homography: Option<HomographyEstimate>,
+    /// With a camera file: the homography to the *undistorted* frame corners (a plane-to-plane
+    /// map holds exactly only there, so its residual says how much the lens bent the fit).
+    pub undistorted_homography: Option<HomographyEstimate>,
     /// Why there is no homography.
     pub homography_error: Option<String>,
     pub time: Option<TimeCalibration>,
@@ -99,6 +107,19 @@ pub fn calibrate_sequence(dir: &Path, options: &CalibrateOptions) -> Result<Cali
         None => Transfer::Srgb,
     };
     let geometry = seq.geometry();
+    if let Some(c) = &options.frame_camera {
+        if (c.image_width, c.image_height) != (frame_sensor.width, frame_sensor.height) {
+            bail!(
+                "--camera: the camera file is for {}x{} images, the sequence's frames are {}x{} \
+                 ({})",
+                c.image_width,
+                c.image_height,
+                frame_sensor.width,
+                frame_sensor.height,
+                dir.join("sequence.toml").display()
+            );
+        }
+    }
 
     // Time first: a frame without a synced exposure window is placed by the clock relation.
     let (time, time_error) = match time_calibration(&seq, options, transfer) {
@@ -131,10 +152,25 @@ pub fn calibrate_sequence(dir: &Path, options: &CalibrateOptions) -> Result<Cali
             max_px: h.inlier_residuals.max,
         }
     });
-    let file = CalibrationFile::new(event_to_frame, time.clone());
+    let mut file = CalibrationFile::new(event_to_frame, time.clone());
+    file.frame_camera = options.frame_camera.clone();
+    let undistorted_homography = options
+        .frame_camera
+        .as_ref()
+        .filter(|_| paired > 0)
+        .and_then(|c| {
+            let cam = c.camera();
+            let dst: Vec<Point2<f64>> = dst
+                .iter()
+                .map(|p| cam.undistort_pixel(*p))
+                .collect::<std::result::Result<_, _>>()
+                .ok()?;
+            estimate_homography(&src, &dst, &HomographyOptions::default()).ok()
+        });
     Ok(CalibrationReport {
         views,
         homography,
+        undistorted_homography,
         homography_error,
         time,
         time_error,

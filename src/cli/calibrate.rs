@@ -34,12 +34,16 @@ pub struct CalibrateArgs {
     /// frames whose stored transfer curve is not what the camera applied).
     #[arg(long)]
     refine_encoded: bool,
+    /// The frame camera's intrinsics and distortion from `evshutter calibrate-camera`: stored
+    /// with the result, and the homography's fit on undistorted frame corners is reported.
+    #[arg(long, value_name = "camera.toml")]
+    camera: Option<PathBuf>,
     /// Print the result without writing calibration.toml or changing the manifest.
     #[arg(long)]
     dry_run: bool,
 }
 
-fn parse_board(s: &str) -> Result<(usize, usize)> {
+pub(crate) fn parse_board(s: &str) -> Result<(usize, usize)> {
     let (c, r) = s
         .split_once(['x', 'X'])
         .with_context(|| format!("--board {s:?}: expected COLSxROWS, e.g. 9x6"))?;
@@ -51,7 +55,7 @@ fn parse_board(s: &str) -> Result<(usize, usize)> {
     Ok((parse(c)?, parse(r)?))
 }
 
-fn parse_square_mm(s: &str) -> Result<f64> {
+pub(crate) fn parse_square_mm(s: &str) -> Result<f64> {
     let t = s.trim();
     let (num, scale) = if let Some(v) = t.strip_suffix("mm") {
         (v, 1.0)
@@ -79,6 +83,11 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         max_views: args.max_views,
         event_window_us: args.event_window_us,
         refine_frame_in_linear_light: !args.refine_encoded,
+        frame_camera: args
+            .camera
+            .as_deref()
+            .map(evshutter::calibrate::CameraFile::load)
+            .transpose()?,
         ..CalibrateOptions::default()
     };
     let report = calibrate_sequence(&args.seq, &options)?;
@@ -121,6 +130,13 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         }
         (None, Some(e)) => outln!("event → frame homography: not found: {e}"),
         (None, None) => {}
+    }
+    if let Some(u) = &report.undistorted_homography {
+        outln!(
+            "  on undistorted frame corners (--camera): rms {:.3} px, max {:.3} px",
+            u.inlier_residuals.rms,
+            u.inlier_residuals.max
+        );
     }
     match (&report.time, &report.time_error) {
         (Some(t), _) => outln!(

@@ -27,6 +27,7 @@ mod bench_preview;
 mod bench_record;
 mod bench_render;
 mod calibrate;
+mod calibrate_camera;
 mod capture;
 mod convert;
 mod correct;
@@ -92,6 +93,9 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Calibrate a sequence: event→frame homography from a chessboard, clock offset and drift.
     Calibrate(calibrate::CalibrateArgs),
+    /// Calibrate a frame camera (intrinsics, lens distortion) from a folder of chessboard
+    /// photos; writes camera.toml, which `calibrate SEQ --camera` takes.
+    CalibrateCamera(calibrate_camera::CalibrateCameraArgs),
     /// Benchmark dense optical flow (the RS simulator's cost per frame pair).
     BenchFlow(bench_flow::BenchFlowArgs),
     /// Time each RS correction method on synthetic frames (dense, and mostly static with and
@@ -190,6 +194,7 @@ pub fn run() -> ExitCode {
         Command::Info(args) => info::run(args),
         Command::BenchRecord(args) => bench_record::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::CalibrateCamera(args) => calibrate_camera::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Correct(args) => correct::run(args),
         Command::Eval(args) => eval::run(args),
