@@ -24,7 +24,7 @@ use crate::recorder::{record, RecordConfig, RecordReport, Recording};
 use crate::rigfile::RigDescription;
 
 pub use check::{Mismatch, SyncCheck};
-pub use devices::{open_devices, CaptureDevices, DeviceSource};
+pub use devices::{evk4_options, open_devices, open_frame_camera, CaptureDevices, DeviceSource};
 pub use manifest::capture_manifest;
 pub use setup::{apply_settings, Applied};
 

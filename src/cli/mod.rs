@@ -33,6 +33,7 @@ mod convert;
 mod correct;
 mod demo;
 mod devices;
+mod doctor;
 mod eval;
 mod eval_net;
 mod info;
@@ -96,6 +97,9 @@ enum Command {
     /// Calibrate a frame camera (intrinsics, lens distortion) from a folder of chessboard
     /// photos; writes camera.toml, which `calibrate SEQ --camera` takes.
     CalibrateCamera(calibrate_camera::CalibrateCameraArgs),
+    /// Check a rig before the first recording: USB permissions, cameras, Aravis, the strobe
+    /// wire (live) and the clock drift; each check passes or says what to do.
+    Doctor(doctor::DoctorArgs),
     /// Benchmark dense optical flow (the RS simulator's cost per frame pair).
     BenchFlow(bench_flow::BenchFlowArgs),
     /// Time each RS correction method on synthetic frames (dense, and mostly static with and
@@ -195,6 +199,7 @@ pub fn run() -> ExitCode {
         Command::BenchRecord(args) => bench_record::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::CalibrateCamera(args) => calibrate_camera::run(args),
+        Command::Doctor(args) => doctor::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Correct(args) => correct::run(args),
         Command::Eval(args) => eval::run(args),

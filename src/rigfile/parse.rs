@@ -239,7 +239,7 @@ fn frame_camera(s: &mut Section<'_>) -> Option<FrameCameraSpec> {
             FrameBackend::Aravis if v4l2_only => s.problem(
                 "pixel_format",
                 format!(
-                    "{f} is a V4L2 format; a GenICam camera sends Mono8, Mono16, RGB8 or Bayer*8"
+                    "{f} is a V4L2 format; a GenICam camera sends Mono8, Mono16, RGB8, RGB16 or Bayer*8"
                 ),
             ),
             FrameBackend::V4l2 if !v4l2_ok => s.problem(

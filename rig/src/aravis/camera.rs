@@ -244,7 +244,7 @@ impl AravisCamera {
                 &name,
                 "pixel_format",
                 config.format,
-                "a GenICam camera sends Mono8, Mono16, RGB8 or Bayer*8",
+                "a GenICam camera sends Mono8, Mono16, RGB8, RGB16 or Bayer*8",
             ));
         }
         if camera.is_uv_device() && super::version::async_usb_is_safe(super::runtime_version()) {

@@ -18,6 +18,10 @@ pub enum CameraFormat {
     Mono16,
     /// `RGB8`: three bytes per pixel, R first.
     Rgb8,
+    /// `RGB16` (PFNC): three little-endian 16-bit channels per pixel, R first — what scientific
+    /// colour cameras send at more than 8 bits, and what `evshutter simulate` stores, so a
+    /// simulated sequence replays through `capture --mock` as a rig would record it.
+    Rgb16,
     /// An 8-bit Bayer mosaic (`BayerRG8`, …).
     Bayer8(BayerPattern),
     /// V4L2 `YUYV` 4:2:2 (BT.601 limited range).
@@ -29,7 +33,7 @@ pub enum CameraFormat {
 impl CameraFormat {
     /// Every name [`CameraFormat::from_str`] accepts, for messages.
     pub const NAMES: &'static str =
-        "Mono8 (or GREY), Mono16, RGB8, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG";
+        "Mono8 (or GREY), Mono16, RGB8, RGB16, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG";
 
     /// The PFNC name, or the V4L2 fourcc for the V4L2-only formats.
     pub fn name(self) -> &'static str {
@@ -37,6 +41,7 @@ impl CameraFormat {
             Self::Mono8 => "Mono8",
             Self::Mono16 => "Mono16",
             Self::Rgb8 => "RGB8",
+            Self::Rgb16 => "RGB16",
             Self::Bayer8(p) => p.pfnc_name(),
             Self::Yuyv => "YUYV",
             Self::Mjpeg => "MJPEG",
@@ -49,6 +54,7 @@ impl CameraFormat {
             Self::Mono8 | Self::Bayer8(_) => Some(1),
             Self::Yuyv | Self::Mono16 => Some(2),
             Self::Rgb8 => Some(3),
+            Self::Rgb16 => Some(6),
             Self::Mjpeg => None,
         }
     }
@@ -61,6 +67,7 @@ impl CameraFormat {
             Self::Mono8 => &[PixelFormat::Mono8],
             Self::Mono16 => &[PixelFormat::Mono16],
             Self::Rgb8 => &[PixelFormat::Rgb8],
+            Self::Rgb16 => &[PixelFormat::Rgb16],
             Self::Bayer8(_) | Self::Yuyv | Self::Mjpeg => &[PixelFormat::Rgb8, PixelFormat::Mono8],
         }
     }
@@ -100,6 +107,8 @@ impl FromStr for CameraFormat {
             Ok(Self::Mono16)
         } else if is("RGB8") || is("RGB8Packed") {
             Ok(Self::Rgb8)
+        } else if is("RGB16") || is("RGB16Packed") {
+            Ok(Self::Rgb16)
         } else if is("YUYV") || is("YUY2") {
             Ok(Self::Yuyv)
         } else if is("MJPEG") || is("MJPG") {
@@ -155,6 +164,7 @@ pub fn convert(
         }
         (CameraFormat::Rgb8, Rgb8) => copy_rows("RGB8", src, layout, 3, out),
         (CameraFormat::Mono16, PixelFormat::Mono16) => copy_rows("Mono16", src, layout, 2, out),
+        (CameraFormat::Rgb16, PixelFormat::Rgb16) => copy_rows("RGB16", src, layout, 6, out),
         (CameraFormat::Bayer8(p), Rgb8) => demosaic_bilinear(src, layout, p, out),
         (CameraFormat::Yuyv, Rgb8) => yuyv_to_rgb8(src, layout, out),
         (CameraFormat::Yuyv, Mono8) => yuyv_to_mono8(src, layout, out),
