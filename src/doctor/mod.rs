@@ -17,6 +17,9 @@ use evshutter_rig::prophesee::{self, UsbBackend};
 use crate::rigfile::{FrameCameraSpec, RigDescription};
 pub use live::LiveOptions;
 
+/// Opens the rig's frame camera; the error says what to do.
+pub type FrameOpener<'a> = dyn Fn(&FrameCameraSpec) -> Result<Box<dyn FrameCamera>, String> + 'a;
+
 /// Where the doctor looks.
 pub struct Environment<'a> {
     /// udev rule directories ([`checks::system_rule_dirs`]).
@@ -26,7 +29,7 @@ pub struct Environment<'a> {
     /// The Aravis library version, where this build has Aravis.
     pub aravis: Option<(u32, u32, u32)>,
     /// Opens the rig's frame camera (the capture's own opener); errors say what to do.
-    pub open_frames: &'a dyn Fn(&FrameCameraSpec) -> Result<Box<dyn FrameCamera>, String>,
+    pub open_frames: &'a FrameOpener<'a>,
 }
 
 /// Every check, for `rig` (without one: the udev rule, Aravis and the event cameras on USB).

@@ -204,6 +204,26 @@ mod tests {
     }
 
     #[test]
+    fn rgb16_is_named_stored_and_copied_row_by_row() {
+        let f: CameraFormat = "RGB16".parse().unwrap();
+        assert_eq!(f, CameraFormat::Rgb16);
+        assert_eq!(f.name(), "RGB16");
+        assert_eq!(f.bytes_per_pixel(), Some(6));
+        assert_eq!(f.default_store(), PixelFormat::Rgb16);
+        // One row of one pixel (6 bytes) with 2 bytes of padding, two rows.
+        let src = [1, 2, 3, 4, 5, 6, 0, 0, 7, 8, 9, 10, 11, 12, 0, 0];
+        let layout = PackedLayout {
+            width: 1,
+            height: 2,
+            stride: 8,
+        };
+        let mut out = Vec::new();
+        convert(&src, f, layout, PixelFormat::Rgb16, &mut out).unwrap();
+        assert_eq!(out, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]);
+        assert!(convert(&src, f, layout, PixelFormat::Rgb8, &mut out).is_err());
+    }
+
+    #[test]
     fn convert_dispatches_and_refuses_impossible_pairs() {
         let mut out = Vec::new();
         let l = PackedLayout::packed(2, 2, 1);
