@@ -108,7 +108,7 @@ polarity = "high"
             "frame_camera.buffers: expected an integer in 2..=4096 (frames), found 1",
             "frame_camera.readout_us: only a rolling shutter has a readout time; set `shutter = \"rolling\"` or remove it",
             "frame_camera.exposure_us: 8000 µs is longer than the frame period (6250.0 µs at frame_rate_hz = 160)",
-            "frame_camera.pixel_format: YUYV is a V4L2 format; a GenICam camera sends Mono8, Mono16, RGB8 or Bayer*8",
+            "frame_camera.pixel_format: YUYV is a V4L2 format; a GenICam camera sends Mono8, Mono16, RGB8, RGB16 or Bayer*8",
             "frame_camera.exposre: unknown key; did you mean `exposure_us`?",
             "trigger.event_channel: expected an integer in 0..=15 (the event camera's trigger-in channel), found 16",
             "trigger.polarity: expected one of `active_high`, `active_low`, found \"high\"",
@@ -140,7 +140,7 @@ fn missing_sections_and_keys_are_listed() {
     assert_eq!(
         problems(text),
         [
-            "frame_camera.pixel_format: missing; expected Mono8 (or GREY), Mono16, RGB8, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG",
+            "frame_camera.pixel_format: missing; expected Mono8 (or GREY), Mono16, RGB8, RGB16, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG",
             "frame_camera.exposure_us: missing; expected a positive number (µs)",
             "frame_camera.frame_rate_hz: missing; expected a positive number (frames per second)",
         ]
@@ -248,7 +248,7 @@ fn stores_must_suit_the_camera_format() {
     assert_eq!(parse(&text).unwrap().frame_camera.store, PixelFormat::Mono8);
     assert_eq!(
         problems(&BFS_EVK4.replace("\"BayerRG8\"", "\"Bayer\"")),
-        ["frame_camera.pixel_format: unknown camera pixel format \"Bayer\" (known: Mono8 (or GREY), Mono16, RGB8, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG)"]
+        ["frame_camera.pixel_format: unknown camera pixel format \"Bayer\" (known: Mono8 (or GREY), Mono16, RGB8, RGB16, BayerRG8, BayerBG8, BayerGR8, BayerGB8, YUYV, MJPEG)"]
     );
 }
 
