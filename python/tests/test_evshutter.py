@@ -104,7 +104,9 @@ def test_hdf5_round_trip_and_h5py_reads_it(tmp_path):
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
     out = tmp_path_factory.mktemp("sim") / "seq"
-    report = evshutter.simulate(out, scene="demo", frames=1, width=160, seed=2, events="clean")
+    # 240 px: at 160 the demo scene moves too little for `warp` to accept any motion (its RS
+    # image is already at 40 dB), so the warp case would compare two unchanged images.
+    report = evshutter.simulate(out, scene="demo", frames=1, width=240, seed=2, events="clean")
     assert report["frames"] == 1 and report["events"] > 0
     return evshutter.Sequence(out)
 
