@@ -60,6 +60,14 @@ struct Browser {
     base: String,
 }
 
+/// Ends the session, so that chromedriver closes Chromium also when an assertion fails (a
+/// panicking test used to leave Chromium running after chromedriver was killed).
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let _ = self.agent.delete(&self.base).call();
+    }
+}
+
 impl Browser {
     fn call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
         let url = format!("{}{}", self.base, path);
@@ -321,6 +329,6 @@ fn preview_page_in_headless_chromium() {
     if std::env::var_os("EVSHUTTER_UPDATE_SCREENSHOT").is_some() {
         std::fs::write(root.join("docs/preview.png"), &png).unwrap();
     }
-    b.call("DELETE", "", None);
+    drop(b);
     drop(preview);
 }
