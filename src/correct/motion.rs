@@ -366,30 +366,30 @@ impl Estimator {
             for (cell, first) in [(2.0 * FINE_CELL, step.min(1.0)), (FINE_CELL, 0.25)] {
                 p = self.ascend(frame_at(cell), p, 4, limit, first, phi).0;
             }
-            step = 0.0;
-        }
-        while step >= 0.125 {
-            let f = frame_at(step.max(FINE_CELL));
-            let mut score = eval(self, f, &p);
-            for _ in 0..plan.pattern_sweeps {
-                let mut improved = false;
-                for k in 0..4 {
-                    for dir in [-1.0f32, 1.0] {
-                        let mut q = p;
-                        q[k] = (q[k] + dir * step).clamp(-limit, limit);
-                        let s = eval(self, f, &q);
-                        if s > score {
-                            score = s;
-                            p = q;
-                            improved = true;
+        } else {
+            while step >= 0.125 {
+                let f = frame_at(step.max(FINE_CELL));
+                let mut score = eval(self, f, &p);
+                for _ in 0..plan.pattern_sweeps {
+                    let mut improved = false;
+                    for k in 0..4 {
+                        for dir in [-1.0f32, 1.0] {
+                            let mut q = p;
+                            q[k] = (q[k] + dir * step).clamp(-limit, limit);
+                            let s = eval(self, f, &q);
+                            if s > score {
+                                score = s;
+                                p = q;
+                                improved = true;
+                            }
                         }
                     }
+                    if !improved {
+                        break;
+                    }
                 }
-                if !improved {
-                    break;
-                }
+                step /= 2.0;
             }
-            step /= 2.0;
         }
         // Model selection: the bend must earn its two extra parameters. A straight line over
         // the whole range, refined from the near-half line, competes; the quadratic wins only

@@ -210,20 +210,27 @@ pub(super) fn straighten(
     let grid: Vec<f64> = (0..=n)
         .map(|k| lo + (hi - lo) * k as f64 / n as f64)
         .collect();
+    // Each cost is a homography fit: every point is evaluated once.
+    let costs: Vec<f64> = grid.iter().map(|&l| cost(l)).collect();
     let best = (0..grid.len())
-        .min_by(|&a, &b| cost(grid[a]).total_cmp(&cost(grid[b])))
+        .min_by(|&a, &b| costs[a].total_cmp(&costs[b]))
         .expect("a grid");
     let (mut a, mut b) = (
         grid[best.saturating_sub(1)],
         grid[(best + 1).min(grid.len() - 1)],
     );
     let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (cost(c), cost(d));
     for _ in 0..40 {
-        let (c, d) = (b - g * (b - a), a + g * (b - a));
-        if cost(c) < cost(d) {
-            b = d;
+        if fc < fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - g * (b - a);
+            fc = cost(c);
         } else {
-            a = c;
+            (a, c, fc) = (c, d, fd);
+            d = a + g * (b - a);
+            fd = cost(d);
         }
     }
     let mut lambda = (a + b) / 2.0;
