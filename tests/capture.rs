@@ -2,6 +2,9 @@
 //! synchronised sequence out, with every frame matched to its own strobe window; injected
 //! dropped frames and lost strobe edges are found and reported; descriptions that do not fit
 //! the devices fail naming the key.
+
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
@@ -73,28 +76,6 @@ fn write_source(dir: &Path, duration_us: i64) -> BTreeMap<u64, ExposureWindow> {
     truth
 }
 
-const RIG: &str = r#"
-[rig]
-name = "bench"
-description = "mock beamsplitter rig"
-
-[event_camera]
-device = "mock"
-
-[frame_camera]
-backend = "mock"
-pixel_format = "Mono8"
-exposure_us = 5000
-frame_rate_hz = 30
-
-[trigger]
-strobe_line = "Line2"
-event_channel = 0
-
-[output]
-fsync = false
-"#;
-
 fn rig(text: &str) -> RigDescription {
     RigDescription::parse(text, Path::new("rig.toml")).unwrap()
 }
@@ -124,7 +105,13 @@ fn capture_on_mock_devices_matches_every_frame_to_its_window() {
         sequence: src.clone(),
         replay: ReplayOptions::default(),
     };
-    let report = capture(&rig(RIG), &source, &out, &CaptureOptions::default()).unwrap();
+    let report = capture(
+        &rig(common::MOCK_RIG),
+        &source,
+        &out,
+        &CaptureOptions::default(),
+    )
+    .unwrap();
     let c = &report.check;
     assert!(report.record.complete, "{}", report.to_text());
     assert_eq!(c.frames, truth.len());
@@ -181,7 +168,7 @@ fn injected_dropped_frames_and_lost_edges_are_detected_and_reported() {
     let mock = MockRig::from_sequence(&src, &options).unwrap();
     let recorded = mock.reader.manifest().clone();
     let (report, rec) = capture_with(
-        &rig(RIG),
+        &rig(common::MOCK_RIG),
         mock.events,
         mock.frames,
         Some(&recorded),
@@ -244,7 +231,7 @@ fn a_reversed_polarity_shows_as_mismatches() {
     let dir = tempfile::tempdir().unwrap();
     let (src, out) = (dir.path().join("src"), dir.path().join("out"));
     write_source(&src, 1_000_000);
-    let text = RIG.replace(
+    let text = common::MOCK_RIG.replace(
         "event_channel = 0",
         "event_channel = 0\npolarity = \"active_low\"",
     );
@@ -281,19 +268,22 @@ fn a_description_that_does_not_fit_the_devices_names_the_key() {
         .unwrap_err();
         format!("{e:#}")
     };
-    let e = err(&RIG.replace("event_channel = 0", "event_channel = 5"), "a");
+    let e = err(
+        &common::MOCK_RIG.replace("event_channel = 0", "event_channel = 5"),
+        "a",
+    );
     assert!(e.contains("trigger.event_channel = 5"), "{e}");
-    let e = err(&RIG.replace("\"Mono8\"", "\"RGB8\""), "b");
+    let e = err(&common::MOCK_RIG.replace("\"Mono8\"", "\"RGB8\""), "b");
     assert!(
         e.contains("[frame_camera]") && e.contains("pixel_format"),
         "{e}"
     );
-    let e = err(&RIG.replace("\"Line2\"", "\"Line7\""), "c");
+    let e = err(&common::MOCK_RIG.replace("\"Line2\"", "\"Line7\""), "c");
     assert!(e.contains("trigger.strobe_line = \"Line7\""), "{e}");
     // A different exposure cannot change a replay: it is noted, and the recording's kept.
     let out = dir.path().join("d");
     let report = capture(
-        &rig(&RIG.replace("exposure_us = 5000", "exposure_us = 2000")),
+        &rig(&common::MOCK_RIG.replace("exposure_us = 5000", "exposure_us = 2000")),
         &source,
         &out,
         &CaptureOptions::default(),
@@ -315,7 +305,7 @@ fn the_cli_captures_and_names_the_keys_of_a_bad_description() {
     write_source(&src, 500_000);
     let bin = env!("CARGO_BIN_EXE_evshutter");
     let good = dir.path().join("rig.toml");
-    std::fs::write(&good, RIG).unwrap();
+    std::fs::write(&good, common::MOCK_RIG).unwrap();
     let out = dir.path().join("out");
     let run = Command::new(bin)
         .args(["capture", "--fast", "--rig"])
@@ -341,7 +331,7 @@ fn the_cli_captures_and_names_the_keys_of_a_bad_description() {
     let bad = dir.path().join("bad.toml");
     std::fs::write(
         &bad,
-        RIG.replace(
+        common::MOCK_RIG.replace(
             "exposure_us = 5000",
             "exposure_us = \"5ms\"\nframe_rte_hz = 3",
         ),

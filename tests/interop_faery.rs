@@ -323,7 +323,7 @@ fn faery_reads_a_capture() {
     let src = dir.path().join("src");
     write_capture_source(&src);
     let rig = dir.path().join("rig.toml");
-    std::fs::write(&rig, RIG).unwrap();
+    std::fs::write(&rig, common::MOCK_RIG).unwrap();
     let out = dir.path().join("out");
     common::run_evshutter(&[
         "capture",
@@ -340,27 +340,6 @@ fn faery_reads_a_capture() {
     assert_eq!(read["events"], source["events"]);
     assert_eq!(read["triggers"]["count"], source["triggers"]["count"]);
 }
-
-const RIG: &str = r#"
-[rig]
-name = "bench"
-
-[event_camera]
-device = "mock"
-
-[frame_camera]
-backend = "mock"
-pixel_format = "Mono8"
-exposure_us = 5000
-frame_rate_hz = 30
-
-[trigger]
-strobe_line = "Line2"
-event_channel = 0
-
-[output]
-fsync = false
-"#;
 
 /// A moving bar with strobe edges on channel 0, from `start` µs.
 fn shifted_stream(start: i64) -> (EventBuffer, Vec<TriggerEvent>) {

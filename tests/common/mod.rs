@@ -79,3 +79,27 @@ pub fn harmful_frames(rows: &[evshutter::evaluate::EvalRow]) -> Vec<String> {
         })
         .collect()
 }
+
+/// A rig description of mock devices (Mono8 frames, strobe on Line2 wired to trigger-in 0)
+/// for `capture --mock` and the library's `capture` in tests.
+pub const MOCK_RIG: &str = r#"
+[rig]
+name = "bench"
+description = "mock beamsplitter rig"
+
+[event_camera]
+device = "mock"
+
+[frame_camera]
+backend = "mock"
+pixel_format = "Mono8"
+exposure_us = 5000
+frame_rate_hz = 30
+
+[trigger]
+strobe_line = "Line2"
+event_channel = 0
+
+[output]
+fsync = false
+"#;
