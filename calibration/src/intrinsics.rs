@@ -78,6 +78,12 @@ pub struct CameraCalibration {
     pub iterations: usize,
     /// Why LM stopped.
     pub termination: Termination,
+    /// One standard deviation of each intrinsic parameter (held parameters: 0), from the
+    /// Jacobian at the solution: `σ² (JᵀJ)⁻¹` with `σ² = Σr² / (residuals − parameters)`, as
+    /// OpenCV's `calibrateCameraExtended` reports `stdDeviationsIntrinsics`. Two calibrations
+    /// of the same photos whose focal lengths differ by less than about this much are
+    /// statistically the same (the corner refiner alone moves fx by that order).
+    pub std_dev: Option<Camera>,
 }
 
 /// Where each unknown lives in the parameter vector.
@@ -388,6 +394,10 @@ pub fn calibrate_camera(
         distances.extend(rep.per_point);
     }
     let residuals = ResidualReport::from_distances(distances);
+    let std_dev = parameter_std_dev(&problem, &report.params).map(|sd| {
+        let (matrix, distortion) = layout.camera(&sd);
+        Camera { matrix, distortion }
+    });
     Ok(CameraCalibration {
         camera,
         poses,
@@ -398,7 +408,33 @@ pub fn calibrate_camera(
         init_method,
         iterations: report.iterations,
         termination: report.termination,
+        std_dev,
     })
+}
+
+/// Standard deviations of all parameters at the least-squares solution `params` (`None`
+/// where the normal matrix is singular or there are no spare residuals).
+fn parameter_std_dev(
+    problem: &ReprojectionProblem<'_>,
+    params: &DVector<f64>,
+) -> Option<DVector<f64>> {
+    let m = problem.num_residuals();
+    let n = params.len();
+    if m <= n {
+        return None;
+    }
+    let mut r = DVector::zeros(m);
+    problem.residuals(params, &mut r);
+    let mut jac = DMatrix::zeros(m, n);
+    problem.jacobian(params, &mut jac);
+    let sigma2 = r.norm_squared() / (m - n) as f64;
+    let normal = jac.transpose() * &jac;
+    let inverse = normal.cholesky()?.inverse();
+    let sd = DVector::from_iterator(
+        n,
+        (0..n).map(|i| (sigma2 * inverse[(i, i)]).max(0.0).sqrt()),
+    );
+    sd.iter().all(|v| v.is_finite()).then_some(sd)
 }
 
 #[cfg(test)]

@@ -81,9 +81,10 @@ fn print_calibration(label: &str, cal: &CameraCalibration) {
     let k = &cal.camera.matrix;
     let d = cal.camera.distortion;
     println!(
-        "{label}: fx = fy = {:.3} ({:+.2} % vs OpenCV {CV_FX:.3}), cx {:.3} (OpenCV {CV_CX:.3}), \
-         cy {:.3} (OpenCV {CV_CY:.3})",
+        "{label}: fx = fy = {:.3} ± {:.3} ({:+.2} % vs OpenCV {CV_FX:.3}), cx {:.3} (OpenCV \
+         {CV_CX:.3}), cy {:.3} (OpenCV {CV_CY:.3})",
         k.fx,
+        cal.std_dev.map_or(f64::NAN, |sd| sd.matrix.fx),
         100.0 * (k.fx - CV_FX) / CV_FX,
         k.cx,
         k.cy

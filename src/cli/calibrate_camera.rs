@@ -72,6 +72,22 @@ pub fn run(args: CalibrateCameraArgs) -> Result<()> {
         d.p2,
         d.k3
     );
+    if let Some(sd) = cal.std_dev {
+        let (s, e) = (sd.matrix, sd.distortion);
+        outln!(
+            "one standard deviation: fx {:.3}  fy {:.3}  cx {:.3}  cy {:.3}  k1 {:.5}  k2 {:.5}  \
+             p1 {:.5}  p2 {:.5}  k3 {:.5}",
+            s.fx,
+            s.fy,
+            s.cx,
+            s.cy,
+            e.k1,
+            e.k2,
+            e.p1,
+            e.p2,
+            e.k3
+        );
+    }
     outln!(
         "reprojection rms {:.4} px over {} corners (max {:.3} px)",
         cal.rms_px,

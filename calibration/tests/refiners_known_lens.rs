@@ -1,0 +1,164 @@
+//! Both corner refiners recover a known lens at the scale of OpenCV's stereo sample (640×480,
+//! fx 536, k1 −0.27, 9×6 board): on the real photos the two give focal lengths 0.6 % apart
+//! (docs/calibration.md), and this shows neither refiner is biased on a board that is what it
+//! should be (flat, uniformly printed, no JPEG). Each calibration's standard deviation is
+//! printed beside it.
+mod common;
+use common::{blur, BoardScene, Rng};
+use evshutter_calibration::{
+    calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
+    DetectorOptions, Distortion, GrayImage, Homography, PlanarView, SubpixelOptions,
+};
+use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
+const W: usize = 640;
+const H: usize = 480;
+fn lens() -> Camera {
+    Camera {
+        matrix: CameraMatrix {
+            fx: 536.0,
+            fy: 536.0,
+            cx: 342.0,
+            cy: 235.0,
+        },
+        distortion: Distortion::from_array([-0.27, 0.0, 0.0, 0.0, 0.0]),
+    }
+}
+fn views() -> Vec<Homography> {
+    let k = lens().matrix.matrix();
+    let poses = [
+        (0.35, 0.0, 0.0, 0.0, 0.0, 13.0),
+        (-0.35, 0.1, 0.05, 0.5, 0.3, 13.0),
+        (0.0, 0.4, 0.0, -0.5, 0.0, 13.5),
+        (0.1, -0.4, -0.1, 0.3, -0.4, 13.0),
+        (0.3, 0.3, 0.1, 0.0, 0.0, 14.0),
+        (-0.3, -0.3, 0.0, 0.0, 0.2, 14.0),
+        (0.2, -0.2, 0.3, 0.0, 0.0, 12.5),
+        (-0.2, 0.25, -0.2, 0.2, 0.2, 13.0),
+        (0.45, 0.1, 0.2, -1.0, 0.5, 15.0),
+        (-0.1, 0.45, -0.3, 1.0, -0.5, 15.0),
+    ];
+    let centre = Matrix3::new(1.0, 0.0, -5.0, 0.0, 1.0, -3.5, 0.0, 0.0, 1.0);
+    poses
+        .iter()
+        .map(|&(rx, ry, rz, tx, ty, tz)| {
+            let r = Rotation3::from_euler_angles(rx, ry, rz);
+            let m = r.matrix();
+            let rt = Matrix3::from_columns(&[
+                m.column(0).into_owned(),
+                m.column(1).into_owned(),
+                Vector3::new(tx, ty, tz),
+            ]);
+            Homography::from_matrix(k * rt * centre).unwrap()
+        })
+        .collect()
+}
+fn render(scene: &BoardScene, lens: &Camera, seed: u64) -> GrayImage {
+    let inv = scene.board_to_image.inverse();
+    let mut img = vec![0.0f64; W * H];
+    for y in 0..H {
+        for x in 0..W {
+            let mut acc = 0.0;
+            for sy in 0..4 {
+                for sx in 0..4 {
+                    let px = Point2::new(
+                        x as f64 + (sx as f64 + 0.5) / 4.0 - 0.5,
+                        y as f64 + (sy as f64 + 0.5) / 4.0 - 0.5,
+                    );
+                    acc += match lens.undistort_pixel(px).and_then(|p| inv.map(p)) {
+                        Ok(b) => scene.shade(b),
+                        Err(_) => scene.background,
+                    };
+                }
+            }
+            img[y * W + x] = acc / 16.0;
+        }
+    }
+    let img = blur(&img, W, H, scene.blur_sigma);
+    let mut rng = Rng::new(seed);
+    let bytes: Vec<u8> = img
+        .iter()
+        .map(|&v| {
+            (v + scene.noise_sigma * rng.normal())
+                .round()
+                .clamp(0.0, 255.0) as u8
+        })
+        .collect();
+    GrayImage::from_u8(W, H, &bytes, format!("view {seed}")).unwrap()
+}
+
+#[test]
+fn both_refiners_recover_a_known_lens_at_the_opencv_sample_scale() {
+    let lens = lens();
+    let spec = BoardSpec::new(9, 6, 0.025).unwrap();
+    for blur_sigma in [0.8, 1.6] {
+        // Rendered once per blur (the expensive part), refined both ways.
+        let rendered: Vec<(GrayImage, Vec<Point2<f64>>)> = views()
+            .into_iter()
+            .enumerate()
+            .map(|(k, h)| {
+                let s = BoardScene {
+                    cols: 9,
+                    rows: 6,
+                    board_to_image: h,
+                    width: W,
+                    height: H,
+                    dark: 35.0,
+                    light: 215.0,
+                    background: 120.0,
+                    blur_sigma,
+                    noise_sigma: 2.0,
+                };
+                let truth = s
+                    .true_corners()
+                    .into_iter()
+                    .map(|p| lens.distort_pixel(p))
+                    .collect();
+                (render(&s, &lens, k as u64 + 1), truth)
+            })
+            .collect();
+        for (name, sub) in [
+            ("default", SubpixelOptions::default()),
+            ("opencv", SubpixelOptions::opencv_compatible()),
+        ] {
+            let mut planar = Vec::new();
+            let mut err = Vec::new();
+            for (k, (img, truth)) in rendered.iter().enumerate() {
+                let det = detect_chessboard(
+                    img,
+                    &spec,
+                    &DetectorOptions {
+                        subpixel: Some(sub.clone()),
+                        ..DetectorOptions::default()
+                    },
+                )
+                .unwrap_or_else(|e| panic!("{name} view {k}: {e}"));
+                for (a, b) in det.corners.iter().zip(truth) {
+                    err.push((a - b).norm());
+                }
+                planar.push(PlanarView {
+                    object: spec.plane_points(),
+                    image: det.corners,
+                });
+            }
+            let rms = (err.iter().map(|x| x * x).sum::<f64>() / err.len() as f64).sqrt();
+            let options = CalibrationOptions {
+                fix_aspect_ratio: true,
+                ..CalibrationOptions::default()
+            };
+            let cal = calibrate_camera(&planar, (W, H), &options).unwrap();
+            eprintln!("blur {blur_sigma} {name}: {} views, corner err rms {rms:.3}, fx {:.2} ({:+.2}%) ± {:.2}, cx {:.2} cy {:.2}, k1 {:.4}, reproj {:.3}",
+            planar.len(), cal.camera.matrix.fx, 100.0*(cal.camera.matrix.fx/536.0-1.0), cal.std_dev.unwrap().matrix.fx, cal.camera.matrix.cx, cal.camera.matrix.cy, cal.camera.distortion.k1, cal.rms_px);
+
+            let fx = cal.camera.matrix.fx;
+            assert!(
+                (fx / 536.0 - 1.0).abs() < 0.002,
+                "blur {blur_sigma} {name}: fx {fx}"
+            );
+            assert!(rms < 0.1, "blur {blur_sigma} {name}: corner error {rms}");
+            assert!(
+                (cal.camera.distortion.k1 + 0.27).abs() < 0.01,
+                "blur {blur_sigma} {name}: k1"
+            );
+        }
+    }
+}
