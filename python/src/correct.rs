@@ -48,7 +48,7 @@ pub fn image_to_numpy<'py>(py: Python<'py>, image: FloatImage) -> PyResult<Bound
 }
 
 /// Row timing from a dict {row0_us, readout_us, exposure_us} (as `Sequence.timing` gives).
-fn timing_from(timing: &Bound<'_, PyAny>, height: usize) -> PyResult<RowTiming> {
+pub(crate) fn timing_from(timing: &Bound<'_, PyAny>, height: usize) -> PyResult<RowTiming> {
     let get = |key: &str, default: Option<i64>| -> PyResult<i64> {
         match timing.get_item(key) {
             Ok(v) => v.extract::<i64>().map_err(|_| {
@@ -72,7 +72,7 @@ fn timing_from(timing: &Bound<'_, PyAny>, height: usize) -> PyResult<RowTiming> 
 }
 
 /// One t_ref or several: "first", "middle", "last", or µs after row 0's mid-exposure.
-fn t_refs(t_ref: &Bound<'_, PyAny>, timing: &RowTiming) -> PyResult<(Vec<i64>, bool)> {
+pub(crate) fn t_refs(t_ref: &Bound<'_, PyAny>, timing: &RowTiming) -> PyResult<(Vec<i64>, bool)> {
     let one = |v: &Bound<'_, PyAny>| -> PyResult<i64> {
         let point = if let Ok(s) = v.extract::<String>() {
             s.parse::<RefPoint>()

@@ -5,6 +5,7 @@ mod arrays;
 mod correct;
 mod errors;
 mod files;
+mod representation;
 mod sequence;
 mod simulate;
 
@@ -21,6 +22,9 @@ fn _evshutter(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(correct::load_image, m)?)?;
     m.add_function(wrap_pyfunction!(correct::save_png, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::simulate_frames, m)?)?;
+    m.add_function(wrap_pyfunction!(representation::fnf, m)?)?;
+    m.add_function(wrap_pyfunction!(representation::voxel_grid, m)?)?;
     m.add_class::<sequence::Sequence>()?;
     m.add_class::<files::Windows>()?;
     m.add("HDF5", cfg!(feature = "hdf5"))?;

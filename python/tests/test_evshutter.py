@@ -143,6 +143,109 @@ def test_correct_equals_the_cli_to_the_last_bit(tmp_path, simulated, method):
     assert np.array_equal(again, gs)
 
 
+def fnf_reference(ev, row0_us, row_us, t_ref):
+    """Filter and Flip written out in numpy (identity alignment, rows `row_us` apart)."""
+    row_mid = row0_us + ev["y"].astype(np.int64) * row_us
+    t = ev["t"]
+    after = (t >= t_ref) & (t <= row_mid)
+    before = (t < t_ref) & (t >= row_mid)
+    keep = after | before
+    flipped = before[keep]
+    return {
+        "t": np.where(flipped, 2 * t_ref - t[keep], t[keep]),
+        "x": ev["x"][keep].astype(np.float32),
+        "y": ev["y"][keep].astype(np.float32),
+        "on": ev["on"][keep] ^ flipped,
+        "flipped": flipped,
+        "span_us": np.abs(row_mid[keep] - t_ref),
+    }
+
+
+def test_fnf_and_voxel_grid_equal_the_method_written_out_in_numpy():
+    w, h, row_us = 64, 48, 100
+    timing = {"row0_us": 10_000, "readout_us": (h - 1) * row_us, "exposure_us": 0}
+    rng = np.random.default_rng(5)
+    n = 20_000
+    # Odd times (rows and t_refs are at even µs), so no event sits on a window's edge.
+    t = np.sort(rng.integers(4_500, 8_000, n)).astype(np.int64) * 2 + 1
+    ev = {"t": t, "x": rng.integers(0, w, n).astype(np.uint16),
+          "y": rng.integers(0, h, n).astype(np.uint16), "on": rng.integers(0, 2, n).astype(bool)}
+    expected_refs = {"middle": 10_000 + (h - 1) // 2 * row_us, "first": 10_000,
+                     "last": 10_000 + (h - 1) * row_us, 1_234: 11_234}
+    for t_ref, t_ref_us in expected_refs.items():
+        out = evshutter.fnf(ev, timing, (w, h), t_ref=t_ref)
+        assert out["t_ref_us"] == t_ref_us
+        ref = fnf_reference(ev, 10_000, row_us, t_ref_us)
+        assert out["kept"] == len(ref["t"]) > 1000
+        assert out["flipped_count"] == int(ref["flipped"].sum())
+        for key in ("t", "x", "y", "on", "flipped", "span_us"):
+            assert np.array_equal(out[key], ref[key]), (t_ref, key)
+        assert np.all(out["t"] >= t_ref_us)
+        # The voxel grid (Zhu et al.: linear in time, bin 0 at t_ref, global window).
+        bins = 5
+        grid = evshutter.voxel_grid(ev, timing, (w, h), bins=bins, t_ref=t_ref)
+        assert grid.shape == (bins, h, w) and grid.dtype == np.float32
+        expected = np.zeros((bins, h, w), np.float64)
+        ts = (bins - 1) * (ref["t"] - t_ref_us) / out["max_span_us"]
+        p = np.where(ref["on"], 1.0, -1.0)
+        for b in range(bins):
+            np.add.at(expected[b], (ref["y"].astype(int), ref["x"].astype(int)),
+                      p * np.maximum(0.0, 1.0 - np.abs(b - ts)))
+        assert np.allclose(grid, expected, atol=1e-4)
+    per_row = evshutter.voxel_grid(ev, timing, (w, h), bins=3, window="per_row")
+    assert np.abs(per_row[-1]).sum() > 0
+    normed = evshutter.voxel_grid(ev, timing, (w, h), norm="nonzero_mean_std", spatial="bilinear")
+    nz = normed[normed != 0]
+    assert abs(nz.mean()) < 1e-3 and abs(nz.std() - 1) < 1e-3
+
+
+def gs_frames(frames=9, w=96, h=64):
+    rng = np.random.default_rng(11)
+    big = rng.random((h, w + frames + 8)).astype(np.float32)
+    # A texture smooth enough for optical flow: one 3×3 box blur.
+    for _ in range(1):
+        k = np.ones(3) / 3
+        big = np.apply_along_axis(lambda r: np.convolve(r, k, mode="same"), 1, big)
+        big = np.apply_along_axis(lambda c: np.convolve(c, k, mode="same"), 0, big)
+    big = (0.1 + 0.8 * (big - big.min()) / (big.max() - big.min())).astype(np.float32)
+    return [np.ascontiguousarray(big[:, 4 + k:4 + k + w]) for k in range(frames)]
+
+
+def test_simulate_frames_from_numpy_equals_the_cli_on_the_same_frames(tmp_path):
+    frames = gs_frames()
+    times = [k * 2_000 for k in range(len(frames))]
+    folder = tmp_path / "gs"
+    folder.mkdir()
+    for k, f in enumerate(frames):
+        evshutter.save_png(folder / f"{k:03}.png", f, transfer="linear", bits=16)
+    (folder / "timestamps.txt").write_text("".join(f"{t}\n" for t in times))
+    args = dict(fps=200.0, readout_us=3_000, exposure_us=1_000, events="clean", contrast=0.1, seed=4)
+    py_seq = tmp_path / "py"
+    # The PNGs hold 16-bit codes of the arrays: read back, the same frames the CLI sees.
+    arrays = [evshutter.load_image(folder / f"{k:03}.png", "linear") for k in range(len(frames))]
+    report = evshutter.simulate_frames(py_seq, arrays, timestamps=times, **args)
+    assert report["frames"] >= 2 and report["events"] > 1000
+    assert (report["width"], report["height"]) == (96, 64)
+    assert report["latent_frames"] > len(frames)
+    seq = evshutter.Sequence(py_seq)
+    assert len(seq.frames) == report["frames"]
+    folder_seq = tmp_path / "folder"
+    again = evshutter.simulate_frames(folder_seq, folder, transfer="linear", **args)
+    cli_seq = tmp_path / "cli"
+    subprocess.run(
+        [cli(), "simulate", "--frames", folder, "--transfer", "linear", "--fps", "200",
+         "--readout-us", "3000", "--exposure-us", "1000", "--events", "clean", "--contrast", "0.1",
+         "--seed", "4",
+         "-o", cli_seq, "--no-fsync"],
+        check=True, capture_output=True,
+    )
+    digests = [evshutter.digests(evshutter.read(evshutter.Sequence(p).events_path))
+               for p in (py_seq, folder_seq, cli_seq)]
+    assert digests[0] == digests[1] == digests[2]
+    assert again["frames"] == report["frames"]
+    assert np.array_equal(evshutter.Sequence(cli_seq).frame(0), seq.frame(0))
+
+
 def test_bad_input_raises_exceptions_naming_the_argument(tmp_path):
     ev = small_events(10)
     with pytest.raises(FileNotFoundError, match=r"^path: .*nope\.raw"):
@@ -174,6 +277,21 @@ def test_bad_input_raises_exceptions_naming_the_argument(tmp_path):
         evshutter.windows(tmp_path / "x.raw", 0)
     with pytest.raises(FileNotFoundError, match=r"^path: "):
         evshutter.Sequence(tmp_path / "no-sequence")
+    with pytest.raises(ValueError, match=r"^frame_size: 0x48"):
+        evshutter.fnf(ev, timing, (0, 48))
+    with pytest.raises(ValueError, match=r"^bins: 0"):
+        evshutter.voxel_grid(ev, timing, (64, 48), bins=0)
+    with pytest.raises(ValueError, match=r"^window: \"magic\": expected one of global"):
+        evshutter.voxel_grid(ev, timing, (64, 48), window="magic")
+    with pytest.raises(ValueError, match=r"^t_ref: "):
+        evshutter.fnf(ev, timing, (64, 48), t_ref="nowhere")
+    frame = np.zeros((8, 8), np.float32)
+    with pytest.raises(ValueError, match=r"^timestamps: 1 times for 2 frames"):
+        evshutter.simulate_frames(tmp_path / "s", [frame, frame], timestamps=[0])
+    with pytest.raises(ValueError, match=r"^timestamps: a list of frames needs"):
+        evshutter.simulate_frames(tmp_path / "s", [frame, frame])
+    with pytest.raises(TypeError, match=r"^frames\[1\]: expected a numpy array of float32"):
+        evshutter.simulate_frames(tmp_path / "s", [frame, frame.astype(np.float64)], timestamps=[0, 1000])
 
 
 def test_the_readme_example_runs_as_written(capsys):

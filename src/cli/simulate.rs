@@ -13,7 +13,7 @@ use evshutter::sim::builtin;
 use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
 use evshutter::sim::from_frames::{simulate_frames, FramesSimSettings};
 use evshutter::sim::interpolate::{
-    FolderOptions, GsSequence, Interpolation, RefTime, RsFrames, RsSimSettings, TimeUnit,
+    FolderOptions, GsSequence, Interpolation, RsFrames, RsSimSettings, TimeUnit,
 };
 use evshutter::sim::pipeline::{simulate_scene, EventSensorGrid, RefPoint, SceneSimSettings};
 use evshutter::sim::spec::BuildOptions;
@@ -353,16 +353,7 @@ fn run_frames(
             RsFrames::At((0..n as i64).map(|k| t0 + k * period_us).collect())
         }
     };
-    let t_refs = a
-        .t_ref
-        .iter()
-        .map(|r| match *r {
-            RefPoint::First => RefTime::Row(0),
-            RefPoint::Middle => RefTime::MiddleRow,
-            RefPoint::Last => RefTime::Row(h.saturating_sub(1)),
-            RefPoint::Offset(d) => RefTime::OffsetUs(d),
-        })
-        .collect();
+    let t_refs = a.t_ref.iter().map(|r| r.as_ref_time(h)).collect();
     let timestamps = a
         .timestamps
         .clone()

@@ -50,6 +50,17 @@ impl RefPoint {
             RefPoint::Offset(d) => t0 + d,
         }
     }
+
+    /// The same point as the simulator from GS frames names it, for frames of height `h`.
+    pub fn as_ref_time(self, h: u32) -> super::interpolate::RefTime {
+        use super::interpolate::RefTime;
+        match self {
+            RefPoint::First => RefTime::Row(0),
+            RefPoint::Middle => RefTime::MiddleRow,
+            RefPoint::Last => RefTime::Row(h.saturating_sub(1)),
+            RefPoint::Offset(d) => RefTime::OffsetUs(d),
+        }
+    }
 }
 
 impl std::str::FromStr for RefPoint {
