@@ -8,7 +8,7 @@ use anyhow::{bail, Result};
 use evshutter_rig::formats::evt2::{Evt2Decoder, Evt2Encoder};
 use evshutter_rig::formats::evt21::Evt21Decoder;
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
-use evshutter_rig::formats::file::{detect, OpenOptions};
+use evshutter_rig::formats::file::{detect, EventReader, OpenOptions};
 use evshutter_rig::formats::{EventFormat, StreamDecoder, TimePolicy};
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
@@ -100,6 +100,41 @@ pub fn bench_decode(
         mev_per_s: n as f64 / best / 1e6,
         mev_per_s_median: n as f64 / median / 1e6,
         mb_per_s: stream.len() as f64 / best / 1e6,
+    })
+}
+
+/// Times reading the event file `path` the way a program that opens it does: each run opens
+/// it and reads every event into fresh buffers ([`EventReader::read_all`]: file I/O, decoding
+/// in 128 KiB pieces, the buffers growing from empty), so unlike [`bench_decode`] it pays for
+/// new memory on every run. This is the Rust baseline of the Python binding's `read`.
+pub fn bench_read_file(path: &Path, options: &OpenOptions, repeats: usize) -> Result<DecodeBench> {
+    let mut times = Vec::with_capacity(repeats.max(1));
+    let mut n = 0;
+    let mut format = String::new();
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        let mut reader = EventReader::open(path, options)?;
+        let (events, triggers) = reader.read_all()?;
+        times.push(start.elapsed().as_secs_f64());
+        n = events.len();
+        format = reader.format().name().to_string();
+        std::hint::black_box((events, triggers));
+    }
+    times.sort_by(f64::total_cmp);
+    let (best, median) = (times[0], times[times.len() / 2]);
+    let bytes = std::fs::metadata(path)?.len() as usize;
+    Ok(DecodeBench {
+        name: format!("{} (read_all, fresh buffers)", path.display()),
+        chunk_bytes: None,
+        format,
+        bytes,
+        events: n,
+        repeats: times.len(),
+        best_ms: best * 1e3,
+        median_ms: median * 1e3,
+        mev_per_s: n as f64 / best / 1e6,
+        mev_per_s_median: n as f64 / median / 1e6,
+        mb_per_s: bytes as f64 / best / 1e6,
     })
 }
 

@@ -6,7 +6,8 @@ Without --file, a dense synthetic EVT 3.0 stream of N events (default 10,000,000
 by `evshutter bench-decode --save-dense`. Each reader decodes the same file R times; the best
 and median wall times are printed side by side, with each reader's time over the Rust
 decoder's (`evshutter bench-decode FILE --chunk 0`: the whole stream into one buffer, in
-memory). faery (0.7.1, PyPI) is timed when it is importable. Run it on an idle machine.
+memory, the buffer reused from run to run) and over the Rust reader doing what `read` does
+(`--read-file`: open the file, read every event into fresh buffers). faery (0.7.1, PyPI) is timed when it is importable. Run it on an idle machine.
 """
 import argparse
 import json
@@ -58,6 +59,14 @@ def main():
     ).stdout
     rust = json.loads(out.strip().splitlines()[0])
     rows = [("Rust decoder (bench-decode --chunk 0)", rust["best_ms"] / 1e3, rust["median_ms"] / 1e3, rust["events"])]
+    out = subprocess.run(
+        [a.bin, "bench-decode", path, "--dense-events", "0", "--read-file",
+         "--repeats", str(a.repeats), "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    read_all = json.loads(out.strip().splitlines()[0])
+    rows.append(("Rust EventReader::read_all (--read-file)", read_all["best_ms"] / 1e3,
+                 read_all["median_ms"] / 1e3, read_all["events"]))
 
     def ours():
         ev = evshutter.read(path)
@@ -76,11 +85,12 @@ def main():
         print("faery is not installed: pip install faery==0.7.1", file=sys.stderr)
     base = rows[0][1]
     print(f"{path}: {rust['events']:,} events, {rust['bytes']:,} bytes, best of {a.repeats}")
-    print(f"{'reader':40} {'best s':>8} {'median s':>9} {'Mev/s':>7} {'× Rust':>7}")
+    print(f"{'reader':40} {'best s':>8} {'median s':>9} {'Mev/s':>7} {'× Rust':>7} {'× read_all':>10}")
     for name, best, median, n in rows:
         if n != rust["events"]:
             sys.exit(f"{name} read {n} events, the Rust decoder {rust['events']}")
-        print(f"{name:40} {best:8.3f} {median:9.3f} {n / best / 1e6:7.1f} {best / base:7.2f}")
+        print(f"{name:40} {best:8.3f} {median:9.3f} {n / best / 1e6:7.1f} {best / base:7.2f} "
+              f"{best / rows[1][1]:10.2f}")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,11 @@ mod simulate;
 
 use pyo3::prelude::*;
 
+/// Every Rust allocation of the extension (event columns handed to numpy included: numpy frees
+/// them through this allocator when the array goes).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[pymodule]
 fn _evshutter(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(files::read, m)?)?;

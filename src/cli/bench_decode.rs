@@ -3,7 +3,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::bench::{bench_decode, bench_file, dense_stream_bytes, DecodeBench};
+use evshutter::bench::{
+    bench_decode, bench_file, bench_read_file, dense_stream_bytes, DecodeBench,
+};
 use evshutter::rig::formats::raw_header::RawHeader;
 use evshutter::rig::formats::EventFormat;
 
@@ -28,6 +30,10 @@ pub struct BenchDecodeArgs {
     /// on the same bytes).
     #[arg(long)]
     save_dense: Option<PathBuf>,
+    /// Time each file as a program reads it instead (open, read every event into fresh
+    /// buffers, file I/O included): the baseline of the Python binding's `evshutter.read`.
+    #[arg(long)]
+    read_file: bool,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -39,12 +45,11 @@ pub fn run(args: BenchDecodeArgs) -> Result<()> {
     let mut results: Vec<DecodeBench> = Vec::new();
     let chunk = (args.chunk > 0).then_some(args.chunk);
     for file in &args.files {
-        results.push(bench_file(
-            file,
-            &args.input.open_options(),
-            args.repeats,
-            chunk,
-        )?);
+        results.push(if args.read_file {
+            bench_read_file(file, &args.input.open_options(), args.repeats)?
+        } else {
+            bench_file(file, &args.input.open_options(), args.repeats, chunk)?
+        });
     }
     let synthetic: &[EventFormat] = if args.dense_events > 0 {
         &[EventFormat::Evt3, EventFormat::Evt2]

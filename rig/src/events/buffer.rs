@@ -65,6 +65,15 @@ impl EventBuffer {
         self.on.reserve(additional);
     }
 
+    /// [`Self::reserve`] that gives up (leaving the columns as they are) where the memory is
+    /// not available, instead of aborting: for room that is only a guess.
+    pub fn try_reserve(&mut self, additional: usize) -> bool {
+        self.x.try_reserve(additional).is_ok()
+            && self.y.try_reserve(additional).is_ok()
+            && self.t.try_reserve(additional).is_ok()
+            && self.on.try_reserve(additional).is_ok()
+    }
+
     pub fn clear(&mut self) {
         self.x.clear();
         self.y.clear();
@@ -177,6 +186,15 @@ impl<'a> EventSlice<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reservation_the_memory_cannot_hold_is_refused_not_fatal() {
+        let mut b = sample();
+        assert!(!b.try_reserve(usize::MAX / 4));
+        assert_eq!(b, sample(), "the columns are left as they were");
+        assert!(b.try_reserve(1000));
+        assert!(b.t.capacity() >= b.len() + 1000);
+    }
 
     fn sample() -> EventBuffer {
         let mut b = EventBuffer::new();

@@ -298,10 +298,27 @@ impl EventReader {
     pub fn read_all(&mut self) -> Result<(EventBuffer, Vec<TriggerEvent>), FormatError> {
         let mut events = EventBuffer::new();
         let mut triggers = Vec::new();
-        while self.read_chunk(&mut events, &mut triggers)? {}
+        // After the first piece, room for the whole file at that piece's events per byte (and
+        // a margin, at most [`READ_ALL_RESERVE_MAX`] events): the columns then rarely grow by
+        // copying (10 M events grew through ~20 doublings). Only a guess, so a refusal of the
+        // memory is not an error.
+        if self.read_chunk(&mut events, &mut triggers)? {
+            let (read, total) = self.progress();
+            if read > 0 && total > read {
+                let per_byte = events.len() as f64 / read as f64;
+                let expected =
+                    ((per_byte * total as f64 * 1.05) as usize).min(READ_ALL_RESERVE_MAX);
+                let _ = events.try_reserve(expected.saturating_sub(events.len()));
+            }
+            while self.read_chunk(&mut events, &mut triggers)? {}
+        }
         Ok((events, triggers))
     }
 }
+
+/// The most events [`EventReader::read_all`] reserves room for from its estimate (832 MB of
+/// columns); larger files grow from there.
+const READ_ALL_RESERVE_MAX: usize = 64 << 20;
 
 /// Moves the pending sibling-file triggers that are due (up to the chunk's last event time, or
 /// all of them at the end) into `triggers`. Returns whether anything is left to read.
