@@ -31,6 +31,11 @@ pub struct BenchPreviewArgs {
     /// Event denoising (as `preview --denoise`).
     #[arg(long, default_value = "auto")]
     denoise: Denoise,
+    /// `warp`/`linear` start each tile from the worker's previous frame (as `preview` does;
+    /// `--cold` turns it off there). The benchmark repeats one frame, so the motion a warm
+    /// start finds is the same every frame: its best case.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    warm_start: bool,
     #[arg(long)]
     json: bool,
 }
@@ -72,6 +77,7 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
         queue: a.queue,
         correct: Options {
             denoise: a.denoise,
+            warm_start: a.warm_start,
             ..Options::default()
         },
     };

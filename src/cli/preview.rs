@@ -68,6 +68,10 @@ pub struct PreviewArgs {
     /// Tile size, px.
     #[arg(long, default_value_t = 32)]
     tile: usize,
+    /// Search every frame's motion from scratch: by default `warp`/`linear` start each tile
+    /// from the worker's previous frame, searching tiles at rest cold once every 4 frames.
+    #[arg(long)]
+    cold: bool,
     /// Correction threads.
     #[arg(long, default_value_t = 2)]
     workers: usize,
@@ -173,6 +177,7 @@ pub fn run(a: PreviewArgs) -> Result<()> {
         correct: Options {
             tile: a.tile,
             denoise: a.denoise.for_stream(noise_free),
+            warm_start: !a.cold,
             ..Options::default()
         },
     };

@@ -271,7 +271,9 @@ impl Estimator {
             // (what stage 1 fits on the near half), and rest; refined from 2 px cells.
             let d = w.at(0.5 * tau_max);
             starts.push([2.0 * d[0], 2.0 * d[1]]);
-            starts.push([0.0, 0.0]);
+            if starts[0] != [0.0, 0.0] {
+                starts.push([0.0, 0.0]);
+            }
             first_cell = 2.0 * FINE_CELL;
         } else {
             let mut scale = FINE_CELL;
@@ -416,6 +418,35 @@ impl Estimator {
                 c: [c[0] / (tau_max * tau_max), c[1] / (tau_max * tau_max)],
             },
             score_q,
+            f,
+        )
+    }
+
+    /// A quick look at whether a tile that was at rest (or followed its neighbours) in the
+    /// previous frame now shows motion: a constant-velocity ascent at the finest cell from
+    /// `previous` (rest when `None`), judged against rest. About a tenth of [`Self::estimate`]'s
+    /// evaluations; where it finds significant motion, the caller runs the full search.
+    pub fn settle(
+        &mut self,
+        ev: &TileEvents<'_>,
+        bounds: (f32, f32, f32, f32),
+        range: f32,
+        max_events: usize,
+        previous: Option<Trajectory>,
+    ) -> Estimate {
+        let Some(tau_max) = self.load(ev, max_events) else {
+            return Estimate::default();
+        };
+        let range = range.max(1.0);
+        let f = Frame::new(bounds, range, FINE_CELL);
+        let b = previous.map_or([0.0; 2], |t| t.at(tau_max));
+        let (p, score) = self.ascend(f, [b[0], b[1], 0.0, 0.0], 2, range, 0.5, |t| [t, 0.0]);
+        self.judge(
+            Trajectory {
+                b: [p[0] / tau_max, p[1] / tau_max],
+                c: [0.0; 2],
+            },
+            score,
             f,
         )
     }

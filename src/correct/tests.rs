@@ -753,3 +753,75 @@ fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
         );
     }
 }
+
+/// A live preview where motion appears suddenly: four frames of a texture drifting too slowly
+/// to correct (tiles judged at rest), then eight of it moving fast. Warm-started tiles that were
+/// at rest only take a quick look from rest (and are searched cold once every 4 frames), but a
+/// tile whose event count changes by more than 2× is searched cold: the new motion is found in
+/// the frame it appears, no frame is made worse than its RS input, and the sequence is as
+/// accurate as with every frame searched cold, for far fewer evaluations.
+#[test]
+fn warm_start_finds_motion_that_appears_suddenly() {
+    let frame_us = 5_000;
+    let slow = Scene::translating(96, 64, 11, moving([60.0, 0.0], [0.0, 0.0], 10_000));
+    let fast = Scene::translating(96, 64, 11, moving([2500.0, 700.0], [0.0, 0.0], 10_000));
+    let frames: Vec<Case> = (0..12)
+        .map(|i| {
+            let t = RowTiming::new(64, 10_000 + i * frame_us, 4_000, 0).unwrap();
+            let scene = if i < 4 { slow.clone() } else { fast.clone() };
+            Case::new(scene, t, Contrast::symmetric(0.15))
+        })
+        .collect();
+    let mut runs = Vec::new();
+    for warm_start in [false, true] {
+        let mut corrector = Corrector::new(Options {
+            warm_start,
+            ..Options::default()
+        })
+        .unwrap();
+        let mut per_frame = Vec::new();
+        for case in &frames {
+            let t_ref = case.timing.middle_mid_us();
+            let c = corrector.correct(Method::Warp, &case.input(t_ref)).unwrap();
+            let truth = for_metrics(&case.scene.render_gs(t_ref), Transfer::Srgb);
+            let p = psnr(&for_metrics(&c.image, Transfer::Srgb), &truth, 1.0).unwrap();
+            let none = psnr(&for_metrics(&case.rs, Transfer::Srgb), &truth, 1.0).unwrap();
+            per_frame.push((p, none, c.stats.motion.unwrap().evaluations));
+        }
+        runs.push(per_frame);
+    }
+    let (mut cold_sum, mut warm_sum, mut cold_ev, mut warm_ev) = (0.0, 0.0, 0, 0);
+    for (k, (cold, warm)) in runs[0].iter().zip(&runs[1]).enumerate() {
+        eprintln!(
+            "frame {k}: none {:.2} dB, cold {:.2} dB / {} evaluations, warm {:.2} / {}",
+            cold.1, cold.0, cold.2, warm.0, warm.2
+        );
+        assert!(
+            warm.0 > warm.1 - 0.5,
+            "frame {k}: warm {} vs none {} dB",
+            warm.0,
+            warm.1
+        );
+        assert!(
+            warm.0 > cold.0 - 0.5,
+            "frame {k}: warm {} vs cold {} dB",
+            warm.0,
+            cold.0
+        );
+        cold_sum += cold.0;
+        warm_sum += warm.0;
+        cold_ev += cold.2;
+        warm_ev += warm.2;
+    }
+    let n = frames.len() as f64;
+    eprintln!(
+        "mean: cold {:.2} dB / {cold_ev} evaluations, warm {:.2} / {warm_ev}",
+        cold_sum / n,
+        warm_sum / n
+    );
+    assert!(
+        warm_ev * 10 < cold_ev * 7,
+        "{warm_ev} vs {cold_ev} evaluations"
+    );
+    assert!(warm_sum / n > cold_sum / n - 0.3);
+}

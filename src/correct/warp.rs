@@ -88,7 +88,29 @@ pub(crate) struct Warm {
     height: usize,
     tile: usize,
     tiles: Vec<Option<Trajectory>>,
+    /// Per tile: whether its own estimate beat rest significantly (else what it kept came
+    /// from its neighbours or is rest).
+    significant: Vec<bool>,
+    /// Per tile: the events it had (a tile whose count changes a lot is searched cold).
+    counts: Vec<usize>,
+    /// Corrections this chain of warm starts has made (picks the tiles searched cold).
+    frame: u64,
 }
+
+/// Whether a tile's events changed from `before` to `now` by more than a factor 2 (beyond
+/// `min_events` of slack): the scene in it changed (motion appeared, stopped or sped up), so
+/// the previous frame's trajectory says little and the cold search decides.
+fn count_changed(before: usize, now: usize, min_events: usize) -> bool {
+    now > 2 * before + min_events || 2 * now + min_events < before
+}
+
+/// In a warm-started frame, a tile whose own previous estimate was not significant (at rest,
+/// or following its neighbours) is searched cold once every this many frames (round robin over
+/// the tiles), and from its previous trajectory otherwise: that search finds motion that starts
+/// gently, the periodic cold search motion that appears suddenly (within this many frames). A
+/// tile that found significant motion and no longer does from its previous trajectory is always
+/// searched cold (the motion changed).
+const COLD_REFRESH_FRAMES: u64 = 4;
 
 /// `fill`: pixels whose RS sample lies outside the image (content that entered the view
 /// during the readout) take `integrate`'s value instead of a replicated border, and the
@@ -171,12 +193,12 @@ pub(crate) fn correct(
     }
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let mo = &options.motion;
-    let previous = warm
-        .filter(|p| {
-            (p.method, p.width, p.height, p.tile) == (method, w, h, tiling.size)
-                && p.tiles.len() == tiling.count()
-        })
-        .map(|p| &p.tiles[..]);
+    let warm = warm.filter(|p| {
+        (p.method, p.width, p.height, p.tile) == (method, w, h, tiling.size)
+            && p.tiles.len() == tiling.count()
+    });
+    let frame_index = warm.map_or(0, |p| p.frame + 1);
+    let previous = warm.map(|p| (&p.tiles[..], &p.significant[..], &p.counts[..]));
     let plan = Plan::of(mo.search);
     // Per tile: its best trajectory (`None`: too few events), the evaluations it took, how
     // significantly it beats zero motion (see `consensus` for what is accepted), and whether
@@ -201,12 +223,34 @@ pub(crate) fn correct(
                     start,
                 )
             };
-            let start = previous.and_then(|p| p[k]);
-            let mut e = search(est, start);
+            let start = previous.and_then(|(t, _, _)| t[k]);
+            let was_significant = previous.is_some_and(|(_, z, _)| z[k]);
+            let changed = previous.is_some_and(|(_, _, c)| count_changed(c[k], n, mo.min_events));
+            let refresh = (frame_index + k as u64).is_multiple_of(COLD_REFRESH_FRAMES);
+            let start = start.filter(|_| !changed && (was_significant || !refresh));
             let mut warmed = start.is_some();
-            // A warm start that does not lead to significant motion may have started in the
-            // wrong basin (the motion changed): the full search decides.
-            if warmed && e.z < SIGNIFICANCE_Z {
+            let mut e = if warmed && !was_significant {
+                // At rest (or following its neighbours) before: a quick look first, and where
+                // it finds motion (which appeared: it may be far from rest), the cold search.
+                let quick = est.settle(
+                    &buckets.tile(k),
+                    bounds,
+                    mo.max_displacement_px,
+                    mo.max_events,
+                    start,
+                );
+                if quick.z >= SIGNIFICANCE_Z {
+                    warmed = false;
+                    search(est, None)
+                } else {
+                    quick
+                }
+            } else {
+                search(est, start)
+            };
+            // A warm start from significant motion that no longer finds it may have started in
+            // the wrong basin (the motion changed): the full search decides.
+            if warmed && was_significant && e.z < SIGNIFICANCE_Z {
                 e = search(est, None);
                 warmed = false;
             }
@@ -300,6 +344,9 @@ pub(crate) fn correct(
         height: h,
         tile: tiling.size,
         tiles: tiles.clone(),
+        significant: estimates.iter().map(|e| e.2 >= SIGNIFICANCE_Z).collect(),
+        counts: (0..tiling.count()).map(|k| buckets.count(k)).collect(),
+        frame: frame_index,
     };
     (Correction { image, stats }, warm)
 }
