@@ -109,3 +109,167 @@ fn recording_while_previewing_loses_nothing() {
     assert_eq!(fa.len(), 6);
     assert!(pa == pb, "frame pixels differ");
 }
+
+/// Ctrl-C (SIGINT) in the middle of `preview --mock SEQ --record OUT` finishes the recording as
+/// `record` would (complete, with digests, every frame recorded so far), and an SSE client that
+/// connected and never reads neither stalls the other clients nor keeps the process from
+/// exiting.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_finishes_the_recording_and_a_stalled_client_stalls_nobody() {
+    use std::io::{BufRead, BufReader, Write};
+    use std::net::TcpStream;
+    use std::os::fd::AsRawFd;
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = tmp.path().join("seq");
+    let s = seq.to_str().unwrap();
+    common::run_evshutter(&[
+        "simulate",
+        "--scene",
+        "demo",
+        "-o",
+        s,
+        "-n",
+        "60",
+        "--width",
+        "160",
+        "--height",
+        "100",
+        "--no-fsync",
+    ]);
+    let out = tmp.path().join("previewed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
+        .args([
+            "preview",
+            "--mock",
+            s,
+            "--speed",
+            "0.5",
+            "--record",
+            out.to_str().unwrap(),
+            "--digests",
+            "--no-fsync",
+            "--listen",
+            "127.0.0.1:0",
+            "--method",
+            "integrate",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The address is on stderr; the rest of stderr is drained by a thread.
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let addr = loop {
+        let mut line = String::new();
+        assert!(
+            stderr.read_line(&mut line).unwrap() > 0,
+            "preview ended before serving"
+        );
+        if let Some(rest) = line.trim().strip_prefix("preview: http://") {
+            break rest.trim_end_matches('/').to_string();
+        }
+    };
+    let drain = std::thread::spawn(move || {
+        let mut text = String::new();
+        for line in stderr.lines().map_while(Result::ok) {
+            text += &line;
+            text.push('\n');
+        }
+        text
+    });
+    // The stalled client: the smallest receive buffer, a request for the update stream, and
+    // never a byte read.
+    let stalled = TcpStream::connect(&addr).unwrap();
+    let tiny: libc::c_int = 1;
+    // SAFETY: a valid socket and a c_int option value of the size given.
+    let rc = unsafe {
+        libc::setsockopt(
+            stalled.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            &tiny as *const libc::c_int as *const libc::c_void,
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        )
+    };
+    assert_eq!(rc, 0);
+    (&stalled)
+        .write_all(b"GET /api/updates HTTP/1.1\r\nHost: x\r\nAccept: text/event-stream\r\n\r\n")
+        .unwrap();
+    // Meanwhile another client is answered promptly and sees the counters advance.
+    let agent: ureq::Agent = ureq::Agent::config_builder()
+        .timeout_global(Some(Duration::from_secs(2)))
+        .build()
+        .into();
+    let started = Instant::now();
+    let mut seen = Vec::new();
+    while started.elapsed() < Duration::from_millis(3500) {
+        let asked = Instant::now();
+        let stats: serde_json::Value = agent
+            .get(format!("http://{addr}/api/stats"))
+            .call()
+            .unwrap()
+            .body_mut()
+            .read_json()
+            .unwrap();
+        assert!(
+            asked.elapsed() < Duration::from_secs(1),
+            "a stats request took {:?}",
+            asked.elapsed()
+        );
+        seen.push(stats["frames_in"].as_u64().unwrap());
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    assert!(
+        seen.last() > seen.first(),
+        "the counters did not advance: {seen:?}"
+    );
+    // Ctrl-C, while frames are still coming (60 frames at half speed take 4 s).
+    // SAFETY: signalling the child this test spawned.
+    assert_eq!(
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
+        0
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "preview did not exit after Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(&mut child.stdout.take().unwrap(), &mut stdout).unwrap();
+    let log = drain.join().unwrap();
+    assert!(status.success(), "{status}\n{stdout}\n{log}");
+    drop(stalled);
+    let stats: serde_json::Value = serde_json::from_str(
+        stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("preview: "))
+            .unwrap_or_else(|| panic!("no closing counters:\n{stdout}\n{log}")),
+    )
+    .unwrap();
+    // (Whether it was dropped depends on when the kernel's socket buffers fill; the drop
+    // itself is tested on the stream: `preview::server::tests`.)
+    assert_eq!(stats["ended"], "stopped (Ctrl-C)", "{stats}");
+    // The recording is finished: complete, with digests, and holds what was recorded.
+    let (events, frames, pixels) = contents(&out);
+    let n = frames.len();
+    assert!(
+        (1..60).contains(&n),
+        "{n} frames: Ctrl-C came after the end?\n{log}"
+    );
+    assert_eq!(pixels.len(), n);
+    assert!(events.contains(" events "), "{events}");
+    assert!(
+        stats["frames_in"].as_u64().unwrap() as usize >= n.saturating_sub(1),
+        "{stats}"
+    );
+}

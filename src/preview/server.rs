@@ -324,6 +324,14 @@ impl Drop for ClientGuard {
 async fn updates(
     State(hub): State<Arc<Hub>>,
 ) -> Sse<impl tokio_stream::Stream<Item = Result<Event, Infallible>>> {
+    Sse::new(update_stream(hub).map(|m| Ok(Event::default().data(&*m))))
+        .keep_alive(KeepAlive::default())
+}
+
+/// One client's update messages: `hello`, then every broadcast until the close message, or
+/// until this client lags behind the bounded channel (it stopped reading): then the stream ends
+/// and the drop is counted, so nothing is ever buffered for a client that does not read.
+fn update_stream(hub: Arc<Hub>) -> impl tokio_stream::Stream<Item = Arc<str>> {
     let rx = hub.updates.subscribe();
     lock(&hub.stats).sse_clients += 1;
     let hello = serde_json::json!({
@@ -341,7 +349,7 @@ async fn updates(
             let _keep = &guard;
             match msg {
                 Ok(m) if &*m == CLOSE => None,
-                Ok(m) => Some(Ok(Event::default().data(&*m))),
+                Ok(m) => Some(m),
                 Err(_lagged) => {
                     // This client stopped reading: drop it rather than buffer for it.
                     lock(&guard.0.stats).sse_dropped += 1;
@@ -349,5 +357,46 @@ async fn updates(
                 }
             }
         });
-    Sse::new(stream).keep_alive(KeepAlive::default())
+    stream
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preview::settings::{MethodChoice, Settings, TRef};
+
+    /// A client that reads nothing while more messages than the channel holds go out is
+    /// dropped when it next reads (its stream ends after `hello`), the drop is counted, and a
+    /// client that keeps reading gets every message.
+    #[test]
+    fn a_client_that_stops_reading_is_dropped_and_counted() {
+        let settings = Settings {
+            method: "integrate".parse::<MethodChoice>().unwrap(),
+            t_ref: TRef::Middle,
+        };
+        let hub = Arc::new(Hub::new(settings, 100, 1, serde_json::json!({})));
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap();
+        rt.block_on(async {
+            let mut stalled = Box::pin(update_stream(Arc::clone(&hub)));
+            let mut reading = Box::pin(update_stream(Arc::clone(&hub)));
+            assert!(stalled.next().await.unwrap().contains("hello"));
+            assert!(reading.next().await.unwrap().contains("hello"));
+            assert_eq!(lock(&hub.stats).sse_clients, 2);
+            for i in 0..200 {
+                hub.updates
+                    .send(Arc::from(format!("{{\"n\":{i}}}")))
+                    .unwrap();
+                assert_eq!(&*reading.next().await.unwrap(), format!("{{\"n\":{i}}}"));
+            }
+            assert!(
+                stalled.next().await.is_none(),
+                "the stalled client was not dropped"
+            );
+            assert_eq!(lock(&hub.stats).sse_dropped, 1);
+            drop(stalled);
+            assert_eq!(lock(&hub.stats).sse_clients, 1);
+        });
+    }
 }
