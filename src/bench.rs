@@ -85,22 +85,42 @@ pub fn bench_decode(
         times.push(start.elapsed().as_secs_f64());
         std::hint::black_box(&events);
     }
-    times.sort_by(f64::total_cmp);
-    let best = times[0];
-    let median = times[times.len() / 2];
-    Ok(DecodeBench {
-        name: name.to_string(),
-        chunk_bytes: chunk,
-        format: format.name().to_string(),
-        bytes: stream.len(),
-        events: n,
-        repeats: times.len(),
-        best_ms: best * 1e3,
-        median_ms: median * 1e3,
-        mev_per_s: n as f64 / best / 1e6,
-        mev_per_s_median: n as f64 / median / 1e6,
-        mb_per_s: stream.len() as f64 / best / 1e6,
-    })
+    Ok(DecodeBench::of(
+        name.to_string(),
+        format.name().to_string(),
+        chunk,
+        stream.len(),
+        n,
+        times,
+    ))
+}
+
+impl DecodeBench {
+    /// The row of `times` (seconds per run) decoding `bytes` into `events` events.
+    fn of(
+        name: String,
+        format: String,
+        chunk_bytes: Option<usize>,
+        bytes: usize,
+        events: usize,
+        mut times: Vec<f64>,
+    ) -> Self {
+        times.sort_by(f64::total_cmp);
+        let (best, median) = (times[0], times[times.len() / 2]);
+        DecodeBench {
+            name,
+            chunk_bytes,
+            format,
+            bytes,
+            events,
+            repeats: times.len(),
+            best_ms: best * 1e3,
+            median_ms: median * 1e3,
+            mev_per_s: events as f64 / best / 1e6,
+            mev_per_s_median: events as f64 / median / 1e6,
+            mb_per_s: bytes as f64 / best / 1e6,
+        }
+    }
 }
 
 /// Times reading the event file `path` the way a program that opens it does: each run opens
@@ -120,22 +140,15 @@ pub fn bench_read_file(path: &Path, options: &OpenOptions, repeats: usize) -> Re
         format = reader.format().name().to_string();
         std::hint::black_box((events, triggers));
     }
-    times.sort_by(f64::total_cmp);
-    let (best, median) = (times[0], times[times.len() / 2]);
     let bytes = std::fs::metadata(path)?.len() as usize;
-    Ok(DecodeBench {
-        name: format!("{} (read_all, fresh buffers)", path.display()),
-        chunk_bytes: None,
+    Ok(DecodeBench::of(
+        format!("{} (read_all, fresh buffers)", path.display()),
         format,
+        None,
         bytes,
-        events: n,
-        repeats: times.len(),
-        best_ms: best * 1e3,
-        median_ms: median * 1e3,
-        mev_per_s: n as f64 / best / 1e6,
-        mev_per_s_median: n as f64 / median / 1e6,
-        mb_per_s: bytes as f64 / best / 1e6,
-    })
+        n,
+        times,
+    ))
 }
 
 /// Benchmarks the EVT stream in `path` (its header skipped).

@@ -63,6 +63,29 @@ fn calibrates_from_a_folder_of_photos_and_explains_rejected_views() {
     let preview = image::open(tmp.path().join("cam/camera_undistorted.png")).unwrap();
     assert_eq!((preview.width(), preview.height()), (640, 480));
 
+    // `--corners opencv` refines corners as OpenCV's sample does and reproduces its focal
+    // length to within 0.5 % (the default refiner fits better and lands 0.56 % lower: README).
+    let cv_out = tmp.path().join("cam/opencv.toml");
+    common::run_evshutter(&[
+        "calibrate-camera",
+        photos.to_str().unwrap(),
+        "--board",
+        "9x6",
+        "--square",
+        "25mm",
+        "--fix-aspect",
+        "--corners",
+        "opencv",
+        "-o",
+        cv_out.to_str().unwrap(),
+    ]);
+    let cv = CameraFile::load(&cv_out).unwrap();
+    assert!(
+        (cv.fx - CV_FX).abs() / CV_FX < 0.005,
+        "fx {} with --corners opencv",
+        cv.fx
+    );
+
     // Too few boards: a clear error naming the folder.
     let few = tmp.path().join("few");
     std::fs::create_dir(&few).unwrap();

@@ -52,40 +52,6 @@ fn views() -> Vec<Homography> {
         })
         .collect()
 }
-fn render(scene: &BoardScene, lens: &Camera, seed: u64) -> GrayImage {
-    let inv = scene.board_to_image.inverse();
-    let mut img = vec![0.0f64; W * H];
-    for y in 0..H {
-        for x in 0..W {
-            let mut acc = 0.0;
-            for sy in 0..4 {
-                for sx in 0..4 {
-                    let px = Point2::new(
-                        x as f64 + (sx as f64 + 0.5) / 4.0 - 0.5,
-                        y as f64 + (sy as f64 + 0.5) / 4.0 - 0.5,
-                    );
-                    acc += match lens.undistort_pixel(px).and_then(|p| inv.map(p)) {
-                        Ok(b) => scene.shade(b),
-                        Err(_) => scene.background,
-                    };
-                }
-            }
-            img[y * W + x] = acc / 16.0;
-        }
-    }
-    let img = blur(&img, W, H, scene.blur_sigma);
-    let mut rng = Rng::new(seed);
-    let bytes: Vec<u8> = img
-        .iter()
-        .map(|&v| {
-            (v + scene.noise_sigma * rng.normal())
-                .round()
-                .clamp(0.0, 255.0) as u8
-        })
-        .collect();
-    GrayImage::from_u8(W, H, &bytes, format!("view {seed}")).unwrap()
-}
-
 #[test]
 fn both_refiners_recover_a_known_lens_at_the_opencv_sample_scale() {
     let lens = lens();
@@ -113,7 +79,10 @@ fn both_refiners_recover_a_known_lens_at_the_opencv_sample_scale() {
                     .into_iter()
                     .map(|p| lens.distort_pixel(p))
                     .collect();
-                (render(&s, &lens, k as u64 + 1), truth)
+                (
+                    s.render_through(k as u64 + 1, 4, |p| lens.undistort_pixel(p).ok()),
+                    truth,
+                )
             })
             .collect();
         for (name, sub) in [

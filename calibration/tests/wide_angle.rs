@@ -73,42 +73,6 @@ fn scene(h: Homography) -> BoardScene {
     }
 }
 
-/// Renders `scene` as seen through `lens`: each pixel (2×2 supersampled) is undistorted to its
-/// ideal-pinhole position and looked up on the board.
-fn render(scene: &BoardScene, lens: &Camera, seed: u64) -> GrayImage {
-    let inv = scene.board_to_image.inverse();
-    let mut img = vec![0.0f64; W * H];
-    for y in 0..H {
-        for x in 0..W {
-            let mut acc = 0.0;
-            for sy in 0..2 {
-                for sx in 0..2 {
-                    let px = Point2::new(
-                        x as f64 + (sx as f64 + 0.5) / 2.0 - 0.5,
-                        y as f64 + (sy as f64 + 0.5) / 2.0 - 0.5,
-                    );
-                    acc += match lens.undistort_pixel(px).and_then(|p| inv.map(p)) {
-                        Ok(b) => scene.shade(b),
-                        Err(_) => scene.background,
-                    };
-                }
-            }
-            img[y * W + x] = acc / 4.0;
-        }
-    }
-    let img = blur(&img, W, H, scene.blur_sigma);
-    let mut rng = Rng::new(seed);
-    let bytes: Vec<u8> = img
-        .iter()
-        .map(|&v| {
-            (v + scene.noise_sigma * rng.normal())
-                .round()
-                .clamp(0.0, 255.0) as u8
-        })
-        .collect();
-    GrayImage::from_u8(W, H, &bytes, format!("wide-angle view {seed}")).unwrap()
-}
-
 #[test]
 fn every_wide_angle_view_is_found_and_the_lens_recovered() {
     let lens = lens();
@@ -126,7 +90,7 @@ fn every_wide_angle_view_is_found_and_the_lens_recovered() {
         for (t, p) in truth.iter().zip(s.true_corners()) {
             max_bend = max_bend.max((t - p).norm());
         }
-        let img = render(&s, &lens, k as u64 + 1);
+        let img = s.render_through(k as u64 + 1, 2, |p| lens.undistort_pixel(p).ok());
         let det = detect_chessboard(&img, &spec, &DetectorOptions::default())
             .unwrap_or_else(|e| panic!("view {k}: {e}"));
         let d: Vec<f64> = det

@@ -78,11 +78,13 @@ pub fn image_files(dir: &Path) -> Result<Vec<PathBuf>, PhotoCalibrationError> {
 }
 
 /// Finds the board in every image of `dir` and calibrates on the views where it was found
-/// (`fix_aspect`: fx = fy, OpenCV's `CALIB_FIX_ASPECT_RATIO`).
+/// (`fix_aspect`: fx = fy, OpenCV's `CALIB_FIX_ASPECT_RATIO`; `detector`: corner detection and
+/// refinement, e.g. `SubpixelOptions::opencv_compatible` to reproduce an OpenCV calibration).
 pub fn calibrate_photos(
     dir: &Path,
     board: &BoardSpec,
     fix_aspect: bool,
+    detector: &DetectorOptions,
 ) -> Result<PhotoCalibration, PhotoCalibrationError> {
     let files = image_files(dir)?;
     let mut views = Vec::with_capacity(files.len());
@@ -99,8 +101,7 @@ pub fn calibrate_photos(
                     )),
                     _ => {
                         size = Some(this);
-                        detect_chessboard(&img, board, &DetectorOptions::default())
-                            .map_err(|e| e.to_string())
+                        detect_chessboard(&img, board, detector).map_err(|e| e.to_string())
                     }
                 }
             });

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::calibrate::photos::{calibrate_photos, undistorted};
 use evshutter::calibrate::CameraFile;
-use evshutter::calibration::{BoardSpec, GrayImage};
+use evshutter::calibration::{BoardSpec, DetectorOptions, GrayImage, SubpixelOptions};
 
 use super::calibrate::{parse_board, parse_square_mm};
 
@@ -23,6 +23,11 @@ pub struct CalibrateCameraArgs {
     /// Hold fx = fy (square pixels; OpenCV's CALIB_FIX_ASPECT_RATIO).
     #[arg(long)]
     fix_aspect: bool,
+    /// Corner refinement: `default` (pixel gradients, window adapted to the squares: the
+    /// lowest reprojection error) or `opencv` (cornerSubPix's 23×23 interpolated window, as
+    /// OpenCV's calibration sample: reproduces its results; README *Calibration*).
+    #[arg(long, default_value = "default", value_parser = ["default", "opencv"])]
+    corners: String,
     /// Where to write the result (default: DIR/camera.toml).
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -36,7 +41,15 @@ pub fn run(args: CalibrateCameraArgs) -> Result<()> {
     let (cols, rows) = parse_board(&args.board)?;
     let square_mm = parse_square_mm(&args.square)?;
     let board = BoardSpec::new(cols, rows, square_mm)?;
-    let result = calibrate_photos(&args.dir, &board, args.fix_aspect)?;
+    let detector = DetectorOptions {
+        subpixel: Some(if args.corners == "opencv" {
+            SubpixelOptions::opencv_compatible()
+        } else {
+            SubpixelOptions::default()
+        }),
+        ..DetectorOptions::default()
+    };
+    let result = calibrate_photos(&args.dir, &board, args.fix_aspect, &detector)?;
     let used = result.views.iter().filter(|v| v.rms_px.is_some()).count();
     outln!(
         "views: {} images, board found in {used}",

@@ -697,6 +697,41 @@ fn fast_search_matches_the_exhaustive_one() {
     }
 }
 
+/// One frame of a live run: PSNR of the correction and of the RS input against the GS truth,
+/// the motion search's evaluations and its warm-started tiles.
+struct LiveFrame {
+    psnr: f64,
+    none: f64,
+    evaluations: usize,
+    tiles_warm: usize,
+}
+
+/// Corrects `frames` in order with one `Corrector` (`warm_start` on or off), as a preview does.
+fn live_run(frames: &[Case], warm_start: bool) -> Vec<LiveFrame> {
+    let mut corrector = Corrector::new(Options {
+        warm_start,
+        ..Options::default()
+    })
+    .unwrap();
+    frames
+        .iter()
+        .map(|case| {
+            let t_ref = case.timing.middle_mid_us();
+            let c = corrector.correct(Method::Warp, &case.input(t_ref)).unwrap();
+            let truth = for_metrics(&case.scene.render_gs(t_ref), Transfer::Srgb);
+            let psnr_of =
+                |img: &FloatImage| psnr(&for_metrics(img, Transfer::Srgb), &truth, 1.0).unwrap();
+            let m = c.stats.motion.unwrap();
+            LiveFrame {
+                psnr: psnr_of(&c.image),
+                none: psnr_of(&case.rs),
+                evaluations: m.evaluations,
+                tiles_warm: m.tiles_warm,
+            }
+        })
+        .collect()
+}
+
 /// A live preview: consecutive frames of one accelerating sequence, corrected frame after frame
 /// by one `Corrector`. With `warm_start` every frame after the first starts from the previous
 /// one's trajectories: as accurate, fewer evaluations.
@@ -710,46 +745,32 @@ fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
             Case::new(scene.clone(), t, Contrast::symmetric(0.15))
         })
         .collect();
-    let mut runs = Vec::new();
-    for warm_start in [false, true] {
-        let mut corrector = Corrector::new(Options {
-            warm_start,
-            ..Options::default()
-        })
-        .unwrap();
-        let mut per_frame = Vec::new();
-        for case in &frames {
-            let t_ref = case.timing.middle_mid_us();
-            let c = corrector.correct(Method::Warp, &case.input(t_ref)).unwrap();
-            let truth = for_metrics(&case.scene.render_gs(t_ref), Transfer::Srgb);
-            let p = psnr(&for_metrics(&c.image, Transfer::Srgb), &truth, 1.0).unwrap();
-            let m = c.stats.motion.unwrap();
-            per_frame.push((p, m.evaluations, m.tiles_warm));
-        }
-        runs.push(per_frame);
-    }
+    let runs = [live_run(&frames, false), live_run(&frames, true)];
     for (k, (cold, warm)) in runs[0].iter().zip(&runs[1]).enumerate() {
         eprintln!(
             "frame {k}: cold {:.2} dB / {} evaluations, warm {:.2} / {} ({} tiles warm)",
-            cold.0, cold.1, warm.0, warm.1, warm.2
+            cold.psnr, cold.evaluations, warm.psnr, warm.evaluations, warm.tiles_warm
         );
         if k == 0 {
-            assert_eq!(cold.1, warm.1, "the first frame has nothing to start from");
-            assert_eq!(warm.2, 0);
+            assert_eq!(
+                cold.evaluations, warm.evaluations,
+                "the first frame has nothing to start from"
+            );
+            assert_eq!(warm.tiles_warm, 0);
             continue;
         }
-        assert!(warm.2 > 0, "frame {k}: no tile started warm");
+        assert!(warm.tiles_warm > 0, "frame {k}: no tile started warm");
         assert!(
-            warm.1 < cold.1,
+            warm.evaluations < cold.evaluations,
             "frame {k}: {} vs {} evaluations",
-            warm.1,
-            cold.1
+            warm.evaluations,
+            cold.evaluations
         );
         assert!(
-            warm.0 > cold.0 - 0.3,
+            warm.psnr > cold.psnr - 0.3,
             "frame {k}: warm {} vs cold {} dB",
-            warm.0,
-            cold.0
+            warm.psnr,
+            cold.psnr
         );
     }
 }
@@ -772,46 +793,29 @@ fn warm_start_finds_motion_that_appears_suddenly() {
             Case::new(scene, t, Contrast::symmetric(0.15))
         })
         .collect();
-    let mut runs = Vec::new();
-    for warm_start in [false, true] {
-        let mut corrector = Corrector::new(Options {
-            warm_start,
-            ..Options::default()
-        })
-        .unwrap();
-        let mut per_frame = Vec::new();
-        for case in &frames {
-            let t_ref = case.timing.middle_mid_us();
-            let c = corrector.correct(Method::Warp, &case.input(t_ref)).unwrap();
-            let truth = for_metrics(&case.scene.render_gs(t_ref), Transfer::Srgb);
-            let p = psnr(&for_metrics(&c.image, Transfer::Srgb), &truth, 1.0).unwrap();
-            let none = psnr(&for_metrics(&case.rs, Transfer::Srgb), &truth, 1.0).unwrap();
-            per_frame.push((p, none, c.stats.motion.unwrap().evaluations));
-        }
-        runs.push(per_frame);
-    }
+    let runs = [live_run(&frames, false), live_run(&frames, true)];
     let (mut cold_sum, mut warm_sum, mut cold_ev, mut warm_ev) = (0.0, 0.0, 0, 0);
     for (k, (cold, warm)) in runs[0].iter().zip(&runs[1]).enumerate() {
         eprintln!(
             "frame {k}: none {:.2} dB, cold {:.2} dB / {} evaluations, warm {:.2} / {}",
-            cold.1, cold.0, cold.2, warm.0, warm.2
+            cold.none, cold.psnr, cold.evaluations, warm.psnr, warm.evaluations
         );
         assert!(
-            warm.0 > warm.1 - 0.5,
+            warm.psnr > warm.none - 0.5,
             "frame {k}: warm {} vs none {} dB",
-            warm.0,
-            warm.1
+            warm.psnr,
+            warm.none
         );
         assert!(
-            warm.0 > cold.0 - 0.5,
+            warm.psnr > cold.psnr - 0.5,
             "frame {k}: warm {} vs cold {} dB",
-            warm.0,
-            cold.0
+            warm.psnr,
+            cold.psnr
         );
-        cold_sum += cold.0;
-        warm_sum += warm.0;
-        cold_ev += cold.2;
-        warm_ev += warm.2;
+        cold_sum += cold.psnr;
+        warm_sum += warm.psnr;
+        cold_ev += cold.evaluations;
+        warm_ev += warm.evaluations;
     }
     let n = frames.len() as f64;
     eprintln!(

@@ -99,23 +99,36 @@ impl BoardScene {
 
     /// Renders with 4×4 supersampling, a Gaussian blur and Gaussian noise.
     pub fn render(&self, seed: u64) -> GrayImage {
+        self.render_through(seed, 4, |p| Some(p))
+    }
+
+    /// Renders as seen through a lens: each of `samples`² sub-pixel positions per pixel goes
+    /// through `to_pinhole` (the lens's undistortion; `None`: off the lens) to its ideal-pinhole
+    /// position and is looked up on the board; then a Gaussian blur and Gaussian noise.
+    pub fn render_through(
+        &self,
+        seed: u64,
+        samples: usize,
+        to_pinhole: impl Fn(Point2<f64>) -> Option<Point2<f64>>,
+    ) -> GrayImage {
         let (w, h) = (self.width, self.height);
         let inv = self.board_to_image.inverse();
+        let n = samples as f64;
         let mut img = vec![0.0f64; w * h];
         for y in 0..h {
             for x in 0..w {
                 let mut acc = 0.0;
-                for sy in 0..4 {
-                    for sx in 0..4 {
-                        let px = x as f64 + (sx as f64 + 0.5) / 4.0 - 0.5;
-                        let py = y as f64 + (sy as f64 + 0.5) / 4.0 - 0.5;
-                        acc += match inv.map(Point2::new(px, py)) {
-                            Ok(b) => self.shade(b),
-                            Err(_) => self.background,
+                for sy in 0..samples {
+                    for sx in 0..samples {
+                        let px = x as f64 + (sx as f64 + 0.5) / n - 0.5;
+                        let py = y as f64 + (sy as f64 + 0.5) / n - 0.5;
+                        acc += match to_pinhole(Point2::new(px, py)).map(|p| inv.map(p)) {
+                            Some(Ok(b)) => self.shade(b),
+                            _ => self.background,
                         };
                     }
                 }
-                img[y * w + x] = acc / 16.0;
+                img[y * w + x] = acc / (n * n);
             }
         }
         let img = blur(&img, w, h, self.blur_sigma);
@@ -128,7 +141,7 @@ impl BoardScene {
                     .clamp(0.0, 255.0) as u8
             })
             .collect();
-        GrayImage::from_u8(w, h, &bytes, format!("synthetic {w}×{h}")).unwrap()
+        GrayImage::from_u8(w, h, &bytes, format!("synthetic {w}×{h} (seed {seed})")).unwrap()
     }
 }
 
