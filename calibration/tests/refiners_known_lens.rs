@@ -4,7 +4,7 @@
 //! should be (flat, uniformly printed, no JPEG). Each calibration's standard deviation is
 //! printed beside it.
 mod common;
-use common::{blur, BoardScene, Rng};
+use common::BoardScene;
 use evshutter_calibration::{
     calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
     DetectorOptions, Distortion, GrayImage, Homography, PlanarView, SubpixelOptions,

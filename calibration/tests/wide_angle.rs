@@ -3,10 +3,10 @@
 
 mod common;
 
-use common::{blur, BoardScene, Rng};
+use common::BoardScene;
 use evshutter_calibration::{
     calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
-    DetectorOptions, Distortion, GrayImage, Homography, PlanarView,
+    DetectorOptions, Distortion, Homography, PlanarView,
 };
 use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
 

@@ -99,7 +99,7 @@ impl BoardScene {
 
     /// Renders with 4×4 supersampling, a Gaussian blur and Gaussian noise.
     pub fn render(&self, seed: u64) -> GrayImage {
-        self.render_through(seed, 4, |p| Some(p))
+        self.render_through(seed, 4, Some)
     }
 
     /// Renders as seen through a lens: each of `samples`² sub-pixel positions per pixel goes
