@@ -4,12 +4,12 @@
 //! should be (flat, uniformly printed, no JPEG). Each calibration's standard deviation is
 //! printed beside it.
 mod common;
-use common::BoardScene;
+use common::{posed_boards, BoardScene, BOARD_POSES};
 use evshutter_calibration::{
     calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
     DetectorOptions, Distortion, GrayImage, Homography, PlanarView, SubpixelOptions,
 };
-use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
+use nalgebra::Point2;
 const W: usize = 640;
 const H: usize = 480;
 fn lens() -> Camera {
@@ -23,35 +23,16 @@ fn lens() -> Camera {
         distortion: Distortion::from_array([-0.27, 0.0, 0.0, 0.0, 0.0]),
     }
 }
+/// The wide-angle test's eight poses and two more, further out and tilted more.
 fn views() -> Vec<Homography> {
-    let k = lens().matrix.matrix();
-    let poses = [
-        (0.35, 0.0, 0.0, 0.0, 0.0, 13.0),
-        (-0.35, 0.1, 0.05, 0.5, 0.3, 13.0),
-        (0.0, 0.4, 0.0, -0.5, 0.0, 13.5),
-        (0.1, -0.4, -0.1, 0.3, -0.4, 13.0),
-        (0.3, 0.3, 0.1, 0.0, 0.0, 14.0),
-        (-0.3, -0.3, 0.0, 0.0, 0.2, 14.0),
-        (0.2, -0.2, 0.3, 0.0, 0.0, 12.5),
-        (-0.2, 0.25, -0.2, 0.2, 0.2, 13.0),
+    let mut poses = BOARD_POSES.to_vec();
+    poses.extend([
         (0.45, 0.1, 0.2, -1.0, 0.5, 15.0),
         (-0.1, 0.45, -0.3, 1.0, -0.5, 15.0),
-    ];
-    let centre = Matrix3::new(1.0, 0.0, -5.0, 0.0, 1.0, -3.5, 0.0, 0.0, 1.0);
-    poses
-        .iter()
-        .map(|&(rx, ry, rz, tx, ty, tz)| {
-            let r = Rotation3::from_euler_angles(rx, ry, rz);
-            let m = r.matrix();
-            let rt = Matrix3::from_columns(&[
-                m.column(0).into_owned(),
-                m.column(1).into_owned(),
-                Vector3::new(tx, ty, tz),
-            ]);
-            Homography::from_matrix(k * rt * centre).unwrap()
-        })
-        .collect()
+    ]);
+    posed_boards(lens().matrix.matrix(), &poses)
 }
+
 #[test]
 fn both_refiners_recover_a_known_lens_at_the_opencv_sample_scale() {
     let lens = lens();

@@ -3,12 +3,12 @@
 
 mod common;
 
-use common::BoardScene;
+use common::{posed_boards, BoardScene, BOARD_POSES};
 use evshutter_calibration::{
     calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
     DetectorOptions, Distortion, Homography, PlanarView,
 };
-use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
+use nalgebra::Point2;
 
 const W: usize = 1024;
 const H: usize = 768;
@@ -25,37 +25,9 @@ fn lens() -> Camera {
     }
 }
 
-/// Eight poses of the board (rotation angles in rad, translation in squares): the board is
-/// centred on the optical axis, 12–14 squares away, tilted up to 0.4 rad, so it reaches where
-/// the lens bends it by tens of pixels. Each gives the board-unit (one square) to
-/// ideal-pinhole homography `K [r1 r2 t]`.
+/// The board at [`common::BOARD_POSES`], through the lens's camera matrix.
 fn views() -> Vec<Homography> {
-    let k = lens().matrix.matrix();
-    let poses = [
-        (0.35, 0.0, 0.0, 0.0, 0.0, 13.0),
-        (-0.35, 0.1, 0.05, 0.5, 0.3, 13.0),
-        (0.0, 0.4, 0.0, -0.5, 0.0, 13.5),
-        (0.1, -0.4, -0.1, 0.3, -0.4, 13.0),
-        (0.3, 0.3, 0.1, 0.0, 0.0, 14.0),
-        (-0.3, -0.3, 0.0, 0.0, 0.2, 14.0),
-        (0.2, -0.2, 0.3, 0.0, 0.0, 12.5),
-        (-0.2, 0.25, -0.2, 0.2, 0.2, 13.0),
-    ];
-    // Board corners at 1..=9 × 1..=6: centre the 10 × 7 squares on the axis.
-    let centre = Matrix3::new(1.0, 0.0, -5.0, 0.0, 1.0, -3.5, 0.0, 0.0, 1.0);
-    poses
-        .iter()
-        .map(|&(rx, ry, rz, tx, ty, tz)| {
-            let r = Rotation3::from_euler_angles(rx, ry, rz);
-            let m = r.matrix();
-            let rt = Matrix3::from_columns(&[
-                m.column(0).into_owned(),
-                m.column(1).into_owned(),
-                Vector3::new(tx, ty, tz),
-            ]);
-            Homography::from_matrix(k * rt * centre).unwrap()
-        })
-        .collect()
+    posed_boards(lens().matrix.matrix(), &BOARD_POSES)
 }
 
 fn scene(h: Homography) -> BoardScene {

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use evshutter_calibration::{GrayImage, Homography};
-use nalgebra::Point2;
+use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
 
 /// `../../shared/data` from this crate, or `None` (with a message) when it is absent, so that
 /// the golden tests skip instead of failing on machines without the data.
@@ -175,4 +175,36 @@ pub fn blur(img: &[f64], w: usize, h: usize, sigma: f64) -> Vec<f64> {
         out
     };
     pass(&pass(img, true), false)
+}
+
+/// Eight poses of a 9×6 board (rotation angles in rad, translation in squares), centred on the
+/// optical axis 12–14 squares away and tilted up to 0.4 rad, so it reaches where a lens bends
+/// it; `extra` adds more.
+pub const BOARD_POSES: [(f64, f64, f64, f64, f64, f64); 8] = [
+    (0.35, 0.0, 0.0, 0.0, 0.0, 13.0),
+    (-0.35, 0.1, 0.05, 0.5, 0.3, 13.0),
+    (0.0, 0.4, 0.0, -0.5, 0.0, 13.5),
+    (0.1, -0.4, -0.1, 0.3, -0.4, 13.0),
+    (0.3, 0.3, 0.1, 0.0, 0.0, 14.0),
+    (-0.3, -0.3, 0.0, 0.0, 0.2, 14.0),
+    (0.2, -0.2, 0.3, 0.0, 0.0, 12.5),
+    (-0.2, 0.25, -0.2, 0.2, 0.2, 13.0),
+];
+
+/// The board-unit (one square) to ideal-pinhole homography `K [r1 r2 t]` of each pose, for a
+/// camera matrix `k`; the board's corners at 1..=9 × 1..=6 centred on the axis.
+pub fn posed_boards(k: Matrix3<f64>, poses: &[(f64, f64, f64, f64, f64, f64)]) -> Vec<Homography> {
+    let centre = Matrix3::new(1.0, 0.0, -5.0, 0.0, 1.0, -3.5, 0.0, 0.0, 1.0);
+    poses
+        .iter()
+        .map(|&(rx, ry, rz, tx, ty, tz)| {
+            let m = *Rotation3::from_euler_angles(rx, ry, rz).matrix();
+            let rt = Matrix3::from_columns(&[
+                m.column(0).into_owned(),
+                m.column(1).into_owned(),
+                Vector3::new(tx, ty, tz),
+            ]);
+            Homography::from_matrix(k * rt * centre).unwrap()
+        })
+        .collect()
 }
