@@ -22,10 +22,10 @@ fn transform(
 ) -> PyResult<FnfEvents> {
     let py = events.py();
     let (w, h) = frame_size;
-    if w == 0 || h == 0 {
+    if w == 0 || h == 0 || w > u16::MAX as usize || h > u16::MAX as usize {
         return Err(errors::value(
             "frame_size",
-            format!("{w}x{h}: width and height must be positive"),
+            format!("{w}x{h}: width and height must be 1..=65535"),
         ));
     }
     let columns = EventColumns::extract(events, "events")?;
@@ -157,6 +157,17 @@ pub fn voxel_grid<'py>(
     };
     if bins == 0 || bins > 1024 {
         return Err(errors::value("bins", format!("{bins}: must be 1..=1024")));
+    }
+    // The grid is allocated whole: refuse sizes that cannot be (rather than abort Python).
+    let cells = bins * frame_size.0 * frame_size.1;
+    if cells > 1 << 30 {
+        return Err(errors::value(
+            "frame_size",
+            format!(
+                "{}x{} with {bins} bins is {cells} float32 cells (at most 2^30, 4 GiB)",
+                frame_size.0, frame_size.1
+            ),
+        ));
     }
     let events = transform(events, timing, frame_size, t_ref, geometry)?;
     let planes = py

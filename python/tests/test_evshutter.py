@@ -279,6 +279,10 @@ def test_bad_input_raises_exceptions_naming_the_argument(tmp_path):
         evshutter.Sequence(tmp_path / "no-sequence")
     with pytest.raises(ValueError, match=r"^frame_size: 0x48"):
         evshutter.fnf(ev, timing, (0, 48))
+    with pytest.raises(ValueError, match=r"^frame_size: 70000x48: width and height must be 1..=65535"):
+        evshutter.fnf(ev, timing, (70_000, 48))
+    with pytest.raises(ValueError, match=r"^frame_size: 60000x60000 with 5 bins"):
+        evshutter.voxel_grid(ev, timing, (60_000, 60_000))
     with pytest.raises(ValueError, match=r"^bins: 0"):
         evshutter.voxel_grid(ev, timing, (64, 48), bins=0)
     with pytest.raises(ValueError, match=r"^window: \"magic\": expected one of global"):
