@@ -254,6 +254,11 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
     for f in &fa {
         let same = if f.extension().is_some_and(|e| e == "toml" || e == "raw") {
             without_dates(&a.join(f)) == without_dates(&b.join(f))
+        } else if f.extension().is_some_and(|e| e == "sums") {
+            // Block 0's CRC covers the header and so its `% date` line (it differs when the
+            // runs straddle a second); every other line must match, and each run's sums must
+            // hold for its own stream.
+            without_first_block(&a.join(f)) == without_first_block(&b.join(f))
         } else {
             std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap()
         };
@@ -263,6 +268,25 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
             f.display()
         );
     }
+    for dir in [&a, &b] {
+        let check = SimSequence::open(dir)
+            .unwrap()
+            .sequence()
+            .check_sums()
+            .unwrap()
+            .expect("events.sums written");
+        assert!(check.ok(), "{}: {:?}", dir.display(), check.problems());
+    }
+}
+
+/// The lines of an `events.sums` less the first block's CRC (line 4, after the magic,
+/// `block_bytes` and `file_bytes`).
+fn without_first_block(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    assert!(lines.len() >= 4, "{}: {text}", path.display());
+    lines.remove(3);
+    lines
 }
 
 fn settings(readout_us: i64) -> FramesSimSettings {
