@@ -51,6 +51,10 @@ pub struct BenchArgs {
     /// Network weights for `net` (default: the built-in weights).
     #[arg(long)]
     weights: Option<PathBuf>,
+    /// Only these methods (comma-separated, e.g. `warp,linear`); `none` always runs, since the
+    /// gains are measured against it.
+    #[arg(long, value_delimiter = ',')]
+    methods: Vec<Method>,
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
@@ -66,7 +70,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let config = BenchConfig {
         width: a.width.unwrap_or(if a.quick { 160 } else { 320 }),
         events,
-        settings: settings(a.quick || a.defaults_only),
+        settings: settings(a.quick || a.defaults_only)
+            .into_iter()
+            .filter(|s| {
+                a.methods.is_empty() || s.method == Method::None || a.methods.contains(&s.method)
+            })
+            .collect(),
         repeats: a.repeats,
         seed: a.seed,
         denoise: match &a.denoise {

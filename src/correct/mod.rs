@@ -116,16 +116,16 @@ impl FromStr for Method {
     }
 }
 
-/// How thoroughly the warping methods search each tile's motion.
+/// How the warping methods estimate each tile's motion (the details and their measurements:
+/// `motion::Plan::of`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Search {
-    /// The search before issue 15: a 13×13 coarse grid, ±2 steps per coarse-to-fine level,
-    /// every event (up to `max_events`) at the fine levels. Kept to measure against.
+    /// The search before issue 15: two coarse candidates on a 13×13 grid, ±2 steps per
+    /// coarse-to-fine level and a pattern search at the fine levels. Kept to measure against.
     Exhaustive,
-    /// The same stages with smaller budgets: a 7×7 coarse grid, ±1 step per level, a few
-    /// hundred evenly thinned events at the search steps (every event for the model choice and
-    /// the significance test).
+    /// One coarse candidate on a 7×7 grid, ±1 step per level and (`warp`) a gradient ascent
+    /// at the fine levels.
     #[default]
     Fast,
 }
@@ -146,8 +146,8 @@ pub struct MotionOptions {
     pub max_displacement_px: f32,
     /// Fewer events than this in a tile: no estimate, the tile passes through.
     pub min_events: usize,
-    /// Events per tile beyond this are thinned evenly (cost control).
-    pub max_events: usize,
+    /// How motion is estimated: tile size, time window, events per tile and search budgets
+    /// (`motion::Plan`).
     pub search: Search,
 }
 
@@ -156,7 +156,6 @@ impl Default for MotionOptions {
         Self {
             max_displacement_px: 24.0,
             min_events: 32,
-            max_events: 1200,
             search: Search::default(),
         }
     }
@@ -217,13 +216,6 @@ impl Options {
                 name: "max_displacement_px",
                 value: r.to_string(),
                 why: "must be in (0, 512]",
-            });
-        }
-        if self.motion.max_events == 0 {
-            return Err(CorrectError::BadOption {
-                name: "max_events",
-                value: "0".into(),
-                why: "must be positive",
             });
         }
         Ok(())

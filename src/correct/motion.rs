@@ -29,10 +29,12 @@
 /// test: 21.8 vs 26.3 dB); the search still moves in 1/8 px steps.
 const FINE_CELL: f32 = 1.0;
 
-/// How thoroughly [`Estimator::estimate`] searches: the same stages for every
-/// [`super::Search`], with these budgets.
+/// How a warping method estimates motion: from how many events per tile and how thoroughly [`Estimator::estimate`] searches (the same stages for every
+/// [`super::Search`], with these budgets).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Plan {
+    /// Events per tile beyond this are thinned evenly (the cost of an evaluation).
+    pub max_events: usize,
     /// Events the coarse levels evaluate (thinned evenly).
     coarse_events: usize,
     /// The coarse grid's cell is the largest power of two with `cell × ratio ≤ R`: 8 gives a
@@ -51,13 +53,19 @@ pub(crate) struct Plan {
     /// ([`Estimator::ascend`]) instead of the pattern and ±1-step searches: a few gradient
     /// evaluations (each about two objective evaluations) instead of 8 per step size.
     ascent: bool,
+    /// The quadratic's ascent at the 2 px cell runs on the coarse levels' thinned events.
+    thin_coarse_ascent: bool,
+    /// [`Estimator::ascend`] stops when no parameter moved more than this, px.
+    ascent_tolerance: f32,
 }
 
 impl Plan {
     pub(crate) fn of(search: super::Search) -> Self {
         match search {
-            // The search as it was before `Search::Fast` (kept as the reference).
+            // The estimator as it was before `Search::Fast` (kept as the reference): FnF
+            // windows, two coarse candidates, the exhaustive search.
             super::Search::Exhaustive => Plan {
+                max_events: 1200,
                 coarse_events: 400,
                 grid_ratio: 8.0,
                 candidates: 2,
@@ -65,22 +73,38 @@ impl Plan {
                 pattern_start: 2.0,
                 pattern_sweeps: 4,
                 ascent: false,
+                thin_coarse_ascent: false,
+                ascent_tolerance: 1.0 / 32.0,
             },
-            // A 7×7 coarse grid at twice the cell, and ±1 step per coarse-to-fine level (each
-            // level only has to resolve the previous level's half step). Measured on `evshutter
-            // bench` (width 320, warp/linear gains over none, both event sensors): thinning the
-            // fine levels to 300 events, a 1 px first pattern step or 2 sweeps each lost
-            // 1–7 dB on noisy scenes (translate, oscillate, photo); this plan loses < 1 dB.
-            // The gradient ascent then halved `warp`'s evaluations at the same mean gain
-            // (noisy +6.69 against +6.71 dB exhaustive, clean +6.73 against +6.78).
+            // Measured on `evshutter bench` (width 320, six scenes, both event sensors; gains
+            // over `none`, against the exhaustive search's):
+            // - a 7×7 coarse grid at twice the cell and ±1 step per coarse-to-fine level (each
+            //   level only has to resolve the previous level's half step), and for the
+            //   quadratic a gradient ascent at the fine cells: 2.5× less time at the same mean;
+            // - `warp` from the whole readout's events (as `linear`) instead of the FnF
+            //   window: +1.6 dB (noisy) / +1.1 dB (clean) mean and +5 dB on `translate`, but on
+            //   strongly accelerating motion (`correct::tests`, 4,500 px/s + 1.5 px/ms²) 16.8
+            //   against 33.6 dB, and −1.4 dB to `none` on a still scene with noisy events; not
+            //   used. 64 px tiles with 2,000 events each on top: 4.3× faster than the
+            //   exhaustive search on the 320 px scenes, −11 dB to `none` on the 160 px
+            //   `static-mostly` (one support holds the moving disc and the still background);
+            // - one coarse candidate, the thinned 2 px ascent and a 1/16 px tolerance: within
+            //   ±0.1 dB per scene.
+            // Thinning the fine levels to 300 events, a 1 px first pattern step or 2 sweeps
+            // each lost 1–7 dB on noisy scenes (translate, oscillate, photo); the model-choice
+            // line's ascent on the thinned events saved 10 % and lost 1.8 dB on `accelerate`
+            // (noisy); a background-activity filter before `warp` lost 1.9 dB mean.
             super::Search::Fast => Plan {
+                max_events: 1200,
                 coarse_events: 400,
                 grid_ratio: 4.0,
-                candidates: 2,
+                candidates: 1,
                 reach: 1,
                 pattern_start: 2.0,
                 pattern_sweeps: 4,
                 ascent: true,
+                thin_coarse_ascent: true,
+                ascent_tolerance: 1.0 / 16.0,
             },
         }
     }
@@ -190,9 +214,6 @@ struct Vote {
 
 /// Most quasi-Newton iterations of one [`Estimator::ascend`].
 const ASCENT_ITERATIONS: usize = 12;
-
-/// [`Estimator::ascend`] stops when no parameter moved more than this, px.
-const ASCENT_TOLERANCE: f32 = 1.0 / 32.0;
 
 /// The IWE geometry at one cell size.
 #[derive(Clone, Copy)]
@@ -366,8 +387,15 @@ impl Estimator {
             let det = k1 * k2 * (k2 - k1);
             let phi = move |t: f32| [k2 * t * (k2 - t) / det, k1 * t * (t - k1) / det];
             for (cell, first) in [(2.0 * FINE_CELL, step.min(1.0)), (FINE_CELL, 0.25)] {
+                // The 2 px cell only has to bring the knots within the fine cell's reach.
+                self.stride = if plan.thin_coarse_ascent && cell > FINE_CELL {
+                    coarse_stride
+                } else {
+                    1
+                };
                 p = self.ascend(frame_at(cell), p, 4, limit, first, phi).0;
             }
+            self.stride = 1;
         } else {
             while step >= 0.125 {
                 let f = frame_at(step.max(FINE_CELL));
@@ -586,6 +614,8 @@ impl Estimator {
         }
         // Read back and clear the cells voted into; per event, three independent row sums in
         // f32 feed one f64 add (a single f64 chain over all 9 cells was latency-bound).
+        // (Summing each event's overlap with the earlier votes while voting, which needs no
+        // read-back, measured 5 % slower: the longer loop body stalls on the cell loads.)
         let mut sum = 0f64;
         for &base in &self.cells {
             let base = base as usize;
@@ -671,7 +701,7 @@ impl Estimator {
     /// [`Estimator::score_grad`] for `phi`), each kept within ±`limit`: quasi-Newton (BFGS)
     /// with a backtracking line search, the first step `first_step` px along the gradient.
     /// Stops after [`ASCENT_ITERATIONS`] or when no parameter moves by
-    /// [`ASCENT_TOLERANCE`]. Returns the parameters and their objective.
+    /// [`Plan::ascent_tolerance`]. Returns the parameters and their objective.
     #[allow(clippy::too_many_arguments)]
     fn ascend(
         &mut self,
@@ -737,7 +767,7 @@ impl Estimator {
             let sy: f64 = (0..dims).map(|i| step[i] * y[i]).sum();
             let moved = step.iter().fold(0f64, |m, v| m.max(v.abs()));
             (p, score, g) = (q, sq, gq);
-            if moved < ASCENT_TOLERANCE as f64 {
+            if moved < self.plan.ascent_tolerance as f64 {
                 break;
             }
             if sy > 1e-12 {

@@ -7,7 +7,9 @@
 //!
 //! - `warp` estimates a quadratic-in-time `d` from the FnF events: each row contributes the
 //!   events between its own time and t_ref, so the estimate describes exactly the intervals
-//!   the rows need, without assuming constant speed.
+//!   the rows need, without assuming constant speed. (The whole readout's events, as
+//!   `linear` takes them, measured better on the benchmark scenes but failed on strongly
+//!   accelerating motion: `motion::Plan::of`.)
 //! - `linear` is the constant-velocity baseline the paper compares against (its Table 2): one
 //!   velocity per tile from all of the tile's events over the readout (no FnF), scaled per row
 //!   by `t_y − t_ref`.
@@ -131,21 +133,23 @@ pub(crate) fn correct(
     warm: Option<&Warm>,
 ) -> (Correction, Warm) {
     let (w, h, _) = input.rs.dims();
-    let tiling = Tiling::new(w, h, options.tile);
-    let t_ref = frame.t_ref_us();
-    let clock = frame.clock();
     let model = if method == Method::Linear {
         Model::Constant
     } else {
         Model::Quadratic
     };
+    let mo = &options.motion;
+    let plan = Plan::of(mo.search);
+    let tiling = Tiling::new(w, h, options.tile);
+    let t_ref = frame.t_ref_us();
+    let clock = frame.clock();
     let mut stats = CorrectionStats {
         method: Some(method),
         t_ref_us: t_ref,
         tiles: tiling.count(),
         ..Default::default()
     };
-    let supports = supports(&tiling, clock, t_ref, model);
+    let supports = supports(&tiling, clock, t_ref, model == Model::Constant);
     let lo = supports.iter().map(|s| s.lo).min().unwrap_or(t_ref);
     let hi = supports.iter().map(|s| s.hi).max().unwrap_or(t_ref);
     let half = (tiling.size / 2) as f32;
@@ -192,14 +196,12 @@ pub(crate) fn correct(
         stats.events_flipped = flipped;
     }
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
-    let mo = &options.motion;
     let warm = warm.filter(|p| {
         (p.method, p.width, p.height, p.tile) == (method, w, h, tiling.size)
             && p.tiles.len() == tiling.count()
     });
     let frame_index = warm.map_or(0, |p| p.frame + 1);
     let previous = warm.map(|p| (&p.tiles[..], &p.significant[..], &p.counts[..]));
-    let plan = Plan::of(mo.search);
     // Per tile: its best trajectory (`None`: too few events), the evaluations it took, how
     // significantly it beats zero motion (see `consensus` for what is accepted), and whether
     // the warm start gave it.
@@ -219,7 +221,7 @@ pub(crate) fn correct(
                     bounds,
                     mo.max_displacement_px,
                     model,
-                    mo.max_events,
+                    plan.max_events,
                     start,
                 )
             };
@@ -236,7 +238,7 @@ pub(crate) fn correct(
                     &buckets.tile(k),
                     bounds,
                     mo.max_displacement_px,
-                    mo.max_events,
+                    plan.max_events,
                     start,
                 );
                 if quick.z >= SIGNIFICANCE_Z {
@@ -264,7 +266,16 @@ pub(crate) fn correct(
         .collect();
     let estimates3: Vec<(Option<Trajectory>, usize, f64)> =
         estimates.iter().map(|e| (e.0, e.1, e.2)).collect();
-    let tiles = consensus(&tiling, &supports, &buckets, &estimates3, mo, clock, t_ref);
+    let tiles = consensus(
+        &tiling,
+        &supports,
+        &buckets,
+        &estimates3,
+        mo,
+        plan.max_events,
+        clock,
+        t_ref,
+    );
     let mut motion = MotionStats {
         evaluations: estimates.iter().map(|e| e.1).sum(),
         tiles_warm: estimates
@@ -440,21 +451,23 @@ impl Support {
     }
 }
 
-/// Supports of every tile. `warp` (quadratic) takes FnF at support resolution: the events
-/// between t_ref and the times of the support's rows, i.e. the union of those rows' FnF
-/// windows. (Per-row windows would make the event density grow towards the row farthest from
-/// t_ref, and contrast maximisation rewards moving events into denser rows whatever the
-/// motion.) `linear` takes the whole readout, as the constant-velocity baseline does.
-fn supports(tiling: &Tiling, clock: &RowClock, t_ref: i64, model: Model) -> Vec<Support> {
+/// Supports of every tile and the time window their events come from. `full_readout`
+/// (`linear`, the constant-velocity baseline): the whole readout. Otherwise (`warp`) FnF at
+/// support resolution: the events between t_ref and the times of the support's rows, i.e. the
+/// union of those rows' FnF windows (per-row windows would make the event density grow towards
+/// the row farthest from t_ref, and contrast maximisation rewards moving events into denser
+/// rows whatever the motion).
+fn supports(tiling: &Tiling, clock: &RowClock, t_ref: i64, full_readout: bool) -> Vec<Support> {
     let half = tiling.size / 2;
     let h = tiling.height;
     (0..tiling.count())
         .map(|k| {
             let (xs, ys) = tiling.bounds(k);
             let (y0, y1) = (ys.start.saturating_sub(half), (ys.end + half).min(h));
-            let (lo, hi) = match model {
-                Model::Quadratic => (clock.mid(y0).min(t_ref), clock.mid(y1 - 1).max(t_ref)),
-                Model::Constant => (clock.mid(0), clock.mid(h - 1) + 1),
+            let (lo, hi) = if full_readout {
+                (clock.mid(0), clock.mid(h - 1) + 1)
+            } else {
+                (clock.mid(y0).min(t_ref), clock.mid(y1 - 1).max(t_ref))
             };
             Support {
                 x0: xs.start.saturating_sub(half) as f32 - 0.5,
@@ -479,12 +492,14 @@ fn supports(tiling: &Tiling, clock: &RowClock, t_ref: i64, model: Model) -> Vec<
 /// decide clearly (an object moving on its own) only its own trajectory is within tolerance
 /// and it stays; where they barely decide (few events, small motion, a texture that aligns
 /// with itself at another shift) the neighbourhood's agreement does.
+#[allow(clippy::too_many_arguments)]
 fn consensus(
     tiling: &Tiling,
     supports: &[Support],
     buckets: &Buckets,
     estimates: &[(Option<Trajectory>, usize, f64)],
     mo: &super::MotionOptions,
+    max_events: usize,
     clock: &RowClock,
     t_ref: i64,
 ) -> Vec<Option<Trajectory>> {
@@ -567,7 +582,7 @@ fn consensus(
                         &buckets.tile(k),
                         supports[k].bounds(),
                         mo.max_displacement_px,
-                        mo.max_events,
+                        max_events,
                         &[m, Trajectory::default()],
                     );
                     return Some(match own_view {
@@ -588,7 +603,7 @@ fn consensus(
                 &buckets.tile(k),
                 bounds,
                 mo.max_displacement_px,
-                mo.max_events,
+                max_events,
                 &candidates,
             ) else {
                 return Some(own);
