@@ -113,6 +113,27 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `correct` in its single-image form on frame `rs` of the test sequence with its `events`.
+fn correct_single_image<'a>(rs: &'a Path, events: &'a Path, out: &'a Path) -> [&'a str; 15] {
+    [
+        "correct",
+        "--rs",
+        s(rs),
+        "--events",
+        s(events),
+        "--row0-us",
+        "133333",
+        "--readout-us",
+        "20000",
+        "--transfer",
+        "linear",
+        "--contrast",
+        "0.2",
+        "-o",
+        s(out),
+    ]
+}
+
 /// Byte offset of a TIME_HIGH word near the middle of the EVT 3.0 stream.
 fn time_high_near_middle(raw: &[u8]) -> usize {
     let header = raw.windows(6).position(|w| w == b"% end\n").unwrap() + 6;
@@ -304,26 +325,10 @@ fn correct_never_writes_over_an_input_and_the_extension_picks_the_format() {
     let before = std::fs::read(&raw).unwrap();
     let rs = seq.join("frames/000001.png");
     let single = |out: &Path| -> Vec<String> {
-        [
-            "correct",
-            "--rs",
-            s(&rs),
-            "--events",
-            s(&raw),
-            "--row0-us",
-            "133333",
-            "--readout-us",
-            "20000",
-            "--transfer",
-            "linear",
-            "--contrast",
-            "0.2",
-            "-o",
-            s(out),
-        ]
-        .iter()
-        .map(|x| x.to_string())
-        .collect()
+        correct_single_image(&rs, &raw, out)
+            .iter()
+            .map(|x| x.to_string())
+            .collect()
     };
     let args = single(&raw);
     let argv: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -562,26 +567,7 @@ fn a_full_disk_leaves_no_partial_output_under_the_final_name() {
     assert!(!out.exists(), "a partial {} was left", out.display());
     let png = dir.path().join("x.png");
     let rs = sequence().join("frames/000001.png");
-    let o = on_full_disk(
-        &[
-            "correct",
-            "--rs",
-            s(&rs),
-            "--events",
-            s(&raw),
-            "--row0-us",
-            "133333",
-            "--readout-us",
-            "20000",
-            "--transfer",
-            "linear",
-            "--contrast",
-            "0.2",
-            "-o",
-            s(&png),
-        ],
-        4096,
-    );
+    let o = on_full_disk(&correct_single_image(&rs, &raw, &png), 4096);
     assert!(!o.status.success(), "{}", text(&o));
     assert!(!png.exists());
     assert_eq!(

@@ -41,7 +41,7 @@ pub enum CorrectError {
         why: String,
     },
     #[error(
-        "unknown correction method {0:?} (expected one of: none, integrate, edi, warp, linear)"
+        "unknown correction method {0:?} (expected one of: none, integrate, edi, warp, linear, net)"
     )]
     UnknownMethod(String),
     #[error("option {name} = {value}: {why}")]

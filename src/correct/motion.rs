@@ -55,8 +55,6 @@ pub(crate) struct Plan {
     ascent: bool,
     /// The quadratic's ascent at the 2 px cell runs on the coarse levels' thinned events.
     thin_coarse_ascent: bool,
-    /// [`Estimator::ascend`] stops when no parameter moved more than this, px.
-    ascent_tolerance: f32,
 }
 
 impl Plan {
@@ -74,7 +72,6 @@ impl Plan {
                 pattern_sweeps: 4,
                 ascent: false,
                 thin_coarse_ascent: false,
-                ascent_tolerance: 1.0 / 32.0,
             },
             // Measured on `evshutter bench` (width 320, six scenes, both event sensors; gains
             // over `none`, against the exhaustive search's):
@@ -88,8 +85,8 @@ impl Plan {
             //   used. 64 px tiles with 2,000 events each on top: 4.3× faster than the
             //   exhaustive search on the 320 px scenes, −11 dB to `none` on the 160 px
             //   `static-mostly` (one support holds the moving disc and the still background);
-            // - one coarse candidate, the thinned 2 px ascent and a 1/16 px tolerance: within
-            //   ±0.1 dB per scene.
+            // - one coarse candidate and the 2 px ascent on thinned events: 1.2× (`warp`) and
+            //   1.4× (`linear`) faster, within ±0.3 dB per scene.
             // Thinning the fine levels to 300 events, a 1 px first pattern step or 2 sweeps
             // each lost 1–7 dB on noisy scenes (translate, oscillate, photo); the model-choice
             // line's ascent on the thinned events saved 10 % and lost 1.8 dB on `accelerate`
@@ -104,7 +101,6 @@ impl Plan {
                 pattern_sweeps: 4,
                 ascent: true,
                 thin_coarse_ascent: true,
-                ascent_tolerance: 1.0 / 16.0,
             },
         }
     }
@@ -211,6 +207,10 @@ struct Vote {
     v: f32,
     event: u32,
 }
+
+/// [`Estimator::ascend`] stops when no parameter moved more than this, px (1/16 px saved
+/// 5 % and lost 0.44 dB on `accelerate`, clean events).
+const ASCENT_TOLERANCE: f32 = 1.0 / 32.0;
 
 /// Most quasi-Newton iterations of one [`Estimator::ascend`].
 const ASCENT_ITERATIONS: usize = 12;
@@ -468,7 +468,7 @@ impl Estimator {
         let range = range.max(1.0);
         let f = Frame::new(bounds, range, FINE_CELL);
         let b = previous.map_or([0.0; 2], |t| t.at(tau_max));
-        let (p, score) = self.ascend(f, [b[0], b[1], 0.0, 0.0], 2, range, 0.5, |t| [t, 0.0]);
+        let (p, score) = self.ascend_line(f, b, range);
         self.judge(
             Trajectory {
                 b: [p[0] / tau_max, p[1] / tau_max],
@@ -545,8 +545,7 @@ impl Estimator {
         self.stride = 1;
         if ascent {
             let f = Frame::new(bounds, range, FINE_CELL);
-            let (p, s) = self.ascend(f, [b[0], b[1], 0.0, 0.0], 2, range, 0.5, |t| [t, 0.0]);
-            (b, score) = ([p[0], p[1]], s);
+            (b, score) = self.ascend_line(f, b, range);
         }
         (b, score)
     }
@@ -697,11 +696,18 @@ impl Estimator {
         (score, grad.map(|g| g * k))
     }
 
+    /// [`Self::ascend`] over a constant velocity (the displacement `b` at τn = 1) from `b`,
+    /// first step ½ px; returns the velocity and its objective.
+    fn ascend_line(&mut self, f: Frame, b: [f32; 2], range: f32) -> ([f32; 2], f64) {
+        let (p, score) = self.ascend(f, [b[0], b[1], 0.0, 0.0], 2, range, 0.5, |t| [t, 0.0]);
+        ([p[0], p[1]], score)
+    }
+
     /// Local ascent of the objective from `p` over its first `dims` parameters (see
     /// [`Estimator::score_grad`] for `phi`), each kept within ±`limit`: quasi-Newton (BFGS)
     /// with a backtracking line search, the first step `first_step` px along the gradient.
     /// Stops after [`ASCENT_ITERATIONS`] or when no parameter moves by
-    /// [`Plan::ascent_tolerance`]. Returns the parameters and their objective.
+    /// [`ASCENT_TOLERANCE`]. Returns the parameters and their objective.
     #[allow(clippy::too_many_arguments)]
     fn ascend(
         &mut self,
@@ -767,7 +773,7 @@ impl Estimator {
             let sy: f64 = (0..dims).map(|i| step[i] * y[i]).sum();
             let moved = step.iter().fold(0f64, |m, v| m.max(v.abs()));
             (p, score, g) = (q, sq, gq);
-            if moved < self.plan.ascent_tolerance as f64 {
+            if moved < ASCENT_TOLERANCE as f64 {
                 break;
             }
             if sy > 1e-12 {
