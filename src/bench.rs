@@ -5,11 +5,10 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Result};
-use evshutter_rig::formats::evt2::{Evt2Decoder, Evt2Encoder};
-use evshutter_rig::formats::evt21::Evt21Decoder;
-use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
+use evshutter_rig::formats::evt2::Evt2Encoder;
+use evshutter_rig::formats::evt3::Evt3Encoder;
 use evshutter_rig::formats::file::{detect, EventReader, OpenOptions};
-use evshutter_rig::formats::{EventFormat, StreamDecoder, TimePolicy};
+use evshutter_rig::formats::{stream_decoder, EventFormat, StreamDecoder, TimePolicy};
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
 
@@ -34,12 +33,10 @@ pub struct DecodeBench {
 
 fn decoder_for(format: EventFormat, geometry: Option<Geometry>) -> Result<Box<dyn StreamDecoder>> {
     let policy = TimePolicy::Monotonic;
-    Ok(match format {
-        EventFormat::Evt3 => Box::new(Evt3Decoder::new(geometry, policy)),
-        EventFormat::Evt2 => Box::new(Evt2Decoder::new(geometry, policy)),
-        EventFormat::Evt21 { legacy } => Box::new(Evt21Decoder::new(geometry, policy, legacy)),
-        other => bail!("decode benchmarks cover EVT streams, not {other}"),
-    })
+    match stream_decoder(format, geometry, policy, 0) {
+        Some(d) => Ok(d),
+        None => bail!("decode benchmarks cover EVT streams, not {format}"),
+    }
 }
 
 /// Decodes `stream` `repeats` times and times each run.

@@ -34,6 +34,7 @@ pub mod calibrate;
 pub mod capture;
 pub mod convert;
 pub mod correct;
+pub mod cpu_time;
 pub mod doctor;
 pub mod evaluate;
 pub mod flow;

@@ -26,7 +26,6 @@ pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::alignment::EventToFrame;
-use crate::correct::bench::process_cpu_ns;
 use crate::correct::{
     Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, MotionOptions, Options,
     Search,
@@ -351,14 +350,14 @@ impl Loaded {
         };
         let (mut best, mut best_cpu) = (f64::INFINITY, f64::NAN);
         for _ in 0..repeats {
-            let cpu_start = process_cpu_ns();
+            let cpu_start = crate::cpu_time::process();
             let start = Instant::now();
             let c = corrector.correct(s.method, &input)?;
             let wall = start.elapsed().as_secs_f64() * 1e3;
             if wall < best {
                 best = wall;
-                best_cpu = match (cpu_start, process_cpu_ns()) {
-                    (Some(a), Some(b)) => b.saturating_sub(a) as f64 / 1e6,
+                best_cpu = match (cpu_start, crate::cpu_time::process()) {
+                    (Some(a), Some(b)) => b.saturating_sub(a).as_secs_f64() * 1e3,
                     _ => f64::NAN,
                 };
             }

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
+use evshutter::cpu_time;
 use evshutter::mock::prophesee::{EmulatedCamera, EmulatedConfig, EmulatedPacing};
 use evshutter::mock::ChunkedStream;
 use evshutter::rig::device::{
@@ -75,22 +76,6 @@ struct Run {
     consumer_mb_per_cpu_s: Option<f64>,
 }
 
-/// CPU time of the calling thread, ns (Linux `schedstat`; `None` elsewhere).
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
-
-/// CPU time of the whole process (all threads, also finished ones), s, at clock-tick resolution.
-fn process_cpu_s() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the command name (which is in parentheses): utime and stime are 14 and 15.
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
-}
-
 fn stream(args: &BenchDriverArgs) -> Result<(String, Vec<u8>)> {
     let file = args.file.clone().or_else(|| {
         let p = PathBuf::from(DEFAULT_FILE);
@@ -146,7 +131,7 @@ fn run_once(
     let (mut events, mut triggers) = (EventBuffer::new(), Vec::new());
     cam.start()?;
     let started = Instant::now();
-    let (cpu0, proc0) = (thread_cpu_ns(), process_cpu_s());
+    let (cpu0, proc0) = (cpu_time::thread(), cpu_time::process());
     let mut n_events = 0u64;
     let stats = if args.no_decode {
         loop {
@@ -174,12 +159,12 @@ fn run_once(
     };
     let seconds = started.elapsed().as_secs_f64();
     let consumer_cpu_s = cpu0
-        .zip(thread_cpu_ns())
-        .map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9);
+        .zip(cpu_time::thread())
+        .map(|(a, b)| b.saturating_sub(a).as_secs_f64());
     let other_cpu_s = proc0
-        .zip(process_cpu_s())
+        .zip(cpu_time::process())
         .zip(consumer_cpu_s)
-        .map(|((a, b), c)| (b - a - c).max(0.0));
+        .map(|((a, b), c)| (b.saturating_sub(a).as_secs_f64() - c).max(0.0));
     Ok(Run {
         name: match pacing {
             EmulatedPacing::Unlimited => "unlimited camera (delivered = sustained)".into(),

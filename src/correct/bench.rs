@@ -165,12 +165,12 @@ pub fn time_method(
     let mut times = Vec::with_capacity(repeats);
     let mut cpu = Vec::with_capacity(repeats);
     for _ in 0..repeats.max(1) {
-        let cpu_start = process_cpu_ns();
+        let cpu_start = crate::cpu_time::process();
         let start = Instant::now();
         let c = corrector.correct(method, &input)?;
         times.push(start.elapsed().as_secs_f64() * 1e3);
-        if let (Some(a), Some(b)) = (cpu_start, process_cpu_ns()) {
-            cpu.push(b.saturating_sub(a) as f64 / 1e6);
+        if let (Some(a), Some(b)) = (cpu_start, crate::cpu_time::process()) {
+            cpu.push(b.saturating_sub(a).as_secs_f64() * 1e3);
         }
         assert!(
             c.image == first.image,
@@ -200,15 +200,4 @@ pub fn time_method(
         },
         first,
     ))
-}
-
-/// Nanoseconds all threads of this process have run on a CPU (`CLOCK_PROCESS_CPUTIME_ID`).
-pub(crate) fn process_cpu_ns() -> Option<u64> {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer and reads nothing else.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
 }

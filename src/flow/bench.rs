@@ -139,15 +139,9 @@ pub struct BenchFlowReport {
     pub max_motion_px: f32,
 }
 
-/// User + system CPU time of this process so far, ms, from `/proc/self/stat` (10 ms ticks).
-fn process_cpu_ms() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let mut fields = rest.split_whitespace().skip(11);
-    let utime: f64 = fields.next()?.parse().ok()?;
-    let stime: f64 = fields.next()?.parse().ok()?;
-    Some((utime + stime) * 10.0)
+/// CPU time of this process so far, ms.
+fn cpu_ms() -> Option<f64> {
+    crate::cpu_time::process().map(|d| d.as_secs_f64() * 1e3)
 }
 
 /// Times the estimator on a `width × height` textured pair moving by 24 px with a 2° rotation
@@ -181,10 +175,10 @@ pub fn bench_flow(
         let f0 = FlowFrame::new(&i0, params);
         prep.push(t.elapsed().as_secs_f64() * 1e3);
         let f1 = FlowFrame::new(&i1, params);
-        let (t, c) = (Instant::now(), process_cpu_ms());
+        let (t, c) = (Instant::now(), cpu_ms());
         flow = estimate_flow_frames(&f0, &f1, params)?;
         one.push(t.elapsed().as_secs_f64() * 1e3);
-        if let (Some(a), Some(b)) = (c, process_cpu_ms()) {
+        if let (Some(a), Some(b)) = (c, cpu_ms()) {
             cpu.push(b - a);
         }
         let t = Instant::now();

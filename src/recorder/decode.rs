@@ -5,10 +5,7 @@ use std::sync::atomic::Ordering::Relaxed;
 use anyhow::{bail, Result};
 use evshutter_rig::device::EventCameraInfo;
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
-use evshutter_rig::formats::evt2::Evt2Decoder;
-use evshutter_rig::formats::evt21::Evt21Decoder;
-use evshutter_rig::formats::evt3::Evt3Decoder;
-use evshutter_rig::formats::{DecodeStats, EventFormat, StreamDecoder, TimePolicy};
+use evshutter_rig::formats::{stream_decoder, DecodeStats, StreamDecoder, TimePolicy};
 
 use super::counters::Counters;
 use super::losses::{loss, DECODE, OVERFLOW};
@@ -25,14 +22,10 @@ pub fn decoder_for(info: &EventCameraInfo) -> Result<Box<dyn StreamDecoder>> {
     let g = Some(info.geometry);
     let p = TimePolicy::Monotonic;
     let base = info.time_base_us;
-    Ok(match info.format {
-        EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, p).with_time_base(base)),
-        EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, p).with_time_base(base)),
-        EventFormat::Evt21 { legacy } => {
-            Box::new(Evt21Decoder::new(g, p, legacy).with_time_base(base))
-        }
-        other => bail!("{}: cannot record a {other} stream", info.name),
-    })
+    match stream_decoder(info.format, g, p, base) {
+        Some(d) => Ok(d),
+        None => bail!("{}: cannot record a {} stream", info.name, info.format),
+    }
 }
 
 /// CD events a decoder has dropped so far for want of state (time, row, vector base) or for

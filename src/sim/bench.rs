@@ -71,18 +71,6 @@ pub struct Rate {
     pub cpu_ms_per_frame: Option<f64>,
 }
 
-/// User + system CPU time of this process, seconds (Linux `/proc/self/stat`, in clock ticks
-/// of 1/100 s, the kernel's USER_HZ).
-fn process_cpu_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    Some((utime + stime) / 100.0)
-}
-
 /// Measures every mode on the same frame times.
 pub fn bench_render(o: &BenchRenderOptions) -> Result<BenchRenderReport, SpecError> {
     let started = Instant::now();
@@ -124,15 +112,15 @@ pub fn bench_render(o: &BenchRenderOptions) -> Result<BenchRenderReport, SpecErr
                 }
             };
             run(0);
-            let cpu0 = process_cpu_s();
+            let cpu0 = crate::cpu_time::process();
             let start = Instant::now();
             for k in 1..=frames {
                 stats(run(k));
             }
             let wall = start.elapsed().as_secs_f64();
-            let cpu = process_cpu_s()
+            let cpu = crate::cpu_time::process()
                 .zip(cpu0)
-                .map(|(b, a)| (b - a) * 1e3 / frames as f64);
+                .map(|(b, a)| b.saturating_sub(a).as_secs_f64() * 1e3 / frames as f64);
             Rate {
                 fps: frames as f64 / wall,
                 cpu_ms_per_frame: cpu,

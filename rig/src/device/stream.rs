@@ -7,10 +7,7 @@ use std::time::Duration;
 
 use super::{DeviceError, EventCamera};
 use crate::events::{EventBuffer, TriggerEvent};
-use crate::formats::evt2::Evt2Decoder;
-use crate::formats::evt21::Evt21Decoder;
-use crate::formats::evt3::Evt3Decoder;
-use crate::formats::{DecodeStats, EventFormat, StreamDecoder, TimePolicy};
+use crate::formats::{stream_decoder, DecodeStats, StreamDecoder, TimePolicy};
 
 /// What one packet gave.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -58,19 +55,12 @@ impl<C: EventCamera> EventStream<C> {
         let info = camera.info();
         let g = Some(info.geometry);
         let base = info.time_base_us;
-        let decoder: Box<dyn StreamDecoder> = match info.format {
-            EventFormat::Evt3 => Box::new(Evt3Decoder::new(g, policy).with_time_base(base)),
-            EventFormat::Evt2 => Box::new(Evt2Decoder::new(g, policy).with_time_base(base)),
-            EventFormat::Evt21 { legacy } => {
-                Box::new(Evt21Decoder::new(g, policy, legacy).with_time_base(base))
+        let decoder = stream_decoder(info.format, g, policy, base).ok_or_else(|| {
+            DeviceError::Unsupported {
+                device: info.name.clone(),
+                what: format!("streaming the {} format", info.format),
             }
-            other => {
-                return Err(DeviceError::Unsupported {
-                    device: info.name.clone(),
-                    what: format!("streaming the {other} format"),
-                })
-            }
-        };
+        })?;
         Ok(Self {
             camera,
             decoder,

@@ -15,6 +15,7 @@ pub mod file;
 pub mod hdf5;
 pub mod raw_header;
 mod read_state;
+mod stream_decoder;
 mod vector;
 
 pub use common::{
@@ -22,3 +23,4 @@ pub use common::{
     UnknownFormat,
 };
 pub use error::FormatError;
+pub use stream_decoder::stream_decoder;

@@ -193,26 +193,9 @@ struct Run {
     cpu: Option<Duration>,
 }
 
-/// CPU time consumed so far by the calling thread.
-#[cfg(unix)]
-fn thread_cpu_time() -> Option<Duration> {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (rc == 0).then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
-}
-
-#[cfg(not(unix))]
-fn thread_cpu_time() -> Option<Duration> {
-    None
-}
-
 /// Adds the thread CPU time since `since` to `total` (when both clocks read).
 fn add_cpu_since(total: &mut Option<Duration>, since: Option<Duration>) {
-    if let (Some(t), Some(a), Some(b)) = (total.as_mut(), since, thread_cpu_time()) {
+    if let (Some(t), Some(a), Some(b)) = (total.as_mut(), since, crate::cpu_time::thread()) {
         *t += b.saturating_sub(a);
     }
 }
@@ -227,7 +210,7 @@ fn run_once(case: &EventBenchCase) -> Result<Run, EventSimError> {
         steps: 0,
         events: 0,
         wall: Duration::ZERO,
-        cpu: thread_cpu_time().map(|_| Duration::ZERO),
+        cpu: crate::cpu_time::thread().map(|_| Duration::ZERO),
     };
     match case.step_us {
         Some(step) => {
@@ -237,7 +220,7 @@ fn run_once(case: &EventBenchCase) -> Result<Run, EventSimError> {
                 t = (t + step.max(1)).min(case.duration_us);
                 let frame = texture.frame(t);
                 out.clear();
-                let (start, cpu) = (Instant::now(), thread_cpu_time());
+                let (start, cpu) = (Instant::now(), crate::cpu_time::thread());
                 run.events += sim.advance(t, &frame, &mut out)? as u64;
                 run.wall += start.elapsed();
                 add_cpu_since(&mut run.cpu, cpu);
@@ -246,12 +229,12 @@ fn run_once(case: &EventBenchCase) -> Result<Run, EventSimError> {
         }
         None => {
             // The driver renders as it goes: its CPU time minus the renders' is the simulation's.
-            let mut render_cpu = thread_cpu_time().map(|_| Duration::ZERO);
-            let cpu = thread_cpu_time();
+            let mut render_cpu = crate::cpu_time::thread().map(|_| Duration::ZERO);
+            let cpu = crate::cpu_time::thread();
             let stats = simulate_adaptive(
                 &mut sim,
                 |t| {
-                    let since = thread_cpu_time();
+                    let since = crate::cpu_time::thread();
                     let frame = texture.frame(t);
                     add_cpu_since(&mut render_cpu, since);
                     Ok::<_, std::convert::Infallible>(frame)

@@ -8,10 +8,8 @@ use crate::formats::common::{DecodeStats, EventFormat, StreamDecoder, TimePolicy
 use crate::formats::csv::{trigger_csv_path_for, CsvReader};
 use crate::formats::dat::{trigger_path_for, DatReader};
 use crate::formats::error::FormatError;
-use crate::formats::evt2::Evt2Decoder;
-use crate::formats::evt21::Evt21Decoder;
-use crate::formats::evt3::Evt3Decoder;
 use crate::formats::raw_header::RawHeader;
+use crate::formats::stream_decoder;
 
 /// How to open a file whose header does not say everything.
 #[derive(Clone, Copy, Debug, Default)]
@@ -185,18 +183,9 @@ impl EventReader {
                         .map_err(|reason| FormatError::unusable(path, reason))?,
                     None => 0,
                 };
-                let decoder: Box<dyn StreamDecoder> = match format {
-                    EventFormat::Evt3 => {
-                        Box::new(Evt3Decoder::new(geometry, policy).with_time_base(base))
-                    }
-                    EventFormat::Evt2 => {
-                        Box::new(Evt2Decoder::new(geometry, policy).with_time_base(base))
-                    }
-                    EventFormat::Evt21 { legacy } => {
-                        Box::new(Evt21Decoder::new(geometry, policy, legacy).with_time_base(base))
-                    }
-                    _ => unreachable!("record formats handled above"),
-                };
+                let decoder = stream_decoder(format, geometry, policy, base).ok_or_else(|| {
+                    FormatError::unusable(path, format!("{format} is not a stream format"))
+                })?;
                 Source::Stream {
                     file,
                     decoder,
