@@ -55,6 +55,28 @@ pub(crate) struct Plan {
     ascent: bool,
     /// The quadratic's ascent at the 2 px cell runs on the coarse levels' thinned events.
     thin_coarse_ascent: bool,
+    /// Which tiles are searched; the tiles between take the best of their neighbouring
+    /// anchors' trajectories (`warp::from_anchors`).
+    pub anchors: Anchors,
+}
+
+/// The tiles a frame's motion search runs on ([`Plan::anchors`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Anchors {
+    /// Every tile.
+    Every,
+    /// Tiles with an even `column + row`: every other tile has four of them beside it (fewer
+    /// at the border) and picks among their trajectories, their mean and rest.
+    Checkerboard,
+}
+
+impl Anchors {
+    pub(crate) fn contains(self, column: usize, row: usize) -> bool {
+        match self {
+            Anchors::Every => true,
+            Anchors::Checkerboard => (column + row).is_multiple_of(2),
+        }
+    }
 }
 
 impl Plan {
@@ -72,6 +94,7 @@ impl Plan {
                 pattern_sweeps: 4,
                 ascent: false,
                 thin_coarse_ascent: false,
+                anchors: Anchors::Every,
             },
             // Measured on `evshutter bench` (width 320, six scenes, both event sensors; gains
             // over `none`, against the exhaustive search's):
@@ -86,7 +109,16 @@ impl Plan {
             //   exhaustive search on the 320 px scenes, −11 dB to `none` on the 160 px
             //   `static-mostly` (one support holds the moving disc and the still background);
             // - one coarse candidate and the 2 px ascent on thinned events: 1.2× (`warp`) and
-            //   1.4× (`linear`) faster, within ±0.3 dB per scene.
+            //   1.4× (`linear`) faster, within ±0.3 dB per scene;
+            // - searching only the anchor tiles of a checkerboard (the tiles between pick
+            //   among their neighbouring anchors' significant trajectories, their mean and rest
+            //   by their own events, then the consensus as before): `warp` 5.0× / 4.3× (noisy
+            //   / clean) faster than the exhaustive search at +0.12 / −0.02 dB mean, worst
+            //   scene −0.95 dB (`accelerate`, clean), measured while other builds ran. Every
+            //   second tile in each direction (a quarter of them): 5.9× / 5.8×, but −1.1 dB on
+            //   `oscillate` (noisy: its roll makes the motion vary across the frame); every
+            //   third: −1.2 dB mean. Refining the picked trajectory by an ascent on the tile's
+            //   own events gained nothing (−0.2 dB mean, clean) at 1.2× the time.
             // Thinning the fine levels to 300 events, a 1 px first pattern step or 2 sweeps
             // each lost 1–7 dB on noisy scenes (translate, oscillate, photo); the model-choice
             // line's ascent on the thinned events saved 10 % and lost 1.8 dB on `accelerate`
@@ -101,6 +133,7 @@ impl Plan {
                 pattern_sweeps: 4,
                 ascent: true,
                 thin_coarse_ascent: true,
+                anchors: Anchors::Checkerboard,
             },
         }
     }
@@ -345,24 +378,9 @@ impl Estimator {
             );
         }
         // Stage 2: displacements K1, K2 at knot times k1, k2 (normalised).
-        let (lo, hi) = self
-            .t
-            .iter()
-            .fold((0f32, 0f32), |(lo, hi), &t| (lo.min(t), hi.max(t)));
-        let k2 = if hi >= -lo { 1.0 } else { -1.0 };
-        let other = if k2 > 0.0 { lo } else { hi };
-        let k1 = if other.abs() >= 0.25 { other } else { k2 / 2.0 };
-        let coeffs = |p: &[f32; 4]| -> ([f32; 2], [f32; 2]) {
-            let det = k1 * k2 * (k2 - k1);
-            let mut b = [0f32; 2];
-            let mut c = [0f32; 2];
-            for a in 0..2 {
-                let (kk1, kk2) = (p[a], p[2 + a]);
-                b[a] = (kk1 * k2 * k2 - kk2 * k1 * k1) / det;
-                c[a] = (k1 * kk2 - k2 * kk1) / det;
-            }
-            (b, c)
-        };
+        let knots = Knots::of(&self.t);
+        let (k1, k2) = (knots.k1, knots.k2);
+        let coeffs = |p: &[f32; 4]| knots.coeffs(p);
         let eval = |est: &mut Self, f: Frame, p: &[f32; 4]| {
             let (b, c) = coeffs(p);
             est.score(f, |t| [b[0] * t + c[0] * t * t, b[1] * t + c[1] * t * t])
@@ -384,8 +402,7 @@ impl Estimator {
             step = step.min(0.5);
         }
         if ascent {
-            let det = k1 * k2 * (k2 - k1);
-            let phi = move |t: f32| [k2 * t * (k2 - t) / det, k1 * t * (t - k1) / det];
+            let phi = move |t: f32| knots.phi(t);
             for (cell, first) in [(2.0 * FINE_CELL, step.min(1.0)), (FINE_CELL, 0.25)] {
                 // The 2 px cell only has to bring the knots within the fine cell's reach.
                 self.stride = if plan.thin_coarse_ascent && cell > FINE_CELL {
@@ -583,12 +600,17 @@ impl Estimator {
     ) -> Option<Vec<f64>> {
         let tau_max = self.load(ev, max_events)?;
         let f = Frame::new(bounds, range.max(1.0), FINE_CELL);
-        Some(
-            candidates
-                .iter()
-                .map(|traj| self.score(f, |t| traj.at(t * tau_max)))
-                .collect(),
-        )
+        // Neighbours often offer the same trajectory (rest, or one they followed): each
+        // distinct one is scored once.
+        let mut scores: Vec<f64> = Vec::with_capacity(candidates.len());
+        for (i, traj) in candidates.iter().enumerate() {
+            let score = match candidates[..i].iter().position(|c| c == traj) {
+                Some(j) => scores[j],
+                None => self.score(f, |t| traj.at(t * tau_max)),
+            };
+            scores.push(score);
+        }
+        Some(scores)
     }
 
     /// The objective for displacement `d(τn)`.
@@ -793,6 +815,49 @@ impl Estimator {
             }
         }
         (p, score)
+    }
+}
+
+/// The quadratic's parameters as displacements at two knot times `k1`, `k2` (normalised τ;
+/// better conditioned than the polynomial's coefficients): `k2` the far end of the longer side
+/// of t_ref, `k1` the other side's end (or half of `k2` when that side is short).
+#[derive(Clone, Copy)]
+struct Knots {
+    k1: f32,
+    k2: f32,
+}
+
+impl Knots {
+    fn of(t: &[f32]) -> Self {
+        let (lo, hi) = t
+            .iter()
+            .fold((0f32, 0f32), |(lo, hi), &t| (lo.min(t), hi.max(t)));
+        let k2 = if hi >= -lo { 1.0 } else { -1.0 };
+        let other = if k2 > 0.0 { lo } else { hi };
+        let k1 = if other.abs() >= 0.25 { other } else { k2 / 2.0 };
+        Knots { k1, k2 }
+    }
+
+    /// `d(τn) = K1·φ(τn)[0] + K2·φ(τn)[1]`.
+    #[inline(always)]
+    fn phi(&self, t: f32) -> [f32; 2] {
+        let (k1, k2) = (self.k1, self.k2);
+        let det = k1 * k2 * (k2 - k1);
+        [k2 * t * (k2 - t) / det, k1 * t * (t - k1) / det]
+    }
+
+    /// The polynomial `(b, c)` of `d = b·τn + c·τn²` through knot displacements `p`.
+    fn coeffs(&self, p: &[f32; 4]) -> ([f32; 2], [f32; 2]) {
+        let (k1, k2) = (self.k1, self.k2);
+        let det = k1 * k2 * (k2 - k1);
+        let mut b = [0f32; 2];
+        let mut c = [0f32; 2];
+        for a in 0..2 {
+            let (kk1, kk2) = (p[a], p[2 + a]);
+            b[a] = (kk1 * k2 * k2 - kk2 * k1 * k1) / det;
+            c[a] = (k1 * kk2 - k2 * kk1) / det;
+        }
+        (b, c)
     }
 }
 

@@ -823,8 +823,10 @@ fn warm_start_finds_motion_that_appears_suddenly() {
         cold_sum / n,
         warm_sum / n
     );
+    // (Since the cold search estimates only the anchor tiles, the warm start saves less:
+    // measured 3,564 vs 5,196 evaluations.)
     assert!(
-        warm_ev * 10 < cold_ev * 7,
+        warm_ev * 4 < cold_ev * 3,
         "{warm_ev} vs {cold_ev} evaluations"
     );
     assert!(warm_sum / n > cold_sum / n - 0.3);

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 
 use super::accumulate::Workspace;
 use super::motion::{
-    significance, Estimator, Model, Plan, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z,
+    significance, Anchors, Estimator, Model, Plan, TileEvents, Trajectory, SIGNIFICANCE_Z, WEAK_Z,
 };
 use super::photometric::apply;
 use super::tiles::Tiling;
@@ -205,65 +205,108 @@ pub(crate) fn correct(
     // Per tile: its best trajectory (`None`: too few events), the evaluations it took, how
     // significantly it beats zero motion (see `consensus` for what is accepted), and whether
     // the warm start gave it.
-    let estimates: Vec<(Option<Trajectory>, usize, f64, bool)> = (0..tiling.count())
+    let estimate_tile = |est: &mut Estimator, k: usize| -> TileEstimate {
+        est.plan = plan;
+        let n = buckets.count(k);
+        if options.skip && n < mo.min_events {
+            return (None, 0, 0.0, false);
+        }
+        let before = est.evaluations;
+        let bounds = supports[k].bounds();
+        let search = |est: &mut Estimator, start| {
+            est.estimate(
+                &buckets.tile(k),
+                bounds,
+                mo.max_displacement_px,
+                model,
+                plan.max_events,
+                start,
+            )
+        };
+        let start = previous.and_then(|(t, _, _)| t[k]);
+        let was_significant = previous.is_some_and(|(_, z, _)| z[k]);
+        let changed = previous.is_some_and(|(_, _, c)| count_changed(c[k], n, mo.min_events));
+        let refresh = (frame_index + k as u64).is_multiple_of(COLD_REFRESH_FRAMES);
+        let start = start.filter(|_| !changed && (was_significant || !refresh));
+        let mut warmed = start.is_some();
+        let mut e = if warmed && !was_significant {
+            // At rest (or following its neighbours) before: a quick look first, and where
+            // it finds motion (which appeared: it may be far from rest), the cold search.
+            let quick = est.settle(
+                &buckets.tile(k),
+                bounds,
+                mo.max_displacement_px,
+                plan.max_events,
+                start,
+            );
+            if quick.z >= SIGNIFICANCE_Z {
+                warmed = false;
+                search(est, None)
+            } else {
+                quick
+            }
+        } else {
+            search(est, start)
+        };
+        // A warm start from significant motion that no longer finds it may have started in
+        // the wrong basin (the motion changed): the full search decides.
+        if warmed && was_significant && e.z < SIGNIFICANCE_Z {
+            e = search(est, None);
+            warmed = false;
+        }
+        (
+            (n >= mo.min_events).then_some(e.trajectory),
+            est.evaluations - before,
+            e.z,
+            warmed,
+        )
+    };
+    let is_anchor = |k: usize| plan.anchors.contains(k % tiling.cols, k / tiling.cols);
+    let mut estimates: Vec<TileEstimate> = (0..tiling.count())
         .into_par_iter()
         .map_init(Estimator::default, |est, k| {
-            est.plan = plan;
-            let n = buckets.count(k);
-            if options.skip && n < mo.min_events {
-                return (None, 0, 0.0, false);
-            }
-            let before = est.evaluations;
-            let bounds = supports[k].bounds();
-            let search = |est: &mut Estimator, start| {
-                est.estimate(
-                    &buckets.tile(k),
-                    bounds,
-                    mo.max_displacement_px,
-                    model,
-                    plan.max_events,
-                    start,
-                )
-            };
-            let start = previous.and_then(|(t, _, _)| t[k]);
-            let was_significant = previous.is_some_and(|(_, z, _)| z[k]);
-            let changed = previous.is_some_and(|(_, _, c)| count_changed(c[k], n, mo.min_events));
-            let refresh = (frame_index + k as u64).is_multiple_of(COLD_REFRESH_FRAMES);
-            let start = start.filter(|_| !changed && (was_significant || !refresh));
-            let mut warmed = start.is_some();
-            let mut e = if warmed && !was_significant {
-                // At rest (or following its neighbours) before: a quick look first, and where
-                // it finds motion (which appeared: it may be far from rest), the cold search.
-                let quick = est.settle(
-                    &buckets.tile(k),
-                    bounds,
-                    mo.max_displacement_px,
-                    plan.max_events,
-                    start,
-                );
-                if quick.z >= SIGNIFICANCE_Z {
-                    warmed = false;
-                    search(est, None)
-                } else {
-                    quick
-                }
+            if is_anchor(k) {
+                estimate_tile(est, k)
             } else {
-                search(est, start)
-            };
-            // A warm start from significant motion that no longer finds it may have started in
-            // the wrong basin (the motion changed): the full search decides.
-            if warmed && was_significant && e.z < SIGNIFICANCE_Z {
-                e = search(est, None);
-                warmed = false;
+                (None, 0, 0.0, false)
             }
-            (
-                (n >= mo.min_events).then_some(e.trajectory),
-                est.evaluations - before,
-                e.z,
-                warmed,
-            )
         })
         .collect();
+    if plan.anchors != Anchors::Every {
+        let between: Vec<(usize, TileEstimate)> = (0..tiling.count())
+            .into_par_iter()
+            .filter(|&k| !is_anchor(k))
+            .map_init(Estimator::default, |est, k| {
+                est.plan = plan;
+                let own = previous.and_then(|(t, _, _)| t[k]);
+                if let Some(e) =
+                    from_anchors(est, k, own, &tiling, &estimates, &buckets, &supports, mo)
+                {
+                    return (k, e);
+                }
+                // No anchor nearby found clear motion: a quick look from rest, and the tile's
+                // own search only where that finds motion.
+                let before = est.evaluations;
+                let quick = est.settle(
+                    &buckets.tile(k),
+                    supports[k].bounds(),
+                    mo.max_displacement_px,
+                    plan.max_events,
+                    None,
+                );
+                if quick.z >= SIGNIFICANCE_Z {
+                    let (t, evaluations, z, warmed) = estimate_tile(est, k);
+                    return (k, (t, evaluations + est.evaluations - before, z, warmed));
+                }
+                let n = buckets.count(k);
+                let t = (n >= mo.min_events).then_some(quick.trajectory);
+                (k, (t, est.evaluations - before, quick.z, false))
+            })
+            .collect();
+        for (k, e) in between {
+            estimates[k] = e;
+        }
+    }
     let estimates3: Vec<(Option<Trajectory>, usize, f64)> =
         estimates.iter().map(|e| (e.0, e.1, e.2)).collect();
     let tiles = consensus(
@@ -360,6 +403,79 @@ pub(crate) fn correct(
         frame: frame_index,
     };
     (Correction { image, stats }, warm)
+}
+
+/// A tile's trajectory (`None`: too few events), the evaluations it took, how significantly
+/// it beats rest, and whether the warm start gave it.
+type TileEstimate = (Option<Trajectory>, usize, f64, bool);
+
+/// A tile between anchors ([`Anchors`]): of the trajectories its neighbouring
+/// anchors found significantly, their mean, its own from the previous frame (`previous`,
+/// live) and rest, the one its own events sharpen most. `None` where no neighbouring anchor
+/// found significant motion. (An anchor's chance alignment of noise is not offered: half of
+/// its support's events are the tile's, which would make it look significant here too.)
+#[allow(clippy::too_many_arguments)]
+fn from_anchors(
+    est: &mut Estimator,
+    k: usize,
+    previous: Option<Trajectory>,
+    tiling: &Tiling,
+    anchors: &[TileEstimate],
+    buckets: &Buckets,
+    supports: &[Support],
+    mo: &super::MotionOptions,
+) -> Option<TileEstimate> {
+    let n = buckets.count(k);
+    if n < mo.min_events {
+        return Some((None, 0, 0.0, false));
+    }
+    let (tx, ty) = ((k % tiling.cols) as i64, (k / tiling.cols) as i64);
+    let mut candidates: Vec<Trajectory> = Vec::with_capacity(6);
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            let (nx, ny) = (tx + dx, ty + dy);
+            if nx < 0 || ny < 0 || nx as usize >= tiling.cols || ny as usize >= tiling.rows {
+                continue;
+            }
+            let (t, _, z, _) = anchors[ny as usize * tiling.cols + nx as usize];
+            if let Some(t) = t.filter(|_| z >= SIGNIFICANCE_Z) {
+                candidates.push(t);
+            }
+        }
+    }
+    if candidates.is_empty() {
+        return None;
+    }
+    if candidates.len() > 1 {
+        let w = 1.0 / candidates.len() as f32;
+        let mean = candidates
+            .iter()
+            .fold(Trajectory::default(), |m, t| m.scaled_add(t, w));
+        candidates.push(mean);
+    }
+    let own = previous.map(|p| {
+        candidates.push(p);
+        candidates.len() - 1
+    });
+    candidates.push(Trajectory::default());
+    let before = est.evaluations;
+    let scores = est.scores(
+        &buckets.tile(k),
+        supports[k].bounds(),
+        mo.max_displacement_px,
+        est.plan.max_events,
+        &candidates,
+    )?;
+    let rest = *scores.last()?;
+    let best =
+        (0..candidates.len()).max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))?;
+    let (trajectory, z) = (candidates[best], significance(scores[best], rest));
+    Some((
+        Some(trajectory),
+        est.evaluations - before,
+        z,
+        own == Some(best),
+    ))
 }
 
 /// `integrate` for the pixels warping cannot fill.
