@@ -14,7 +14,8 @@ use evshutter_rig::sequence::{
 use evshutter_rig::Geometry;
 use serde::Serialize;
 
-use super::pipeline::{record, RecordConfig};
+use super::context::RecordConfig;
+use super::pipeline::record;
 use crate::synthetic::SplitMix64;
 
 const EVK4: Geometry = Geometry::new(1280, 720);

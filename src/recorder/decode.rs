@@ -7,10 +7,10 @@ use evshutter_rig::device::EventCameraInfo;
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
 use evshutter_rig::formats::{stream_decoder, DecodeStats, StreamDecoder, TimePolicy};
 
+use super::context::Shared;
 use super::counters::Counters;
 use super::losses::{loss, DECODE, OVERFLOW};
 use super::messages::{EventMsg, LiveBytes, PacketMsg};
-use super::pipeline::Context;
 use super::queue::{Rx, Tx};
 
 /// Host↔event offset samples kept (one per packet; enough for a median).
@@ -45,7 +45,7 @@ pub fn decode(
     keep_bytes: bool,
     rx: Rx<PacketMsg>,
     tx: Tx<EventMsg>,
-    ctx: &Context,
+    ctx: &Shared,
 ) -> DecodeStats {
     let c = &ctx.counters;
     let mut end_t: Option<i64> = None;

@@ -8,10 +8,10 @@ use anyhow::{anyhow, Result};
 use crossbeam_channel::{never, select};
 use evshutter_rig::device::{EventCamera, FrameCamera};
 
+use super::context::{RecordConfig, Shared};
 use super::counters::CounterSnapshot;
 use super::decode::{decode, decoder_for};
 use super::messages::{EventMsg, FrameMsg};
-use super::pipeline::{Context, RecordConfig};
 use super::queue::queue;
 use super::readers::{read_events, read_frames, DeviceEnd};
 use super::tap::Tap;
@@ -39,7 +39,7 @@ pub fn stream_live<E: EventCamera, F: FrameCamera>(
     if let Some(f) = &mut frames {
         f.start()?;
     }
-    let ctx = Context::new(config);
+    let ctx = Shared::new(config);
     let cap = config.queue_capacity.max(1);
     let (packets_tx, packets_rx, _) = queue("packets", cap);
     let (batches_tx, batches_rx, _) = queue("batches", cap);
@@ -113,7 +113,7 @@ pub fn stream_live<E: EventCamera, F: FrameCamera>(
     })
 }
 
-fn note(ctx: &Context, l: evshutter_rig::sequence::LossRecord) {
+fn note(ctx: &Shared, l: evshutter_rig::sequence::LossRecord) {
     tracing::warn!(source = %l.source, kind = %l.kind, count = l.count, "loss: {}", l.detail);
     ctx.losses.lock().unwrap_or_else(|e| e.into_inner()).push(l);
 }

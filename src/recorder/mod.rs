@@ -14,6 +14,7 @@
 //! returns, and everything a device or writer lost is a [`evshutter_rig::sequence::LossRecord`]
 //! in `losses.csv` and in the report.
 pub mod bench;
+mod context;
 mod counters;
 mod decode;
 mod devices;
@@ -33,6 +34,7 @@ mod tap;
 mod watermark;
 mod writers;
 
+pub use context::RecordConfig;
 pub use counters::{CounterSnapshot, QueueSnapshot};
 pub use devices::{
     chunks_beside, manifest_for, open_stream, pacing_for_speed, DeviceSpec, Devices,
@@ -42,7 +44,7 @@ pub use exposures::{
 };
 pub use info::{sequence_info, SequenceInfo};
 pub use live::{stream_live, LiveReport};
-pub use pipeline::{record, RecordConfig, Recording};
+pub use pipeline::{record, Recording};
 pub use readers::DeviceEnd;
 pub use replay::{replay_sequence, ReplayReport};
 pub use report::{EventDeviceReport, FrameDeviceReport, LossReport, RecordReport, Written};

@@ -7,10 +7,10 @@ use std::time::Instant;
 use evshutter_rig::device::{DeviceError, EventCamera, FrameCamera, FrameStats, PacketStats};
 use serde::Serialize;
 
+use super::context::Shared;
 use super::counters::Counters;
 use super::losses::{loss, FRAME_DROPPED};
 use super::messages::{FrameMsg, PacketMsg};
-use super::pipeline::Context;
 use super::queue::Tx;
 
 /// Why a device reader stopped.
@@ -59,7 +59,7 @@ impl std::fmt::Display for DeviceEnd {
 pub fn read_events<E: EventCamera>(
     cam: &mut E,
     tx: Tx<PacketMsg>,
-    ctx: &Context,
+    ctx: &Shared,
 ) -> (DeviceEnd, PacketStats) {
     let c = &ctx.counters;
     let mut last_data = Instant::now();
@@ -116,7 +116,7 @@ pub fn read_events<E: EventCamera>(
 pub fn read_frames<F: FrameCamera>(
     cam: &mut F,
     tx: Tx<FrameMsg>,
-    ctx: &Context,
+    ctx: &Shared,
 ) -> (DeviceEnd, FrameStats) {
     let c = &ctx.counters;
     let mut last_data = Instant::now();

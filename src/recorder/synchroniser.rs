@@ -7,8 +7,8 @@ use std::sync::atomic::Ordering::Relaxed;
 use crossbeam_channel::{never, select};
 use evshutter_rig::sequence::LossRecord;
 
+use super::context::Shared;
 use super::messages::{EncodeJob, EventMsg, FrameMsg, WriterMsg};
-use super::pipeline::Context;
 use super::queue::{Rx, Tx};
 
 /// What the synchroniser saw.
@@ -23,7 +23,7 @@ pub fn synchronise(
     frames: Rx<FrameMsg>,
     writer: Tx<WriterMsg>,
     encoder: Tx<EncodeJob>,
-    ctx: &Context,
+    ctx: &Shared,
 ) -> SyncCounts {
     let mut counts = SyncCounts::default();
     let (never_e, never_f) = (never::<EventMsg>(), never::<FrameMsg>());

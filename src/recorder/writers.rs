@@ -9,10 +9,10 @@ use evshutter_rig::sequence::{
     PngCompression,
 };
 
+use super::context::Shared;
 use super::counters::Counters;
 use super::losses::{loss, ENCODE_FAILED};
 use super::messages::{EncodeJob, Encoded, WriterMsg};
-use super::pipeline::Context;
 use super::queue::{Rx, Tx};
 
 /// What the events writer thread hands back.
@@ -25,7 +25,7 @@ pub struct EventsOutcome {
     pub events_discarded: u64,
 }
 
-pub fn write_events(mut w: EventsWriter, rx: Rx<WriterMsg>, ctx: &Context) -> EventsOutcome {
+pub fn write_events(mut w: EventsWriter, rx: Rx<WriterMsg>, ctx: &Shared) -> EventsOutcome {
     let c = &ctx.counters;
     let mut triggers = Vec::new();
     let mut error: Option<String> = None;
@@ -137,7 +137,7 @@ pub struct FramesOutcome {
     pub losses: Vec<LossRecord>,
 }
 
-pub fn write_frames(mut w: FramesWriter, rx: Rx<Encoded>, ctx: &Context) -> FramesOutcome {
+pub fn write_frames(mut w: FramesWriter, rx: Rx<Encoded>, ctx: &Shared) -> FramesOutcome {
     let mut out = Vec::new();
     let mut losses = Vec::new();
     let mut error: Option<String> = None;

@@ -3,8 +3,8 @@ use std::sync::Arc;
 
 use super::durable::AppendFile;
 use super::index::{self, IndexEntry};
+use super::shared::Shared;
 use super::triggers;
-use super::writer::Shared;
 use super::{LossRecord, EVENTS_FILE, INDEX_FILE, TRIGGERS_FILE};
 use crate::events::{EventSlice, Geometry, StreamSummary, TriggerEvent};
 use crate::formats::evt3::{Evt3Encoder, MAX_GAP_US};

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use super::durable::{sync_dir, write_new_file, AppendFile};
 use super::frames::{frame_file_name, FrameMeta, FrameRecord, FRAMES_DIR, FRAME_COLUMNS};
 use super::image_file::{encode_image, FrameFileFormat};
-use super::writer::Shared;
+use super::shared::Shared;
 use super::{LossRecord, FRAMES_FILE};
 use crate::device::{ImageLayout, ImageView};
 use crate::formats::FormatError;

@@ -32,6 +32,7 @@ mod manifest;
 mod open;
 mod reader;
 mod recovery;
+mod shared;
 mod sums;
 mod table;
 mod triggers;

@@ -2,19 +2,18 @@
 //! with each finding recorded as a [`RecoveryIssue`] (the rules are in `docs/format.md` §8).
 use std::collections::HashSet;
 use std::fs::File;
-use std::io::Read;
-use std::path::Path;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
 
 use super::frames::{FrameRecord, FRAMES_DIR, FRAME_COLUMNS};
 use super::index::{self, IndexEntry};
 use super::losses::{LossRecord, LOSS_COLUMNS};
 use super::manifest::{EventSensor, Manifest};
-use super::reader::SequenceReader;
 use super::recovery::{RecoveryIssue, RecoveryReport};
 use super::table::{self, TableRead};
 use super::triggers::{self, TRIGGER_COLUMNS};
 use super::{EVENTS_FILE, FRAMES_FILE, INDEX_FILE, LOSSES_FILE, MANIFEST_FILE, TRIGGERS_FILE};
-use crate::events::{EventBuffer, Geometry};
+use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::evt3::Evt3Decoder;
 use crate::formats::raw_header::RawHeader;
 use crate::formats::{EventFormat, FormatError, StreamDecoder, TimePolicy};
@@ -31,7 +30,27 @@ struct Scan {
     last: Option<i64>,
 }
 
-pub(super) fn open(dir: &Path) -> Result<SequenceReader, FormatError> {
+/// What opening a sequence found and recovered: the files' contents a
+/// [`super::SequenceReader`] serves.
+pub(super) struct Contents {
+    pub(super) dir: PathBuf,
+    pub(super) manifest: Manifest,
+    pub(super) report: RecoveryReport,
+    pub(super) geometry: Geometry,
+    pub(super) header_len: u64,
+    /// `events.raw`'s time base (header `evshutter_time_base_us`), µs.
+    pub(super) time_base: i64,
+    /// End of the usable stream (a torn last byte excluded).
+    pub(super) events_end: u64,
+    pub(super) index: Vec<IndexEntry>,
+    pub(super) triggers: Vec<TriggerEvent>,
+    pub(super) frames: Vec<FrameRecord>,
+    pub(super) losses: Vec<LossRecord>,
+    pub(super) events_total: Option<u64>,
+    pub(super) time_range: Option<(i64, i64)>,
+}
+
+pub(super) fn open(dir: &Path) -> Result<Contents, FormatError> {
     if !dir.is_dir() {
         return Err(FormatError::unusable(
             dir,
@@ -122,7 +141,7 @@ pub(super) fn open(dir: &Path) -> Result<SequenceReader, FormatError> {
     }
     let checkpoint = index::last_checkpoint(&index).copied();
 
-    let mut reader = SequenceReader {
+    let mut reader = Contents {
         dir: dir.to_path_buf(),
         manifest,
         report: RecoveryReport::default(),
@@ -149,7 +168,20 @@ pub(super) fn open(dir: &Path) -> Result<SequenceReader, FormatError> {
     Ok(reader)
 }
 
-impl SequenceReader {
+impl Contents {
+    pub(super) fn events_path(&self) -> PathBuf {
+        self.dir.join(EVENTS_FILE)
+    }
+
+    /// `events.raw`, opened and positioned at byte `from`.
+    pub(super) fn open_stream(&self, from: u64) -> Result<File, FormatError> {
+        let path = self.events_path();
+        let mut file = File::open(&path).map_err(|e| FormatError::io(&path, e))?;
+        file.seek(SeekFrom::Start(from))
+            .map_err(|e| FormatError::io(&path, e))?;
+        Ok(file)
+    }
+
     /// Totals and time range: from the complete manifest, else by decoding the first chunk and
     /// the unindexed tail (cost: the tail, at most one checkpoint interval for a recording that
     /// stopped; the whole file only if the index is gone).

@@ -1,7 +1,6 @@
 //! Reading an open sequence: the events of a time window through the index, all events, the
 //! frames and their times.
-use std::fs::File;
-use std::io::{Read, Seek, SeekFrom};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use super::frames::FrameRecord;
@@ -9,8 +8,9 @@ use super::image_file::decode_image;
 use super::index::{self, IndexEntry};
 use super::losses::LossRecord;
 use super::manifest::Manifest;
+use super::open::Contents;
 use super::recovery::RecoveryReport;
-use super::{EVENTS_FILE, FRAMES_FILE};
+use super::FRAMES_FILE;
 use crate::device::Image;
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
 use crate::formats::evt3::Evt3Decoder;
@@ -32,21 +32,7 @@ pub struct WindowRead {
 /// An open sequence. Opening checks every file and recovers what a stopped recording left;
 /// [`SequenceReader::recovery`] says what was found.
 pub struct SequenceReader {
-    pub(super) dir: PathBuf,
-    pub(super) manifest: Manifest,
-    pub(super) report: RecoveryReport,
-    pub(super) geometry: Geometry,
-    pub(super) header_len: u64,
-    /// `events.raw`'s time base (header `evshutter_time_base_us`), µs.
-    pub(super) time_base: i64,
-    /// End of the usable stream (a torn last byte excluded).
-    pub(super) events_end: u64,
-    pub(super) index: Vec<IndexEntry>,
-    pub(super) triggers: Vec<TriggerEvent>,
-    pub(super) frames: Vec<FrameRecord>,
-    pub(super) losses: Vec<LossRecord>,
-    pub(super) events_total: Option<u64>,
-    pub(super) time_range: Option<(i64, i64)>,
+    pub(super) contents: Contents,
 }
 
 impl SequenceReader {
@@ -55,69 +41,71 @@ impl SequenceReader {
     /// `events.raw`, a stream that is not EVT 3.0, a manifest or table line that is corrupt
     /// (each error names the file, byte offset, field and value).
     pub fn open(dir: &Path) -> Result<Self, FormatError> {
-        super::open::open(dir)
+        Ok(SequenceReader {
+            contents: super::open::open(dir)?,
+        })
     }
 
     /// The absolute time of `events.raw`'s stream time 0 (a multiple of 2²⁴ µs): what a
     /// decoder reading the stream from its start adds ([`Evt3Decoder::with_time_base`]).
     pub fn time_base_us(&self) -> i64 {
-        self.time_base
+        self.contents.time_base
     }
 
     pub fn dir(&self) -> &Path {
-        &self.dir
+        &self.contents.dir
     }
 
     pub fn manifest(&self) -> &Manifest {
-        &self.manifest
+        &self.contents.manifest
     }
 
     /// What opening found and worked around.
     pub fn recovery(&self) -> &RecoveryReport {
-        &self.report
+        &self.contents.report
     }
 
     pub fn geometry(&self) -> Geometry {
-        self.geometry
+        self.contents.geometry
     }
 
     /// CD events in the usable stream (known from the manifest or counted during recovery).
     pub fn event_count(&self) -> Option<u64> {
-        self.events_total
+        self.contents.events_total
     }
 
     /// First and last event or trigger time, µs.
     pub fn time_range(&self) -> Option<(i64, i64)> {
-        self.time_range
+        self.contents.time_range
     }
 
     /// The trigger edges of `triggers.csv`.
     pub fn triggers(&self) -> &[TriggerEvent] {
-        &self.triggers
+        &self.contents.triggers
     }
 
     /// The usable frames (rows whose file is whole), in recording order.
     pub fn frames(&self) -> &[FrameRecord] {
-        &self.frames
+        &self.contents.frames
     }
 
     /// Losses the recorder reported while recording.
     pub fn losses(&self) -> &[LossRecord] {
-        &self.losses
+        &self.contents.losses
     }
 
     /// The usable seek-index entries.
     pub fn index(&self) -> &[IndexEntry] {
-        &self.index
+        &self.contents.index
     }
 
     pub fn events_path(&self) -> PathBuf {
-        self.dir.join(EVENTS_FILE)
+        self.contents.events_path()
     }
 
     /// Byte range of the EVT 3.0 stream in `events.raw` (after the header, before a torn byte).
     pub fn stream_range(&self) -> std::ops::Range<u64> {
-        self.header_len..self.events_end
+        self.contents.header_len..self.contents.events_end
     }
 
     /// Appends every CD event and trigger with `t0 ≤ t < t1`, in order. Reads only the bytes
@@ -132,16 +120,18 @@ impl SequenceReader {
         if t1 <= t0 {
             return Ok(WindowRead::default());
         }
-        let (start, end) = index::window(&self.index, t0, t1);
-        let from = start.map_or(self.header_len, |e| e.offset);
-        let to = end.map_or(self.events_end, |e| e.offset);
+        let (start, end) = index::window(&self.contents.index, t0, t1);
+        let from = start.map_or(self.contents.header_len, |e| e.offset);
+        let to = end.map_or(self.contents.events_end, |e| e.offset);
         let (n0, m0) = (events.len(), triggers.len());
         let mut read = WindowRead::default();
-        let mut file = self.open_stream(from)?;
+        let mut file = self.contents.open_stream(from)?;
         let mut decoder = match start {
-            Some(e) => Evt3Decoder::resume_at(Some(self.geometry), TimePolicy::Monotonic, e.t_us),
-            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic)
-                .with_time_base(self.time_base),
+            Some(e) => {
+                Evt3Decoder::resume_at(Some(self.contents.geometry), TimePolicy::Monotonic, e.t_us)
+            }
+            None => Evt3Decoder::new(Some(self.contents.geometry), TimePolicy::Monotonic)
+                .with_time_base(self.contents.time_base),
         };
         // Small steps: the buffer stays in the allocator's reused memory (no fresh pages per
         // call), and decoding goes straight into the caller's buffers, trimmed per step.
@@ -181,7 +171,7 @@ impl SequenceReader {
             &self.events_path(),
             &OpenOptions {
                 format: Some(EventFormat::Evt3),
-                geometry: Some(self.geometry),
+                geometry: Some(self.contents.geometry),
                 time_policy: TimePolicy::Monotonic,
             },
         )
@@ -189,21 +179,24 @@ impl SequenceReader {
 
     /// Path of the `i`-th usable frame's file.
     pub fn frame_path(&self, i: usize) -> Option<PathBuf> {
-        self.frames.get(i).map(|f| self.dir.join(&f.file))
+        self.contents
+            .frames
+            .get(i)
+            .map(|f| self.contents.dir.join(&f.file))
     }
 
     /// Decodes the `i`-th usable frame.
     pub fn read_frame(&self, i: usize) -> Result<Image, FormatError> {
-        let record = self.frames.get(i).ok_or_else(|| {
+        let record = self.contents.frames.get(i).ok_or_else(|| {
             FormatError::unusable(
-                &self.dir.join(FRAMES_FILE),
+                &self.contents.dir.join(FRAMES_FILE),
                 format!(
                     "frame index {i} out of range ({} frames)",
-                    self.frames.len()
+                    self.contents.frames.len()
                 ),
             )
         })?;
-        let path = self.dir.join(&record.file);
+        let path = self.contents.dir.join(&record.file);
         let bytes = std::fs::read(&path).map_err(|e| FormatError::io(&path, e))?;
         decode_image(&bytes, &path)
     }
@@ -211,21 +204,13 @@ impl SequenceReader {
     /// Indices of the frames whose exposure overlaps `t0 ≤ t < t1` (frames without a known
     /// exposure are not included).
     pub fn frames_in(&self, t0: i64, t1: i64) -> Vec<usize> {
-        (0..self.frames.len())
+        (0..self.contents.frames.len())
             .filter(|&i| {
-                self.frames[i]
+                self.contents.frames[i]
                     .exposure
                     .is_some_and(|w| w.start < t1 && w.end >= t0)
             })
             .collect()
-    }
-
-    pub(super) fn open_stream(&self, from: u64) -> Result<File, FormatError> {
-        let path = self.events_path();
-        let mut file = File::open(&path).map_err(|e| FormatError::io(&path, e))?;
-        file.seek(SeekFrom::Start(from))
-            .map_err(|e| FormatError::io(&path, e))?;
-        Ok(file)
     }
 }
 

@@ -57,7 +57,7 @@ impl SequenceReader {
     /// Checks `events.raw` against `events.sums` (cost: one sequential read of the file).
     /// `Ok(None)` where there are no sums (a recording that stopped, or an older writer).
     pub fn check_sums(&self) -> Result<Option<SumsCheck>, FormatError> {
-        match sums::load(&self.dir)? {
+        match sums::load(&self.contents.dir)? {
             Some(s) => sums::check(&self.events_path(), &s).map(Some),
             None => Ok(None),
         }
@@ -68,10 +68,10 @@ impl SequenceReader {
     /// sequence that stopped (its recovery report says what is missing).
     pub fn integrity_problems(&self) -> Result<Vec<String>, FormatError> {
         let mut out = Vec::new();
-        if !self.report.complete {
+        if !self.contents.report.complete {
             return Ok(out);
         }
-        for issue in &self.report.issues {
+        for issue in &self.contents.report.issues {
             if matches!(
                 issue,
                 RecoveryIssue::EventsShorter { .. }
@@ -83,23 +83,23 @@ impl SequenceReader {
                     | RecoveryIssue::RowsMissing { .. }
                     | RecoveryIssue::FileMissing { .. }
             ) {
-                out.push(format!("{}: {issue}", self.dir.display()));
+                out.push(format!("{}: {issue}", self.contents.dir.display()));
             }
         }
         let file_len = std::fs::metadata(self.events_path())
             .map_err(|e| FormatError::io(&self.events_path(), e))?
             .len();
-        if let Some(recorded) = self.manifest.status.events_raw_bytes {
+        if let Some(recorded) = self.contents.manifest.status.events_raw_bytes {
             if recorded != file_len {
                 out.push(format!(
                     "{}: events_raw_bytes = {recorded} in sequence.toml, but events.raw has {file_len} bytes",
-                    self.dir.display()
+                    self.contents.dir.display()
                 ));
             }
         }
         if let Some(c) = self.check_sums()? {
             for p in c.problems() {
-                out.push(format!("{}: {p}", self.dir.display()));
+                out.push(format!("{}: {p}", self.contents.dir.display()));
             }
         }
         Ok(out)
@@ -116,15 +116,15 @@ impl SequenceReader {
         };
         let sums = self.check_sums()?;
         v.blocks_checked = sums.as_ref().map(|c| c.blocks);
-        if self.report.complete && sums.is_none() {
+        if self.contents.report.complete && sums.is_none() {
             v.notes.push(
                 "no events.sums: the stream's bytes cannot be checked (a writer older than the checksums)"
                     .into(),
             );
         }
         let stats = self.decode_all(&mut v)?;
-        let complete = self.report.complete;
-        let m = &self.manifest.status;
+        let complete = self.contents.report.complete;
+        let m = &self.contents.manifest.status;
         if stats.time_regressions > 0 {
             v.problems.push(format!(
                 "{}: time runs backwards {} times in the stream (by up to {} µs): corrupt time words",
@@ -139,7 +139,7 @@ impl SequenceReader {
             }
         }
         if complete {
-            let dir = self.dir.display();
+            let dir = self.contents.dir.display();
             let mut problems = Vec::new();
             let mut differs = |key: &str, recorded: Option<String>, found: String| {
                 if let Some(r) = recorded.filter(|r| *r != found) {
@@ -177,24 +177,24 @@ impl SequenceReader {
             differs(
                 "index_entries",
                 m.index_entries.map(|x| x.to_string()),
-                self.index.len().to_string(),
+                self.contents.index.len().to_string(),
             );
-            let rows = self.frames.len() as u64 + self.dropped_frames() as u64;
+            let rows = self.contents.frames.len() as u64 + self.dropped_frames() as u64;
             differs("frames", m.frames.map(|x| x.to_string()), rows.to_string());
             differs(
                 "losses",
                 m.losses.map(|x| x.to_string()),
-                self.losses.len().to_string(),
+                self.contents.losses.len().to_string(),
             );
-            for issue in &self.report.issues {
+            for issue in &self.contents.report.issues {
                 if let RecoveryIssue::FrameDropped { .. } = issue {
                     problems.push(format!("{dir}: {issue}"));
                 }
             }
             v.problems.extend(problems);
         } else {
-            let cp = index::last_checkpoint(&self.index).copied();
-            let (offset, events, triggers) = cp.map_or((self.header_len, 0, 0), |e| {
+            let cp = index::last_checkpoint(&self.contents.index).copied();
+            let (offset, events, triggers) = cp.map_or((self.contents.header_len, 0, 0), |e| {
                 (e.offset, e.events_before, e.triggers_before)
             });
             let file_len = std::fs::metadata(self.events_path())
@@ -212,7 +212,8 @@ impl SequenceReader {
     }
 
     fn dropped_frames(&self) -> usize {
-        self.report
+        self.contents
+            .report
             .issues
             .iter()
             .filter(|i| matches!(i, RecoveryIssue::FrameDropped { .. }))
@@ -224,19 +225,20 @@ impl SequenceReader {
     fn decode_all(&self, v: &mut Verification) -> Result<DecodeStats, FormatError> {
         let path = self.events_path();
         let range = self
+            .contents
             .manifest
             .status
             .t_first_us
-            .zip(self.manifest.status.t_last_us);
-        let range = range.filter(|_| self.report.complete);
-        let mut decoder = Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic);
-        let mut file = self.open_stream(self.header_len)?;
+            .zip(self.contents.manifest.status.t_last_us);
+        let range = range.filter(|_| self.contents.report.complete);
+        let mut decoder = Evt3Decoder::new(Some(self.contents.geometry), TimePolicy::Monotonic);
+        let mut file = self.contents.open_stream(self.contents.header_len)?;
         let mut buf = vec![0u8; CHUNK];
         let (mut events, mut triggers) = (EventBuffer::new(), Vec::new());
-        let mut pos = self.header_len;
+        let mut pos = self.contents.header_len;
         let (mut outside, mut first_outside) = (0u64, None);
-        while pos < self.events_end {
-            let n = ((self.events_end - pos) as usize).min(buf.len());
+        while pos < self.contents.events_end {
+            let n = ((self.contents.events_end - pos) as usize).min(buf.len());
             file.read_exact(&mut buf[..n])
                 .map_err(|e| FormatError::io(&path, e))?;
             pos += n as u64;

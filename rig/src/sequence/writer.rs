@@ -1,16 +1,17 @@
 //! Creating and finishing a sequence; the two halves (events, frames) can run on their own
 //! threads.
-use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::path::Path;
+use std::sync::Arc;
 
-use super::durable::{sync_dir, AppendFile, Durability};
+use super::durable::{sync_dir, Durability};
 use super::events_writer::{EventCounts, EventsWriter};
 use super::frames::{FrameMeta, FrameRecord};
 use super::frames_writer::FramesWriter;
 use super::image_file::PngCompression;
-use super::losses::{LossRecord, LOSS_COLUMNS};
+use super::losses::LossRecord;
 use super::manifest::{Manifest, Status};
-use super::{LOSSES_FILE, MANIFEST_FILE};
+use super::shared::Shared;
+use super::MANIFEST_FILE;
 use crate::device::ImageView;
 use crate::events::{EventSlice, TriggerEvent};
 use crate::formats::date::utc_now_string;
@@ -43,33 +44,6 @@ impl Default for WriterOptions {
             digests: false,
             png_compression: PngCompression::Fast,
         }
-    }
-}
-
-/// What both halves share: the folder, the manifest as created, the options and `losses.csv`.
-pub(super) struct Shared {
-    pub dir: PathBuf,
-    pub manifest: Manifest,
-    pub options: WriterOptions,
-    losses: Mutex<LossFile>,
-}
-
-struct LossFile {
-    file: AppendFile,
-    rows: u64,
-    row: String,
-}
-
-impl Shared {
-    pub fn note_loss(&self, loss: &LossRecord) -> Result<(), FormatError> {
-        let mut f = self.losses.lock().unwrap_or_else(|e| e.into_inner());
-        let f = &mut *f;
-        f.row.clear();
-        loss.to_row(&mut f.row);
-        f.file.write(f.row.as_bytes())?;
-        f.file.sync()?;
-        f.rows += 1;
-        Ok(())
     }
 }
 
@@ -114,19 +88,7 @@ impl SequenceWriter {
         let mut m = manifest.clone();
         m.status = Status::default();
         m.store(&manifest_path, options.durability)?;
-        let mut losses = AppendFile::create(&dir.join(LOSSES_FILE), options.durability, 1 << 12)?;
-        losses.write(format!("{}\n", LOSS_COLUMNS.join(",")).as_bytes())?;
-        losses.sync()?;
-        let shared = Arc::new(Shared {
-            dir: dir.to_path_buf(),
-            manifest: m,
-            options,
-            losses: Mutex::new(LossFile {
-                file: losses,
-                rows: 0,
-                row: String::new(),
-            }),
-        });
+        let shared = Arc::new(Shared::create(dir, m, options)?);
         let events = EventsWriter::create(Arc::clone(&shared))?;
         let frames = FramesWriter::create(shared)?;
         sync_dir(dir, options.durability)?;
@@ -202,11 +164,7 @@ impl SequenceWriter {
         let shared = Arc::clone(&self.events.shared);
         let (counts, summary) = self.events.close()?;
         let frames = self.frames.close()?;
-        let losses = {
-            let mut f = shared.losses.lock().unwrap_or_else(|e| e.into_inner());
-            f.file.sync()?;
-            f.rows
-        };
+        let losses = shared.sync_losses()?;
         let EventCounts {
             events,
             on_events,

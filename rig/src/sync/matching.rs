@@ -16,7 +16,7 @@ use super::edges::{
 };
 use super::frames::{validate_frames, FrameStamp};
 use super::robust::rms_and_max;
-use super::unclaimed::place_unclaimed;
+use super::unclaimed::{place_unclaimed, DroppedFrame};
 use super::SyncError;
 
 /// How frames are matched to windows.
@@ -56,15 +56,6 @@ pub struct FrameExposure {
     /// The residual is beyond the clock fit's rejection threshold (a jittered edge, or a window
     /// that is not this frame's).
     pub outlier: bool,
-}
-
-/// A frame id missing from the frame list although it lies between two received frames.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct DroppedFrame {
-    /// The missing id.
-    pub frame_id: u64,
-    /// Its exposure window, when the line recorded one.
-    pub window: Option<ExposureWindow>,
 }
 
 /// Counts over one sync run.

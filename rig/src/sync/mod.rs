@@ -45,7 +45,7 @@ pub use edges::{
 pub use error::SyncError;
 pub use frames::FrameStamp;
 pub use matching::{
-    match_frames, sync_frames, DroppedFrame, FrameExposure, FrameSync, MatchConfig, SyncConfig,
-    SyncSummary,
+    match_frames, sync_frames, FrameExposure, FrameSync, MatchConfig, SyncConfig, SyncSummary,
 };
 pub use periodic::{fit_periodic, PeriodicEdge, PeriodicFit, Polarity};
+pub use unclaimed::DroppedFrame;

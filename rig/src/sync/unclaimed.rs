@@ -10,7 +10,15 @@ use super::clock_model::ClockModel;
 use super::edges::ExposureWindow;
 use super::frames::{device_period_us, FrameStamp};
 use super::grid::GRID_TOLERANCE;
-use super::matching::DroppedFrame;
+
+/// A frame id missing from the frame list although it lies between two received frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DroppedFrame {
+    /// The missing id.
+    pub frame_id: u64,
+    /// Its exposure window, when the line recorded one.
+    pub window: Option<ExposureWindow>,
+}
 
 /// Unclaimed windows, sorted out.
 pub(crate) struct Placed {
