@@ -38,6 +38,7 @@ mod table;
 mod triggers;
 mod verify;
 mod writer;
+mod writer_options;
 
 pub use durable::{write_atomic, Durability};
 pub use edit::{update_exposures, update_manifest};
@@ -57,7 +58,8 @@ pub use sums::{BadBlock, BlockSums, SumsCheck, BLOCK_BYTES, SUMS_FILE};
 pub use table::TornLine;
 pub use triggers::TRIGGER_COLUMNS;
 pub use verify::{AfterCheckpoint, Verification};
-pub use writer::{SequenceWriter, WriterOptions};
+pub use writer::SequenceWriter;
+pub use writer_options::WriterOptions;
 
 /// The manifest.
 pub const MANIFEST_FILE: &str = "sequence.toml";

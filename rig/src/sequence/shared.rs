@@ -6,7 +6,7 @@ use std::sync::Mutex;
 use super::durable::AppendFile;
 use super::losses::{LossRecord, LOSS_COLUMNS};
 use super::manifest::Manifest;
-use super::writer::WriterOptions;
+use super::writer_options::WriterOptions;
 use super::LOSSES_FILE;
 use crate::formats::FormatError;
 

@@ -3,49 +3,20 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use super::durable::{sync_dir, Durability};
+use super::durable::sync_dir;
 use super::events_writer::{EventCounts, EventsWriter};
 use super::frames::{FrameMeta, FrameRecord};
 use super::frames_writer::FramesWriter;
-use super::image_file::PngCompression;
 use super::losses::LossRecord;
 use super::manifest::{Manifest, Status};
 use super::shared::Shared;
+use super::writer_options::WriterOptions;
+
 use super::MANIFEST_FILE;
 use crate::device::ImageView;
 use crate::events::{EventSlice, TriggerEvent};
 use crate::formats::date::utc_now_string;
 use crate::formats::FormatError;
-
-/// How a sequence is written.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct WriterOptions {
-    /// An index entry at least every this many µs of event time (window reads then cost at most
-    /// two such intervals more than the window).
-    pub index_interval_us: i64,
-    /// … and at least every this many bytes of `events.raw`.
-    pub index_interval_bytes: u64,
-    /// `events.raw` and `triggers.csv` are synced at least every this many µs of event time.
-    pub checkpoint_interval_us: i64,
-    pub durability: Durability,
-    /// Compute the four SHA3 event digests and store them in the manifest (costs CPU time per
-    /// event; off for live recording at full rate).
-    pub digests: bool,
-    pub png_compression: PngCompression,
-}
-
-impl Default for WriterOptions {
-    fn default() -> Self {
-        Self {
-            index_interval_us: 5_000,
-            index_interval_bytes: 256 << 10,
-            checkpoint_interval_us: 250_000,
-            durability: Durability::Fsync,
-            digests: false,
-            png_compression: PngCompression::Fast,
-        }
-    }
-}
 
 /// Writes one sequence folder (see `docs/format.md`).
 ///
