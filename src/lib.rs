@@ -47,6 +47,7 @@ pub mod preview;
 pub mod recorder;
 pub mod representation;
 pub mod rigfile;
+pub mod sequence_correction;
 pub mod sequence_setup;
 pub mod sim;
 pub mod synthetic;
