@@ -27,6 +27,49 @@
 //! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
 //! - [`evaluate`]: every correction method against a simulated sequence's ground truth.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
+//!
+//! Correcting one RS image to the GS image at t_ref with its events (here a patch that
+//! brightened by two contrast steps after t_ref, before its rows were read out: its pixels
+//! fired twice in between, and `integrate` takes that change back out):
+//!
+//! ```
+//! use evshutter::alignment::EventToFrame;
+//! use evshutter::correct::{Contrast, CorrectionInput, Corrector, Method, Options};
+//! use evshutter::image::FloatImage;
+//! use evshutter::rig::{EventBuffer, Geometry};
+//! use evshutter::timing::RowTiming;
+//!
+//! let (w, h, c, eps) = (64, 48, 0.2f32, 1e-3f32);
+//! // Row 0 read at 10 ms, the last 4.7 ms later; sharp (exposure 0); t_ref: the middle row.
+//! let timing = RowTiming::new(h as u32, 10_000, 4_700, 0)?;
+//! let t_ref = timing.middle_mid_us();
+//! let patch = |x: usize, y: usize| (8..16).contains(&x) && (36..44).contains(&y);
+//! let bright = ((0.2 + eps).ln() + 2.0 * c).exp() - eps;
+//! let rs = FloatImage::from_fn(w, h, 1, |x, y, px| px[0] = if patch(x, y) { bright } else { 0.2 })?;
+//! let mut events = EventBuffer::new();
+//! for step in 0..2 {
+//!     for y in 36..44 {
+//!         for x in 8..16 {
+//!             events.push(x, y, t_ref + 200 + 100 * step, true);
+//!         }
+//!     }
+//! }
+//! let alignment = EventToFrame::identity(Geometry::new(64, 48), w, h)?;
+//! let input = CorrectionInput {
+//!     rs: &rs,
+//!     timing,
+//!     events: events.as_slice(),
+//!     t_ref_us: t_ref,
+//!     contrast: Contrast::symmetric(c),
+//!     log_eps: eps,
+//!     alignment: &alignment,
+//! };
+//! let mut corrector = Corrector::new(Options::default())?;
+//! let gs = corrector.correct(Method::Integrate, &input)?;
+//! assert!((gs.image.pixel(10, 40)[0] - 0.2).abs() < 0.01);
+//! assert!((gs.image.pixel(30, 40)[0] - 0.2).abs() < 1e-6);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 pub mod alignment;
 pub mod bench;
 pub mod benchmark;

@@ -10,6 +10,37 @@
 //!
 //! Timestamps are integer microseconds (`i64`) everywhere in this crate. This crate depends on no
 //! other evshutter crate.
+//!
+//! Writing an EVT 3.0 `.raw` file (which Metavision/OpenEB opens) and decoding it back, chunk by
+//! chunk as a long recording would be read:
+//!
+//! ```
+//! use evshutter_rig::formats::file::{EventReader, EventWriter, OpenOptions};
+//! use evshutter_rig::formats::EventFormat;
+//! use evshutter_rig::{EventBuffer, Geometry};
+//!
+//! let dir = tempfile::tempdir()?;
+//! let path = dir.path().join("events.raw");
+//! let mut events = EventBuffer::new();
+//! for i in 0..1000u16 {
+//!     events.push(i % 1280, i % 720, 10_000 + 3 * i as i64, i % 2 == 0);
+//! }
+//! let geometry = Geometry::new(1280, 720);
+//! let mut writer = EventWriter::create(&path, EventFormat::Evt3, Some(geometry), None)?;
+//! writer.write(events.as_slice(), &[])?;
+//! writer.finish()?;
+//!
+//! let mut reader = EventReader::open(&path, &OpenOptions::default())?;
+//! assert_eq!(reader.geometry(), Some(geometry));
+//! let (mut chunk, mut triggers, mut read) = (EventBuffer::new(), Vec::new(), EventBuffer::new());
+//! while reader.read_chunk(&mut chunk, &mut triggers)? {
+//!     read.extend_from_slice(chunk.as_slice());
+//!     chunk.clear();
+//! }
+//! assert_eq!(read.t, events.t);
+//! assert_eq!((read.x[999], read.y[999]), (999, 279));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #[cfg(feature = "aravis")]
 pub mod aravis;
 pub mod device;

@@ -13,6 +13,36 @@
 //! Nothing acknowledged is lost: every count in [`Written`] is durable on disk when `record`
 //! returns, and everything a device or writer lost is a [`evshutter_rig::sequence::LossRecord`]
 //! in `losses.csv` and in the report.
+//!
+//! Recording a replay of a sequence through the mock devices, exactly as a live rig is
+//! recorded (the mocks stand in for the cameras behind the same device traits):
+//!
+//! ```
+//! use evshutter::mock::{MockRig, ReplayOptions};
+//! use evshutter::recorder::{record, RecordConfig};
+//! use evshutter::rig::sequence::{EventSensor, Manifest, SequenceReader, SequenceWriter};
+//! use evshutter::rig::{EventBuffer, Geometry};
+//!
+//! let dir = tempfile::tempdir()?;
+//! let (recorded, copy) = (dir.path().join("recorded"), dir.path().join("copy"));
+//! // A recorded sequence (written directly here): 10,000 events of a 640×480 sensor.
+//! let manifest = Manifest::new(EventSensor::new(Geometry::new(640, 480)), None);
+//! let mut writer = SequenceWriter::create(&recorded, &manifest, Default::default())?;
+//! let mut events = EventBuffer::new();
+//! for i in 0..10_000u32 {
+//!     events.push((i % 640) as u16, (i / 640) as u16, 1_000 + 5 * i as i64, i % 3 == 0);
+//! }
+//! writer.write_events(events.as_slice(), &[])?;
+//! writer.finish()?;
+//!
+//! let rig = MockRig::from_sequence(&recorded, &ReplayOptions::default())?;
+//! let recording = record(rig.events, rig.frames, &manifest, &copy, &RecordConfig::default())?;
+//! assert_eq!(recording.report.error, None);
+//! let (mut again, mut triggers) = (EventBuffer::new(), Vec::new());
+//! SequenceReader::open(&copy)?.read_window(0, i64::MAX, &mut again, &mut triggers)?;
+//! assert_eq!(again.t, events.t);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 pub mod bench;
 mod context;
 mod counters;
