@@ -7,7 +7,7 @@ use std::path::Path;
 
 use evshutter_rig::device::{Image as RigImage, ImageLayout, PixelFormat};
 
-use super::{FloatImage, Transfer};
+use super::{FloatImage, ImageSizeError, Transfer};
 
 /// Why an image could not be read or written; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -37,9 +37,9 @@ pub fn load(path: &Path, transfer: Transfer) -> Result<FloatImage, ImageIoError>
                 error: e.to_string(),
             }
         })?;
-        return from_rig_image(&rig, Transfer::Linear).map_err(|what| ImageIoError::Unsupported {
+        return from_rig_image(&rig, Transfer::Linear).map_err(|e| ImageIoError::Unsupported {
             path: path.display().to_string(),
-            what,
+            what: e.to_string(),
         });
     }
     let decoded = image::ImageReader::open(path)
@@ -104,7 +104,7 @@ pub fn save_png(
     )
     .map_err(|error| ImageIoError::Write {
         path: path.display().to_string(),
-        error,
+        error: error.to_string(),
     })?;
     std::fs::write(path, bytes).map_err(|e| ImageIoError::Write {
         path: path.display().to_string(),
@@ -114,7 +114,7 @@ pub fn save_png(
 
 /// A rig frame buffer as a linear float image. Integer formats are decoded with `transfer`;
 /// float formats are returned unchanged.
-pub fn from_rig_image(image: &RigImage, transfer: Transfer) -> Result<FloatImage, String> {
+pub fn from_rig_image(image: &RigImage, transfer: Transfer) -> Result<FloatImage, ImageSizeError> {
     let layout = image.layout();
     let (w, h) = (layout.width as usize, layout.height as usize);
     let channels = layout.format.channels();
@@ -130,7 +130,7 @@ pub fn from_rig_image(image: &RigImage, transfer: Transfer) -> Result<FloatImage
         }
         PixelFormat::Mono32f | PixelFormat::Rgb32f => view.samples_f32().collect(),
     };
-    FloatImage::from_vec(w, h, channels, data).map_err(|e| e.to_string())
+    FloatImage::from_vec(w, h, channels, data)
 }
 
 /// A linear float image as a rig frame buffer in `format` (integer formats encoded with

@@ -79,7 +79,7 @@ pub fn encode(
                 rig.view(),
                 evshutter_rig::sequence::PngCompression::Fast,
             )
-            .map_err(write_err)
+            .map_err(|e| write_err(e.to_string()))
         }
         ImageFileKind::Jpeg => {
             let (w, h, _) = img.dims();

@@ -114,7 +114,8 @@ pub fn frame_codes(image: &Image, transfer: Transfer) -> Result<Rgb8, String> {
             data.extend([c, c, c])
         }),
         PixelFormat::Mono32f | PixelFormat::Rgb32f => {
-            let img = crate::image::io::from_rig_image(image, transfer)?;
+            let img =
+                crate::image::io::from_rig_image(image, transfer).map_err(|e| e.to_string())?;
             return Ok(encode_linear(&img, transfer));
         }
     }

@@ -176,7 +176,7 @@ fn correct(
 ) -> Result<Corrected, String> {
     let image = job.image.as_ref().ok_or("a frame without pixels")?;
     let timing = job.timing.ok_or("a frame without timing")?;
-    let rs = from_rig_image(image, desc.transfer)?;
+    let rs = from_rig_image(image, desc.transfer).map_err(|e| e.to_string())?;
     let t_ref_us = job.settings.t_ref.time_us(&timing);
     let (method, why) = match job.settings.method {
         MethodChoice::Fixed(m) => (m, None),

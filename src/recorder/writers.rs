@@ -112,7 +112,7 @@ pub fn encode_frames(rx: Rx<EncodeJob>, tx: Tx<Encoded>, compression: PngCompres
             .frame
             .image()
             .map_err(|e| e.to_string())
-            .and_then(|v| encode_image(v, compression));
+            .and_then(|v| encode_image(v, compression).map_err(|e| e.to_string()));
         drop(job.frame);
         if tx
             .send(Encoded {

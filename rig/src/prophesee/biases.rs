@@ -128,10 +128,21 @@ pub fn check_offsets(
     Ok(())
 }
 
+/// A line of a `.bias` file that cannot be read (the line number is 1-based).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum BiasFileError {
+    #[error("line {line}: `{text}` is not `value % name`")]
+    NotValueAndName { line: usize, text: String },
+    #[error("line {line}: value `{value}` is not an integer")]
+    NotAnInteger { line: usize, value: String },
+    #[error("line {line}: unknown bias `{name}`")]
+    UnknownBias { line: usize, name: String },
+}
+
 /// Reads a Metavision `.bias` file: lines of `value % name` (e.g. `0 % bias_diff`), `#`
 /// comments, `%` header lines and blank lines ignored. Values are offsets from the factory values, as in
 /// OpenEB's IMX636 files.
-pub fn parse_bias_file(text: &str) -> Result<BTreeMap<String, i32>, String> {
+pub fn parse_bias_file(text: &str) -> Result<BTreeMap<String, i32>, BiasFileError> {
     let mut out = BTreeMap::new();
     for (n, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
@@ -140,12 +151,19 @@ pub fn parse_bias_file(text: &str) -> Result<BTreeMap<String, i32>, String> {
         }
         let (value, name) = line
             .split_once('%')
-            .ok_or_else(|| format!("line {}: `{line}` is not `value % name`", n + 1))?;
+            .ok_or_else(|| BiasFileError::NotValueAndName {
+                line: n + 1,
+                text: line.to_string(),
+            })?;
         let (value, name) = (value.trim(), name.trim());
-        let v: i32 = value
-            .parse()
-            .map_err(|_| format!("line {}: value `{value}` is not an integer", n + 1))?;
-        let spec = find(name).ok_or_else(|| format!("line {}: unknown bias `{name}`", n + 1))?;
+        let v: i32 = value.parse().map_err(|_| BiasFileError::NotAnInteger {
+            line: n + 1,
+            value: value.to_string(),
+        })?;
+        let spec = find(name).ok_or_else(|| BiasFileError::UnknownBias {
+            line: n + 1,
+            name: name.to_string(),
+        })?;
         out.insert(spec.name.to_string(), v);
     }
     Ok(out)
@@ -211,11 +229,16 @@ mod tests {
                 ("fo".into(), -7)
             ]
         );
-        assert!(parse_bias_file("x % bias_fo")
-            .unwrap_err()
-            .contains("line 1"));
-        assert!(parse_bias_file("1 % bias_nope")
-            .unwrap_err()
-            .contains("unknown bias"));
+        assert_eq!(
+            parse_bias_file("x % bias_fo").unwrap_err().to_string(),
+            "line 1: value `x` is not an integer"
+        );
+        assert_eq!(
+            parse_bias_file("1 % bias_nope").unwrap_err(),
+            BiasFileError::UnknownBias {
+                line: 1,
+                name: "bias_nope".into()
+            }
+        );
     }
 }

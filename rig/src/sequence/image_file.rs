@@ -45,8 +45,27 @@ pub enum PngCompression {
     High,
 }
 
+/// Why a frame could not be encoded as its file.
+#[derive(Debug, thiserror::Error)]
+pub enum EncodeError {
+    /// The pixel format is stored in the other file format (a caller bug, not bad data).
+    #[error("{format} frames are stored as {stored_as}, not {asked}")]
+    WrongFileFormat {
+        format: PixelFormat,
+        stored_as: &'static str,
+        asked: &'static str,
+    },
+    #[error("PNG encoder: {0}")]
+    Png(#[from] png::EncodingError),
+    #[error("EXR encoder: {0}")]
+    Exr(#[from] exr::error::Error),
+}
+
 /// Encodes an image as its frame file (PNG or EXR by pixel format).
-pub fn encode_image(image: ImageView<'_>, compression: PngCompression) -> Result<Vec<u8>, String> {
+pub fn encode_image(
+    image: ImageView<'_>,
+    compression: PngCompression,
+) -> Result<Vec<u8>, EncodeError> {
     match FrameFileFormat::for_pixel_format(image.layout().format) {
         FrameFileFormat::Png => encode_png(image, compression),
         FrameFileFormat::Exr => encode_exr(image),
@@ -67,14 +86,20 @@ pub fn decode_image(bytes: &[u8], path: &Path) -> Result<Image, FormatError> {
     }
 }
 
-fn encode_png(image: ImageView<'_>, compression: PngCompression) -> Result<Vec<u8>, String> {
+fn encode_png(image: ImageView<'_>, compression: PngCompression) -> Result<Vec<u8>, EncodeError> {
     let layout = image.layout();
     let (color, depth) = match layout.format {
         PixelFormat::Mono8 => (png::ColorType::Grayscale, png::BitDepth::Eight),
         PixelFormat::Mono16 => (png::ColorType::Grayscale, png::BitDepth::Sixteen),
         PixelFormat::Rgb8 => (png::ColorType::Rgb, png::BitDepth::Eight),
         PixelFormat::Rgb16 => (png::ColorType::Rgb, png::BitDepth::Sixteen),
-        other => return Err(format!("{other} frames are stored as EXR, not PNG")),
+        format => {
+            return Err(EncodeError::WrongFileFormat {
+                format,
+                stored_as: "EXR",
+                asked: "PNG",
+            })
+        }
     };
     let mut out = Vec::with_capacity(image.bytes().len() / 2 + 1024);
     {
@@ -87,20 +112,18 @@ fn encode_png(image: ImageView<'_>, compression: PngCompression) -> Result<Vec<u
             PngCompression::Balanced => png::Compression::Balanced,
             PngCompression::High => png::Compression::High,
         });
-        let mut writer = enc.write_header().map_err(|e| e.to_string())?;
+        let mut writer = enc.write_header()?;
         if depth == png::BitDepth::Sixteen {
             let be: Vec<u8> = image
                 .bytes()
                 .chunks_exact(2)
                 .flat_map(|b| [b[1], b[0]])
                 .collect();
-            writer.write_image_data(&be).map_err(|e| e.to_string())?;
+            writer.write_image_data(&be)?;
         } else {
-            writer
-                .write_image_data(image.bytes())
-                .map_err(|e| e.to_string())?;
+            writer.write_image_data(image.bytes())?;
         }
-        writer.finish().map_err(|e| e.to_string())?;
+        writer.finish()?;
     }
     Ok(out)
 }
@@ -156,7 +179,7 @@ fn decode_png(bytes: &[u8], path: &Path) -> Result<Image, FormatError> {
     Image::new(layout, buf).map_err(|e| FormatError::unusable(path, e.to_string()))
 }
 
-fn encode_exr(image: ImageView<'_>) -> Result<Vec<u8>, String> {
+fn encode_exr(image: ImageView<'_>) -> Result<Vec<u8>, EncodeError> {
     use exr::prelude::*;
     let layout = image.layout();
     let samples: Vec<f32> = image.samples_f32().collect();
@@ -174,7 +197,13 @@ fn encode_exr(image: ImageView<'_>) -> Result<Vec<u8>, String> {
                 AnyChannel::new("B", plane(2)),
             ])
         }
-        other => return Err(format!("{other} frames are stored as PNG, not EXR")),
+        format => {
+            return Err(EncodeError::WrongFileFormat {
+                format,
+                stored_as: "PNG",
+                asked: "EXR",
+            })
+        }
     };
     let layer = Layer::new(
         size,
@@ -186,8 +215,7 @@ fn encode_exr(image: ImageView<'_>) -> Result<Vec<u8>, String> {
     exr::prelude::Image::from_layer(layer)
         .write()
         .non_parallel()
-        .to_buffered(&mut out)
-        .map_err(|e| e.to_string())?;
+        .to_buffered(&mut out)?;
     Ok(out.into_inner())
 }
 

@@ -45,7 +45,7 @@ pub use edit::{update_exposures, update_manifest};
 pub use events_writer::{EventCounts, EventsWriter, LiveChunk};
 pub use frames::{FrameMeta, FrameRecord, FRAMES_DIR, FRAME_COLUMNS};
 pub use frames_writer::FramesWriter;
-pub use image_file::{decode_image, encode_image, FrameFileFormat, PngCompression};
+pub use image_file::{decode_image, encode_image, EncodeError, FrameFileFormat, PngCompression};
 pub use index::IndexEntry;
 pub use losses::{LossRecord, LOSS_COLUMNS};
 pub use manifest::{

@@ -253,7 +253,7 @@ impl SimSequence {
         let path = self.dir().join(file);
         let bytes = std::fs::read(&path).map_err(|e| FormatError::io(&path, e))?;
         let rig = decode_image(&bytes, &path)?;
-        from_rig_image(&rig, self.transfer).map_err(|e| FormatError::unusable(&path, e))
+        from_rig_image(&rig, self.transfer).map_err(|e| FormatError::unusable(&path, e.to_string()))
     }
 }
 
