@@ -56,6 +56,13 @@ impl<const N: usize> WordCarry<N> {
         self.len
     }
 
+    /// Ends a stream (`StreamDecoder::finish`): the bytes of an incomplete last word are
+    /// counted in `stats.trailing_bytes` and dropped.
+    pub fn finish(&mut self, stats: &mut super::DecodeStats) {
+        stats.trailing_bytes += self.pending() as u64;
+        self.clear();
+    }
+
     pub fn clear(&mut self) {
         self.len = 0;
     }

@@ -91,8 +91,7 @@ impl StreamDecoder for Evt2Decoder {
     }
 
     fn finish(&mut self) {
-        self.stats.trailing_bytes += self.carry.pending() as u64;
-        self.carry.clear();
+        self.carry.finish(&mut self.stats);
     }
 
     fn stats(&self) -> &DecodeStats {
