@@ -2,29 +2,9 @@
 //! `../shared/data`, and for decoder benchmarks.
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 
-/// A small, fast, reproducible PRNG (SplitMix64): benchmarks and tests need the same stream on
-/// every machine, not cryptographic quality.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (n > 0).
-    pub fn below(&mut self, n: u64) -> u64 {
-        ((self.next_u64() as u128 * n as u128) >> 64) as u64
-    }
-}
+/// The workspace's seeded generator, re-exported here for the benchmarks and tests that draw
+/// synthetic data: the same stream on every machine, not cryptographic quality.
+pub use evshutter_rig::rng::SplitMix64;
 
 /// A dense stream as a busy EVK4 produces it under fast motion: at each microsecond several
 /// rows fire runs of neighbouring pixels with one polarity (what EVT 3.0 vectors encode).

@@ -15,6 +15,7 @@ use evshutter::rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
 use evshutter::rig::formats::file::{EventReader, EventWriter, OpenOptions};
 use evshutter::rig::formats::raw_header::RawHeader;
 use evshutter::rig::formats::{DecodeStats, EventFormat, FormatError, StreamDecoder, TimePolicy};
+use evshutter::rig::rng::SplitMix64;
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
 
 const VGA: Geometry = Geometry::new(640, 480);
@@ -461,25 +462,18 @@ fn truncated_csv_line_is_an_error_naming_file_and_line() {
 // ---------------------------------------------------------------------------------------------
 // Random bytes.
 
-/// SplitMix64, enough for reproducible garbage.
-struct Rng(u64);
+/// The workspace's SplitMix64, enough for reproducible garbage.
+struct Rng(SplitMix64);
 
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
     fn bytes(&mut self, n: usize) -> Vec<u8> {
-        (0..n).map(|_| self.next() as u8).collect()
+        (0..n).map(|_| self.0.next_u64() as u8).collect()
     }
 }
 
 #[test]
 fn random_bytes_never_panic_and_give_sorted_in_bounds_events() {
-    let mut rng = Rng(0xBAD_1B9D7);
+    let mut rng = Rng(SplitMix64::new(0xBAD_1B9D7));
     let geometry = Geometry::new(320, 240);
     for len in [1usize, 2, 3, 7, 8, 9, 63, 64, 1000, 4096, 65_537] {
         for round in 0..8 {
@@ -534,7 +528,7 @@ fn random_bytes_never_panic_and_give_sorted_in_bounds_events() {
 
 #[test]
 fn random_files_never_panic_the_cli() {
-    let mut rng = Rng(0xF11E);
+    let mut rng = Rng(SplitMix64::new(0xF11E));
     let dir = tempfile::tempdir().unwrap();
     for (name, len) in [
         ("a.raw", 3usize),

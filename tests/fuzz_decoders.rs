@@ -30,6 +30,7 @@ use evshutter::rig::formats::evt21::{Evt21Decoder, Evt21Encoder};
 use evshutter::rig::formats::evt3::{Evt3Decoder, Evt3Encoder, Evt3Path};
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
 use evshutter::rig::formats::{DecodeStats, StreamDecoder, TimePolicy};
+use evshutter::rig::rng::SplitMix64;
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
 
 const DEFAULT_SEED: u64 = 0xE75_F022_2024;
@@ -39,26 +40,24 @@ const DEFAULT_FILE_CASES: u64 = 400;
 // ---------------------------------------------------------------------------------------------
 // Deterministic randomness and replay.
 
-/// SplitMix64: tiny, fast and good enough to drive a fuzz loop.
-struct Rng(u64);
+/// The workspace's SplitMix64: tiny, fast and good enough to drive a fuzz loop.
+struct Rng(SplitMix64);
 
 impl Rng {
     fn for_case(seed: u64, salt: u64, case: u64) -> Self {
-        let mut r = Rng(seed ^ salt.wrapping_mul(0xA076_1D64_78BD_642F));
-        r.0 ^= case.wrapping_mul(0xE703_7ED1_A0B4_28DB);
+        let mut r = Rng(SplitMix64::new(
+            seed ^ salt.wrapping_mul(0xA076_1D64_78BD_642F)
+                ^ case.wrapping_mul(0xE703_7ED1_A0B4_28DB),
+        ));
         r.next();
         r
     }
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in `0..n` (`n > 0`).
     fn below(&mut self, n: u64) -> u64 {
-        ((self.next() as u128 * n as u128) >> 64) as u64
+        self.0.below(n)
     }
     fn index(&mut self, n: usize) -> usize {
         self.below(n as u64) as usize

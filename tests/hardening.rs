@@ -7,6 +7,7 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use evshutter::rig::events::EventBuffer;
+use evshutter::rig::rng::SplitMix64;
 use evshutter::rig::sequence::SequenceReader;
 
 fn bin() -> Command {
@@ -224,11 +225,9 @@ fn random_byte_flips_are_an_error_not_an_empty_correction() {
     let (_keep, seq) = copy();
     let raw_path = seq.join("events.raw");
     let mut raw = std::fs::read(&raw_path).unwrap();
-    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut rng = SplitMix64::new(17);
     for _ in 0..200 {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
+        let x = rng.next_u64();
         let at = 2000 + (x % (raw.len() as u64 - 2000)) as usize;
         raw[at] ^= 1 << (x >> 60 & 7);
     }

@@ -281,7 +281,7 @@ pub fn estimate_homography(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ransac::SplitMix64;
+    use crate::rng::SplitMix64;
 
     fn truth() -> Homography {
         Homography::from_matrix(Matrix3::new(
@@ -300,7 +300,7 @@ mod tests {
                 let p = Point2::new(20.0 + 30.0 * i as f64, 15.0 + 28.0 * j as f64);
                 let q = h.map(p).unwrap();
                 // Box–Muller normal noise.
-                let (u1, u2) = (rng.unit().max(1e-12), rng.unit());
+                let (u1, u2) = (rng.next_f64().max(1e-12), rng.next_f64());
                 let r = (-2.0 * u1.ln()).sqrt();
                 let t = std::f64::consts::TAU * u2;
                 src.push(p);

@@ -440,7 +440,7 @@ fn parameter_std_dev(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ransac::SplitMix64;
+    use crate::rng::SplitMix64;
 
     fn board() -> Vec<Point2<f64>> {
         let mut v = Vec::new();
@@ -500,8 +500,8 @@ mod tests {
                     .iter()
                     .map(|o| {
                         let p = cam.project(&pose, &Point3::new(o.x, o.y, 0.0)).unwrap();
-                        let nx = (rng.unit() - 0.5) * 2.0 * noise_px;
-                        let ny = (rng.unit() - 0.5) * 2.0 * noise_px;
+                        let nx = (rng.next_f64() - 0.5) * 2.0 * noise_px;
+                        let ny = (rng.next_f64() - 0.5) * 2.0 * noise_px;
                         Point2::new(p.x + nx, p.y + ny)
                     })
                     .collect();

@@ -42,6 +42,7 @@ pub mod intrinsics;
 pub mod lm;
 pub mod ransac;
 pub mod residual;
+mod rng;
 pub mod subpixel;
 pub mod time_offset;
 pub mod zhang;

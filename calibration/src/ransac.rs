@@ -5,7 +5,7 @@
 //! minimal 4-point samples, keeps the model with the lowest truncated (MSAC) cost, and then refits
 //! on its inliers until the inlier set stops changing. Reproducibility matters more than speed
 //! here (calibration results get committed and compared), hence the seeded SplitMix64 generator
-//! instead of an OS-seeded one.
+//! (`rng.rs`) instead of an OS-seeded one.
 
 use nalgebra::Point2;
 
@@ -13,6 +13,7 @@ use crate::error::{CalibError, Result};
 use crate::homography::{
     apply, check_not_collinear, check_pairs, dlt_normalised, fit_dlt, Homography, Normaliser,
 };
+use crate::rng::SplitMix64;
 
 /// RANSAC settings.
 #[derive(Clone, Debug)]
@@ -52,35 +53,6 @@ pub struct RansacResult {
     pub num_inliers: usize,
     /// Minimal samples drawn.
     pub iterations: usize,
-}
-
-/// SplitMix64: tiny, fast and good enough to draw sample indices.
-#[derive(Clone, Debug)]
-pub(crate) struct SplitMix64(u64);
-
-impl SplitMix64 {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform integer in `0..n` (n > 0), by Lemire's multiply-shift.
-    pub fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
-    }
-
-    /// Uniform float in `[0, 1)`.
-    #[cfg(test)]
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 /// Twice the signed area of a triangle, relative to its squared longest side: zero when the
@@ -278,10 +250,19 @@ mod tests {
             let x = a.below(13);
             assert_eq!(x, b.below(13));
             assert!(x < 13);
-            let u = a.unit();
-            assert_eq!(u, b.unit());
+            let u = a.next_f64();
+            assert_eq!(u, b.next_f64());
             assert!((0.0..1.0).contains(&u));
         }
+    }
+
+    /// The same stream as `evshutter_rig::rng` (whose test pins the same reference values).
+    #[test]
+    fn generator_golden_values() {
+        let mut r = SplitMix64::new(1_234_567);
+        assert_eq!(r.next_u64(), 6_457_827_717_110_365_317);
+        assert_eq!(r.next_u64(), 3_203_168_211_198_807_973);
+        assert_eq!(SplitMix64::new(0).next_u64(), 0xE220_A839_7B1D_CDAF);
     }
 
     #[test]

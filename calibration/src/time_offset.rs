@@ -292,13 +292,8 @@ mod tests {
     /// A scene whose activity varies from frame to frame: bursts of events with a
     /// pseudo-random rate, frames every 6250 µs; event clock = frame clock + offset + drift.
     fn scene(offset_us: i64, drift_ppm: f64, pairs: usize) -> (Vec<i64>, Vec<FrameChange>) {
-        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::rng::SplitMix64::new(0x7157);
+        let mut rnd = move || rng.next_f64();
         let period = 6_250i64;
         let mut events = Vec::new();
         let mut changes = Vec::new();

@@ -16,6 +16,7 @@ use evshutter_rig::formats::evt2::Evt2Decoder;
 use evshutter_rig::formats::evt21::Evt21Decoder;
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Path};
 use evshutter_rig::formats::{DecodeStats, StreamDecoder, TimePolicy};
+use evshutter_rig::rng::SplitMix64;
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -89,18 +90,6 @@ impl Setup {
     }
 }
 
-/// xorshift64*: deterministic split points from the input's control bytes.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-}
-
 fn check_one(setup: &Setup, stream: &[u8], d: &Decoded) {
     let s = &d.stats;
     assert_eq!(s.cd_events, d.events.len() as u64);
@@ -143,9 +132,10 @@ pub fn check(codec: Codec, data: &[u8]) {
 
     let bytewise = setup.decode(stream, || 1);
     assert!(bytewise == whole, "1-byte pieces decode differently");
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ ((c0 as u64) << 8 | c1 as u64));
+    // Deterministic split points from the input's control bytes.
+    let mut rng = SplitMix64::new((c0 as u64) << 8 | c1 as u64);
     let max_piece = 1 + (c1 as usize % 64);
-    let split = setup.decode(stream, || (rng.next() % (max_piece as u64 + 1)) as usize);
+    let split = setup.decode(stream, || rng.below(max_piece as u64 + 1) as usize);
     assert!(split == whole, "random pieces decode differently");
 
     if codec == Codec::Evt3 {
@@ -185,7 +175,7 @@ pub fn check(codec: Codec, data: &[u8]) {
         assert_eq!(raw.events.t, whole.events.t);
         assert_eq!(raw.triggers, whole.triggers);
     }
-    let mut rng = Rng(0xD1B5_4A32_D192_ED03 ^ (c1 as u64) << 3);
-    let raw_split = setup.decode(stream, || (rng.next() % 17) as usize);
+    let mut rng = SplitMix64::new(0xD1B5_4A32_D192_ED03 ^ (c1 as u64) << 3);
+    let raw_split = setup.decode(stream, || rng.below(17) as usize);
     assert!(raw_split == raw, "Raw: random pieces decode differently");
 }

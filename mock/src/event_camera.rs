@@ -11,10 +11,11 @@ use evshutter_rig::device::{
 use evshutter_rig::events::Geometry;
 use evshutter_rig::formats::raw_header::TIME_BASE_KEY;
 use evshutter_rig::formats::{EventFormat, FormatError};
+use evshutter_rig::rng::SplitMix64;
 
 use crate::faults::{EventFaults, FaultLog};
 use crate::pacing::ReplayClock;
-use crate::rng::Rng;
+use crate::rng::fault_stream;
 use crate::source::{ChunkedStream, PacketSource};
 use crate::trigger_edit::TriggerEditor;
 
@@ -33,9 +34,9 @@ enum Delivery {
 }
 
 struct Transport {
-    drop: Rng,
-    short: Rng,
-    stall: Rng,
+    drop: SplitMix64,
+    short: SplitMix64,
+    stall: SplitMix64,
 }
 
 /// A replayed event camera.
@@ -189,9 +190,9 @@ impl MockEventCamera {
             clock,
             pool,
             transport: Transport {
-                drop: Rng::new(faults.seed, 1),
-                short: Rng::new(faults.seed, 2),
-                stall: Rng::new(faults.seed, 3),
+                drop: fault_stream(faults.seed, 1),
+                short: fault_stream(faults.seed, 2),
+                stall: fault_stream(faults.seed, 3),
             },
             editor: TriggerEditor::new(&faults),
             faults,

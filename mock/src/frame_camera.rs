@@ -7,11 +7,12 @@ use evshutter_rig::device::{
     Acquisition, BufferPool, DeviceError, Frame, FrameCamera, FrameCameraInfo, FrameInfo,
     FrameSettings, FrameStats, ImageLayout, StrobeOutput, StrobeSettings, StrobeSource,
 };
+use evshutter_rig::rng::SplitMix64;
 use evshutter_rig::sequence::{FrameRecord, SequenceReader};
 
 use crate::faults::{FaultLog, FrameFaults};
 use crate::pacing::ReplayClock;
-use crate::rng::Rng;
+use crate::rng::fault_stream;
 
 /// A replayed GS camera. Each frame is due at its recorded exposure end (event clock; from the
 /// device clock where the exposure is unknown); frames are lent from a pool of buffers.
@@ -23,7 +24,7 @@ pub struct MockFrameCamera {
     clock: Arc<ReplayClock>,
     pool: BufferPool,
     faults: FrameFaults,
-    drop: Rng,
+    drop: SplitMix64,
     next: usize,
     due_ns: Vec<u64>,
     host_origin_ns: i64,
@@ -121,7 +122,7 @@ impl MockFrameCamera {
             reader,
             clock,
             pool: BufferPool::new(buffers, layout.byte_len().unwrap_or(0)),
-            drop: Rng::new(faults.seed, 21),
+            drop: fault_stream(faults.seed, 21),
             faults,
             next: 0,
             due_ns,

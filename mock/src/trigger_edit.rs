@@ -4,14 +4,16 @@
 //! Every EVT 3.0 word names its own type in its top four bits, so a trigger word is found
 //! without decoding anything else. A packet may end in the middle of a word; the editor tracks
 //! the stream's word phase across packets and leaves a word split between two packets as it is.
+use evshutter_rig::rng::SplitMix64;
+
 use crate::faults::{EventFaults, FaultLog};
-use crate::rng::Rng;
+use crate::rng::fault_stream;
 
 const EXT_TRIGGER: u16 = 0xA;
 
 pub(crate) struct TriggerEditor {
-    missing: Rng,
-    duplicate: Rng,
+    missing: SplitMix64,
+    duplicate: SplitMix64,
     p_missing: f64,
     p_duplicate: f64,
     spacing: u32,
@@ -24,8 +26,8 @@ pub(crate) struct TriggerEditor {
 impl TriggerEditor {
     pub fn new(faults: &EventFaults) -> Self {
         Self {
-            missing: Rng::new(faults.seed, 11),
-            duplicate: Rng::new(faults.seed, 12),
+            missing: fault_stream(faults.seed, 11),
+            duplicate: fault_stream(faults.seed, 12),
             p_missing: faults.missing_edge,
             p_duplicate: faults.duplicate_edge,
             spacing: faults.edge_fault_spacing,

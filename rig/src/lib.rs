@@ -7,6 +7,7 @@
 //! - [`prophesee`]: the EVK4 driver over USB (nusb; libusb with feature `rusb`).
 //! - [`v4l2`]: V4L2 rolling-shutter cameras (the ioctl transport behind feature `v4l`).
 //! - [`pixels`]: camera pixel formats (Bayer, YUYV, MJPEG, GREY) converted to stored frames.
+//! - [`rng`]: the seeded generator (SplitMix64) that the workspace's seeded draws share.
 //!
 //! Timestamps are integer microseconds (`i64`) everywhere in this crate. This crate depends on no
 //! other evshutter crate.
@@ -17,6 +18,7 @@ pub mod events;
 pub mod formats;
 pub mod pixels;
 pub mod prophesee;
+pub mod rng;
 pub mod sequence;
 pub mod sync;
 #[cfg(unix)]

@@ -9,6 +9,7 @@ use evshutter_rig::events::{EventBuffer, Geometry, StreamSummary, TriggerEvent};
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
 use evshutter_rig::formats::file::{EventReader, OpenOptions};
 use evshutter_rig::formats::{StreamDecoder, TimePolicy};
+use evshutter_rig::rng::SplitMix64;
 use evshutter_rig::sequence::{
     Durability, EventSensor, FrameMeta, FrameSensor, LossRecord, Manifest, RecoveryIssue,
     SequenceReader, SequenceWriter, WriterOptions, EVENTS_FILE, FRAMES_FILE, INDEX_FILE,
@@ -19,22 +20,6 @@ use proptest::prelude::*;
 
 const GEOMETRY: Geometry = Geometry::new(640, 480);
 const STROBE: u8 = 0;
-
-/// SplitMix64: a tiny deterministic generator for test data.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
 
 /// A synthetic recording: CD events with runs (vectors), bursts and gaps, starting past two
 /// wraps of the 24-bit EVT 3.0 clock; a strobe of `frames` exposures (5 ms every 20 ms) on
@@ -52,7 +37,7 @@ fn recording(seed: u64, frames: usize, format: PixelFormat) -> Recording {
 }
 
 fn recording_from(t0: i64, seed: u64, frames: usize, format: PixelFormat) -> Recording {
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let span = frames as i64 * 20_000 + 10_000;
     let mut events = EventBuffer::new();
     let mut t = t0;
@@ -134,14 +119,14 @@ fn recording_from(t0: i64, seed: u64, frames: usize, format: PixelFormat) -> Rec
     }
 }
 
-fn image(rng: &mut Rng, format: PixelFormat) -> Image {
+fn image(rng: &mut SplitMix64, format: PixelFormat) -> Image {
     let layout = ImageLayout::new(24, 16, format);
     let n = layout.byte_len().unwrap();
     let data: Vec<u8> = if format.is_float() {
         (0..n / 4)
             .flat_map(|i| {
                 let v = match i % 7 {
-                    0 => f32::from_bits(rng.next() as u32),
+                    0 => f32::from_bits(rng.next_u64() as u32),
                     1 => -0.0,
                     _ => (rng.below(1 << 20) as f32) / 4096.0 - 100.0,
                 };
@@ -149,7 +134,7 @@ fn image(rng: &mut Rng, format: PixelFormat) -> Image {
             })
             .collect()
     } else {
-        (0..n).map(|_| rng.next() as u8).collect()
+        (0..n).map(|_| rng.next_u64() as u8).collect()
     };
     Image::new(layout, data).unwrap()
 }
@@ -325,7 +310,7 @@ fn window_reads_equal_a_brute_force_filter() {
     let r = SequenceReader::open(&seq).unwrap();
     let (t_first, t_last) = r.time_range().unwrap();
     let file_bytes = std::fs::metadata(seq.join(EVENTS_FILE)).unwrap().len();
-    let mut rng = Rng(5);
+    let mut rng = SplitMix64::new(5);
     let mut windows = vec![
         (i64::MIN, i64::MAX),
         (0, t_first),
@@ -444,7 +429,7 @@ fn a_stopped_recording_reads_back_to_its_last_complete_frame() {
 
     // Now cut every file at random points, many times.
     let pristine = copy_dir(&seq, &dir.path().join("pristine"));
-    let mut rng = Rng(77);
+    let mut rng = SplitMix64::new(77);
     for round in 0..40 {
         let work = dir.path().join(format!("cut{round}"));
         copy_dir(&pristine, &work);
@@ -543,7 +528,7 @@ fn frame_rows(seq: &Path) -> usize {
     text.matches('\n').count().saturating_sub(1)
 }
 
-fn cut_random(path: &Path, rng: &mut Rng) {
+fn cut_random(path: &Path, rng: &mut SplitMix64) {
     let len = std::fs::metadata(path).unwrap().len();
     let at = rng.below(len + 1);
     let f = std::fs::OpenOptions::new().write(true).open(path).unwrap();
@@ -882,7 +867,7 @@ fn corrupt_bytes_never_panic() {
         .finish()
         .unwrap();
     let files: Vec<PathBuf> = walk(&seq);
-    let mut rng = Rng(99);
+    let mut rng = SplitMix64::new(99);
     for round in 0..60 {
         let work = copy_dir(&seq, &dir.path().join(format!("c{round}")));
         for _ in 0..1 + rng.below(3) {
@@ -897,7 +882,7 @@ fn corrupt_bytes_never_panic() {
             }
             for _ in 0..1 + rng.below(8) {
                 let i = rng.below(bytes.len() as u64) as usize;
-                bytes[i] = rng.next() as u8;
+                bytes[i] = rng.next_u64() as u8;
             }
             std::fs::write(&path, bytes).unwrap();
         }
@@ -1048,7 +1033,7 @@ fn windows_and_calibration_are_stored_after_recording() {
 /// Frame `k` of an endless deterministic recording: its events and strobe edges (10 ms of event
 /// time), its metadata and its image.
 fn endless_chunk(k: u64) -> (EventBuffer, Vec<TriggerEvent>, FrameMeta, Image) {
-    let mut rng = Rng(1000 + k);
+    let mut rng = SplitMix64::new(1000 + k);
     let t0 = 100_000 + k as i64 * 10_000;
     let mut events = EventBuffer::new();
     let mut t = t0;

@@ -18,7 +18,7 @@ pub struct WaveTexture {
 impl WaveTexture {
     /// `count` waves drawn deterministically from `seed`.
     pub fn new(seed: u64, count: usize) -> Self {
-        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let mut s = seed.wrapping_mul(evshutter_rig::rng::GOLDEN_GAMMA) | 1;
         let mut next = move || {
             // xorshift64*: deterministic across platforms, no dependency.
             s ^= s >> 12;

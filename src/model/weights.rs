@@ -58,7 +58,7 @@ pub fn fresh_seeded(
                 (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
             }),
         ));
-        let mut unit = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut unit = move || rng.next_f64();
         let n: usize = dims.iter().product();
         let values: Vec<f32> = if let Some(stem) = name.strip_suffix("bias") {
             let bound = shapes

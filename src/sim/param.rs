@@ -169,15 +169,10 @@ fn knot_value(seed: u64, k: i64) -> f64 {
     (h >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0
 }
 
-/// SplitMix64: a fast, well-mixed 64-bit hash used for every seeded choice in the simulator
-/// (textures, jerky knots), so equal seeds give byte-identical scenes on every platform.
-#[inline]
-pub fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+/// SplitMix64 as a hash (the workspace's one generator, `evshutter_rig::rng`): every seeded
+/// choice in the simulator (textures, jerky knots) goes through it, so equal seeds give
+/// byte-identical scenes on every platform.
+pub use evshutter_rig::rng::splitmix64;
 
 /// Folds `p` into `[−limit, limit]` as a triangle wave (identity inside the range). Parameters
 /// whose range is bounded by geometry — zoom, tilt, illumination — are folded so that an

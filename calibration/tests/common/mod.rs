@@ -19,25 +19,25 @@ pub fn data_dir(test: &str) -> Option<PathBuf> {
     }
 }
 
-/// SplitMix64 with Box–Muller normals: deterministic noise for tests.
-pub struct Rng(u64);
+/// The crate's own generator (`src/rng.rs`, private to the library), included here.
+#[path = "../../src/rng.rs"]
+mod rng;
+
+/// The crate's SplitMix64 with Box–Muller normals: deterministic noise for tests.
+pub struct Rng(rng::SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(rng::SplitMix64::new(seed))
     }
 
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in [0, 1).
     pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.next_f64()
     }
 
     /// Standard normal.

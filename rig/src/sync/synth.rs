@@ -11,6 +11,7 @@
 //! Faults go on distinct frames at least three apart and never on the first or last two frames,
 //! so each one has clean neighbours and its effect can be predicted alone.
 use crate::events::TriggerEvent;
+use crate::rng::SplitMix64;
 
 use super::frames::FrameStamp;
 
@@ -113,48 +114,20 @@ pub(crate) struct Synthetic {
     pub truth: Vec<Truth>,
 }
 
-/// splitmix64: a tiny deterministic generator, enough to place faults.
-pub(crate) struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in `lo..=hi`.
-    pub fn range(&mut self, lo: i64, hi: i64) -> i64 {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as i64
-    }
-
-    fn shuffle<T>(&mut self, v: &mut [T]) {
-        for i in (1..v.len()).rev() {
-            let j = (self.next_u64() % (i as u64 + 1)) as usize;
-            v.swap(i, j);
-        }
-    }
+/// Uniform in `lo..=hi`.
+fn range(rng: &mut SplitMix64, lo: i64, hi: i64) -> i64 {
+    lo + rng.below((hi - lo + 1) as u64) as i64
 }
 
 pub(crate) fn generate(rig: &RigSpec, faults: &FaultSpec) -> Synthetic {
-    let mut rng = Rng::new(faults.seed);
-    let mut timing = Rng::new(faults.seed ^ 0x5EED_F00D_71A1);
+    let mut rng = SplitMix64::new(faults.seed);
+    let mut timing = SplitMix64::new(faults.seed ^ 0x5EED_F00D_71A1);
     let drift = rig.drift_ppm * 1e-6;
     let to_event = |device: f64| (rig.offset_us + (1.0 + drift) * device).round() as i64;
     let mut truth: Vec<Truth> = (0..rig.frames)
         .map(|k| {
-            let exposed = rig.device0_us as f64 + k as f64 * 1e6 / rig.fps + timing.unit() - 0.5;
+            let exposed =
+                rig.device0_us as f64 + k as f64 * 1e6 / rig.fps + timing.next_f64() - 0.5;
             Truth {
                 id: rig.first_id + k as u64,
                 device_t: exposed.round() as i64,
@@ -193,8 +166,8 @@ pub(crate) fn generate(rig: &RigSpec, faults: &FaultSpec) -> Synthetic {
                 -1
             };
             truth[k].fault = Some(match fault {
-                Fault::JitterStart(_) => Fault::JitterStart(sign * rng.range(20, jitter_max)),
-                Fault::JitterEnd(_) => Fault::JitterEnd(sign * rng.range(20, jitter_max)),
+                Fault::JitterStart(_) => Fault::JitterStart(sign * range(&mut rng, 20, jitter_max)),
+                Fault::JitterEnd(_) => Fault::JitterEnd(sign * range(&mut rng, 20, jitter_max)),
                 f => f,
             });
         }
@@ -223,7 +196,9 @@ pub(crate) fn generate(rig: &RigSpec, faults: &FaultSpec) -> Synthetic {
             push(s, true, ch);
             match tr.fault {
                 Some(Fault::ExactDuplicate) if k % 2 == 0 => push(s, true, ch),
-                Some(Fault::BounceStart) => push(s + rng.range(1, exposure / 2 - 1), true, ch),
+                Some(Fault::BounceStart) => {
+                    push(s + range(&mut rng, 1, exposure / 2 - 1), true, ch)
+                }
                 _ => {}
             }
         }
@@ -232,7 +207,7 @@ pub(crate) fn generate(rig: &RigSpec, faults: &FaultSpec) -> Synthetic {
             match tr.fault {
                 Some(Fault::ExactDuplicate) if k % 2 == 1 => push(e, false, ch),
                 Some(Fault::BounceEnd) => {
-                    push(e + rng.range(1, exposure.min(off) / 2 - 1), false, ch);
+                    push(e + range(&mut rng, 1, exposure.min(off) / 2 - 1), false, ch);
                 }
                 Some(Fault::Glitch) => {
                     push(e + off / 2, true, ch);

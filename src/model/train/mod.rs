@@ -124,7 +124,7 @@ pub struct TrainReport {
 
 /// The seed of training sample `k` of a run.
 pub fn sample_seed(run_seed: u64, k: u64) -> u64 {
-    crate::sim::splitmix64(run_seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k)
+    crate::sim::splitmix64(run_seed.wrapping_mul(evshutter_rig::rng::GOLDEN_GAMMA) ^ k)
 }
 
 /// A batch of samples as tensors: (RS, events, GT).

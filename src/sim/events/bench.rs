@@ -38,9 +38,7 @@ impl MovingTexture {
         let mut log = vec![0.0f32; TILE * TILE];
         for (cell, amplitude) in [(64usize, 1.0f32), (16, 0.5), (4, 0.25)] {
             let n = TILE / cell;
-            let grid: Vec<f32> = (0..n * n)
-                .map(|_| (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0)
-                .collect();
+            let grid: Vec<f32> = (0..n * n).map(|_| rng.next_f32() * 2.0 - 1.0).collect();
             let at = |i: usize, j: usize| grid[(j % n) * n + (i % n)];
             for y in 0..TILE {
                 let (j, fy) = (y / cell, smooth((y % cell) as f32 / cell as f32));

@@ -3,7 +3,7 @@
 //! Every pixel gets its own [`SplitMix64`] stream seeded by hashing (seed, purpose, pixel), so
 //! what a pixel draws never depends on how many threads ran or in which order pixels were
 //! visited: the output is a function of the seed and the input alone.
-use crate::synthetic::SplitMix64;
+use evshutter_rig::rng::{mix64, SplitMix64};
 
 /// What a stream is for; separate purposes get independent streams.
 #[derive(Clone, Copy)]
@@ -14,31 +14,17 @@ pub(crate) enum Stream {
     Noise = 2,
 }
 
-/// SplitMix64's finaliser: a bijective 64-bit mix, so distinct inputs give distinct seeds.
-#[inline]
-fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// The stream of one pixel for one purpose.
 pub(crate) fn pixel_stream(seed: u64, stream: Stream, pixel: usize) -> SplitMix64 {
     let s = mix64(seed ^ mix64((stream as u64) << 56 ^ pixel as u64));
     SplitMix64::new(mix64(s.wrapping_add(0x2545_F491_4F6C_DD1D)))
 }
 
-/// Uniform in [0, 1) with 53 random bits.
-#[inline]
-pub(crate) fn uniform(rng: &mut SplitMix64) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
 /// Standard normal (Box–Muller; one of the pair is discarded, which costs nothing that
 /// matters at one draw per pixel).
 pub(crate) fn normal(rng: &mut SplitMix64) -> f64 {
-    let u1 = 1.0 - uniform(rng); // (0, 1]: ln stays finite
-    let u2 = uniform(rng);
+    let u1 = 1.0 - rng.next_f64(); // (0, 1]: ln stays finite
+    let u2 = rng.next_f64();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
@@ -49,7 +35,7 @@ pub(crate) fn exponential_wait_us(rng: &mut SplitMix64, rate_per_us: f64) -> i64
     if rate_per_us <= 0.0 {
         return i64::MAX;
     }
-    let u = 1.0 - uniform(rng);
+    let u = 1.0 - rng.next_f64();
     let wait = -u.ln() / rate_per_us;
     // `as` saturates for waits beyond i64 (rates near zero).
     (wait.round() as i64).max(1)

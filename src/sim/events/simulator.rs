@@ -7,7 +7,7 @@ use super::config::{EventSimConfig, MIN_THRESHOLD};
 use super::error::EventSimError;
 use super::log::log_row;
 use super::pixel::{self, Interval, Pixel, RawEvent, NEVER};
-use super::random::{exponential_wait_us, normal, pixel_stream, uniform, Stream};
+use super::random::{exponential_wait_us, normal, pixel_stream, Stream};
 use crate::image::FloatImage;
 use crate::synthetic::SplitMix64;
 
@@ -258,7 +258,7 @@ impl EventSimulator {
                     let c_pos = thresholds
                         .get(i)
                         .map_or(uniform_thresholds, |t| t[0] as f64);
-                    *r -= uniform(rng) * c_pos;
+                    *r -= rng.next_f64() * c_pos;
                 });
         }
         let shot = self.config.shot_noise_hz * 1e-6;
