@@ -8,9 +8,10 @@
 //! mid-exposure time is what FnF compares the event's time with.
 //!
 //! Two mappings exist today: the identity (equal sizes, until calibration says otherwise) and a
-//! 3×3 homography (a planar scene or a distant one, which is what a beamsplitter calibration
+//! 3×3 [`Homography`] (a planar scene or a distant one, which is what a beamsplitter calibration
 //! estimates). Hot loops are generic over [`MapPoint`], so each mapping gets its own compiled
 //! loop and the identity costs nothing.
+use evshutter_calibration::Homography;
 use evshutter_rig::Geometry;
 
 /// An event-to-frame mapping that cannot be used.
@@ -42,41 +43,42 @@ impl MapPoint for Identity {
     }
 }
 
-/// A row-major 3×3 homography from event pixel (x, y, 1) to frame (u, v, w), with the frame
-/// bounds it is clipped to.
+/// A homography from event pixel (x, y, 1) to frame (u, v, w), checked over the event sensor,
+/// with the frame bounds it is clipped to.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Homography {
-    m: [f64; 9],
+pub struct ClippedHomography {
+    h: Homography,
     /// Frame coordinates outside `[-0.5, size-0.5)` (the pixel area) are outside the frame.
     frame_width: f64,
     frame_height: f64,
 }
 
-impl Homography {
-    /// Checks the matrix: finite, invertible, and mapping the whole event sensor in front of the
-    /// frame camera (w > 0 at every corner, so no event pixel maps through infinity).
+impl ClippedHomography {
+    /// Checks the matrix as given (not rescaled): finite, invertible, and mapping the whole
+    /// event sensor in front of the frame camera (w > 0 at every corner, so no event pixel maps
+    /// through infinity).
     pub fn new(
-        m: [f64; 9],
+        h: Homography,
         event: Geometry,
         frame_width: usize,
         frame_height: usize,
     ) -> Result<Self, AlignmentError> {
-        if let Some(v) = m.iter().find(|v| !v.is_finite()) {
+        let m = h.matrix();
+        if let Some(v) = h.to_row_major().iter().find(|v| !v.is_finite()) {
             return Err(AlignmentError::Homography(format!(
                 "entry {v} is not finite"
             )));
         }
-        let det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
-            + m[2] * (m[3] * m[7] - m[4] * m[6]);
+        let det = m.determinant();
         let scale = m.iter().map(|v| v.abs()).fold(0.0, f64::max);
         if det.abs() <= 1e-12 * scale.powi(3) {
             return Err(AlignmentError::Homography(format!(
                 "singular (determinant {det:e})"
             )));
         }
-        let (w, h) = (event.width as f64 - 1.0, event.height as f64 - 1.0);
-        for (x, y) in [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)] {
-            let den = m[6] * x + m[7] * y + m[8];
+        let (x1, y1) = (event.width as f64 - 1.0, event.height as f64 - 1.0);
+        for (x, y) in [(0.0, 0.0), (x1, 0.0), (0.0, y1), (x1, y1)] {
+            let den = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
             if den <= 0.0 {
                 return Err(AlignmentError::Homography(format!(
                     "event pixel ({x}, {y}) maps behind the camera (w = {den})"
@@ -84,29 +86,25 @@ impl Homography {
             }
         }
         Ok(Self {
-            m,
+            h,
             frame_width: frame_width as f64,
             frame_height: frame_height as f64,
         })
     }
 
-    pub fn matrix(&self) -> [f64; 9] {
-        self.m
+    /// The event → frame homography.
+    pub fn homography(&self) -> &Homography {
+        &self.h
     }
 
     /// Frame coordinates of a real event position, unclipped.
     #[inline]
     pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
-        let m = &self.m;
-        let w = m[6] * x + m[7] * y + m[8];
-        (
-            (m[0] * x + m[1] * y + m[2]) / w,
-            (m[3] * x + m[4] * y + m[5]) / w,
-        )
+        self.h.apply(x, y)
     }
 }
 
-impl MapPoint for Homography {
+impl MapPoint for ClippedHomography {
     #[inline]
     fn map(&self, x: u16, y: u16) -> Option<(f32, f32)> {
         let (u, v) = self.apply(x as f64, y as f64);
@@ -121,7 +119,7 @@ impl MapPoint for Homography {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Mapping {
     Identity,
-    Homography(Homography),
+    Homography(ClippedHomography),
 }
 
 /// The event sensor, the frame it maps into, and how.
@@ -157,15 +155,15 @@ impl EventToFrame {
         })
     }
 
-    /// A homography from event pixels to frame pixels (row-major, as `event_to_frame` in the
-    /// sequence manifest stores it).
+    /// A homography from event pixels to frame pixels (`Homography::from_row_major` reads the
+    /// 9 numbers that `event_to_frame` in the sequence manifest and calibration files store).
     pub fn homography(
         event_geometry: Geometry,
         frame_width: usize,
         frame_height: usize,
-        m: [f64; 9],
+        h: Homography,
     ) -> Result<Self, AlignmentError> {
-        let h = Homography::new(m, event_geometry, frame_width, frame_height)?;
+        let h = ClippedHomography::new(h, event_geometry, frame_width, frame_height)?;
         Ok(Self {
             event_geometry,
             frame_width,
@@ -199,7 +197,12 @@ impl EventToFrame {
                 .or_else(|| v.as_integer().map(|i| i as f64))
                 .ok_or_else(|| bad(format!("{v} is not a number")))?;
         }
-        Self::homography(event_geometry, frame_width, frame_height, m)
+        Self::homography(
+            event_geometry,
+            frame_width,
+            frame_height,
+            Homography::from_row_major(m),
+        )
     }
 
     pub fn event_geometry(&self) -> Geometry {
@@ -243,16 +246,17 @@ mod tests {
         let g = Geometry::new(10, 10);
         // Scale 0.5 and shift (1.25, -0.5): event (4, 3) → (3.25, 1.0).
         let m = [0.5, 0.0, 1.25, 0.0, 0.5, -0.5, 0.0, 0.0, 1.0];
-        let a = EventToFrame::homography(g, g.width.into(), 5, m).unwrap();
+        let a =
+            EventToFrame::homography(g, g.width.into(), 5, Homography::from_row_major(m)).unwrap();
         assert_eq!(a.map(4, 3), Some((3.25, 1.0)));
         // Event row 0 maps to frame row -0.5: the top edge of the pixel area, still inside.
         assert_eq!(a.map(0, 0), Some((1.25, -0.5)));
         // Frame height 5: v = 0.5·9 − 0.5 = 4.0 inside; a smaller frame clips it.
-        let small = EventToFrame::homography(g, 10, 4, m).unwrap();
+        let small = EventToFrame::homography(g, 10, 4, Homography::from_row_major(m)).unwrap();
         assert_eq!(small.map(0, 9), None);
         // A perspective row: w = 1 + 0.01·x.
         let p = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.01, 0.0, 1.0];
-        let a = EventToFrame::homography(g, 10, 10, p).unwrap();
+        let a = EventToFrame::homography(g, 10, 10, Homography::from_row_major(p)).unwrap();
         let (u, v) = a.map(9, 9).unwrap();
         assert!((u - 9.0 / 1.09).abs() < 1e-5 && (v - 9.0 / 1.09).abs() < 1e-5);
     }
@@ -261,13 +265,15 @@ mod tests {
     fn bad_homographies_are_named() {
         let g = Geometry::new(10, 10);
         let singular = [1.0, 2.0, 0.0, 2.0, 4.0, 0.0, 0.0, 0.0, 1.0];
-        let e = EventToFrame::homography(g, 10, 10, singular).unwrap_err();
+        let e =
+            EventToFrame::homography(g, 10, 10, Homography::from_row_major(singular)).unwrap_err();
         assert!(e.to_string().contains("singular"), "{e}");
         let behind = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 1.0];
-        let e = EventToFrame::homography(g, 10, 10, behind).unwrap_err();
+        let e =
+            EventToFrame::homography(g, 10, 10, Homography::from_row_major(behind)).unwrap_err();
         assert!(e.to_string().contains("behind"), "{e}");
         let nan = [f64::NAN, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-        assert!(EventToFrame::homography(g, 10, 10, nan).is_err());
+        assert!(EventToFrame::homography(g, 10, 10, Homography::from_row_major(nan)).is_err());
     }
 
     #[test]

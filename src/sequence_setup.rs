@@ -84,15 +84,13 @@ pub fn alignment(
 ) -> Result<EventToFrame> {
     let g = m.event_sensor.geometry();
     if let Some(e) = calibration.and_then(|c| c.event_to_frame.as_ref()) {
-        let mut hm = [0.0; 9];
         if e.homography.len() != 9 {
             anyhow::bail!(
                 "event_to_frame.homography has {} numbers, expected 9",
                 e.homography.len()
             );
         }
-        hm.copy_from_slice(&e.homography);
-        return Ok(EventToFrame::homography(g, w, h, hm)?);
+        return Ok(EventToFrame::homography(g, w, h, e.to_homography())?);
     }
     Ok(EventToFrame::from_table(&m.simulation, g, w, h)?)
 }

@@ -16,6 +16,7 @@ use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig}
 use evshutter::sim::pipeline::{simulate_scene, EventSensorGrid, RefPoint, SceneSimSettings};
 use evshutter::sim::spec::BuildOptions;
 use evshutter::sim::strobe::FrameStrobe;
+use evshutter::sim::Homography;
 
 const EVENT_W: u16 = 400;
 const EVENT_H: u16 = 300;
@@ -30,9 +31,7 @@ fn true_homography() -> [f64; 9] {
         3f64.to_radians(),
         (5.3, -3.7),
     );
-    let mut h = [
-        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-    ];
+    let mut h = m.to_row_major();
     // A perspective term that leaves the sensor's centre where it was.
     let (p, q) = (1.2e-5, -0.8e-5);
     let (cx, cy) = ((EVENT_W as f64 - 1.0) / 2.0, (EVENT_H as f64 - 1.0) / 2.0);
@@ -104,7 +103,7 @@ fn simulate(dir: &Path) {
         adaptive: AdaptiveConfig::default(),
         event_sensor: Some(EventSensorGrid {
             geometry: Geometry::new(EVENT_W, EVENT_H),
-            event_to_frame: true_homography(),
+            event_to_frame: Homography::from_row_major(true_homography()),
         }),
         scene_name: "calib-board".into(),
         writer: WriterOptions {
@@ -148,7 +147,7 @@ fn calibrates_a_simulated_beamsplitter_sequence_to_its_truth() {
     let truth_frame: Vec<(f64, f64)> = (0..6)
         .flat_map(|r| (0..9).map(move |c| (c, r)))
         .map(|(c, r)| {
-            hb.apply((c as f64 - 4.0) * 48.0, (r as f64 - 2.5) * 48.0)
+            hb.apply_in_front((c as f64 - 4.0) * 48.0, (r as f64 - 2.5) * 48.0)
                 .unwrap()
         })
         .collect();

@@ -546,8 +546,7 @@ fn misaligned_event_sensor_sees_the_frame_through_its_homography() {
     let n = events.len() as f64;
     let ex = events.x.iter().map(|&x| x as f64).sum::<f64>() / n;
     let ey = events.y.iter().map(|&y| y as f64).sum::<f64>() / n;
-    let u = hm[0][0] * ex + hm[0][1] * ey + hm[0][2];
-    let v = hm[1][0] * ex + hm[1][1] * ey + hm[1][2];
+    let (u, v) = hm.apply(ex, ey);
     assert!(
         (u - bu).abs() < 0.5 && (v - bv).abs() < 0.5,
         "centroid maps to ({u}, {v})"

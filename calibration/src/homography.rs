@@ -1,4 +1,5 @@
-//! Plane-to-plane homographies: the type, point mapping both ways, and the normalised DLT.
+//! Plane-to-plane homographies: the workspace's one homography type, point mapping both ways,
+//! and the normalised DLT.
 //!
 //! In the beamsplitter rig the event sensor and the frame camera look through one lens axis, so a
 //! single homography maps event pixels into the frame. The direct linear transform (DLT) gives
@@ -28,24 +29,98 @@ pub(crate) const NORMALISED_SINGULAR_LIMIT: f64 = 1e-8;
 /// A ratio of 1e-6 is a spread of 0.1 % across the line: such a set does not fix a homography.
 const COLLINEAR_LIMIT: f64 = 1e-6;
 
-/// A 3×3 projective map of the plane together with its inverse.
+/// A plane-to-plane projective map: `(x, y) ↦ H·(x, y, 1)ᵀ`, dehomogenised. The one homography
+/// type of the workspace: calibration fits it, the root crate's event → frame alignment maps
+/// events through it, and its simulator moves cameras and objects, renders textured planes and
+/// resamples frames onto an event sensor with it.
 ///
-/// Both directions are stored so that mapping event pixels into the frame and back costs the
-/// same. Construction refuses non-finite and singular matrices, so every `Homography` value is
-/// invertible.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Homography {
-    forward: Matrix3<f64>,
-    inverse: Matrix3<f64>,
-}
+/// It is one `Copy` 3×3 matrix, made either way:
+/// - checked: [`Homography::from_matrix`] refuses non-finite and (near) singular matrices and
+///   rescales to `h[(2,2)] = 1` (what the fits return);
+/// - as given: [`Homography::new`], [`Homography::from_row_major`] and the elementary maps
+///   ([`translation`](Self::translation), [`rotation`](Self::rotation), [`scale`](Self::scale),
+///   [`perspective`](Self::perspective)) and their products ([`then_after`](Self::then_after))
+///   keep every entry and the overall sign. A homography and its negation are the same map of
+///   the plane, but the sign of `w` tells which side of a plane's horizon a point is on, which
+///   the simulator relies on ([`apply_in_front`](Self::apply_in_front),
+///   [`oriented_at`](Self::oriented_at)).
+///
+/// Files store it as 9 numbers, row-major ([`to_row_major`](Self::to_row_major)); the hot
+/// loops use the allocation-free `#[inline]` [`apply`](Self::apply),
+/// [`apply_in_front`](Self::apply_in_front) and [`project`](Self::project).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Homography(Matrix3<f64>);
 
 impl Homography {
     /// The identity map.
+    #[rustfmt::skip]
+    pub const IDENTITY: Self = Self(Matrix3::new(
+        1.0, 0.0, 0.0,
+        0.0, 1.0, 0.0,
+        0.0, 0.0, 1.0,
+    ));
+
+    /// The identity map.
     pub fn identity() -> Self {
-        Self {
-            forward: Matrix3::identity(),
-            inverse: Matrix3::identity(),
-        }
+        Self::IDENTITY
+    }
+
+    /// The matrix as given: no check, no rescaling.
+    pub const fn new(m: Matrix3<f64>) -> Self {
+        Self(m)
+    }
+
+    /// From 9 numbers, row-major (`h[0..3]` is the first row), as files store it; as given.
+    pub fn from_row_major(h: [f64; 9]) -> Self {
+        Self(Matrix3::from_row_slice(&h))
+    }
+
+    /// The 9 entries, row-major, as files store them.
+    pub fn to_row_major(&self) -> [f64; 9] {
+        let m = &self.0;
+        std::array::from_fn(|i| m[(i / 3, i % 3)])
+    }
+
+    /// Translation by `(tx, ty)`.
+    #[rustfmt::skip]
+    pub fn translation(tx: f64, ty: f64) -> Self {
+        Self(Matrix3::new(
+            1.0, 0.0, tx,
+            0.0, 1.0, ty,
+            0.0, 0.0, 1.0,
+        ))
+    }
+
+    /// Rotation by `theta` radians (counter-clockwise in a y-up frame, clockwise on screen).
+    #[rustfmt::skip]
+    pub fn rotation(theta: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        Self(Matrix3::new(
+            c, -s, 0.0,
+            s, c, 0.0,
+            0.0, 0.0, 1.0,
+        ))
+    }
+
+    /// Uniform scaling by `s` about the origin.
+    #[rustfmt::skip]
+    pub fn scale(s: f64) -> Self {
+        Self(Matrix3::new(
+            s, 0.0, 0.0,
+            0.0, s, 0.0,
+            0.0, 0.0, 1.0,
+        ))
+    }
+
+    /// The pure projective part `[[1,0,0],[0,1,0],[px,py,1]]`: a plane tilted about the
+    /// origin's axes (`px`, `py` in 1/length units).
+    #[rustfmt::skip]
+    pub fn perspective(px: f64, py: f64) -> Self {
+        Self(Matrix3::new(
+            1.0, 0.0, 0.0,
+            0.0, 1.0, 0.0,
+            px, py, 1.0,
+        ))
     }
 
     /// Wraps a matrix, refusing NaN/infinite entries and (near) singular matrices.
@@ -77,60 +152,125 @@ impl Homography {
                 limit: SINGULAR_LIMIT,
             });
         }
-        let forward = canonical_scale(unit);
-        let inverse = forward
-            .try_inverse()
-            .ok_or(CalibError::SingularHomography {
-                ratio,
-                limit: SINGULAR_LIMIT,
-            })?;
-        Ok(Self {
-            forward,
-            inverse: canonical_scale(inverse),
-        })
+        Ok(Self(canonical_scale(unit)))
     }
 
-    /// The matrix, scaled so that `h[(2,2)] = 1` where possible.
+    /// The matrix (scaled so that `h[(2,2)] = 1` where possible when made by
+    /// [`from_matrix`](Self::from_matrix)).
     pub fn matrix(&self) -> &Matrix3<f64> {
-        &self.forward
+        &self.0
     }
 
-    /// The matrix of the inverse map.
-    pub fn inverse_matrix(&self) -> &Matrix3<f64> {
-        &self.inverse
+    /// The map `other` followed by `self` (`self · other`), entries as they come.
+    pub fn then_after(&self, other: &Homography) -> Homography {
+        Self(self.0 * other.0)
     }
 
-    /// The inverse homography.
-    pub fn inverse(&self) -> Homography {
-        Self {
-            forward: self.inverse,
-            inverse: self.forward,
+    /// The inverse map, `None` when singular or not finite. It is the adjugate scaled by
+    /// `sign(det) / max|entry|`: a positive multiple of the true inverse (so `w` keeps its
+    /// sign) whose entries stay in range whatever the determinant.
+    pub fn inverse(&self) -> Option<Homography> {
+        let m = &self.0;
+        let c00 = m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(2, 1)];
+        let c01 = m[(1, 2)] * m[(2, 0)] - m[(1, 0)] * m[(2, 2)];
+        let c02 = m[(1, 0)] * m[(2, 1)] - m[(1, 1)] * m[(2, 0)];
+        let det = m[(0, 0)] * c00 + m[(0, 1)] * c01 + m[(0, 2)] * c02;
+        #[rustfmt::skip]
+        let adj = Matrix3::new(
+            c00,
+            m[(0, 2)] * m[(2, 1)] - m[(0, 1)] * m[(2, 2)],
+            m[(0, 1)] * m[(1, 2)] - m[(0, 2)] * m[(1, 1)],
+            c01,
+            m[(0, 0)] * m[(2, 2)] - m[(0, 2)] * m[(2, 0)],
+            m[(0, 2)] * m[(1, 0)] - m[(0, 0)] * m[(1, 2)],
+            c02,
+            m[(0, 1)] * m[(2, 0)] - m[(0, 0)] * m[(2, 1)],
+            m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)],
+        );
+        let max = adj.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+        if !det.is_finite() || det == 0.0 || !max.is_finite() || max == 0.0 {
+            return None;
         }
-    }
-
-    /// The map `other` followed by `self`.
-    pub fn compose(&self, other: &Homography) -> Result<Homography> {
-        Homography::from_matrix(self.forward * other.forward)
+        // adj/det is the inverse; divide by max·sign(det) instead (same map, bounded entries).
+        let k = det.signum() / max;
+        Some(Self(adj.map(|v| v * k)))
     }
 
     /// Maps one point (sub-pixel). Fails if it lands on the line at infinity.
     pub fn map(&self, p: Point2<f64>) -> Result<Point2<f64>> {
-        apply(&self.forward, p, 0)
+        apply(&self.0, p, 0)
     }
 
     /// Maps one point through the inverse homography.
     pub fn map_inverse(&self, p: Point2<f64>) -> Result<Point2<f64>> {
-        apply(&self.inverse, p, 0)
+        apply(&self.inverse_or_error()?.0, p, 0)
     }
 
     /// Maps a list of points; the error names the first point that goes to infinity.
     pub fn map_points(&self, points: &[Point2<f64>]) -> Result<Vec<Point2<f64>>> {
-        map_all(&self.forward, points)
+        map_all(&self.0, points)
     }
 
     /// Maps a list of points through the inverse homography.
     pub fn map_points_inverse(&self, points: &[Point2<f64>]) -> Result<Vec<Point2<f64>>> {
-        map_all(&self.inverse, points)
+        map_all(&self.inverse_or_error()?.0, points)
+    }
+
+    fn inverse_or_error(&self) -> Result<Homography> {
+        self.inverse().ok_or(CalibError::SingularHomography {
+            ratio: 0.0,
+            limit: SINGULAR_LIMIT,
+        })
+    }
+
+    /// `(u, v, w)`: the mapped point `(u, v)` and its projective denominator `w`, unchecked
+    /// (`w = 0` gives infinities, NaN input NaN).
+    #[inline]
+    pub fn project(&self, x: f64, y: f64) -> (f64, f64, f64) {
+        let m = &self.0;
+        let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
+        let u = (m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)]) / w;
+        let v = (m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)]) / w;
+        (u, v, w)
+    }
+
+    /// The mapped point, unchecked: for hot loops whose map is known to stay finite over their
+    /// domain (checked once, as the event → frame alignment does over the sensor).
+    #[inline]
+    pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
+        let (u, v, _) = self.project(x, y);
+        (u, v)
+    }
+
+    /// The mapped point when it lies in front (`w > 0`); `None` when it maps to infinity or
+    /// behind the plane (`w ≤ 0` or NaN).
+    #[inline]
+    pub fn apply_in_front(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        let m = &self.0;
+        let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
+        if w.is_nan() || w <= 0.0 {
+            return None;
+        }
+        Some((
+            (m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)]) / w,
+            (m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)]) / w,
+        ))
+    }
+
+    /// The same map with `w > 0` at `(x, y)` (the negated matrix where `w < 0` there).
+    pub fn oriented_at(&self, x: f64, y: f64) -> Self {
+        let m = &self.0;
+        let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
+        if w < 0.0 {
+            Self(-self.0)
+        } else {
+            *self
+        }
+    }
+
+    /// True when every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.0.iter().all(|v| v.is_finite())
     }
 
     /// Forward transfer residuals `|H·srcᵢ − dstᵢ|` in destination pixels.
@@ -388,8 +528,61 @@ mod tests {
         let q = h.map(p).unwrap();
         let back = h.map_inverse(q).unwrap();
         assert!((back - p).norm() < 1e-9);
-        let back2 = h.inverse().map(q).unwrap();
+        let back2 = h.inverse().unwrap().map(q).unwrap();
         assert!((back2 - p).norm() < 1e-9);
+    }
+
+    #[test]
+    fn compose_and_invert() {
+        let h = Homography::translation(3.0, -2.0)
+            .then_after(&Homography::rotation(0.3))
+            .then_after(&Homography::scale(1.7))
+            .then_after(&Homography::perspective(1e-3, -2e-3));
+        let inv = h.inverse().unwrap();
+        for &(x, y) in &[(0.0, 0.0), (10.0, -5.0), (100.0, 50.0)] {
+            let (u, v) = h.apply_in_front(x, y).unwrap();
+            let (bx, by) = inv.oriented_at(u, v).apply_in_front(u, v).unwrap();
+            assert!(
+                (bx - x).abs() < 1e-9 && (by - y).abs() < 1e-9,
+                "{x},{y} → {bx},{by}"
+            );
+            assert_eq!(h.apply(x, y), (u, v));
+        }
+        assert!(Homography::new(Matrix3::zeros()).inverse().is_none());
+        // Behind the plane.
+        assert!(Homography::perspective(-1.0, 0.0)
+            .apply_in_front(2.0, 0.0)
+            .is_none());
+        let (u, v, w) = Homography::perspective(-1.0, 0.0).project(2.0, 0.0);
+        assert_eq!((u, v, w), (-2.0, -0.0, -1.0));
+        // The inverse keeps the sign of w: a negated map's inverse is the negated inverse.
+        let neg = Homography::new(-h.matrix());
+        assert_eq!(neg.inverse().unwrap().matrix(), &-inv.matrix());
+        assert_eq!(neg.oriented_at(1.0, 1.0), h);
+        // A singular map made as given has no inverse to map through.
+        let flat = Homography::new(Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0));
+        assert!(matches!(
+            flat.map_inverse(Point2::new(1.0, 1.0)),
+            Err(CalibError::SingularHomography { .. })
+        ));
+    }
+
+    #[test]
+    fn row_major_round_trip_keeps_entries_and_sign() {
+        let r = [1.5, -0.25, 30.0, 0.5, 2.0, -7.0, 1e-4, -2e-4, -1.0];
+        let h = Homography::from_row_major(r);
+        assert_eq!(h.to_row_major(), r);
+        assert_eq!(h.matrix()[(0, 2)], 30.0);
+        assert_eq!(h.matrix()[(2, 0)], 1e-4);
+        assert_eq!(Homography::IDENTITY, Homography::identity());
+        assert_eq!(
+            Homography::IDENTITY.to_row_major(),
+            [1., 0., 0., 0., 1., 0., 0., 0., 1.]
+        );
+        // from_matrix rescales to h33 = 1 (and so flips this sign).
+        let c = Homography::from_matrix(*h.matrix()).unwrap();
+        assert_eq!(c.matrix()[(2, 2)], 1.0);
+        assert!((c.matrix()[(0, 0)] + 1.5).abs() < 1e-12);
     }
 
     #[test]

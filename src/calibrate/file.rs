@@ -32,6 +32,7 @@
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
+use evshutter_calibration::Homography;
 use serde::{Deserialize, Serialize};
 
 /// Where the file lives inside a sequence folder.
@@ -86,20 +87,19 @@ pub struct TimeCalibration {
 }
 
 impl EventToFrameCalibration {
-    /// The homography as a 3×3 array.
-    pub fn matrix(&self) -> [[f64; 3]; 3] {
-        let h = &self.homography;
-        [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], h[8]]]
+    /// The homography, entries as stored. Panics unless `homography` has 9 numbers (which
+    /// [`CalibrationFile::load`] checks).
+    pub fn to_homography(&self) -> Homography {
+        let h: [f64; 9] = self.homography[..]
+            .try_into()
+            .expect("event_to_frame.homography has 9 numbers");
+        Homography::from_row_major(h)
     }
 
-    /// Maps an event pixel into frame coordinates (sub-pixel).
+    /// Maps an event pixel into frame coordinates (sub-pixel); for a few points (many points:
+    /// [`to_homography`](Self::to_homography) once, then [`Homography::apply`]).
     pub fn map(&self, x: f64, y: f64) -> (f64, f64) {
-        let h = &self.homography;
-        let w = h[6] * x + h[7] * y + h[8];
-        (
-            (h[0] * x + h[1] * y + h[2]) / w,
-            (h[3] * x + h[4] * y + h[5]) / w,
-        )
+        self.to_homography().apply(x, y)
     }
 }
 
@@ -165,10 +165,7 @@ impl CalibrationFile {
             {
                 bail!("event_to_frame.homography[{i}] = {v} is not finite");
             }
-            let m = e.matrix();
-            let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+            let det = e.to_homography().matrix().determinant();
             let scale: f64 = e.homography.iter().map(|v| v * v).sum::<f64>().sqrt();
             if det.abs() <= 1e-12 * scale.powi(3) {
                 bail!("event_to_frame.homography is singular (determinant {det:e})");

@@ -53,8 +53,9 @@ pub fn render_overlay(
         p.fill(l);
     })
     .expect("the frame has a size");
-    let to_frame = |x: f64, y: f64| match map {
-        Some(m) => m.map(x, y),
+    let map = map.map(EventToFrameCalibration::to_homography);
+    let to_frame = |x: f64, y: f64| match &map {
+        Some(m) => m.apply(x, y),
         None => (x, y),
     };
     for i in 0..events.len() {

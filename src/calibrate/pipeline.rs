@@ -138,10 +138,10 @@ pub fn calibrate_sequence(dir: &Path, options: &CalibrateOptions) -> Result<Cali
     };
 
     let event_to_frame = homography.as_ref().map(|h| {
-        let m = h.homography.matrix();
-        let s = m[(2, 2)];
+        let m = h.homography.to_row_major();
+        let s = m[8];
         EventToFrameCalibration {
-            homography: (0..9).map(|i| m[(i / 3, i % 3)] / s).collect(),
+            homography: m.iter().map(|v| v / s).collect(),
             event_width: geometry.width.into(),
             event_height: geometry.height.into(),
             frame_width: frame_sensor.width,

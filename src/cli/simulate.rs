@@ -18,6 +18,7 @@ use evshutter::sim::interpolate::{
 use evshutter::sim::pipeline::{simulate_scene, EventSensorGrid, RefPoint, SceneSimSettings};
 use evshutter::sim::spec::BuildOptions;
 use evshutter::sim::strobe::FrameStrobe;
+use evshutter::sim::Homography;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
@@ -209,7 +210,7 @@ fn event_sensor(a: &SimulateArgs, frame: (usize, usize)) -> Result<Option<EventS
             })?;
             return Ok(Some(EventSensorGrid {
                 geometry: g,
-                event_to_frame: m,
+                event_to_frame: Homography::from_row_major(m),
             }));
         }
         (Some(g), None) => g,
@@ -218,18 +219,15 @@ fn event_sensor(a: &SimulateArgs, frame: (usize, usize)) -> Result<Option<EventS
         [x, y] => (*x, *y),
         other => anyhow::bail!("--event-shift {other:?}: expected DX,DY"),
     };
-    let m = centred_homography(
-        (g.width as usize, g.height as usize),
-        frame,
-        a.event_scale,
-        a.event_rotation_deg.to_radians(),
-        shift,
-    );
     Ok(Some(EventSensorGrid {
         geometry: g,
-        event_to_frame: [
-            m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-        ],
+        event_to_frame: centred_homography(
+            (g.width as usize, g.height as usize),
+            frame,
+            a.event_scale,
+            a.event_rotation_deg.to_radians(),
+            shift,
+        ),
     }))
 }
 
@@ -296,7 +294,7 @@ fn run_scene(
         );
     }
     if let Some(g) = &settings.event_sensor {
-        let m = g.event_to_frame;
+        let m = g.event_to_frame.to_row_major();
         outln!(
             "  event → frame homography: [{:.6} {:.6} {:.4}; {:.6} {:.6} {:.4}; {:.3e} {:.3e} {:.4}]",
             m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]

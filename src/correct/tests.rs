@@ -1,4 +1,5 @@
 //! Hand-computed cases, bad input, and analytic scenes with exact ground truth.
+use evshutter_calibration::Homography;
 use evshutter_rig::{EventBuffer, Geometry};
 
 use super::scene::{Disc, Layer, Motion, Scene, Texture};
@@ -524,7 +525,7 @@ fn homography_alignment_splats_sub_pixel() {
         Geometry::new(4, 3),
         4,
         3,
-        [1.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        Homography::from_row_major([1.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
     )
     .unwrap();
     let input = CorrectionInput {
@@ -587,7 +588,7 @@ fn row_bands_do_not_change_the_result() {
         Geometry::new(48, 64),
         48,
         64,
-        [1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0],
+        Homography::from_row_major([1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0]),
     )
     .unwrap();
     let opts = Options {

@@ -3,7 +3,7 @@ use evshutter_rig::events::EventSlice;
 use rayon::prelude::*;
 
 use super::{FnfError, RowClock};
-use crate::alignment::{EventToFrame, Homography, Identity, MapPoint, Mapping};
+use crate::alignment::{ClippedHomography, EventToFrame, Identity, MapPoint, Mapping};
 use crate::timing::RowTiming;
 
 /// An event in frame coordinates, with the mid-exposure time of the frame row it landed on.
@@ -123,7 +123,7 @@ impl<'a> FnfFrame<'a> {
         let slice = self.events.time_range(lo, hi);
         let outside_frame = match self.alignment.mapping() {
             Mapping::Identity => run(&Identity, true, slice, &self.clock, f),
-            Mapping::Homography(h) => run::<Homography, _>(h, false, slice, &self.clock, f),
+            Mapping::Homography(h) => run::<ClippedHomography, _>(h, false, slice, &self.clock, f),
         };
         PassCounts {
             in_span: slice.len(),

@@ -1,4 +1,5 @@
 //! Hand-computed FnF cases on a 2×3 frame with rows at 100, 110 and 120 µs.
+use evshutter_calibration::Homography;
 use evshutter_rig::{EventBuffer, Geometry};
 
 use super::*;
@@ -206,7 +207,7 @@ fn homography_rows_use_the_interpolated_row_time() {
         Geometry::new(2, 6),
         2,
         3,
-        [1.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0],
+        Homography::from_row_major([1.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0]),
     )
     .unwrap();
     let mut ev = EventBuffer::new();

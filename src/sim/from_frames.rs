@@ -129,7 +129,9 @@ pub fn simulate_frames(
             settings.source_folder.clone(),
             &settings.events,
             rs.exposure_us,
-            settings.event_sensor.map(|g| g.event_to_frame),
+            settings
+                .event_sensor
+                .map(|g| g.event_to_frame.to_row_major()),
         )
     };
     let mut options = SimSequenceOptions::new(w, h, rs.readout_us, geometry, info);
@@ -140,15 +142,12 @@ pub fn simulate_frames(
     let to_event_sensor = |img: &FloatImage| -> Result<Option<FloatImage>> {
         Ok(match grid {
             None => None,
-            Some(g) => {
-                let m = g.event_to_frame;
-                Some(resample_to_event_sensor(
-                    img,
-                    [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]],
-                    g.geometry.width as usize,
-                    g.geometry.height as usize,
-                )?)
-            }
+            Some(g) => Some(resample_to_event_sensor(
+                img,
+                g.event_to_frame,
+                g.geometry.width as usize,
+                g.geometry.height as usize,
+            )?),
         })
     };
 

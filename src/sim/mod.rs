@@ -22,7 +22,6 @@ pub mod bench;
 pub mod builtin;
 pub mod events;
 pub mod from_frames;
-mod homography;
 pub mod interpolate;
 mod motion;
 pub mod output;
@@ -35,7 +34,8 @@ pub mod spec;
 pub mod strobe;
 pub mod texture;
 
-pub use homography::Homography;
+/// The workspace's one homography type (the calibration crate's), re-exported for scenes.
+pub use evshutter_calibration::Homography;
 pub use motion::{MotionPath, TILT_LIMIT, ZOOM_LIMIT_LOG2};
 pub use param::{fold, splitmix64, Param, Profile};
 pub use render::{render, render_gs, render_luma, render_rs, RenderStats, View};

@@ -10,7 +10,8 @@
 //! - **object** (a cut-out moving in the image):
 //!   `H(t) = T(position + (tx, ty)) · R(rotation) · S(2^zoom) · P(tilt / radius)`: the object
 //!   spins, scales and tilts about its own centre, which moves in the image.
-use super::homography::Homography;
+use evshutter_calibration::Homography;
+
 use super::param::{fold, Param};
 
 /// Zoom is folded into `2^±4` (×16 in or out): beyond it textures are one mip texel per pixel
@@ -133,15 +134,15 @@ mod tests {
         };
         let camera = m.camera(0.0, (50.0, 40.0), 50.0);
         let object = m.object(0.0, (50.0, 40.0), 50.0);
-        let (x, y) = camera.apply(50.0, 40.0).unwrap();
+        let (x, y) = camera.apply_in_front(50.0, 40.0).unwrap();
         assert!((x - 50.0).abs() < 1e-12 && (y - 40.0).abs() < 1e-12);
-        let (x, y) = object.apply(0.0, 0.0).unwrap();
+        let (x, y) = object.apply_in_front(0.0, 0.0).unwrap();
         assert!((x - 50.0).abs() < 1e-12 && (y - 40.0).abs() < 1e-12);
         // 10 px to the right, doubled and rotated by 0.5 rad.
-        let (x, y) = camera.apply(60.0, 40.0).unwrap();
+        let (x, y) = camera.apply_in_front(60.0, 40.0).unwrap();
         assert!((x - (50.0 + 20.0 * 0.5f64.cos())).abs() < 1e-9);
         assert!((y - (40.0 + 20.0 * 0.5f64.sin())).abs() < 1e-9);
-        let (x2, y2) = object.apply(10.0, 0.0).unwrap();
+        let (x2, y2) = object.apply_in_front(10.0, 0.0).unwrap();
         assert!((x2 - x).abs() < 1e-9 && (y2 - y).abs() < 1e-9);
     }
 
@@ -158,7 +159,7 @@ mod tests {
             m(0.01).camera(0.0, (50.0, 50.0), 50.0),
         );
         let step = b.then_after(&a.inverse().unwrap());
-        let (x, y) = step.apply(0.0, 0.0).unwrap();
+        let (x, y) = step.apply_in_front(0.0, 0.0).unwrap();
         assert!((x - 0.0).hypot(y - 0.0) <= 50.0 * 2f64.sqrt() * 0.0101);
     }
 

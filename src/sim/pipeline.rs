@@ -9,6 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use evshutter_calibration::Homography;
 use evshutter_rig::events::{EventBuffer, Geometry, TriggerEvent};
 use evshutter_rig::sequence::{Manifest, WriterOptions};
 
@@ -81,8 +82,8 @@ impl std::str::FromStr for RefPoint {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EventSensorGrid {
     pub geometry: Geometry,
-    /// Row-major homography mapping event pixels to frame pixels.
-    pub event_to_frame: [f64; 9],
+    /// Maps event pixels to frame pixels (`[simulation] event_to_frame` stores it row-major).
+    pub event_to_frame: Homography,
 }
 
 /// Everything a scene simulation needs besides the scene.
@@ -127,7 +128,9 @@ fn info(settings: &SceneSimSettings) -> SimulationInfo {
         settings.scene_name.clone(),
         &settings.events,
         settings.blurry_exposure_us,
-        settings.event_sensor.map(|g| g.event_to_frame),
+        settings
+            .event_sensor
+            .map(|g| g.event_to_frame.to_row_major()),
     )
 }
 
@@ -172,16 +175,13 @@ pub fn simulate_scene(
         let luma = render_luma(scene, t);
         match event_grid {
             None => Ok(luma),
-            Some(g) => {
-                let m = g.event_to_frame;
-                resample_to_event_sensor(
-                    &luma,
-                    [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]],
-                    g.geometry.width as usize,
-                    g.geometry.height as usize,
-                )
-                .map_err(|e| e.to_string())
-            }
+            Some(g) => resample_to_event_sensor(
+                &luma,
+                g.event_to_frame,
+                g.geometry.width as usize,
+                g.geometry.height as usize,
+            )
+            .map_err(|e| e.to_string()),
         }
     };
     let period_us = (1e6 / settings.frame_rate_hz).round() as i64;

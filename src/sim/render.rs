@@ -5,9 +5,10 @@
 //! parallel with rayon. Per row and time sample, each layer's image → texel mapping is one
 //! homography; along a row it is evaluated incrementally (and with a constant footprint where
 //! the motion is affine).
+use evshutter_calibration::Homography;
+use nalgebra::Matrix3;
 use rayon::prelude::*;
 
-use super::homography::Homography;
 use super::scene::{Object, Region, Scene};
 use super::texture::{Footprint, Texture};
 use super::SimError;
@@ -183,7 +184,7 @@ fn render_row<const C: usize>(
 /// A layer's view pixel → plane mapping at one time, normalised to `w = 1` at a reference
 /// point so that `w ≤ HORIZON_W` reliably means "beyond the horizon".
 struct PlaneMap {
-    m: [[f64; 3]; 3],
+    m: Matrix3<f64>,
     affine: bool,
 }
 
@@ -193,14 +194,13 @@ const HORIZON_W: f64 = 1e-6;
 impl PlaneMap {
     fn new(h: Homography, at: (f64, f64)) -> Option<Self> {
         let h = h.oriented_at(at.0, at.1);
-        let m = h.0;
-        let w = m[2][0] * at.0 + m[2][1] * at.1 + m[2][2];
+        let m = h.matrix();
+        let w = m[(2, 0)] * at.0 + m[(2, 1)] * at.1 + m[(2, 2)];
         if w.is_nan() || w <= 0.0 || !h.is_finite() {
             return None;
         }
-        let mut m = m;
-        m.iter_mut().flatten().for_each(|v| *v /= w);
-        let affine = m[2][0] == 0.0 && m[2][1] == 0.0;
+        let m = m / w;
+        let affine = m[(2, 0)] == 0.0 && m[(2, 1)] == 0.0;
         Some(Self { m, affine })
     }
 
@@ -208,18 +208,18 @@ impl PlaneMap {
     #[inline]
     fn at(&self, x: f64, y: f64) -> Option<(f64, f64, Footprint)> {
         let m = &self.m;
-        let w = m[2][0] * x + m[2][1] * y + m[2][2];
+        let w = m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)];
         if w.is_nan() || w <= HORIZON_W {
             return None;
         }
         let iw = 1.0 / w;
-        let u = (m[0][0] * x + m[0][1] * y + m[0][2]) * iw;
-        let v = (m[1][0] * x + m[1][1] * y + m[1][2]) * iw;
+        let u = (m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)]) * iw;
+        let v = (m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)]) * iw;
         let fp = Footprint {
-            dudx: (m[0][0] - u * m[2][0]) * iw,
-            dvdx: (m[1][0] - v * m[2][0]) * iw,
-            dudy: (m[0][1] - u * m[2][1]) * iw,
-            dvdy: (m[1][1] - v * m[2][1]) * iw,
+            dudx: (m[(0, 0)] - u * m[(2, 0)]) * iw,
+            dvdx: (m[(1, 0)] - v * m[(2, 0)]) * iw,
+            dudy: (m[(0, 1)] - u * m[(2, 1)]) * iw,
+            dvdy: (m[(1, 1)] - v * m[(2, 1)]) * iw,
         };
         Some((u, v, fp))
     }
@@ -268,7 +268,7 @@ impl<'a> Prepared<'a> {
                 let view_from_local = target.view_from_scene.then_after(&h);
                 let local = view_from_local.inverse()?;
                 // Orient at the object's centre where it is visible, else at the view centre.
-                let at = view_from_local.apply(0.0, 0.0).unwrap_or(centre);
+                let at = view_from_local.apply_in_front(0.0, 0.0).unwrap_or(centre);
                 let local = PlaneMap::new(local, at)?;
                 let bounds = object_bounds(o, &view_from_local, view.width, view.height);
                 if bounds == Some(None) {
@@ -306,7 +306,7 @@ fn object_bounds(
         f64::NEG_INFINITY,
     );
     for (lx, ly) in [(-a, -b), (a, -b), (-a, b), (a, b)] {
-        let (x, y) = view_from_local.apply(lx, ly)?;
+        let (x, y) = view_from_local.apply_in_front(lx, ly)?;
         x0 = x0.min(x);
         x1 = x1.max(x);
         y0 = y0.min(y);
@@ -378,19 +378,19 @@ fn shade_plane<const C: usize>(
         // Constant footprint; coordinates step linearly along the row.
         let m = &map.m;
         let fp = Footprint {
-            dudx: m[0][0],
-            dvdx: m[1][0],
-            dudy: m[0][1],
-            dvdy: m[1][1],
+            dudx: m[(0, 0)],
+            dvdx: m[(1, 0)],
+            dudy: m[(0, 1)],
+            dvdy: m[(1, 1)],
         };
         let filter = texture.filter(&fp);
-        let u0 = m[0][1] * y + m[0][2];
-        let v0 = m[1][1] * y + m[1][2];
+        let u0 = m[(0, 1)] * y + m[(0, 2)];
+        let v0 = m[(1, 1)] * y + m[(1, 2)];
         for (x, px) in out.chunks_exact_mut(C).enumerate().take(x1).skip(x0) {
             let xf = x as f64;
             px.copy_from_slice(&texture.sample_filtered::<C>(
-                u0 + m[0][0] * xf,
-                v0 + m[1][0] * xf,
+                u0 + m[(0, 0)] * xf,
+                v0 + m[(1, 0)] * xf,
                 &filter,
             ));
         }

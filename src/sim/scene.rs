@@ -2,7 +2,8 @@
 //! global illumination gain — everything needed to know the latent image at any time.
 use std::sync::Arc;
 
-use super::homography::Homography;
+use evshutter_calibration::Homography;
+
 use super::motion::MotionPath;
 use super::param::{fold, Param};
 use super::shape::Shape;
@@ -40,11 +41,13 @@ impl Layer {
     /// Reference → texel coordinates.
     pub(crate) fn texture_matrix(&self) -> Homography {
         let s = self.texels_per_px;
-        Homography([
-            [s, 0.0, self.texture_offset.0],
-            [0.0, s, self.texture_offset.1],
-            [0.0, 0.0, 1.0],
-        ])
+        #[rustfmt::skip]
+        let m = [
+            s, 0.0, self.texture_offset.0,
+            0.0, s, self.texture_offset.1,
+            0.0, 0.0, 1.0,
+        ];
+        Homography::from_row_major(m)
     }
 }
 
@@ -231,7 +234,7 @@ impl Scene {
             if let Some(back) = ha.inverse() {
                 let step = hb.then_after(&back);
                 grid(&mut |x, y| {
-                    if let Some((u, v)) = step.oriented_at(x, y).apply(x, y) {
+                    if let Some((u, v)) = step.oriented_at(x, y).apply_in_front(x, y) {
                         best = best.max((u - x).hypot(v - y));
                     }
                 });
@@ -251,7 +254,7 @@ impl Scene {
                 f64::NEG_INFINITY,
             ];
             let mut probe = |lx: f64, ly: f64| {
-                if let (Some(a), Some(b)) = (ha.apply(lx, ly), hb.apply(lx, ly)) {
+                if let (Some(a), Some(b)) = (ha.apply_in_front(lx, ly), hb.apply_in_front(lx, ly)) {
                     disp = disp.max((b.0 - a.0).hypot(b.1 - a.1));
                     for p in [a, b] {
                         bounds = [
@@ -275,7 +278,7 @@ impl Scene {
                     // A full plane: probe where it shows, the image grid in its local frame.
                     if let Some(inv) = ha.inverse() {
                         grid(&mut |x, y| {
-                            if let Some((lx, ly)) = inv.oriented_at(x, y).apply(x, y) {
+                            if let Some((lx, ly)) = inv.oriented_at(x, y).apply_in_front(x, y) {
                                 probe(lx, ly);
                             }
                         });

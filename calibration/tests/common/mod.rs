@@ -112,7 +112,10 @@ impl BoardScene {
         to_pinhole: impl Fn(Point2<f64>) -> Option<Point2<f64>>,
     ) -> GrayImage {
         let (w, h) = (self.width, self.height);
-        let inv = self.board_to_image.inverse();
+        let inv = self
+            .board_to_image
+            .inverse()
+            .expect("an invertible board map");
         let n = samples as f64;
         let mut img = vec![0.0f64; w * h];
         for y in 0..h {

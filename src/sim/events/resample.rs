@@ -4,6 +4,7 @@
 //! Pixel centres are at integer coordinates in both images (as
 //! [`FloatImage::sample_bilinear`]). The homography maps event-sensor pixel coordinates to
 //! frame (RGB) pixel coordinates.
+use evshutter_calibration::Homography;
 use rayon::prelude::*;
 
 use super::error::EventSimError;
@@ -23,7 +24,7 @@ const MAX_SUPERSAMPLE: usize = 8;
 /// no artificial edge at the frame boundary.
 pub fn resample_to_event_sensor(
     luma_rgb_grid: &FloatImage,
-    homography_event_to_frame: [[f64; 3]; 3],
+    homography_event_to_frame: Homography,
     event_w: usize,
     event_h: usize,
 ) -> Result<FloatImage, EventSimError> {
@@ -59,7 +60,7 @@ pub fn centred_homography(
     frame_px_per_event_px: f64,
     rotation_rad: f64,
     shift_frame_px: (f64, f64),
-) -> [[f64; 3]; 3] {
+) -> Homography {
     let (ecx, ecy) = ((event_w as f64 - 1.0) / 2.0, (event_h as f64 - 1.0) / 2.0);
     let (fcx, fcy) = (
         (frame_w as f64 - 1.0) / 2.0 + shift_frame_px.0,
@@ -68,65 +69,58 @@ pub fn centred_homography(
     let (s, c) = rotation_rad.sin_cos();
     let (a, b) = (frame_px_per_event_px * c, frame_px_per_event_px * s);
     // u = a·(x − ecx) − b·(y − ecy) + fcx, v = b·(x − ecx) + a·(y − ecy) + fcy.
-    [
-        [a, -b, fcx - a * ecx + b * ecy],
-        [b, a, fcy - b * ecx - a * ecy],
-        [0.0, 0.0, 1.0],
-    ]
+    #[rustfmt::skip]
+    let m = [
+        a, -b, fcx - a * ecx + b * ecy,
+        b, a, fcy - b * ecx - a * ecy,
+        0.0, 0.0, 1.0,
+    ];
+    Homography::from_row_major(m)
 }
 
-/// Checks that `m` is finite and maps the whole sensor (its pixel footprints) to finite
+/// Checks that `hom` is finite and maps the whole sensor (its pixel footprints) to finite
 /// points; normalises the sign so the denominator is positive there.
-fn checked_homography(
-    mut m: [[f64; 3]; 3],
-    w: usize,
-    h: usize,
-) -> Result<[[f64; 3]; 3], EventSimError> {
-    if m.iter().flatten().any(|v| !v.is_finite()) {
+fn checked_homography(hom: Homography, w: usize, h: usize) -> Result<Homography, EventSimError> {
+    // Messages show the 9 entries row-major, as `--event-homography` and the manifest give them.
+    let entries = hom.to_row_major();
+    if !hom.is_finite() {
         return Err(EventSimError::Homography(format!(
-            "{m:?} has a non-finite entry"
+            "{entries:?} has a non-finite entry"
         )));
     }
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    let scale = m.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+    let m = hom.matrix();
+    let det = m.determinant();
+    let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     if det.abs() <= 1e-12 * scale.powi(3) {
-        return Err(EventSimError::Homography(format!("{m:?} is singular")));
+        return Err(EventSimError::Homography(format!(
+            "{entries:?} is singular"
+        )));
     }
     // The denominator is affine in (x, y): its sign over the sensor is set by the corners.
     let (x1, y1) = (w as f64 - 0.5, h as f64 - 0.5);
     let denominators = [(-0.5, -0.5), (x1, -0.5), (-0.5, y1), (x1, y1)]
-        .map(|(x, y)| m[2][0] * x + m[2][1] * y + m[2][2]);
-    let limit = 1e-9 * m[2].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        .map(|(x, y)| m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)]);
+    let limit = 1e-9 * m.row(2).iter().fold(0.0f64, |a, v| a.max(v.abs()));
     if denominators.iter().all(|&d| d < -limit) {
-        for v in m.iter_mut().flatten() {
-            *v = -*v;
-        }
-    } else if !denominators.iter().all(|&d| d > limit) {
-        return Err(EventSimError::Homography(format!(
-            "{m:?} sends part of the {w}x{h} event sensor to infinity (the horizon crosses it)"
-        )));
+        Ok(Homography::new(-m))
+    } else if denominators.iter().all(|&d| d > limit) {
+        Ok(hom)
+    } else {
+        Err(EventSimError::Homography(format!(
+            "{entries:?} sends part of the {w}x{h} event sensor to infinity (the horizon crosses it)"
+        )))
     }
-    Ok(m)
-}
-
-#[inline]
-fn project(m: &[[f64; 3]; 3], x: f64, y: f64) -> (f64, f64, f64) {
-    let w = m[2][0] * x + m[2][1] * y + m[2][2];
-    let u = (m[0][0] * x + m[0][1] * y + m[0][2]) / w;
-    let v = (m[1][0] * x + m[1][1] * y + m[1][2]) / w;
-    (u, v, w)
 }
 
 /// Mean of the frame over the footprint of event pixel (x, y).
-fn footprint_mean(luma: &FloatImage, m: &[[f64; 3]; 3], x: f64, y: f64) -> f32 {
-    let (u, v, w) = project(m, x, y);
+fn footprint_mean(luma: &FloatImage, h: &Homography, x: f64, y: f64) -> f32 {
+    let (u, v, w) = h.project(x, y);
+    let m = h.matrix();
     // Jacobian columns of (u, v) with respect to x and y at the pixel centre.
-    let ux = (m[0][0] - u * m[2][0]) / w;
-    let vx = (m[1][0] - v * m[2][0]) / w;
-    let uy = (m[0][1] - u * m[2][1]) / w;
-    let vy = (m[1][1] - v * m[2][1]) / w;
+    let ux = (m[(0, 0)] - u * m[(2, 0)]) / w;
+    let vx = (m[(1, 0)] - v * m[(2, 0)]) / w;
+    let uy = (m[(0, 1)] - u * m[(2, 1)]) / w;
+    let vy = (m[(1, 1)] - v * m[(2, 1)]) / w;
     let kx = samples_for(ux.hypot(vx));
     let ky = samples_for(uy.hypot(vy));
     if kx == 1 && ky == 1 {
@@ -137,7 +131,7 @@ fn footprint_mean(luma: &FloatImage, m: &[[f64; 3]; 3], x: f64, y: f64) -> f32 {
         let oy = (j as f64 + 0.5) / ky as f64 - 0.5;
         for i in 0..kx {
             let ox = (i as f64 + 0.5) / kx as f64 - 0.5;
-            let (su, sv, _) = project(m, x + ox, y + oy);
+            let (su, sv, _) = h.project(x + ox, y + oy);
             sum += luma.sample_bilinear(su as f32, sv as f32, 0) as f64;
         }
     }
@@ -161,11 +155,11 @@ mod tests {
     #[test]
     fn identity_reproduces_the_frame() {
         let frame = ramp(40, 30);
-        let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let id = Homography::IDENTITY;
         let out = resample_to_event_sensor(&frame, id, 40, 30).unwrap();
         assert_eq!(out, frame);
         // The same homography scaled by −2 is the same map.
-        let neg = id.map(|r| r.map(|v| -2.0 * v));
+        let neg = Homography::new(id.matrix() * -2.0);
         assert_eq!(
             resample_to_event_sensor(&frame, neg, 40, 30).unwrap(),
             frame
@@ -177,7 +171,7 @@ mod tests {
         // A linear ramp is reproduced exactly by bilinear samples and by their mean.
         let frame = ramp(200, 100);
         let value = |u: f64, v: f64| 0.01 * u + 0.001 * v;
-        let shifted = [[1.0, 0.0, 3.25], [0.0, 1.0, -2.5], [0.0, 0.0, 1.0]];
+        let shifted = Homography::translation(3.25, -2.5);
         let out = resample_to_event_sensor(&frame, shifted, 50, 40).unwrap();
         assert!((out.pixel(10, 20)[0] as f64 - value(13.25, 17.5)).abs() < 1e-5);
         // Event sensor of half the resolution over the same field of view (centred).
@@ -193,7 +187,7 @@ mod tests {
         // land on one colour.
         let frame =
             FloatImage::from_fn(400, 400, 1, |x, y, p| p[0] = ((x + y) % 2) as f32).unwrap();
-        let h = [[4.0, 0.0, 1.5], [0.0, 4.0, 1.5], [0.0, 0.0, 1.0]];
+        let h = Homography::from_row_major([4.0, 0.0, 1.5, 0.0, 4.0, 1.5, 0.0, 0.0, 1.0]);
         let out = resample_to_event_sensor(&frame, h, 90, 90).unwrap();
         for &v in out.data() {
             assert!((v - 0.5).abs() < 0.05, "{v}");
@@ -210,19 +204,19 @@ mod tests {
             (1.0, 0.0),
         );
         // The event centre (5, 5) lands on frame (10 + 1, 10); event +x maps to frame +y.
-        let (u, v, _) = project(&h, 5.0, 5.0);
+        let (u, v) = h.apply(5.0, 5.0);
         assert!((u - 11.0).abs() < 1e-12 && (v - 10.0).abs() < 1e-12);
-        let (u, v, _) = project(&h, 6.0, 5.0);
+        let (u, v) = h.apply(6.0, 5.0);
         assert!((u - 11.0).abs() < 1e-12 && (v - 11.0).abs() < 1e-12);
     }
 
     #[test]
     fn degenerate_homographies_are_refused() {
         let frame = ramp(20, 20);
-        let singular = [[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]];
-        let nan = [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let singular = Homography::from_row_major([1.0, 2.0, 0.0, 2.0, 4.0, 0.0, 0.0, 0.0, 1.0]);
+        let nan = Homography::from_row_major([f64::NAN, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
         // The line x = 10 goes to infinity.
-        let horizon = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-0.1, 0.0, 1.0]];
+        let horizon = Homography::perspective(-0.1, 0.0);
         for m in [singular, nan, horizon] {
             assert!(matches!(
                 resample_to_event_sensor(&frame, m, 20, 20),
