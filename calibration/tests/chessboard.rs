@@ -1,8 +1,8 @@
 //! Chessboard detection on rendered boards (known truth) and on images that hold no board.
 
-mod common;
+use crate::common;
 
-use common::BoardScene;
+use crate::common::BoardScene;
 use evshutter_calibration::{
     detect_chessboard, detect_chessboard_f32, detect_chessboard_u8, BoardSpec, CalibError,
     DetectorOptions, GrayImage, Homography, OrderSource,

@@ -1,9 +1,7 @@
 //! Homography estimation on synthetic correspondences: exact recovery, noise, outliers, and
 //! the degenerate inputs that must fail with a clear error instead of a NaN.
 
-mod common;
-
-use common::Rng;
+use crate::common::Rng;
 use evshutter_calibration::{
     estimate_homography, fit_dlt, ransac_homography, CalibError, Homography, HomographyOptions,
     RansacOptions,

@@ -3,9 +3,9 @@
 //! OpenCV's own result (`left_intrinsics.yml`), and left→right board homographies.
 //!
 //! Print everything with
-//! `cargo test -p evshutter-calibration --test opencv_stereo -- --nocapture --test-threads 1`.
+//! `cargo test -p evshutter-calibration --test main opencv_stereo -- --nocapture --test-threads 1`.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;

@@ -3,8 +3,7 @@
 //! (docs/calibration.md), and this shows neither refiner is biased on a board that is what it
 //! should be (flat, uniformly printed, no JPEG). Each calibration's standard deviation is
 //! printed beside it.
-mod common;
-use common::{posed_boards, BoardScene, BOARD_POSES};
+use crate::common::{posed_boards, BoardScene, BOARD_POSES};
 use evshutter_calibration::{
     calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
     DetectorOptions, Distortion, GrayImage, Homography, PlanarView, SubpixelOptions,

@@ -1,9 +1,7 @@
 //! Chessboards through a strong barrel lens (k1 = −0.4): the lattice check follows the board's
 //! curvature, so every view of a wide-angle set is found, and the calibration recovers the lens.
 
-mod common;
-
-use common::{posed_boards, BoardScene, BOARD_POSES};
+use crate::common::{posed_boards, BoardScene, BOARD_POSES};
 use evshutter_calibration::{
     calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
     DetectorOptions, Distortion, Homography, PlanarView,
@@ -25,7 +23,7 @@ fn lens() -> Camera {
     }
 }
 
-/// The board at [`common::BOARD_POSES`], through the lens's camera matrix.
+/// The board at [`BOARD_POSES`], through the lens's camera matrix.
 fn views() -> Vec<Homography> {
     posed_boards(lens().matrix.matrix(), &BOARD_POSES)
 }
