@@ -7,7 +7,6 @@
 //! `lo` up, and opens the simulator by its address (a unicast). It refuses to touch Aravis in a
 //! namespace that has any other interface, and is skipped (with a message) where namespaces
 //! cannot be created.
-#![cfg(all(feature = "aravis", target_os = "linux"))]
 
 use std::process::Command;
 use std::time::Duration;
@@ -51,6 +50,15 @@ fn loopback_up() {
     }
 }
 
+/// `name`, a test of this module, as the test harness names it: its path without the crate's
+/// name (`aravis_gv::name`, since the tests of this crate are one binary, tests/main.rs).
+fn harness_name(name: &str) -> String {
+    match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::{name}"),
+        None => name.to_string(),
+    }
+}
+
 /// Runs `body` in an isolated network namespace: directly if this process is the re-run child,
 /// else by re-running this test under `unshare`. Returns `false` when it was skipped.
 fn in_isolated_namespace(test: &str, body: impl FnOnce()) -> bool {
@@ -82,7 +90,12 @@ fn in_isolated_namespace(test: &str, body: impl FnOnce()) -> bool {
         .arg(flags)
         .arg("--")
         .arg(exe)
-        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .args([
+            harness_name(test).as_str(),
+            "--exact",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(CHILD, "1")
         .output()
         .unwrap();

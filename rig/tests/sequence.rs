@@ -1087,6 +1087,15 @@ fn endless_chunk(k: u64) -> (EventBuffer, Vec<TriggerEvent>, FrameMeta, Image) {
     (events, triggers, meta, image(&mut rng, PixelFormat::Mono16))
 }
 
+/// `name`, a test of this module, as the test harness names it: its path without the crate's
+/// name (`sequence::name`, since the tests of this crate are one binary, tests/main.rs).
+fn harness_name(name: &str) -> String {
+    match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::{name}"),
+        None => name.to_string(),
+    }
+}
+
 /// The child half of `sigkill_mid_write_loses_nothing_acknowledged`: records until killed,
 /// printing `ack K` once frame K (and every event before it) is committed.
 #[test]
@@ -1128,7 +1137,7 @@ fn sigkill_mid_write_loses_nothing_acknowledged() {
     let mut child = std::process::Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "sigkill_child_records_until_killed",
+            harness_name("sigkill_child_records_until_killed").as_str(),
             "--nocapture",
             "--test-threads=1",
         ])

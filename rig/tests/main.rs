@@ -1,0 +1,10 @@
+//! The integration tests of `evshutter-rig`: one test binary (`autotests = false` in
+//! Cargo.toml), one module per file here. Run one module with
+//! `cargo test -p evshutter-rig --test main <module>::`.
+
+// Re-runs itself inside a network namespace (only loopback there): see the module.
+#[cfg(all(feature = "aravis", target_os = "linux"))]
+mod aravis_gv;
+mod evt3_simd;
+mod roundtrip;
+mod sequence;
