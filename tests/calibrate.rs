@@ -2,7 +2,7 @@
 //! frames are OpenCV's left stereo views and whose events show the same board blinking, seen by
 //! an event sensor of its own resolution through a known homography, with the GS strobe wired
 //! to trigger-in at a known clock offset.
-mod common;
+use crate::common;
 
 use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
 use evshutter::image::io::{load, to_rig_image};

@@ -1,7 +1,7 @@
 //! `evshutter calibrate-camera DIR`: intrinsics and distortion from OpenCV's real chessboard
 //! photos (shared data), with rejected views and the reason for each, per-view rms, an
 //! undistorted preview and a camera.toml that `calibrate SEQ --camera` reads.
-mod common;
+use crate::common;
 
 use evshutter::calibrate::CameraFile;
 

@@ -3,7 +3,7 @@
 //! camera and for an event sensor of its own resolution behind a known event → frame homography
 //! (scale, rotation, shift and a little perspective), the frame camera's exposure strobe wired
 //! to trigger-in, and the frame camera on its own clock (a fractional offset and a drift).
-mod common;
+use crate::common;
 use std::path::Path;
 
 use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};

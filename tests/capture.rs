@@ -3,7 +3,7 @@
 //! dropped frames and lost strobe edges are found and reported; descriptions that do not fit
 //! the devices fail naming the key.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::Path;

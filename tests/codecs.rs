@@ -1,11 +1,9 @@
 //! Golden tests on the real recordings in ../shared/data: every reference value of
 //! `../shared/data/README.md` must come out exactly, however the bytes are split and whatever
 //! format the events pass through.
-mod common;
-
 use std::path::Path;
 
-use common::*;
+use crate::common::*;
 use evshutter::convert::{convert, ConvertOptions};
 use evshutter::inspect::{inspect_file, InspectReport};
 use evshutter::rig::formats::evt3::Evt3Decoder;

@@ -6,7 +6,7 @@
 //! against the untouched data), with no panic, no hang, and no input file changed.
 //!
 //! The seed is fixed, so a failure reproduces; `EVSHUTTER_CAMPAIGN_SEED` picks another. The
-//! totals are printed (`cargo test --test corruption_campaign -- --nocapture`) and quoted in
+//! totals are printed (`cargo test --test main corruption_campaign -- --nocapture`) and quoted in
 //! README's reliability section. Huge timestamps are left out: their encoder fix is issue 17
 //! item 1, handled apart.
 use std::collections::BTreeMap;

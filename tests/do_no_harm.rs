@@ -11,8 +11,9 @@ use evshutter::correct::{Denoise, Options};
 use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::sim::output::SimSequence;
 
-mod common;
-use common::{bound_by_do_no_harm as bound, harmful_frames, run_evshutter, shared_file, HARM_DB};
+use crate::common::{
+    bound_by_do_no_harm as bound, harmful_frames, run_evshutter, shared_file, HARM_DB,
+};
 
 fn bench_scenes_with(events: Events) {
     let textures = shared_file("textures");

@@ -2,7 +2,6 @@
 //! every 20 ms on trigger-in channel 0) and Aravis's Fake camera (50 frames/s, with the
 //! Blackfly-S-like line nodes): every check passes; with the wire on another channel than the
 //! rig file says, or no edges at all, the strobe check fails saying what to do.
-#![cfg(feature = "aravis")]
 
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! The example rig descriptions in `rigs/` parse, and the mock one runs `capture --mock` end to
 //! end on a sequence `evshutter simulate` makes (issue 17 item 8: RGB16 frames, strobe edges on
 //! channel 0), every frame matched to its strobe window.
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -3,7 +3,7 @@
 //! pixels, each averaged down 2×2 (as a sensor integrates over its pixels), are an exact
 //! frame pair with a half-pixel shift: the endpoint error measures the estimator on real
 //! image statistics and sub-pixel motion.
-mod common;
+use crate::common;
 
 use evshutter::flow::{estimate_bidirectional, FlowField, FlowParams};
 use evshutter::image::{io, FloatImage, Transfer};

@@ -19,7 +19,8 @@
 //!   polarities in the same order, and every dropped or skipped word in its counter.
 //!
 //! A failure prints the seed and case; replay it with
-//! `EVSHUTTER_FUZZ_SEED=<seed> EVSHUTTER_FUZZ_CASE=<case> cargo test --test fuzz_decoders <test>`.
+//! `EVSHUTTER_FUZZ_SEED=<seed> EVSHUTTER_FUZZ_CASE=<case> cargo test --test main
+//! fuzz_decoders::<test>`.
 //! `EVSHUTTER_FUZZ_CASES=<n>` runs more (or fewer) cases per decoder.
 use std::path::Path;
 
@@ -127,7 +128,8 @@ impl Drop for Replay<'_> {
         };
         eprintln!(
             "\nfuzz failure: {}, seed {:#x}, case {}: {} ({} bytes), saved to {saved}\n\
-             replay: EVSHUTTER_FUZZ_SEED={:#x} EVSHUTTER_FUZZ_CASE={} cargo test --test fuzz_decoders {}\n",
+             replay: EVSHUTTER_FUZZ_SEED={:#x} EVSHUTTER_FUZZ_CASE={} \
+             cargo test --test main fuzz_decoders::{}\n",
             self.target,
             self.seed,
             self.case,

@@ -5,8 +5,8 @@
 //!
 //! The h5py checks need a Python with h5py and numpy: `.ci/run` makes one and sets
 //! `EVSHUTTER_PYTHON`; else `python3` is used if it has them; else they skip with a message.
-#![cfg(feature = "hdf5")]
-mod common;
+
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

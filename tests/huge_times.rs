@@ -2,7 +2,7 @@
 //! written, and output size follows the events, not their absolute time (issue 17, problem 1:
 //! one CSV event at 2⁶² µs converted to EVT 3.0 asked for 4.7 GB; `simulate --start-us 2⁵⁰`
 //! wrote 537 MB for 5.5 k events).
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

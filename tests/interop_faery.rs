@@ -6,7 +6,7 @@
 //! it every test here skips with a message. `tests/faery_read.py` does faery's reading (adding
 //! the `% evshutter_time_base_us` header value, which faery does not know, to its times).
 //! (faery 0.7.1 refuses the OpenEB format name `EVT21`, so EVT 2.1 is not checked here.)
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -6,7 +6,7 @@
 //! (target/preview.png; docs/preview.png with EVSHUTTER_UPDATE_SCREENSHOT=1).
 //!
 //! Needs the Debian packages `chromium` and `chromium-driver`; skips, saying so, without them.
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

@@ -1,6 +1,6 @@
 //! `preview --mock SEQ --record OUT` records exactly what `record --mock SEQ` records: the same
 //! events (digests), triggers and frames (pixels, ids, device times, exposure windows).
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! `../shared/data/README.md`; a slow consumer gives counted, flagged overflows; a disconnect
 //! leaves a readable recording and a clear error; the CLI refuses bad settings and finds no
 //! camera on a machine without one.
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -2,7 +2,7 @@
 //! ROS stream at its USB packet boundaries gives the reference values; every injected fault
 //! ends in a clear error or a counted loss with the output readable; a recording killed with
 //! SIGKILL reads back honestly.
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

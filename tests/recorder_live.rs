@@ -2,7 +2,7 @@
 //! index points) instead of re-encoding: the result must read back exactly like the re-encoded
 //! recording — events, triggers, digests, every window read — across word splits at packet
 //! boundaries, 24-bit clock wraps, and lost or cut packets.
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

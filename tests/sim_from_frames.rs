@@ -21,8 +21,7 @@ use evshutter::sim::spec::{parse_scene, BuildOptions};
 use evshutter::sim::{render_gs, render_rs, Scene};
 use evshutter::timing::RowTiming;
 
-mod common;
-use common::{harmful_frames, HARM_DB};
+use crate::common::{harmful_frames, HARM_DB};
 
 /// A camera panning right at 6 px per 160 fps frame with a little vertical shake, over a
 /// colour-noise plane.

@@ -1,6 +1,6 @@
 //! The simulator's scene renderer: exactness against closed-form images, occlusion, numerical
 //! stability, determinism.
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 
