@@ -1,9 +1,12 @@
 //! The integration tests of `evshutter`: one test binary (`autotests = false` in Cargo.toml),
-//! one module per capability, each in its own file here. (As 26 binaries, each linking the
-//! whole crate, a fresh `cargo test --workspace` spent most of its 20 minutes linking.)
+//! one module per capability, each in its own file here. (It was 27 binaries, each linking the
+//! whole crate: 1.2 GB of executables.)
 //!
 //! Run one module with `cargo test --test main <module>::`, e.g.
 //! `cargo test --test main fuzz_decoders:: -- --nocapture`.
+//!
+//! A new test file here needs its `mod` line below: with `autotests = false` cargo does not
+//! build it otherwise.
 
 mod common;
 
