@@ -190,7 +190,8 @@ fn preview_page_in_headless_chromium() {
     let port = free_port();
     let listen = format!("127.0.0.1:{port}");
     let page = format!("http://{listen}/");
-    // 8 frames at 30 Hz slowed 12× ≈ 3 s of replay.
+    // 8 frames at 30 Hz slowed 25× ≈ 7 s of replay: time to see the counters advance and a
+    // `warp` frame after the switch even on a loaded machine.
     let preview = Kill(
         Command::new(env!("CARGO_BIN_EXE_evshutter"))
             .args([
@@ -198,7 +199,7 @@ fn preview_page_in_headless_chromium() {
                 "--mock",
                 s,
                 "--speed",
-                "0.08",
+                "0.04",
                 "--method",
                 "integrate",
                 "--listen",
@@ -273,7 +274,13 @@ fn preview_page_in_headless_chromium() {
     b.call("POST", "/url", Some(json!({ "url": page })));
 
     // The corrected panel matches the offline correction of the same frame.
-    let first = b.wait_js("a corrected frame", READ_PANEL, Duration::from_secs(40));
+    // (A frame whose events did not arrive in time is shown as it is, labelled `none`: on a
+    // loaded machine the first frames can be such.)
+    let first = b.wait_js(
+        "a corrected frame",
+        &format!("const r = (function(){{ {READ_PANEL} }})(); return r && r.method === 'integrate' ? r : null;"),
+        Duration::from_secs(40),
+    );
     let img = decode_png_data_url(first["png"].as_str().unwrap());
     let frame_id = first["frame_id"].as_u64().unwrap();
     let reference = offline(&off, frame_id);
