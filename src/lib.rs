@@ -26,6 +26,9 @@
 //!   with SE and modulated deformable convolutions), its training and its shipped weights.
 //! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
 //! - [`evaluate`]: every correction method against a simulated sequence's ground truth.
+//! - [`sequence_correction`]: every RS frame of a sequence corrected to GS images
+//!   (`evshutter correct SEQ`); [`sequence_setup`]: the frame timing, event model and alignment
+//!   a sequence implies, shared with the live preview.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
 //!
 //! Correcting one RS image to the GS image at t_ref with its events (here a patch that
