@@ -27,6 +27,9 @@
 //! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
 //! - [`evaluate`]: every correction method against a simulated sequence's ground truth.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
+//! - [`demo`]: `evshutter demo`, a built-in scene simulated, corrected by every method and
+//!   shown in one figure.
+//! - [`figure`]: plots and figures drawn with plotters in an embedded font.
 //!
 //! Correcting one RS image to the GS image at t_ref with its events (here a patch that
 //! brightened by two contrast steps after t_ref, before its rows were read out: its pixels
@@ -78,8 +81,10 @@ pub mod capture;
 pub mod convert;
 pub mod correct;
 pub mod cpu_time;
+pub mod demo;
 pub mod doctor;
 pub mod evaluate;
+pub mod figure;
 pub mod flow;
 pub mod fnf;
 pub mod image;

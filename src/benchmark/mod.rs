@@ -10,7 +10,6 @@
 //!
 //! None of the model-free methods uses a voxel grid (the representations in
 //! `crate::representation` feed learned methods), so voxel bins are not a setting here.
-mod font;
 pub mod plot;
 pub mod scenes;
 pub mod simulate;

@@ -1,4 +1,5 @@
-//! The benchmark scenes: built-in scenes (procedural textures, camera translation, rotation,
+//! The benchmark scenes: built-in scenes (the demo's posts and spinning box, a fast shaking
+//! pan, procedural textures, camera translation, rotation,
 //! acceleration, vibration, a mostly static view with one moving object) and, when the shared
 //! data set is present, a real photograph under a shaking, rolling camera.
 use std::path::{Path, PathBuf};
@@ -13,8 +14,12 @@ pub struct BenchScene {
     pub base_dir: PathBuf,
 }
 
-/// Built-in scenes in the full benchmark; `quick` keeps the first two.
-const BUILTIN: [&str; 5] = [
+/// Built-in scenes in the full benchmark; `quick` keeps the first two, whose RS images are
+/// far off (a fast pan past vertical posts with a spinning box, a fast shaking pan), so even
+/// at 160 px every method has something to correct.
+const BUILTIN: [&str; 7] = [
+    "demo",
+    "fast-pan",
     "translate",
     "rotate",
     "accelerate",

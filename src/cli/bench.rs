@@ -165,7 +165,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         }
     }
     let png = a.out.join("runtime_psnr.png");
-    save_png(&png, &plot::runtime_psnr(&summary), 8, Transfer::Linear)?;
+    save_png(&png, &plot::runtime_psnr(&summary)?, 8, Transfer::Linear)?;
     let rows_csv = a.out.join("bench.csv");
     std::fs::write(&rows_csv, csv(&rows))
         .with_context(|| format!("writing {}", rows_csv.display()))?;

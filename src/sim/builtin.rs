@@ -5,7 +5,7 @@ use super::scene::Scene;
 use super::spec::{parse_scene, BuildOptions, SpecError};
 
 /// (name, spec) of every built-in scene.
-pub const SCENES: [(&str, &str); 12] = [
+pub const SCENES: [(&str, &str); 13] = [
     ("translate", include_str!("scenes/translate.toml")),
     ("rotate", include_str!("scenes/rotate.toml")),
     ("zoom", include_str!("scenes/zoom.toml")),
@@ -17,6 +17,7 @@ pub const SCENES: [(&str, &str); 12] = [
     ("illumination", include_str!("scenes/illumination.toml")),
     ("static-mostly", include_str!("scenes/static-mostly.toml")),
     ("demo", include_str!("scenes/demo.toml")),
+    ("fast-pan", include_str!("scenes/fast-pan.toml")),
     ("calib-board", include_str!("scenes/calib-board.toml")),
 ];
 

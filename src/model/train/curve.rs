@@ -121,16 +121,17 @@ pub fn plot(
         loss.push((chunk.last().map_or(0, |r| r.step) as f64, mean));
     }
     let left = line_chart(
-        "TRAINING LOSS",
-        "STEP",
-        "LOSS",
+        "training loss",
+        "step",
+        "loss",
         true,
         &[Series {
             label: "loss",
             colour: [0.12, 0.47, 0.71],
             points: loss,
         }],
-    );
+    )
+    .map_err(|e| ModelError::Training(e.to_string()))?;
     let val: Vec<(f64, f64)> = rows
         .iter()
         .filter_map(|r| r.val.map(|v| (r.step as f64, v.0)))
@@ -141,9 +142,9 @@ pub fn plot(
         vec![(a, v), (b, v)]
     };
     let right = line_chart(
-        "VALIDATION PSNR",
-        "STEP",
-        "PSNR DB",
+        "validation PSNR",
+        "step",
+        "PSNR, dB",
         false,
         &[
             Series {
@@ -162,7 +163,8 @@ pub fn plot(
                 points: flat(best_model_free_db),
             },
         ],
-    );
+    )
+    .map_err(|e| ModelError::Training(e.to_string()))?;
     let (w, h, _) = left.dims();
     let both = FloatImage::from_fn(2 * w, h, 3, |x, y, px| {
         let src = if x < w {
