@@ -30,6 +30,9 @@
 //!   (`evshutter correct SEQ`); [`sequence_setup`]: the frame timing, event model and alignment
 //!   a sequence implies, shared with the live preview.
 //! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
+//! - [`demo`]: `evshutter demo`, a built-in scene simulated, corrected by every method and
+//!   shown in one figure.
+//! - [`figure`]: plots and figures drawn with plotters in an embedded font.
 //!
 //! Correcting one RS image to the GS image at t_ref with its events (here a patch that
 //! brightened by two contrast steps after t_ref, before its rows were read out: its pixels
@@ -81,8 +84,10 @@ pub mod capture;
 pub mod convert;
 pub mod correct;
 pub mod cpu_time;
+pub mod demo;
 pub mod doctor;
 pub mod evaluate;
+pub mod figure;
 pub mod flow;
 pub mod fnf;
 pub mod image;
