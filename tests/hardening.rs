@@ -173,6 +173,8 @@ fn video_counts_are_checked_up_front_and_images_are_written_as_made() {
     );
     // Smaller: `--video 0` was silently no video.
     fails(&["correct", seq, "--video", "0", "-o", o], &["--video 0"]);
+    // `demo --frames 0` is refused naming the flag, before anything is written.
+    fails(&["demo", "--frames", "0", "-o", o], &["--frames 0"]);
     let t = succeeds(&["correct", seq, "--video", "3", "-o", o]);
     for id in 0..4 {
         for k in 0..3 {

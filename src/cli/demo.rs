@@ -23,6 +23,9 @@ pub struct DemoArgs {
 }
 
 pub fn run(args: DemoArgs) -> Result<()> {
+    if args.frames == 0 {
+        anyhow::bail!("--frames 0: the demo needs at least one RS frame");
+    }
     let config = DemoConfig {
         out: args.out,
         width: args.width,
