@@ -3,7 +3,8 @@
 //! the corrected panel read back from the page matches `evshutter correct` on the same frame
 //! (PSNR ≥ 35 dB after JPEG), the counters advance, switching the method changes the image,
 //! the end of the replay is shown, and a bad parameter gets a 400. Writes a screenshot
-//! (target/preview.png; docs/preview.png with EVSHUTTER_UPDATE_SCREENSHOT=1).
+//! (`preview.png` in cargo's test scratch folder, target/tmp/; docs/preview.png with
+//! EVSHUTTER_UPDATE_SCREENSHOT=1).
 //!
 //! Needs the Debian packages `chromium` and `chromium-driver`; skips, saying so, without them.
 use crate::common;
@@ -187,54 +188,9 @@ fn preview_page_in_headless_chromium() {
         off.to_str().unwrap(),
     ]);
 
-    let port = free_port();
-    let listen = format!("127.0.0.1:{port}");
-    let page = format!("http://{listen}/");
-    // 8 frames at 30 Hz slowed 25× ≈ 7 s of replay: time to see the counters advance and a
-    // `warp` frame after the switch even on a loaded machine.
-    let preview = Kill(
-        Command::new(env!("CARGO_BIN_EXE_evshutter"))
-            .args([
-                "preview",
-                "--mock",
-                s,
-                "--speed",
-                "0.04",
-                "--method",
-                "integrate",
-                "--listen",
-                &listen,
-                "--exit-after-end",
-                "60",
-            ])
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    // The browser starts before the preview: on a loaded machine Chromium's start took longer
+    // than the whole replay, and the page then only ever saw its last frame.
     let agent = agent();
-    wait_http(&agent, &page);
-
-    // Bad parameters: 400 with a message.
-    for (q, says) in [
-        ("method=sharpen", "sharpen"),
-        ("t_ref=5000", "outside the frame"),
-        ("t_ref=-1", "outside the frame"),
-        ("speed=2", "unknown"),
-    ] {
-        let mut r = agent
-            .post(&format!("{page}api/settings?{q}"))
-            .send_empty()
-            .unwrap();
-        assert_eq!(r.status(), 400, "{q}");
-        let body = r.body_mut().read_to_string().unwrap();
-        assert!(body.contains(says), "{q}: {body}");
-    }
-    let r = agent
-        .get(&format!("{page}frame/1/thumbnail.jpg"))
-        .call()
-        .unwrap();
-    assert_eq!(r.status(), 400);
-
     let dport = free_port();
     let _driver = Kill(
         Command::new(&driver)
@@ -271,6 +227,53 @@ fn preview_page_in_headless_chromium() {
         agent: agent.clone(),
         base: format!("{dbase}/session/{id}"),
     };
+    let port = free_port();
+    let listen = format!("127.0.0.1:{port}");
+    let page = format!("http://{listen}/");
+    // 8 frames at 30 Hz slowed 25× ≈ 7 s of replay: time to see the counters advance and a
+    // `warp` frame after the switch even on a loaded machine.
+    let preview = Kill(
+        Command::new(env!("CARGO_BIN_EXE_evshutter"))
+            .args([
+                "preview",
+                "--mock",
+                s,
+                "--speed",
+                "0.04",
+                "--method",
+                "integrate",
+                "--listen",
+                &listen,
+                "--exit-after-end",
+                "60",
+            ])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    wait_http(&agent, &page);
+
+    // Bad parameters: 400 with a message.
+    for (q, says) in [
+        ("method=sharpen", "sharpen"),
+        ("t_ref=5000", "outside the frame"),
+        ("t_ref=-1", "outside the frame"),
+        ("speed=2", "unknown"),
+    ] {
+        let mut r = agent
+            .post(&format!("{page}api/settings?{q}"))
+            .send_empty()
+            .unwrap();
+        assert_eq!(r.status(), 400, "{q}");
+        let body = r.body_mut().read_to_string().unwrap();
+        assert!(body.contains(says), "{q}: {body}");
+    }
+    let r = agent
+        .get(&format!("{page}frame/1/thumbnail.jpg"))
+        .call()
+        .unwrap();
+    assert_eq!(r.status(), 400);
+
     b.call("POST", "/url", Some(json!({ "url": page })));
 
     // The corrected panel matches the offline correction of the same frame.
@@ -331,8 +334,10 @@ fn preview_page_in_headless_chromium() {
     let png = base64::engine::general_purpose::STANDARD
         .decode(shot.as_str().unwrap())
         .unwrap();
+    // The scratch folder cargo makes for integration tests (wherever CARGO_TARGET_DIR is).
+    let shot_path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("preview.png");
+    std::fs::write(&shot_path, &png).unwrap_or_else(|e| panic!("{}: {e}", shot_path.display()));
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    std::fs::write(root.join("target/preview.png"), &png).unwrap();
     if std::env::var_os("EVSHUTTER_UPDATE_SCREENSHOT").is_some() {
         std::fs::write(root.join("docs/preview.png"), &png).unwrap();
     }
