@@ -5,7 +5,8 @@
 //! - [`formats`]: streaming Prophesee codecs (EVT 2.0, EVT 2.1, EVT 3.0), the `.raw` header,
 //!   `.dat` and CSV files, and one entry point that opens any of them.
 //! - [`prophesee`]: the EVK4 driver over USB (nusb; libusb with feature `rusb`).
-//! - [`v4l2`]: V4L2 rolling-shutter cameras (the ioctl transport behind feature `v4l`).
+//! - [`v4l2`]: V4L2 rolling-shutter cameras (the live transport, through the `v4l` crate, behind
+//!   feature `v4l`).
 //! - [`pixels`]: camera pixel formats (Bayer, YUYV, MJPEG, GREY) converted to stored frames.
 //! - [`rng`]: the seeded generator (SplitMix64) that the workspace's seeded draws share.
 //!

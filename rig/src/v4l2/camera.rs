@@ -30,7 +30,7 @@ pub struct V4l2Config {
     pub buffers: usize,
 }
 
-/// A V4L2 camera over any [`BufferSource`] (the live ioctl queue, or recorded buffers).
+/// A V4L2 camera over any [`BufferSource`] (the live MMAP queue, or recorded buffers).
 pub struct V4l2Camera<S> {
     source: S,
     info: FrameCameraInfo,

@@ -1,67 +1,196 @@
-//! The live transport: a V4L2 capture device through raw ioctls on an MMAP buffer queue.
+//! The live transport: a V4L2 capture device on an MMAP buffer queue, through the `v4l` crate
+//! (its `Device`, format, parameter and control calls, and its `MmapStream`).
 //!
-//! Single-planar capture only (what UVC and most MIPI bridges expose). Buffers stay mapped for
-//! the life of the device; each is lent to the consumer between DQBUF and QBUF, so the camera
-//! converts straight from driver memory.
-use std::ffi::CString;
+//! Single-planar capture only (what UVC and most MIPI bridges expose, and all the crate
+//! supports). Buffers stay mapped while the device streams; the one `consume` reads is handed
+//! back to the driver at the next call (the stream requeues it before it dequeues the next).
+//!
+//! Three things the crate does not do the way a recorder needs, and how they are handled here:
+//! - `MmapStream::next` requeues the buffer it lent last time *before* it waits, and when the
+//!   wait then times out it still counts that buffer as lent, so the next call queues it twice
+//!   and fails for good. A timeout is routine here (the recorder polls every 100 ms), so
+//!   [`V4l2Device::next_buffer`] waits with `poll` itself and calls `next` only once a buffer is
+//!   ready; `start` queues every buffer but the one a fresh stream counts as lent (index 0),
+//!   which `next` queues before its first dequeue. Should a dequeue still fail after the wait
+//!   (a spurious wakeup, a signal), one buffer is taken back before the next read to make the
+//!   stream's count true again; that frame is dropped and shows as a gap in the sequence
+//!   numbers, which the camera counts as lost.
+//! - `Device::query_caps` panics on a card name that is not UTF-8 (a USB product string cut at
+//!   31 bytes can split a character), so QUERYCAP goes through the crate's raw `ioctl` with its
+//!   generated `v4l2_capability`; so does QUERYBUF, to count the buffers the driver granted
+//!   (the stream does not say).
+//! - `Device::with_path` opens without `O_CLOEXEC`; the flag is set right after.
+//!
+//! Holding buffer 0 back must not leave a driver with fewer queued buffers than it needs to
+//! start streaming (vb2's `min_buffers_needed`; it would never deliver a frame), so `open`
+//! first asks for one buffer, takes what the driver grants as its least count, and asks for at
+//! least one more than that.
+//!
+//! Left to the crate: `set_format` panics on a colorspace, field or transfer value it does not
+//! know (of the kernel's, only the deprecated `V4L2_COLORSPACE_BT878`), and dropping a stream
+//! panics when REQBUFS(0) fails with anything but ENODEV (vb2 does not fail it).
 use std::io;
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
-use std::os::unix::ffi::OsStrExt;
 use std::path::Path;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+use v4l::buffer::Type;
+use v4l::capability::Flags as CapFlags;
+use v4l::control::{Control, Value};
+use v4l::format::FieldOrder;
+use v4l::io::traits::{CaptureStream, Stream};
+use v4l::parameters::Capabilities as ParamCaps;
+use v4l::prelude::{Device, MmapStream};
+use v4l::v4l_sys;
+use v4l::video::capture::Parameters;
+use v4l::video::Capture;
+use v4l::{Format, FourCC, Fraction, Memory};
 
 use super::source::{BufferMeta, BufferSource, NegotiatedFormat};
-use super::sys::{self, zeroed};
 use crate::device::DeviceError;
 use crate::pixels::CameraFormat;
 
-struct Mapping {
-    ptr: *mut libc::c_void,
-    len: usize,
-}
-
-/// An open V4L2 capture device with its buffers mapped and queued.
+/// An open V4L2 capture device with its buffers mapped.
 pub struct V4l2Device {
-    fd: OwnedFd,
+    device: Device,
     name: String,
     format: NegotiatedFormat,
-    maps: Vec<Mapping>,
+    /// Buffers to ask REQBUFS for: at least one more than the driver needs queued to start.
+    request: u32,
+    /// What REQBUFS(1) granted: the driver's least count (it starts once that many are queued).
+    floor: u32,
+    /// The buffer queue: made at open and again at each start after a stop.
+    stream: Option<MmapStream<'static>>,
+    /// Buffers in `stream`.
+    count: u32,
+    /// The stream counts a buffer as lent that is queued: take one back before the next read.
+    resync: bool,
     streaming: bool,
 }
 
-// SAFETY: the mappings belong to this device alone and are only touched through `&mut self`.
-unsafe impl Send for V4l2Device {}
-
-fn ioctl<T>(fd: RawFd, request: libc::c_ulong, arg: &mut T) -> io::Result<()> {
-    loop {
-        // SAFETY: `arg` is a live, correctly sized struct for `request` (see sys.rs).
-        let r = unsafe { libc::ioctl(fd, request as _, arg as *mut T) };
-        if r != -1 {
-            return Ok(());
-        }
-        let e = io::Error::last_os_error();
-        if e.kind() != io::ErrorKind::Interrupted {
-            return Err(e);
-        }
-    }
-}
-
-fn fourcc_of(format: CameraFormat) -> Option<u32> {
+/// `CameraFormat` → the V4L2 pixel format asked for.
+fn fourcc_of(format: CameraFormat) -> Option<FourCC> {
     match format {
-        CameraFormat::Yuyv => Some(sys::PIX_FMT_YUYV),
-        CameraFormat::Mjpeg => Some(sys::PIX_FMT_MJPEG),
-        CameraFormat::Mono8 => Some(sys::PIX_FMT_GREY),
+        CameraFormat::Yuyv => Some(FourCC::new(b"YUYV")),
+        CameraFormat::Mjpeg => Some(FourCC::new(b"MJPG")),
+        CameraFormat::Mono8 => Some(FourCC::new(b"GREY")),
         _ => None,
     }
 }
 
-fn fourcc_name(code: u32) -> String {
-    code.to_le_bytes().iter().map(|&b| b as char).collect()
+/// A FourCC as four characters, whatever its bytes.
+fn fourcc_name(code: FourCC) -> String {
+    code.repr.iter().map(|&b| b as char).collect()
 }
 
+/// A NUL-terminated name from the driver, read lossily (it may not be UTF-8).
 fn c_str(bytes: &[u8]) -> String {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
     String::from_utf8_lossy(&bytes[..end]).into_owned()
+}
+
+/// The capabilities of the opened node: `device_caps` where the driver fills it.
+fn node_caps(cap: &v4l_sys::v4l2_capability) -> CapFlags {
+    let all = CapFlags::from(cap.capabilities);
+    CapFlags::from(if all.contains(CapFlags::DEVICE_CAPS) {
+        cap.device_caps
+    } else {
+        cap.capabilities
+    })
+}
+
+/// A buffer timestamp in µs; saturating, so a nonsense stamp from a driver cannot overflow.
+fn timestamp_us(sec: i64, usec: i64) -> i64 {
+    sec.saturating_mul(1_000_000).saturating_add(usec)
+}
+
+/// Milliseconds for `poll`, rounded down and clamped to its `int`.
+fn poll_ms(d: Duration) -> i32 {
+    d.as_millis().min(i32::MAX as u128) as i32
+}
+
+/// An error from waiting for or dequeuing a buffer that leaves the queue able to go on.
+fn is_transient(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+    )
+}
+
+fn io_error(name: &str, error: io::Error) -> DeviceError {
+    if error.raw_os_error() == Some(libc::ENODEV) {
+        DeviceError::Disconnected {
+            device: name.to_string(),
+            reason: error.to_string(),
+        }
+    } else {
+        DeviceError::Io {
+            device: name.to_string(),
+            error,
+        }
+    }
+}
+
+/// VIDIOC_QUERYCAP through the crate's binding (see the module notes for why not `query_caps`).
+fn query_caps(device: &Device) -> io::Result<v4l_sys::v4l2_capability> {
+    // SAFETY: v4l2_capability is a plain C struct of integers and byte arrays.
+    let mut cap: v4l_sys::v4l2_capability = unsafe { std::mem::zeroed() };
+    // SAFETY: QUERYCAP writes one v4l2_capability, the struct its request number encodes.
+    unsafe {
+        v4l::v4l2::ioctl(
+            device.handle().fd(),
+            v4l::v4l2::vidioc::VIDIOC_QUERYCAP,
+            &mut cap as *mut v4l_sys::v4l2_capability as *mut std::os::raw::c_void,
+        )?;
+    }
+    Ok(cap)
+}
+
+/// How many MMAP capture buffers the driver has allocated: QUERYBUF answers EINVAL past the
+/// last one.
+fn buffer_count(device: &Device) -> io::Result<u32> {
+    for index in 0..1024 {
+        // SAFETY: v4l2_buffer is a plain C struct (integers, a timeval and unions of them).
+        let mut buf: v4l_sys::v4l2_buffer = unsafe { std::mem::zeroed() };
+        buf.index = index;
+        buf.type_ = Type::VideoCapture as u32;
+        buf.memory = Memory::Mmap as u32;
+        // SAFETY: QUERYBUF reads and writes one single-planar v4l2_buffer.
+        let r = unsafe {
+            v4l::v4l2::ioctl(
+                device.handle().fd(),
+                v4l::v4l2::vidioc::VIDIOC_QUERYBUF,
+                &mut buf as *mut v4l_sys::v4l2_buffer as *mut std::os::raw::c_void,
+            )
+        };
+        match r {
+            Ok(()) => {}
+            Err(e) if e.raw_os_error() == Some(libc::EINVAL) => return Ok(index),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(1024)
+}
+
+/// A new MMAP queue of `count` buffers and how many the driver granted.
+fn new_stream(device: &Device, count: u32) -> io::Result<(MmapStream<'static>, u32)> {
+    let stream = MmapStream::with_buffers(device, Type::VideoCapture, count)?;
+    let granted = buffer_count(device)?;
+    Ok((stream, granted))
+}
+
+/// Stops `stream` and unmaps its buffers. The stream's Drop repeats STREAMOFF and panics on
+/// any error but ENODEV, so after another error it is leaked (mappings and descriptor stay
+/// until the process exits) rather than dropped.
+fn release(mut stream: MmapStream<'static>) -> io::Result<()> {
+    match Stream::stop(&mut stream) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            if e.raw_os_error() != Some(libc::ENODEV) {
+                std::mem::forget(stream);
+            }
+            Err(e)
+        }
+    }
 }
 
 impl V4l2Device {
@@ -75,10 +204,6 @@ impl V4l2Device {
         buffers: usize,
     ) -> Result<Self, DeviceError> {
         let name = path.display().to_string();
-        let io_err = |error: io::Error| DeviceError::Io {
-            device: name.clone(),
-            error,
-        };
         let Some(fourcc) = fourcc_of(format) else {
             return Err(DeviceError::invalid_setting(
                 &name,
@@ -87,69 +212,51 @@ impl V4l2Device {
                 "V4L2 capture reads YUYV, MJPEG or GREY",
             ));
         };
-        let c_path = CString::new(path.as_os_str().as_bytes()).map_err(|_| {
-            DeviceError::invalid_setting(&name, "path", &name, "contains a NUL byte")
-        })?;
-        // SAFETY: a NUL-terminated path; the returned descriptor is owned below.
-        let raw = unsafe {
-            libc::open(
-                c_path.as_ptr(),
-                libc::O_RDWR | libc::O_NONBLOCK | libc::O_CLOEXEC,
-            )
-        };
-        if raw < 0 {
-            return Err(io_err(io::Error::last_os_error()));
+        // The crate turns the path into a C string with `unwrap`: refuse a NUL byte first.
+        if path.to_string_lossy().contains('\0') {
+            return Err(DeviceError::invalid_setting(
+                &name,
+                "path",
+                &name,
+                "contains a NUL byte",
+            ));
         }
-        // SAFETY: `raw` is a fresh descriptor nobody else owns.
-        let fd = unsafe { OwnedFd::from_raw_fd(raw) };
+        let device = Device::with_path(path).map_err(|e| io_error(&name, e))?;
+        let fd = device.handle().fd();
+        // SAFETY: sets a descriptor flag on a descriptor the device owns.
+        if unsafe { libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC) } == -1 {
+            return Err(io_error(&name, io::Error::last_os_error()));
+        }
 
-        let mut cap: sys::v4l2_capability = zeroed();
-        ioctl(fd.as_raw_fd(), sys::VIDIOC_QUERYCAP, &mut cap).map_err(io_err)?;
-        let caps = if cap.capabilities & sys::CAP_DEVICE_CAPS != 0 {
-            cap.device_caps
-        } else {
-            cap.capabilities
-        };
-        let card = c_str(&cap.card);
-        let name = format!("{card} ({})", path.display());
-        if caps & sys::CAP_VIDEO_CAPTURE == 0 || caps & sys::CAP_STREAMING == 0 {
+        let cap = query_caps(&device).map_err(|e| io_error(&name, e))?;
+        let name = format!("{} ({})", c_str(&cap.card), path.display());
+        let caps = node_caps(&cap);
+        if !caps.contains(CapFlags::VIDEO_CAPTURE | CapFlags::STREAMING) {
             return Err(DeviceError::Unsupported {
                 device: name,
                 what: "single-planar streaming video capture".into(),
             });
         }
 
-        let mut fmt: sys::v4l2_format = zeroed();
-        fmt.type_ = sys::BUF_TYPE_VIDEO_CAPTURE;
-        // `pix` is the union member of a VIDEO_CAPTURE format (writing a union field is safe).
-        fmt.fmt.pix = sys::v4l2_pix_format {
-            width,
-            height,
-            pixelformat: fourcc,
-            field: sys::FIELD_NONE,
-            ..zeroed()
+        let want = Format {
+            field_order: FieldOrder::Progressive,
+            ..Format::new(width, height, fourcc)
         };
-        let io_err = |error: io::Error| DeviceError::Io {
-            device: name.clone(),
-            error,
-        };
-        ioctl(fd.as_raw_fd(), sys::VIDIOC_S_FMT, &mut fmt).map_err(io_err)?;
-        // SAFETY: as above; the driver filled the same member.
-        let pix = unsafe { fmt.fmt.pix };
-        if pix.pixelformat != fourcc {
+        let got = device.set_format(&want).map_err(|e| io_error(&name, e))?;
+        if got.fourcc != fourcc {
             return Err(DeviceError::invalid_setting(
                 &name,
                 "pixel_format",
                 format,
-                format!("the driver offers {} instead", fourcc_name(pix.pixelformat)),
+                format!("the driver offers {} instead", fourcc_name(got.fourcc)),
             ));
         }
-        if (pix.width, pix.height) != (width, height) {
+        if (got.width, got.height) != (width, height) {
             return Err(DeviceError::invalid_setting(
                 &name,
                 "size",
                 format!("{width}x{height}"),
-                format!("the driver offers {}x{} instead", pix.width, pix.height),
+                format!("the driver offers {}x{} instead", got.width, got.height),
             ));
         }
         let negotiated = NegotiatedFormat {
@@ -159,93 +266,67 @@ impl V4l2Device {
             stride: if format == CameraFormat::Mjpeg {
                 0
             } else {
-                pix.bytesperline as usize
+                got.stride as usize
             },
         };
 
-        let mut req = sys::v4l2_requestbuffers {
-            count: buffers.clamp(2, 64) as u32,
-            type_: sys::BUF_TYPE_VIDEO_CAPTURE,
-            memory: sys::MEMORY_MMAP,
-            ..Default::default()
-        };
-        ioctl(fd.as_raw_fd(), sys::VIDIOC_REQBUFS, &mut req).map_err(io_err)?;
-        if req.count < 2 {
+        // The driver's least buffer count, so that holding one back at start (see the module
+        // notes) never leaves it with fewer queued than it needs to start streaming.
+        let (probe, floor) = new_stream(&device, 1).map_err(|e| io_error(&name, e))?;
+        release(probe).map_err(|e| io_error(&name, e))?;
+        let request = (buffers.clamp(2, 64) as u32).max(floor + 1);
+        let (stream, count) = new_stream(&device, request).map_err(|e| io_error(&name, e))?;
+        if count < 2 {
             return Err(DeviceError::Unsupported {
                 device: name,
-                what: format!("capture with {} MMAP buffer(s)", req.count),
+                what: format!("capture with {count} MMAP buffer(s)"),
             });
         }
-        let mut dev = Self {
-            fd,
+        Ok(Self {
+            device,
             name,
             format: negotiated,
-            maps: Vec::new(),
+            request,
+            floor,
+            stream: Some(stream),
+            count,
+            resync: false,
             streaming: false,
-        };
-        for index in 0..req.count {
-            let mut buf = dev.buffer(index);
-            ioctl(dev.fd.as_raw_fd(), sys::VIDIOC_QUERYBUF, &mut buf).map_err(|e| dev.io(e))?;
-            // SAFETY: maps the driver's buffer `index` at the offset QUERYBUF gave; the
-            // mapping is released in Drop.
-            let ptr = unsafe {
-                libc::mmap(
-                    std::ptr::null_mut(),
-                    buf.length as usize,
-                    libc::PROT_READ | libc::PROT_WRITE,
-                    libc::MAP_SHARED,
-                    dev.fd.as_raw_fd(),
-                    buf.m.offset as libc::off_t,
-                )
-            };
-            if ptr == libc::MAP_FAILED {
-                return Err(dev.io(io::Error::last_os_error()));
-            }
-            dev.maps.push(Mapping {
-                ptr,
-                len: buf.length as usize,
-            });
-        }
-        dev.queue_all()?;
-        Ok(dev)
+        })
     }
 
     fn io(&self, error: io::Error) -> DeviceError {
-        if error.raw_os_error() == Some(libc::ENODEV) {
-            DeviceError::Disconnected {
-                device: self.name.clone(),
-                reason: error.to_string(),
-            }
-        } else {
-            DeviceError::Io {
-                device: self.name.clone(),
-                error,
-            }
+        io_error(&self.name, error)
+    }
+
+    /// Sets an integer control and reads back what the driver made of it.
+    fn set_control(&self, id: u32, value: i64) -> io::Result<i64> {
+        self.device.set_control(Control {
+            id,
+            value: Value::Integer(value),
+        })?;
+        match self.device.control(id)?.value {
+            Value::Integer(v) => Ok(v),
+            other => Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("reads back as {other:?}, not an integer"),
+            )),
         }
     }
 
-    fn buffer(&self, index: u32) -> sys::v4l2_buffer {
-        let mut buf: sys::v4l2_buffer = zeroed();
-        buf.index = index;
-        buf.type_ = sys::BUF_TYPE_VIDEO_CAPTURE;
-        buf.memory = sys::MEMORY_MMAP;
-        buf
-    }
-
-    fn queue_all(&mut self) -> Result<(), DeviceError> {
-        for index in 0..self.maps.len() as u32 {
-            let mut buf = self.buffer(index);
-            ioctl(self.fd.as_raw_fd(), sys::VIDIOC_QBUF, &mut buf).map_err(|e| self.io(e))?;
+    /// Waits until a buffer is ready to dequeue or `deadline` passes.
+    fn wait(&self, deadline: Instant, timeout: Duration) -> Result<(), DeviceError> {
+        let timeout_err = || DeviceError::Timeout {
+            device: self.name.clone(),
+            waited: timeout,
+        };
+        let left = deadline.saturating_duration_since(Instant::now());
+        match self.device.handle().poll(libc::POLLIN, poll_ms(left)) {
+            Ok(0) => Err(timeout_err()),
+            Ok(_) => Ok(()),
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => Err(timeout_err()),
+            Err(e) => Err(self.io(e)),
         }
-        Ok(())
-    }
-
-    fn set_control(&self, id: u32, value: i32) -> io::Result<i32> {
-        let mut c = sys::v4l2_control { id, value };
-        ioctl(self.fd.as_raw_fd(), sys::VIDIOC_S_CTRL, &mut c)?;
-        let mut c = sys::v4l2_control { id, value: 0 };
-        ioctl(self.fd.as_raw_fd(), sys::VIDIOC_G_CTRL, &mut c)?;
-        Ok(c.value)
     }
 }
 
@@ -265,46 +346,40 @@ impl BufferSource for V4l2Device {
         exposure_us: f64,
         frame_rate_hz: f64,
     ) -> Result<(f64, f64), DeviceError> {
-        let fd = self.fd.as_raw_fd();
-        let mut parm: sys::v4l2_streamparm = zeroed();
-        parm.type_ = sys::BUF_TYPE_VIDEO_CAPTURE;
-        ioctl(fd, sys::VIDIOC_G_PARM, &mut parm).map_err(|e| self.io(e))?;
-        // SAFETY: `capture` is the member for a VIDEO_CAPTURE stream.
-        if unsafe { parm.parm.capture.capability } & sys::CAP_TIMEPERFRAME == 0 {
+        let params = self.device.params().map_err(|e| self.io(e))?;
+        if !params.capabilities.contains(ParamCaps::TIME_PER_FRAME) {
             return Err(DeviceError::Unsupported {
                 device: self.name.clone(),
                 what: "setting the frame rate (no V4L2_CAP_TIMEPERFRAME)".into(),
             });
         }
-        // SAFETY: as above.
-        let mut capture = unsafe { parm.parm.capture };
-        capture.timeperframe = sys::v4l2_fract {
-            numerator: 1000,
-            denominator: (frame_rate_hz * 1000.0).round().max(1.0) as u32,
+        let want = Parameters {
+            interval: Fraction::new(1000, (frame_rate_hz * 1000.0).round().max(1.0) as u32),
+            ..params
         };
-        parm.parm.capture = capture;
-        ioctl(fd, sys::VIDIOC_S_PARM, &mut parm).map_err(|e| {
+        let got = self.device.set_params(&want).map_err(|e| {
             DeviceError::invalid_setting(&self.name, "frame_rate_hz", frame_rate_hz, e.to_string())
         })?;
-        // SAFETY: as above.
-        let tpf = unsafe { parm.parm.capture.timeperframe };
-        let rate = if tpf.numerator == 0 {
+        let rate = if got.interval.numerator == 0 {
             frame_rate_hz
         } else {
-            f64::from(tpf.denominator) / f64::from(tpf.numerator)
+            f64::from(got.interval.denominator) / f64::from(got.interval.numerator)
         };
-        self.set_control(sys::CID_EXPOSURE_AUTO, sys::EXPOSURE_MANUAL)
-            .map_err(|e| {
-                DeviceError::invalid_setting(
-                    &self.name,
-                    "exposure_us",
-                    exposure_us,
-                    format!("switching auto exposure off (V4L2_CID_EXPOSURE_AUTO): {e}"),
-                )
-            })?;
-        let units = (exposure_us / 100.0).round().max(1.0) as i32;
+        self.set_control(
+            v4l_sys::V4L2_CID_EXPOSURE_AUTO,
+            i64::from(v4l_sys::v4l2_exposure_auto_type_V4L2_EXPOSURE_MANUAL),
+        )
+        .map_err(|e| {
+            DeviceError::invalid_setting(
+                &self.name,
+                "exposure_us",
+                exposure_us,
+                format!("switching auto exposure off (V4L2_CID_EXPOSURE_AUTO): {e}"),
+            )
+        })?;
+        let units = (exposure_us / 100.0).round().max(1.0) as i64;
         let got = self
-            .set_control(sys::CID_EXPOSURE_ABSOLUTE, units)
+            .set_control(v4l_sys::V4L2_CID_EXPOSURE_ABSOLUTE, units)
             .map_err(|e| {
                 DeviceError::invalid_setting(
                     &self.name,
@@ -313,26 +388,43 @@ impl BufferSource for V4l2Device {
                     format!("V4L2_CID_EXPOSURE_ABSOLUTE (100 µs units): {e}"),
                 )
             })?;
-        Ok((f64::from(got) * 100.0, rate))
+        Ok((got as f64 * 100.0, rate))
     }
 
+    /// Queues the buffers and starts streaming. A fresh stream counts buffer 0 as lent, so it
+    /// stays back and the first read queues it; a driver whose least count leaves no room for
+    /// that (it would not start) gets all of them, and the first read drops one frame to resync.
     fn start(&mut self) -> Result<(), DeviceError> {
-        let mut t = sys::BUF_TYPE_VIDEO_CAPTURE as i32;
-        ioctl(self.fd.as_raw_fd(), sys::VIDIOC_STREAMON, &mut t).map_err(|e| self.io(e))?;
+        if self.streaming {
+            return Ok(());
+        }
+        let (mut stream, count) = match self.stream.take() {
+            Some(stream) => (stream, self.count),
+            None => new_stream(&self.device, self.request).map_err(|e| self.io(e))?,
+        };
+        let hold_back = count > self.floor;
+        for index in usize::from(hold_back)..count as usize {
+            CaptureStream::queue(&mut stream, index).map_err(|e| self.io(e))?;
+        }
+        Stream::start(&mut stream).map_err(|e| self.io(e))?;
+        self.stream = Some(stream);
+        self.count = count;
+        self.resync = !hold_back;
         self.streaming = true;
         Ok(())
     }
 
-    /// STREAMOFF returns every buffer to the application; they are queued again at once so a
-    /// later start finds them ready.
+    /// STREAMOFF, then the buffers are released; a later start maps new ones.
     fn stop(&mut self) -> Result<(), DeviceError> {
         if !self.streaming {
             return Ok(());
         }
-        let mut t = sys::BUF_TYPE_VIDEO_CAPTURE as i32;
-        ioctl(self.fd.as_raw_fd(), sys::VIDIOC_STREAMOFF, &mut t).map_err(|e| self.io(e))?;
         self.streaming = false;
-        self.queue_all()
+        self.resync = false;
+        match self.stream.take() {
+            Some(stream) => release(stream).map_err(|e| self.io(e)),
+            None => Ok(()),
+        }
     }
 
     fn next_buffer(
@@ -340,76 +432,78 @@ impl BufferSource for V4l2Device {
         timeout: Duration,
         consume: &mut dyn FnMut(&BufferMeta, &[u8]),
     ) -> Result<(), DeviceError> {
-        let timeout_err = || DeviceError::Timeout {
-            device: self.name.clone(),
+        let deadline = Instant::now() + timeout;
+        let timeout_err = |name: &str| DeviceError::Timeout {
+            device: name.to_string(),
             waited: timeout,
         };
-        let mut pfd = libc::pollfd {
-            fd: self.fd.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
+        let stopped = |name: &str| DeviceError::InvalidState {
+            device: name.to_string(),
+            action: "read buffers",
+            state: "stopped",
         };
-        let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
-        // SAFETY: one pollfd we own.
-        let r = unsafe { libc::poll(&mut pfd, 1, ms) };
-        if r == 0 {
-            return Err(timeout_err());
+        if !self.streaming {
+            return Err(stopped(&self.name));
         }
-        if r < 0 {
-            let e = io::Error::last_os_error();
-            return if e.kind() == io::ErrorKind::Interrupted {
-                Err(timeout_err())
-            } else {
-                Err(self.io(e))
+        if self.resync {
+            self.wait(deadline, timeout)?;
+            let Some(stream) = self.stream.as_mut() else {
+                return Err(stopped(&self.name));
             };
+            stream.set_timeout(Duration::from_millis(1));
+            match CaptureStream::dequeue(stream) {
+                // That buffer goes back to the driver unread at the `next` below.
+                Ok(_) => self.resync = false,
+                Err(e) if is_transient(&e) => return Err(timeout_err(&self.name)),
+                Err(e) => return Err(io_error(&self.name, e)),
+            }
         }
-        let mut buf = self.buffer(0);
-        if let Err(e) = ioctl(self.fd.as_raw_fd(), sys::VIDIOC_DQBUF, &mut buf) {
-            return if e.kind() == io::ErrorKind::WouldBlock {
-                Err(timeout_err())
-            } else {
-                Err(self.io(e))
-            };
-        }
-        let map = &self.maps[buf.index as usize];
-        let used = (buf.bytesused as usize).min(map.len);
-        // SAFETY: the driver has handed buffer `index` to us until QBUF; the mapping is `len`
-        // bytes long and `used` ≤ `len`.
-        let bytes = unsafe { std::slice::from_raw_parts(map.ptr as *const u8, used) };
-        let meta = BufferMeta {
-            sequence: buf.sequence,
-            timestamp_us: buf.timestamp.tv_sec * 1_000_000 + buf.timestamp.tv_usec,
-            flags: buf.flags,
+        self.wait(deadline, timeout)?;
+        let Some(stream) = self.stream.as_mut() else {
+            return Err(stopped(&self.name));
         };
-        consume(&meta, bytes);
-        let mut back = self.buffer(buf.index);
-        ioctl(self.fd.as_raw_fd(), sys::VIDIOC_QBUF, &mut back).map_err(|e| self.io(e))
+        // A buffer is ready, so the stream's own wait returns at once; this bounds it anyway.
+        let left = deadline.saturating_duration_since(Instant::now());
+        stream.set_timeout(left.clamp(Duration::from_millis(1), Duration::from_secs(3600)));
+        match CaptureStream::next(stream) {
+            Ok((bytes, meta)) => {
+                let used = (meta.bytesused as usize).min(bytes.len());
+                // time_t is i64 here but i32 on 32-bit targets.
+                #[allow(clippy::useless_conversion)]
+                let (sec, usec) = (
+                    i64::from(meta.timestamp.sec),
+                    i64::from(meta.timestamp.usec),
+                );
+                let meta = BufferMeta {
+                    sequence: meta.sequence,
+                    timestamp_us: timestamp_us(sec, usec),
+                    flags: meta.flags.bits(),
+                };
+                consume(&meta, &bytes[..used]);
+                Ok(())
+            }
+            // The lent buffer was requeued before the wait failed: the stream still counts it
+            // as lent.
+            Err(e) if is_transient(&e) => {
+                self.resync = true;
+                Err(timeout_err(&self.name))
+            }
+            Err(e) => Err(io_error(&self.name, e)),
+        }
     }
 }
 
 impl Drop for V4l2Device {
     fn drop(&mut self) {
-        let fd = self.fd.as_raw_fd();
-        if self.streaming {
-            let mut t = sys::BUF_TYPE_VIDEO_CAPTURE as i32;
-            let _ = ioctl(fd, sys::VIDIOC_STREAMOFF, &mut t);
+        if let Some(stream) = self.stream.take() {
+            let _ = release(stream);
         }
-        for m in &self.maps {
-            // SAFETY: unmaps exactly what `open` mapped.
-            unsafe { libc::munmap(m.ptr, m.len) };
-        }
-        let mut req = sys::v4l2_requestbuffers {
-            count: 0,
-            type_: sys::BUF_TYPE_VIDEO_CAPTURE,
-            memory: sys::MEMORY_MMAP,
-            ..Default::default()
-        };
-        let _ = ioctl(fd, sys::VIDIOC_REQBUFS, &mut req);
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::timestamps;
     use super::*;
 
     #[test]
@@ -424,6 +518,10 @@ mod tests {
         .err()
         .unwrap();
         assert!(e.to_string().starts_with("/dev/video-none-here: "), "{e}");
+        assert!(
+            matches!(&e, DeviceError::Io { error, .. } if error.kind() == io::ErrorKind::NotFound),
+            "{e:?}"
+        );
         let e = V4l2Device::open(Path::new("/dev/null"), CameraFormat::Rgb8, 640, 480, 4)
             .err()
             .unwrap();
@@ -436,6 +534,81 @@ mod tests {
         let e = V4l2Device::open(Path::new("/dev/null"), CameraFormat::Yuyv, 640, 480, 4)
             .err()
             .unwrap();
-        assert!(e.to_string().contains("/dev/null"), "{e}");
+        assert!(e.to_string().starts_with("/dev/null: "), "{e}");
+        match &e {
+            DeviceError::Io { error, .. } => assert_eq!(error.raw_os_error(), Some(libc::ENOTTY)),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_path_with_a_nul_byte_is_refused_before_the_crate_sees_it() {
+        use std::os::unix::ffi::OsStrExt;
+        let path = Path::new(std::ffi::OsStr::from_bytes(b"/dev/video\0x"));
+        let e = V4l2Device::open(path, CameraFormat::Yuyv, 640, 480, 4)
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("setting `path`"), "{e}");
+        assert!(e.to_string().contains("contains a NUL byte"), "{e}");
+    }
+
+    #[test]
+    fn driver_strings_and_stamps_never_panic() {
+        // A card name cut inside a UTF-8 character ("é" is C3 A9), then NUL padding.
+        assert_eq!(c_str(b"Cam\xc3\0\0\0"), "Cam\u{fffd}");
+        assert_eq!(c_str(b"no terminator"), "no terminator");
+        assert_eq!(fourcc_name(FourCC::new(b"MJPG")), "MJPG");
+        assert_eq!(
+            fourcc_name(FourCC::new(&[0x59, 0, 0xff, b'V'])),
+            "Y\0\u{ff}V"
+        );
+        assert_eq!(timestamp_us(12, 345_678), 12_345_678);
+        assert_eq!(timestamp_us(i64::MAX / 2, 1), i64::MAX);
+        assert_eq!(poll_ms(Duration::from_secs(u64::MAX)), i32::MAX);
+        assert_eq!(poll_ms(Duration::from_micros(2_500)), 2);
+    }
+
+    #[test]
+    fn the_node_caps_come_from_device_caps_where_the_driver_fills_them() {
+        // SAFETY: plain C struct of integers and byte arrays.
+        let mut cap: v4l_sys::v4l2_capability = unsafe { std::mem::zeroed() };
+        cap.capabilities = v4l_sys::V4L2_CAP_VIDEO_CAPTURE | v4l_sys::V4L2_CAP_STREAMING;
+        assert!(node_caps(&cap).contains(CapFlags::VIDEO_CAPTURE | CapFlags::STREAMING));
+        // With DEVICE_CAPS set, only device_caps describes this node (here: an output node).
+        cap.capabilities |= v4l_sys::V4L2_CAP_DEVICE_CAPS;
+        cap.device_caps = v4l_sys::V4L2_CAP_VIDEO_OUTPUT | v4l_sys::V4L2_CAP_STREAMING;
+        assert!(!node_caps(&cap).contains(CapFlags::VIDEO_CAPTURE));
+    }
+
+    /// timestamps.rs declares the buffer flags itself (it is built without this feature);
+    /// they must be the kernel's, which the crate's bindings are generated from.
+    #[test]
+    fn buffer_flags_match_the_kernel_headers() {
+        assert_eq!(
+            timestamps::TIMESTAMP_MASK,
+            v4l_sys::V4L2_BUF_FLAG_TIMESTAMP_MASK
+        );
+        assert_eq!(
+            timestamps::TIMESTAMP_MONOTONIC,
+            v4l_sys::V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC
+        );
+        assert_eq!(
+            timestamps::TIMESTAMP_COPY,
+            v4l_sys::V4L2_BUF_FLAG_TIMESTAMP_COPY
+        );
+        assert_eq!(
+            timestamps::TSTAMP_SRC_MASK,
+            v4l_sys::V4L2_BUF_FLAG_TSTAMP_SRC_MASK
+        );
+        assert_eq!(
+            timestamps::TSTAMP_SRC_SOE,
+            v4l_sys::V4L2_BUF_FLAG_TSTAMP_SRC_SOE
+        );
+        assert_eq!(timestamps::BUF_FLAG_ERROR, v4l_sys::V4L2_BUF_FLAG_ERROR);
+        // The crate keeps these bits when it turns a buffer's flags into its bitflags type.
+        let kept = v4l::buffer::Flags::from(0xffff_ffff).bits();
+        let used =
+            timestamps::TIMESTAMP_MASK | timestamps::TSTAMP_SRC_MASK | timestamps::BUF_FLAG_ERROR;
+        assert_eq!(kept & used, used);
     }
 }

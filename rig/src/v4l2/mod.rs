@@ -2,16 +2,16 @@
 //!
 //! Three rooms, as for every device here:
 //! - the transport, a [`BufferSource`]: buffers with the driver's metadata (sequence number,
-//!   timestamp and its flags). The live one is [`V4l2Device`] (feature `v4l`: raw V4L2 ioctls
-//!   on an MMAP queue, no system library); [`RecordedBuffers`] replays recorded buffers, which
-//!   is how the format conversion and timestamp paths are tested on machines without
-//!   `/dev/video*`;
+//!   timestamp and its flags). The live one is [`V4l2Device`] (feature `v4l`: an MMAP queue
+//!   through the `v4l` crate, whose build needs libclang); [`RecordedBuffers`] replays recorded
+//!   buffers, which is how the format conversion and timestamp paths are tested on machines
+//!   without `/dev/video*`;
 //! - the camera, [`V4l2Camera`]: implements [`crate::device::FrameCamera`] over any source —
 //!   conversion into pool buffers ([`crate::pixels`]), frame ids from sequence numbers (gaps are
 //!   lost frames), and each frame's row-0 exposure start from its timestamp ([`timestamps`]);
 //! - the pixel conversions, plain functions in [`crate::pixels`].
 //!
-//! Only the ioctl transport needs the `v4l` feature; everything else is always built and tested.
+//! Only the live transport needs the `v4l` feature; everything else is always built and tested.
 mod camera;
 mod replay;
 mod source;
@@ -19,8 +19,6 @@ pub mod timestamps;
 
 #[cfg(all(feature = "v4l", target_os = "linux"))]
 mod device;
-#[cfg(all(feature = "v4l", target_os = "linux"))]
-mod sys;
 
 pub use camera::{V4l2Camera, V4l2Config};
 pub use replay::RecordedBuffers;

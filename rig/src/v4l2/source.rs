@@ -39,7 +39,8 @@ pub trait BufferSource: Send {
     fn start(&mut self) -> Result<(), DeviceError>;
     fn stop(&mut self) -> Result<(), DeviceError>;
     /// Waits at most `timeout` for the next buffer and lends its bytes (`bytesused` of them)
-    /// to `consume`; the buffer goes back to the driver when `consume` returns.
+    /// to `consume`, for the call only; the buffer goes back to the driver after it (the live
+    /// device hands it back at its next call).
     fn next_buffer(
         &mut self,
         timeout: Duration,
