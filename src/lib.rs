@@ -5,45 +5,35 @@
 //! [`evshutter_rig`], calibration in [`evshutter_calibration`], mock devices in
 //! [`evshutter_mock`].
 //!
-//! - [`capture`]: a rig description in, a synchronised sequence out (`evshutter capture`).
-//! - [`calibrate`]: event sensor ↔ frame camera calibration of a recorded sequence.
-//! - [`inspect`]: what an event file holds (counts, time range, triggers, digests).
-//! - [`convert`]: lossless conversion between event formats, verified by digests.
-//! - [`bench`]: decode-throughput benchmarks and the synthetic streams they use.
-//! - [`recorder`]: recording devices into sequences, replaying and describing them.
-//! - [`rigfile`]: the rig description (`rig.toml`) that `evshutter capture` records from.
-//! - [`image`]: float images in linear light, transfer functions, image files.
-//! - [`timing`]: rolling-shutter row timing on the event clock.
-//! - [`flow`]: dense optical flow (coarse-to-fine DIS), warping, occlusion masks.
-//! - [`sim`]: the RS-ERGB simulator: exact scene renderer (GS, RS, blur), simulated sequences,
-//!   RS from real GS frames by adaptive flow interpolation ([`sim::interpolate`]), and the event
-//!   simulator ([`sim::events`]).
-//! - [`alignment`]: where event pixels land in the frame (identity or homography).
-//! - [`fnf`]: Filter and Flip, the events of the change from the GS image at t_ref to the RS image.
-//! - [`representation`]: voxel grids, polarity sums and counts of FnF events.
-//! - [`correct`]: model-free RS correction methods (integrate, edi, warp, linear, none).
-//! - [`model`]: the EvShutter network in candle (warping and synthesis encoders, fusion decoder
-//!   with SE and modulated deformable convolutions), its training and its shipped weights.
-//! - [`metrics`]: PSNR and SSIM as scikit-image defines them.
-//! - [`evaluate`]: every correction method against a simulated sequence's ground truth.
-//! - [`sequence_correction`]: every RS frame of a sequence corrected to GS images
-//!   (`evshutter correct SEQ`); [`sequence_setup`]: the frame timing, event model and alignment
-//!   a sequence implies, shared with the live preview.
-//! - [`synthetic`]: deterministic synthetic event streams for demos, tests and benchmarks.
-//! - [`demo`]: `evshutter demo`, a built-in scene simulated, corrected by every method and
-//!   shown in one figure.
-//! - [`figure`]: plots and figures drawn with plotters in an embedded font.
+//! The crate is layered; each layer may use the ones above it in this list, never one below:
+//!
+//! 1. Foundation, used everywhere: [`image`] (float images in linear light, transfer
+//!    functions, image files), [`timing`] (rolling-shutter row timing on the event clock),
+//!    [`synthetic`] (deterministic synthetic event streams), [`cpu_time`] (CPU-time clocks for
+//!    benchmarks on shared machines), [`figure`] (plots and figures drawn with plotters in an
+//!    embedded font).
+//! 2. [`sim`]: the RS-ERGB simulator — exact scene renderer (GS, RS, blur), simulated
+//!    sequences, RS from real GS frames by adaptive flow interpolation, the event simulator
+//!    and dense optical flow.
+//! 3. [`correct`]: the correction — alignment, Filter and Flip, event representations, the
+//!    model-free methods, metrics and the EvShutter network (which trains on [`sim`] scenes).
+//! 4. [`acquire`]: rigs and recordings — rig files, recorder, capture, doctor, calibration,
+//!    event-file tools, sequence correction and the live preview.
+//! 5. [`bench`]: every `evshutter bench*` measurement, and [`demo`]: `evshutter demo`, a
+//!    built-in scene simulated, corrected by every method and shown in one figure.
+//!
+//! The binary's `cli` module parses arguments, calls one function of these layers and prints.
+//! The types most programs need are re-exported here: [`Corrector`], [`Method`], [`Options`],
+//! [`CorrectionInput`], [`FloatImage`], [`RowTiming`], [`EventToFrame`].
 //!
 //! Correcting one RS image to the GS image at t_ref with its events (here a patch that
 //! brightened by two contrast steps after t_ref, before its rows were read out: its pixels
 //! fired twice in between, and `integrate` takes that change back out):
 //!
 //! ```
-//! use evshutter::alignment::EventToFrame;
-//! use evshutter::correct::{Contrast, CorrectionInput, Corrector, Method, Options};
-//! use evshutter::image::FloatImage;
+//! use evshutter::correct::Contrast;
 //! use evshutter::rig::{EventBuffer, Geometry};
-//! use evshutter::timing::RowTiming;
+//! use evshutter::{CorrectionInput, Corrector, EventToFrame, FloatImage, Method, Options, RowTiming};
 //!
 //! let (w, h, c, eps) = (64, 48, 0.2f32, 1e-3f32);
 //! // Row 0 read at 10 ms, the last 4.7 ms later; sharp (exposure 0); t_ref: the middle row.
@@ -76,33 +66,24 @@
 //! assert!((gs.image.pixel(30, 40)[0] - 0.2).abs() < 1e-6);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
-pub mod alignment;
-pub mod bench;
-pub mod benchmark;
-pub mod calibrate;
-pub mod capture;
-pub mod convert;
-pub mod correct;
+// Foundation.
 pub mod cpu_time;
-pub mod demo;
-pub mod doctor;
-pub mod evaluate;
 pub mod figure;
-pub mod flow;
-pub mod fnf;
 pub mod image;
-pub mod inspect;
-pub mod metrics;
-pub mod model;
-pub mod preview;
-pub mod recorder;
-pub mod representation;
-pub mod rigfile;
-pub mod sequence_correction;
-pub mod sequence_setup;
-pub mod sim;
 pub mod synthetic;
 pub mod timing;
+
+// Layers, bottom up.
+pub mod sim;
+pub mod correct;
+pub mod acquire;
+pub mod bench;
+pub mod demo;
+
+pub use correct::alignment::EventToFrame;
+pub use correct::{Correction, CorrectionInput, Corrector, Method, Options};
+pub use image::FloatImage;
+pub use timing::RowTiming;
 
 pub use evshutter_calibration as calibration;
 pub use evshutter_mock as mock;

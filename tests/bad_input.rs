@@ -7,7 +7,7 @@ use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use evshutter::inspect::inspect_file;
+use evshutter::acquire::inspect::inspect_file;
 use evshutter::rig::formats::dat::{DatKind, DatWriter};
 use evshutter::rig::formats::evt2::Evt2Decoder;
 use evshutter::rig::formats::evt21::Evt21Decoder;

@@ -4,7 +4,7 @@
 //! to trigger-in at a known clock offset.
 use crate::common;
 
-use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
+use evshutter::acquire::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
 use evshutter::image::io::{load, to_rig_image};
 use evshutter::image::{FloatImage, Transfer};
 use evshutter::rig::device::PixelFormat;

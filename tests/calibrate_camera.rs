@@ -3,7 +3,7 @@
 //! undistorted preview and a camera.toml that `calibrate SEQ --camera` reads.
 use crate::common;
 
-use evshutter::calibrate::CameraFile;
+use evshutter::acquire::calibrate::CameraFile;
 
 /// OpenCV's own result for these photos (shared data README): fx = fy = 535.916.
 const CV_FX: f64 = 535.916;

@@ -6,7 +6,7 @@
 use crate::common;
 use std::path::Path;
 
-use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
+use evshutter::acquire::calibrate::{calibrate_sequence, CalibrateOptions, CalibrationFile};
 use evshutter::image::io::load;
 use evshutter::image::Transfer;
 use evshutter::rig::events::Geometry;

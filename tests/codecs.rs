@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use crate::common::*;
-use evshutter::convert::{convert, ConvertOptions};
-use evshutter::inspect::{inspect_file, InspectReport};
+use evshutter::acquire::convert::{convert, ConvertOptions};
+use evshutter::acquire::inspect::{inspect_file, InspectReport};
 use evshutter::rig::formats::evt3::Evt3Decoder;
 use evshutter::rig::formats::file::OpenOptions;
 use evshutter::rig::formats::raw_header::RawHeader;

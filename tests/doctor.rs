@@ -5,13 +5,13 @@
 
 use std::path::Path;
 
-use evshutter::doctor::{self, Environment, LiveOptions, Status};
+use evshutter::acquire::doctor::{self, Environment, LiveOptions, Status};
 use evshutter::mock::prophesee::{AtEnd, EmulatedCamera, EmulatedConfig, EmulatedPacing};
 use evshutter::mock::ChunkedStream;
 use evshutter::rig::aravis::{fake, interfaces};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::formats::evt3::Evt3Encoder;
-use evshutter::rigfile::{FrameCameraSpec, RigDescription};
+use evshutter::acquire::rigfile::{FrameCameraSpec, RigDescription};
 
 const SECONDS: i64 = 4;
 
@@ -92,7 +92,7 @@ fn run(cam: &EmulatedCamera, rig: &RigDescription) -> doctor::Report {
     )
     .unwrap();
     let open_frames = |spec: &FrameCameraSpec| {
-        evshutter::capture::open_frame_camera(spec).map_err(|e| format!("{e:#}"))
+        evshutter::acquire::capture::open_frame_camera(spec).map_err(|e| format!("{e:#}"))
     };
     let v = evshutter::rig::aravis::runtime_version();
     let env = Environment {

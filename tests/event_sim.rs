@@ -5,7 +5,7 @@
 use evshutter::image::FloatImage;
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
-use evshutter::sim::events::bench::MovingTexture;
+use evshutter::bench::events::MovingTexture;
 use evshutter::sim::events::{
     centred_homography, log_intensity, resample_to_event_sensor, simulate_adaptive, write_evt3,
     AdaptiveConfig, EventSimConfig, EventSimulator,

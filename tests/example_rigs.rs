@@ -6,7 +6,7 @@ use crate::common;
 use std::path::Path;
 use std::process::Command;
 
-use evshutter::rigfile::{FrameBackend, RigDescription};
+use evshutter::acquire::rigfile::{FrameBackend, RigDescription};
 
 fn example(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -5,7 +5,7 @@
 //! image statistics and sub-pixel motion.
 use crate::common;
 
-use evshutter::flow::{estimate_bidirectional, FlowField, FlowParams};
+use evshutter::sim::flow::{estimate_bidirectional, FlowField, FlowParams};
 use evshutter::image::{io, FloatImage, Transfer};
 
 /// The `2w × 2h` crop at (x0, y0), averaged down 2×2 to `w × h`.

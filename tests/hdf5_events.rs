@@ -11,8 +11,8 @@ use crate::common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use evshutter::convert::{convert, ConvertOptions};
-use evshutter::inspect::inspect_file;
+use evshutter::acquire::convert::{convert, ConvertOptions};
+use evshutter::acquire::inspect::inspect_file;
 use evshutter::rig::events::StreamSummary;
 use evshutter::rig::formats::file::{EventReader, EventWriter, OpenOptions};
 use evshutter::rig::formats::EventFormat;

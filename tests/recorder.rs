@@ -9,7 +9,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
-use evshutter::recorder::{
+use evshutter::acquire::recorder::{
     loss_kinds, record, sequence_info, DeviceSpec, RecordConfig, RecordReport, Recording,
 };
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};

@@ -7,7 +7,7 @@ use crate::common;
 use std::path::{Path, PathBuf};
 
 use evshutter::mock::{EventFaults, Pacing};
-use evshutter::recorder::{record, DeviceSpec, RecordConfig};
+use evshutter::acquire::recorder::{record, DeviceSpec, RecordConfig};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
 use evshutter::rig::Geometry;

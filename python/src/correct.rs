@@ -1,6 +1,6 @@
 //! Correction on numpy images: `evshutter correct`'s single-image form, same code path, so
 //! the result equals the CLI's to the last bit.
-use evshutter::alignment::EventToFrame;
+use evshutter::correct::alignment::EventToFrame;
 use evshutter::correct::{Contrast, CorrectionInput, Corrector, Denoise, Method, Options};
 use evshutter::image::FloatImage;
 use evshutter::sim::pipeline::RefPoint;

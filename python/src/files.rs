@@ -1,7 +1,7 @@
 //! Event files: read whole or in time windows, write, inspect, digests.
 use std::path::PathBuf;
 
-use evshutter::convert::format_for_output;
+use evshutter::acquire::convert::format_for_output;
 use evshutter::rig::events::{EventBuffer, StreamSummary};
 use evshutter::rig::formats::file::{EventReader, EventWriter, OpenOptions};
 use evshutter::rig::formats::EventFormat;
@@ -239,7 +239,7 @@ pub fn inspect_json(
 ) -> PyResult<String> {
     let options = open_options(format, geometry)?;
     let report = py
-        .detach(|| evshutter::inspect::inspect_file(&path, &options, None))
+        .detach(|| evshutter::acquire::inspect::inspect_file(&path, &options, None))
         .map_err(
             |e| match e.downcast::<evshutter::rig::formats::FormatError>() {
                 Ok(f) => errors::format("path", f),

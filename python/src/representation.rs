@@ -1,8 +1,8 @@
 //! Filter and Flip and the voxel grid on numpy events: what a PyTorch model of the paper
 //! takes as input, computed by the same code as the correction methods use.
-use evshutter::alignment::EventToFrame;
-use evshutter::fnf::{FnfEvents, FnfFrame, Side};
-use evshutter::representation::{voxel_grid as grid, Spatial, TimeWindow, ValueNorm, VoxelOptions};
+use evshutter::correct::alignment::EventToFrame;
+use evshutter::correct::fnf::{FnfEvents, FnfFrame, Side};
+use evshutter::correct::representation::{voxel_grid as grid, Spatial, TimeWindow, ValueNorm, VoxelOptions};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

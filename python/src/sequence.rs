@@ -6,7 +6,7 @@ use evshutter::correct::frame_transfer;
 use evshutter::image::io;
 use evshutter::rig::events::EventBuffer;
 use evshutter::rig::sequence::SequenceReader;
-use evshutter::sequence_setup::{self, WindowMeaning};
+use evshutter::acquire::sequence_setup::{self, WindowMeaning};
 use evshutter::timing::RowTiming;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};

@@ -2,7 +2,7 @@
 //! sequence folder, with `evshutter simulate`'s defaults.
 use std::path::PathBuf;
 
-use evshutter::flow::FlowParams;
+use evshutter::sim::flow::FlowParams;
 use evshutter::rig::sequence::WriterOptions;
 use evshutter::sim::builtin;
 use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};

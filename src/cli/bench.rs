@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::benchmark::{
+use evshutter::bench::suite::{
     benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig, Events,
 };
 use evshutter::correct::{Denoise, Method};

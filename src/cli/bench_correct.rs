@@ -1,6 +1,6 @@
 use anyhow::{ensure, Result};
 use clap::Args;
-use evshutter::correct::bench::{dense_scene, static_scene, time_method, MethodTiming};
+use evshutter::bench::correct::{dense_scene, static_scene, time_method, MethodTiming};
 use evshutter::correct::Method;
 
 #[derive(Args)]
@@ -34,7 +34,7 @@ pub struct BenchCorrectArgs {
 /// Builds a dense and a mostly static synthetic frame, then times each method on both, the
 /// static one with and without skipping (outputs must agree exactly).
 pub fn run(args: BenchCorrectArgs) -> Result<()> {
-    evshutter::correct::bench::check_scene_size(args.width, args.height)
+    evshutter::bench::correct::check_scene_size(args.width, args.height)
         .map_err(anyhow::Error::msg)?;
     let methods = if args.methods.is_empty() {
         Method::ALL.to_vec()

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::bench::{
+use evshutter::bench::decode::{
     bench_decode, bench_file, bench_read_file, dense_stream_bytes, DecodeBench,
 };
 use evshutter::rig::formats::raw_header::RawHeader;

@@ -1,7 +1,7 @@
 use anyhow::Result;
 use clap::Args;
 use evshutter::rig::Geometry;
-use evshutter::sim::events::bench::{run_case, EventBenchCase, EventBenchResult};
+use evshutter::bench::events::{run_case, EventBenchCase, EventBenchResult};
 use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};
 
 #[derive(Args)]

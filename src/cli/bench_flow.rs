@@ -2,8 +2,8 @@
 //! motion (24 px shift + 2° rotation), at the RS-ERGB resolution by default.
 use anyhow::Result;
 use clap::Args;
-use evshutter::flow::bench::bench_flow;
-use evshutter::flow::FlowParams;
+use evshutter::bench::flow::bench_flow;
+use evshutter::sim::flow::FlowParams;
 
 #[derive(Args)]
 pub struct BenchFlowArgs {

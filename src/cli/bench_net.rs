@@ -4,9 +4,9 @@ use std::sync::Arc;
 
 use anyhow::{anyhow, Result};
 use clap::Args;
-use evshutter::model::bench::{bench_net, NetBenchOptions};
-use evshutter::model::weights::{fresh, load_file, LoadedNet};
-use evshutter::model::{Encoding, NetCorrector};
+use evshutter::bench::net::{bench_net, NetBenchOptions};
+use evshutter::correct::model::weights::{fresh, load_file, LoadedNet};
+use evshutter::correct::model::{Encoding, NetCorrector};
 
 #[derive(Args)]
 pub struct BenchNetArgs {

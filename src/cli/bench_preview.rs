@@ -3,8 +3,8 @@
 use anyhow::Result;
 use clap::Args;
 use evshutter::correct::{Denoise, Options};
-use evshutter::preview::bench::{run as bench, BenchConfig, DEFAULT_METHODS};
-use evshutter::preview::MethodChoice;
+use evshutter::bench::preview::{run as bench, BenchConfig, DEFAULT_METHODS};
+use evshutter::acquire::preview::MethodChoice;
 
 #[derive(Args)]
 pub struct BenchPreviewArgs {
@@ -44,7 +44,7 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
     if !(a.fps.is_finite() && a.fps > 0.0 && a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--fps and --seconds must be positive");
     }
-    evshutter::correct::bench::check_scene_size(a.width, a.height).map_err(anyhow::Error::msg)?;
+    evshutter::bench::correct::check_scene_size(a.width, a.height).map_err(anyhow::Error::msg)?;
     if a.events == 0 || a.workers == 0 || a.queue == 0 {
         anyhow::bail!(
             "--events {}, --workers {}, --queue {}: each must be at least 1",

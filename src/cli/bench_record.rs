@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::recorder::bench::{bench_record, BenchRecordOptions};
+use evshutter::bench::record::{bench_record, BenchRecordOptions};
 
 #[derive(Args)]
 pub struct BenchRecordArgs {

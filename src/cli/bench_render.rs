@@ -2,7 +2,7 @@
 //! blurry RS, luminance) on a built-in scene or a spec file.
 use anyhow::Result;
 use clap::Args;
-use evshutter::sim::bench::{bench_render, BenchRenderOptions};
+use evshutter::bench::render::{bench_render, BenchRenderOptions};
 
 #[derive(Args)]
 pub struct BenchRenderArgs {
@@ -52,7 +52,7 @@ pub fn run(a: BenchRenderArgs) -> Result<()> {
         r.frames,
         r.build_ms
     );
-    let cpu = |r: &evshutter::sim::bench::Rate| {
+    let cpu = |r: &evshutter::bench::render::Rate| {
         r.cpu_ms_per_frame
             .map_or(String::new(), |c| format!(", {c:.1} CPU-ms per frame"))
     };

@@ -3,8 +3,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use evshutter::calibrate::overlay::write_overlay;
-use evshutter::calibrate::{calibrate_sequence, CalibrateOptions, CALIBRATION_FILE};
+use evshutter::acquire::calibrate::overlay::write_overlay;
+use evshutter::acquire::calibrate::{calibrate_sequence, CalibrateOptions, CALIBRATION_FILE};
 use evshutter::calibration::BoardSpec;
 use evshutter::image::io::from_rig_image;
 use evshutter::image::Transfer;
@@ -86,7 +86,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         frame_camera: args
             .camera
             .as_deref()
-            .map(evshutter::calibrate::CameraFile::load)
+            .map(evshutter::acquire::calibrate::CameraFile::load)
             .transpose()?,
         ..CalibrateOptions::default()
     };

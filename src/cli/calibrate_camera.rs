@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::calibrate::photos::{calibrate_photos, undistorted};
-use evshutter::calibrate::CameraFile;
+use evshutter::acquire::calibrate::photos::{calibrate_photos, undistorted};
+use evshutter::acquire::calibrate::CameraFile;
 use evshutter::calibration::{BoardSpec, DetectorOptions, GrayImage, SubpixelOptions};
 
 use super::calibrate::{parse_board, parse_square_mm};

@@ -4,10 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::capture::{capture, CaptureOptions, DeviceSource};
+use evshutter::acquire::capture::{capture, CaptureOptions, DeviceSource};
 use evshutter::mock::ReplayOptions;
-use evshutter::recorder::pacing_for_speed;
-use evshutter::rigfile::RigDescription;
+use evshutter::acquire::recorder::pacing_for_speed;
+use evshutter::acquire::rigfile::RigDescription;
 
 #[derive(Args)]
 pub struct CaptureArgs {

@@ -2,7 +2,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::convert::{convert, ConvertOptions};
+use evshutter::acquire::convert::{convert, ConvertOptions};
 use evshutter::rig::formats::EventFormat;
 
 use super::{byte_progress, InputArgs};

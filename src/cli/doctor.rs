@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use clap::Args;
-use evshutter::doctor::{self, checks, Environment, LiveOptions};
+use evshutter::acquire::doctor::{self, checks, Environment, LiveOptions};
 use evshutter::rig::prophesee::{self, UsbBackend};
-use evshutter::rigfile::RigDescription;
+use evshutter::acquire::rigfile::RigDescription;
 
 #[derive(Args)]
 pub struct DoctorArgs {
@@ -28,8 +28,8 @@ pub fn run(args: DoctorArgs) -> Result<()> {
         Some(file) => Box::new(evshutter_mock_camera(file)?),
         None => prophesee::default_backend(),
     };
-    let open_frames = |spec: &evshutter::rigfile::FrameCameraSpec| {
-        evshutter::capture::open_frame_camera(spec).map_err(|e| format!("{e:#}"))
+    let open_frames = |spec: &evshutter::acquire::rigfile::FrameCameraSpec| {
+        evshutter::acquire::capture::open_frame_camera(spec).map_err(|e| format!("{e:#}"))
     };
     let env = Environment {
         udev_dirs: checks::system_rule_dirs(),

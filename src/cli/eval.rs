@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use evshutter::correct::{Denoise, Method, Options};
-use evshutter::evaluate::{default_cases, evaluate, summarise, summary_table, EvalCase, InputKind};
+use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table, EvalCase, InputKind};
 use evshutter::sim::output::SimSequence;
 
 #[derive(Args)]

@@ -4,11 +4,11 @@ use std::sync::Arc;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::model::evaluate::evaluate_net;
-use evshutter::model::train::data::TextureSet;
-use evshutter::model::train::default_textures;
-use evshutter::model::weights::load_file;
-use evshutter::model::NetCorrector;
+use evshutter::correct::model::evaluate::evaluate_net;
+use evshutter::correct::model::train::data::TextureSet;
+use evshutter::correct::model::train::default_textures;
+use evshutter::correct::model::weights::load_file;
+use evshutter::correct::model::NetCorrector;
 
 #[derive(Args)]
 pub struct EvalNetArgs {

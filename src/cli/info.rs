@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use evshutter::recorder::sequence_info;
+use evshutter::acquire::recorder::sequence_info;
 use evshutter::rig::sequence::{SequenceReader, Verification};
 
 #[derive(Args)]

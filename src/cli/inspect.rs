@@ -2,7 +2,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::inspect::inspect_file;
+use evshutter::acquire::inspect::inspect_file;
 
 use super::{byte_progress, InputArgs};
 

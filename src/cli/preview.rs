@@ -1,4 +1,4 @@
-//! `evshutter preview`: a live page of a replay or a rig (`src/preview/`, docs/preview.md),
+//! `evshutter preview`: a live page of a replay or a rig (`src/acquire/preview/`, docs/preview.md),
 //! optionally recording at the same time exactly as `record` / `capture` would.
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -8,21 +8,21 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
-use evshutter::capture::{apply_settings, capture_manifest, open_devices, DeviceSource};
+use evshutter::acquire::capture::{apply_settings, capture_manifest, open_devices, DeviceSource};
 use evshutter::correct::{Denoise, EventModel, Options};
 use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
 use evshutter::mock::ReplayOptions;
-use evshutter::preview::{
+use evshutter::acquire::preview::{
     load_calibration, start_pipeline, start_server, stream_info, Hub, MethodChoice, PreviewOptions,
     Settings, TRef,
 };
-use evshutter::recorder::{
+use evshutter::acquire::recorder::{
     chunks_beside, pacing_for_speed, record, stream_live, tap, DeviceSpec, RecordConfig,
 };
 use evshutter::rig::device::{EventCamera, FrameCamera};
 use evshutter::rig::prophesee::CameraOptions;
 use evshutter::rig::sequence::{Durability, Manifest, WriterOptions};
-use evshutter::rigfile::RigDescription;
+use evshutter::acquire::rigfile::RigDescription;
 
 #[derive(Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["mock", "rig", "event_camera"])))]

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use evshutter::mock::ReplayOptions;
-use evshutter::recorder::{pacing_for_speed, replay_sequence, ReplayReport};
+use evshutter::acquire::recorder::{pacing_for_speed, replay_sequence, ReplayReport};
 use evshutter::rig::sequence::{Manifest, SequenceReader};
 
 #[derive(Args)]

@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evshutter::convert::{convert, ConvertOptions};
-use evshutter::flow::FlowParams;
+use evshutter::acquire::convert::{convert, ConvertOptions};
+use evshutter::sim::flow::FlowParams;
 use evshutter::image::Transfer;
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
 use evshutter::rig::Geometry;

@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Result};
 use clap::Args;
-use evshutter::model::train::{default_textures, train, TrainConfig};
-use evshutter::model::Encoding;
+use evshutter::correct::model::train::{default_textures, train, TrainConfig};
+use evshutter::correct::model::Encoding;
 
 #[derive(Args)]
 pub struct TrainArgs {

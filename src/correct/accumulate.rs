@@ -18,7 +18,7 @@ use rayon::prelude::*;
 
 use super::tiles::Tiling;
 use super::Contrast;
-use crate::fnf::{FnfFrame, MappedEvent, PassCounts, RowClock, Side};
+use crate::correct::fnf::{FnfFrame, MappedEvent, PassCounts, RowClock, Side};
 
 /// Fixed-point unit of one event (bilinear weights are rounded to 1/SCALE).
 pub(crate) const SCALE: i32 = 1024;

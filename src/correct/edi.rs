@@ -14,7 +14,7 @@
 use super::accumulate::Workspace;
 use super::integrate::render;
 use super::{Correction, CorrectionInput, Method, Options};
-use crate::fnf::FnfFrame;
+use crate::correct::fnf::FnfFrame;
 use crate::image::FloatImage;
 
 pub(crate) fn correct(

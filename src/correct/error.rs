@@ -1,6 +1,6 @@
 //! Why a correction could not run.
-use crate::alignment::AlignmentError;
-use crate::fnf::FnfError;
+use crate::correct::alignment::AlignmentError;
+use crate::correct::fnf::FnfError;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CorrectError {
@@ -54,10 +54,10 @@ pub enum CorrectError {
     Estimate(String),
 }
 
-impl From<crate::model::ModelError> for CorrectError {
-    fn from(e: crate::model::ModelError) -> Self {
+impl From<crate::correct::model::ModelError> for CorrectError {
+    fn from(e: crate::correct::model::ModelError) -> Self {
         match e {
-            crate::model::ModelError::Correct(inner) => inner,
+            crate::correct::model::ModelError::Correct(inner) => inner,
             other => CorrectError::Network(other.to_string()),
         }
     }

@@ -5,8 +5,8 @@ use evshutter_rig::sequence::Manifest;
 use rayon::prelude::*;
 
 use super::CorrectError;
-use crate::alignment::EventToFrame;
-use crate::fnf::FnfFrame;
+use crate::correct::alignment::EventToFrame;
+use crate::correct::fnf::FnfFrame;
 use crate::image::{FloatImage, Transfer};
 use crate::timing::RowTiming;
 

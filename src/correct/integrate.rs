@@ -11,7 +11,7 @@ use super::photometric::{apply_all, apply_listed};
 use super::shrink;
 use super::tiles::Tiling;
 use super::{Correction, CorrectionInput, CorrectionStats, DeblurStats, Method, Options};
-use crate::fnf::FnfFrame;
+use crate::correct::fnf::FnfFrame;
 use crate::image::FloatImage;
 
 /// The default [`super::Options::min_tile_events`]: a tile with fewer FnF events than this keeps the RS image (`integrate`, and `edi` also

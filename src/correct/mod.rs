@@ -1,5 +1,17 @@
-//! Model-free rolling-shutter correction: from one RS image and the events recorded during it,
-//! the global-shutter image at a reference time t_ref.
+//! The correction layer: from one RS image and the events recorded during it, the
+//! global-shutter image at a reference time t_ref. It depends on the foundation
+//! ([`crate::image`], [`crate::timing`]) and on [`crate::sim`] only where the network
+//! ([`model`]) trains on simulated scenes; nothing here records, opens devices or benchmarks.
+//!
+//! - [`alignment`]: where event pixels land in the frame (identity or homography);
+//! - [`fnf`]: Filter and Flip, the events of the change from the GS image at t_ref to the RS
+//!   image;
+//! - [`representation`]: voxel grids, polarity sums and counts of FnF events;
+//! - the model-free methods (this module's own files, below);
+//! - [`model`]: the EvShutter network in candle, its training and its shipped weights;
+//! - [`metrics`]: PSNR and SSIM as scikit-image defines them;
+//! - [`analytic_scene`]: closed-form scenes with exact ground truth for tests and
+//!   `bench-correct`.
 //!
 //! Methods ([`Method`], selectable by name; `docs/correction.md` explains each choice):
 //! - `none`: the RS input (the floor every method must beat);
@@ -18,17 +30,21 @@
 //! first ([`denoise`]; by default for `integrate` and `edi` only). A [`Corrector`] keeps its buffers between frames, and
 //! [`Corrector::sweep`] corrects one RS image to several t_ref (GS video) sharing the work.
 mod accumulate;
-pub mod bench;
+pub mod alignment;
+pub mod analytic_scene;
 mod contrast;
 pub mod denoise;
 mod edi;
 mod error;
+pub mod fnf;
 mod guard;
 mod input;
 mod integrate;
+pub mod metrics;
+pub mod model;
 mod motion;
 mod photometric;
-pub mod scene;
+pub mod representation;
 mod shrink;
 mod stats;
 mod tiles;
@@ -48,9 +64,9 @@ pub use input::{frame_transfer, Contrast, CorrectionInput, EventModel};
 pub use motion::Trajectory;
 pub use stats::{CorrectionStats, DeblurStats, MotionStats};
 
-use crate::fnf::{FnfError, RowClock};
+use crate::correct::fnf::{FnfError, RowClock};
 use crate::image::FloatImage;
-use crate::model::NetCorrector;
+use crate::correct::model::NetCorrector;
 use accumulate::Workspace;
 use evshutter_rig::events::EventBuffer;
 use tiles::Tiling;
@@ -64,7 +80,7 @@ pub enum Method {
     Edi,
     Warp,
     Linear,
-    /// The EvShutter network ([`crate::model`]), built-in weights unless
+    /// The EvShutter network ([`crate::correct::model`]), built-in weights unless
     /// [`Corrector::set_network`] gave others.
     Net,
 }
@@ -274,7 +290,7 @@ impl Corrector {
     pub fn network(&mut self) -> Result<Arc<NetCorrector>, CorrectError> {
         if self.network.is_none() {
             self.network = Some(match &self.options.net_weights {
-                Some(path) => Arc::new(NetCorrector::new(crate::model::weights::load_file(path)?)),
+                Some(path) => Arc::new(NetCorrector::new(crate::correct::model::weights::load_file(path)?)),
                 None => NetCorrector::builtin()?,
             });
         }

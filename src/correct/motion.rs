@@ -2,7 +2,7 @@
 //! stacks the tile's events into the sharpest image of warped events (IWE).
 //!
 //! - Events warp to t_ref as `x' = x − d(τ)`, τ = t − t_ref (ms, signed; FnF events carry their
-//!   real time through [`crate::fnf::FnfEvent::offset_us`]).
+//!   real time through [`crate::correct::fnf::FnfEvent::offset_us`]).
 //! - Objective: `Σ_c H_c² − Σ_i Σ_c w_ic²` over IWE cells, votes with quadratic B-spline weights
 //!   (3×3 per event). Subtracting each event's own contribution leaves twice the sum of
 //!   pairwise overlaps, which removes most of the pull of bilinear/spline voting towards

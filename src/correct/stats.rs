@@ -36,7 +36,7 @@ pub struct CorrectionStats {
     /// Event denoising: `None` when it is off.
     pub denoise: Option<super::DenoiseStats>,
     /// The network's decision (`net` only).
-    pub net: Option<crate::model::NetStats>,
+    pub net: Option<crate::correct::model::NetStats>,
     /// Pixels whose value the method changed.
     pub pixels_changed: usize,
     /// A sweep step after the first: the event counts are those of the incremental pass (the

@@ -2,11 +2,11 @@
 use evshutter_calibration::Homography;
 use evshutter_rig::{EventBuffer, Geometry};
 
-use super::scene::{Disc, Layer, Motion, Scene, Texture};
+use super::analytic_scene::{Disc, AnalyticLayer, Motion, AnalyticScene, AnalyticTexture};
 use super::*;
-use crate::alignment::EventToFrame;
+use crate::correct::alignment::EventToFrame;
 use crate::image::Transfer;
-use crate::metrics::{for_metrics, psnr};
+use crate::correct::metrics::{for_metrics, psnr};
 use crate::timing::RowTiming;
 
 const EPS: f32 = 0.001;
@@ -298,11 +298,11 @@ struct Case {
     events: EventBuffer,
     align: EventToFrame,
     contrast: Contrast,
-    scene: Scene,
+    scene: AnalyticScene,
 }
 
 impl Case {
-    fn new(scene: Scene, timing: RowTiming, contrast: Contrast) -> Self {
+    fn new(scene: AnalyticScene, timing: RowTiming, contrast: Contrast) -> Self {
         let rs = scene.render_rs(&timing, 24);
         let (s, e) = timing.span_us();
         let events = scene.events(s - 500, e + 500, contrast, EPS, 20);
@@ -356,7 +356,7 @@ fn moving(v: [f64; 2], a: [f64; 2], t0_us: i64) -> Motion {
 #[test]
 fn integrate_and_warp_correct_a_translating_texture() {
     let timing = RowTiming::new(64, 10_000, 4_000, 0).unwrap();
-    let scene = Scene::translating(96, 64, 7, moving([1500.0, 500.0], [0.0; 2], 12_000));
+    let scene = AnalyticScene::translating(96, 64, 7, moving([1500.0, 500.0], [0.0; 2], 12_000));
     let case = Case::new(scene, timing, Contrast::symmetric(0.15));
     let opts = Options::default();
     for t_ref in [
@@ -382,7 +382,7 @@ fn warp_follows_acceleration_that_linear_cannot() {
     // below 12 px — a constant velocity fits neither half.
     let timing = RowTiming::new(64, 10_000, 4_000, 0).unwrap();
     let t_ref = timing.middle_mid_us();
-    let scene = Scene::translating(96, 64, 11, moving([4500.0, 0.0], [1.5e6, 0.0], t_ref));
+    let scene = AnalyticScene::translating(96, 64, 11, moving([4500.0, 0.0], [1.5e6, 0.0], t_ref));
     let case = Case::new(scene, timing, Contrast::symmetric(0.15));
     let opts = Options::default();
     let (none, _) = case.score(Method::None, t_ref, &opts);
@@ -400,7 +400,7 @@ fn warp_follows_acceleration_that_linear_cannot() {
 fn edi_deblurs_a_blurry_rs_image() {
     // 3 ms exposure at 2000 px/s: 6 px of blur.
     let timing = RowTiming::new(64, 10_000, 4_000, 3_000).unwrap();
-    let scene = Scene::translating(96, 64, 5, moving([2000.0, 0.0], [0.0; 2], 12_000));
+    let scene = AnalyticScene::translating(96, 64, 5, moving([2000.0, 0.0], [0.0; 2], 12_000));
     let case = Case::new(scene, timing, Contrast::symmetric(0.15));
     let opts = Options::default();
     let t_ref = timing.middle_mid_us();
@@ -419,17 +419,17 @@ fn edi_deblurs_a_blurry_rs_image() {
 
 /// A static textured background with a textured disc moving across it: most tiles see no
 /// events.
-fn mostly_static(width: usize, height: usize) -> Scene {
-    Scene {
+fn mostly_static(width: usize, height: usize) -> AnalyticScene {
+    AnalyticScene {
         width,
         height,
-        background: Layer {
-            texture: Texture::new(3),
+        background: AnalyticLayer {
+            texture: AnalyticTexture::new(3),
             motion: Motion::still(),
         },
         disc: Some(Disc {
-            layer: Layer {
-                texture: Texture::new(4),
+            layer: AnalyticLayer {
+                texture: AnalyticTexture::new(4),
                 motion: moving([2500.0, 0.0], [0.0; 2], 12_000),
             },
             centre: [width as f64 * 0.4, height as f64 * 0.5],
@@ -487,7 +487,7 @@ fn skipping_changes_nothing_but_the_work() {
 #[test]
 fn a_sweep_equals_separate_corrections() {
     let timing = RowTiming::new(48, 10_000, 3_000, 1_500).unwrap();
-    let scene = Scene::translating(64, 48, 9, moving([1200.0, -400.0], [0.0; 2], 11_000));
+    let scene = AnalyticScene::translating(64, 48, 9, moving([1200.0, -400.0], [0.0; 2], 11_000));
     let case = Case::new(
         scene,
         timing,
@@ -554,7 +554,7 @@ fn homography_alignment_splats_sub_pixel() {
 #[test]
 fn contrast_is_estimated_from_the_data() {
     let timing = RowTiming::new(64, 10_000, 6_000, 0).unwrap();
-    let scene = Scene::translating(96, 64, 13, moving([1500.0, 600.0], [0.0; 2], 13_000));
+    let scene = AnalyticScene::translating(96, 64, 13, moving([1500.0, 600.0], [0.0; 2], 13_000));
     let truth = Contrast {
         pos: 0.15,
         neg: 0.15,
@@ -575,7 +575,7 @@ fn row_bands_do_not_change_the_result() {
     // Sub-pixel events (half a pixel down and right) on a frame of 8 tile rows: any split into
     // row bands must give the same image as one band.
     let timing = RowTiming::new(64, 10_000, 3_000, 1_000).unwrap();
-    let scene = Scene::translating(48, 64, 17, moving([900.0, 700.0], [0.0; 2], 11_500));
+    let scene = AnalyticScene::translating(48, 64, 17, moving([900.0, 700.0], [0.0; 2], 11_500));
     let mut case = Case::new(
         scene,
         timing,
@@ -621,7 +621,7 @@ fn warp_copes_with_sparse_events() {
     // found — from about four tiles' worth of events per estimate.
     let timing = RowTiming::new(128, 10_000, 6_000, 0).unwrap();
     let t_ref = timing.middle_mid_us();
-    let scene = Scene::translating(192, 128, 21, moving([400.0, 150.0], [0.0; 2], t_ref));
+    let scene = AnalyticScene::translating(192, 128, 21, moving([400.0, 150.0], [0.0; 2], t_ref));
     let mut case = Case::new(scene, timing, Contrast::symmetric(0.2));
     let keep = case.events.len() / 6;
     let mut thin = EventBuffer::new();
@@ -675,7 +675,7 @@ fn fast_search_matches_the_exhaustive_one() {
     let timing = RowTiming::new(64, 10_000, 4_000, 0).unwrap();
     let t_ref = timing.middle_mid_us();
     for (v, a) in [([1500.0, 500.0], [0.0; 2]), ([4500.0, 0.0], [1.5e6, 0.0])] {
-        let scene = Scene::translating(96, 64, 11, moving(v, a, t_ref));
+        let scene = AnalyticScene::translating(96, 64, 11, moving(v, a, t_ref));
         let case = Case::new(scene, timing, Contrast::symmetric(0.15));
         let mut scores = Vec::new();
         for search in [Search::Fast, Search::Exhaustive] {
@@ -739,7 +739,7 @@ fn live_run(frames: &[Case], warm_start: bool) -> Vec<LiveFrame> {
 #[test]
 fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
     let frame_us = 5_000;
-    let scene = Scene::translating(96, 64, 11, moving([3000.0, 800.0], [2e5, 0.0], 10_000));
+    let scene = AnalyticScene::translating(96, 64, 11, moving([3000.0, 800.0], [2e5, 0.0], 10_000));
     let frames: Vec<Case> = (0..3)
         .map(|i| {
             let t = RowTiming::new(64, 10_000 + i * frame_us, 4_000, 0).unwrap();
@@ -785,8 +785,8 @@ fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
 #[test]
 fn warm_start_finds_motion_that_appears_suddenly() {
     let frame_us = 5_000;
-    let slow = Scene::translating(96, 64, 11, moving([60.0, 0.0], [0.0, 0.0], 10_000));
-    let fast = Scene::translating(96, 64, 11, moving([2500.0, 700.0], [0.0, 0.0], 10_000));
+    let slow = AnalyticScene::translating(96, 64, 11, moving([60.0, 0.0], [0.0, 0.0], 10_000));
+    let fast = AnalyticScene::translating(96, 64, 11, moving([2500.0, 700.0], [0.0, 0.0], 10_000));
     let frames: Vec<Case> = (0..12)
         .map(|i| {
             let t = RowTiming::new(64, 10_000 + i * frame_us, 4_000, 0).unwrap();

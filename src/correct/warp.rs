@@ -27,7 +27,7 @@ use super::motion::{
 use super::photometric::apply;
 use super::tiles::Tiling;
 use super::{Contrast, Correction, CorrectionInput, CorrectionStats, Method, MotionStats, Options};
-use crate::fnf::{FnfFrame, RowClock, Side};
+use crate::correct::fnf::{FnfFrame, RowClock, Side};
 use crate::image::FloatImage;
 
 /// Events grouped by tile.
@@ -847,9 +847,9 @@ impl<'a> Field<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::correct::scene::{Motion, Scene};
+    use crate::correct::analytic_scene::{Motion, AnalyticScene};
     use crate::image::Transfer;
-    use crate::metrics::{for_metrics, psnr};
+    use crate::correct::metrics::{for_metrics, psnr};
     use crate::timing::RowTiming;
 
     /// With the true trajectory the warp is limited only by bilinear resampling: this is the
@@ -863,7 +863,7 @@ mod tests {
             acceleration: [4e5, 0.0],
             t0_us: t_ref,
         };
-        let scene = Scene::translating(96, 64, 7, motion);
+        let scene = AnalyticScene::translating(96, 64, 7, motion);
         let rs = scene.render_rs(&timing, 1);
         let truth = for_metrics(&scene.render_gs(t_ref), Transfer::Srgb);
         let tiling = Tiling::new(96, 64, 32);

@@ -1,5 +1,6 @@
-//! Figures drawn with [plotters] on RGB bitmaps: the `bench` plot and the training curves
-//! ([`crate::benchmark::plot`]) and the demo's comparison figure ([`comparison`]). Text is set
+//! Figures drawn with [plotters] on RGB bitmaps: line charts ([`chart`]: the training curves
+//! and the axes of the `bench` plot, `crate::bench::suite::plot`) and the demo's comparison
+//! figure ([`comparison`]). Text is set
 //! in DejaVu Sans, embedded in the binary (`assets/fonts/`, Bitstream Vera licence beside it),
 //! so no system font is needed.
 use std::sync::Once;
@@ -9,6 +10,7 @@ use plotters::style::FontStyle;
 
 use crate::image::FloatImage;
 
+pub mod chart;
 pub mod comparison;
 
 /// The family name under which the embedded font is registered: plotters' default family, so

@@ -1,4 +1,6 @@
-//! The RS-ERGB-style simulator's exact scene renderer and the simulated-sequence files.
+//! The simulation layer: the RS-ERGB-style simulator's exact scene renderer, the simulated-sequence
+//! files, the event simulator and dense optical flow. It depends on the foundation only
+//! ([`crate::image`], [`crate::timing`], [`crate::synthetic`]).
 //!
 //! A [`Scene`] is a textured background under a camera motion (a homography path: translation,
 //! rotation, zoom, perspective tilt, each with a constant-velocity, accelerating, oscillating or
@@ -17,10 +19,11 @@
 //! ([`builtin`]); [`output`] writes and reads simulated sequences (`docs/format.md` §9);
 //! [`events`] turns luminance frames into an event camera's output (ESIM-style);
 //! [`interpolate`] makes RS, blurry RS and GS ground truth from real GS frames, and
-//! [`from_frames`] a whole simulated sequence (with events) from them.
-pub mod bench;
+//! [`from_frames`] a whole simulated sequence (with events) from them; [`flow`] is the dense
+//! optical flow (coarse-to-fine DIS) that interpolation rests on.
 pub mod builtin;
 pub mod events;
+pub mod flow;
 pub mod from_frames;
 pub mod interpolate;
 mod motion;

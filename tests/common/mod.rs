@@ -51,8 +51,8 @@ pub fn bound_by_do_no_harm(method: evshutter::correct::Method) -> bool {
 
 /// Frames (and t_refs) where a bound method is worse than `none` on the same input by more
 /// than [`HARM_DB`], described.
-pub fn harmful_frames(rows: &[evshutter::evaluate::EvalRow]) -> Vec<String> {
-    let none = |r: &evshutter::evaluate::EvalRow| {
+pub fn harmful_frames(rows: &[evshutter::bench::evaluate::EvalRow]) -> Vec<String> {
+    let none = |r: &evshutter::bench::evaluate::EvalRow| {
         rows.iter()
             .find(|n| {
                 n.case.method == evshutter::correct::Method::None

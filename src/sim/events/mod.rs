@@ -17,7 +17,6 @@
 //! - [`bench`](mod@bench): the procedural moving texture and throughput measurement behind
 //!   `evshutter bench-events`.
 pub mod adaptive;
-pub mod bench;
 pub mod config;
 mod error;
 mod log;

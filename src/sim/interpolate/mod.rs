@@ -1,7 +1,7 @@
 //! RS simulation from real GS sequences (the paper's RS-ERGB simulator, Sec. 4): a folder of
 //! GS frames + timestamps in; sharp RS, blurry RS and GS ground truth at any t_ref out.
 //!
-//! 1. Dense optical flow both ways for each consecutive pair ([`crate::flow`]).
+//! 1. Dense optical flow both ways for each consecutive pair ([`crate::sim::flow`]).
 //! 2. Steps per pair N ([`Interpolation`]): adaptive, N = ⌈max displacement / max_px⌉ so the
 //!    latent frames are ≤ 1 px apart (vid2e), or a fixed factor for comparison.
 //! 3. Latent frames at `i/N` by flow-based interpolation with visibility blending

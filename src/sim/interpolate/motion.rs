@@ -3,7 +3,7 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::flow::{occlusion_mask, FlowField, FlowFrame, FlowParams};
+use crate::sim::flow::{occlusion_mask, FlowField, FlowFrame, FlowParams};
 use crate::image::FloatImage;
 
 /// Fixed-point iterations that turn the first guess of the intermediate flows into the flows
@@ -35,10 +35,10 @@ impl PairMotion {
         f0: &FlowFrame,
         f1: &FlowFrame,
         params: &FlowParams,
-    ) -> Result<Self, crate::flow::FlowError> {
+    ) -> Result<Self, crate::sim::flow::FlowError> {
         let (fw, bw) = rayon::join(
-            || crate::flow::estimate_flow_frames(f0, f1, params),
-            || crate::flow::estimate_flow_frames(f1, f0, params),
+            || crate::sim::flow::estimate_flow_frames(f0, f1, params),
+            || crate::sim::flow::estimate_flow_frames(f1, f0, params),
         );
         Ok(Self::from_flows(fw?, bw?))
     }
@@ -107,7 +107,7 @@ impl PairMotion {
         let inside =
             |x: f32, y: f32| x >= -0.5 && y >= -0.5 && x <= w as f32 - 0.5 && y <= h as f32 - 0.5;
         let sample_mask = |m: &[f32], x: f32, y: f32| {
-            let (i00, i10, i01, i11, fx, fy) = crate::flow::field_taps(w, h, x, y);
+            let (i00, i10, i01, i11, fx, fy) = crate::sim::flow::field_taps(w, h, x, y);
             let top = m[i00] + (m[i10] - m[i00]) * fx;
             let bottom = m[i01] + (m[i11] - m[i01]) * fx;
             top + (bottom - top) * fy

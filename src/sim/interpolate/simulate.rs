@@ -17,7 +17,7 @@ use serde::Serialize;
 use super::motion::PairMotion;
 use super::schedule::{Interpolation, PairGrid};
 use super::sequence::{GsSequence, SequenceError};
-use crate::flow::{FlowError, FlowFrame, FlowParams};
+use crate::sim::flow::{FlowError, FlowFrame, FlowParams};
 use crate::image::FloatImage;
 use crate::timing::{RowTiming, TimingError};
 

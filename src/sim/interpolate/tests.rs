@@ -1,6 +1,6 @@
 //! Simulator behaviour on scenes whose answer is known exactly.
 use super::*;
-use crate::flow::FlowParams;
+use crate::sim::flow::FlowParams;
 use crate::image::FloatImage;
 
 /// A linear-light horizontal+vertical wave pattern shifted right by `shift` px.
@@ -116,8 +116,8 @@ fn interpolated_frame_matches_the_true_intermediate() {
     let (w, h) = (96, 64);
     let seq =
         GsSequence::from_images(vec![(0, waves(w, h, 0.0)), (6250, waves(w, h, 11.0))]).unwrap();
-    let f0 = crate::flow::FlowFrame::new(&seq.frame(0).unwrap(), &FlowParams::default());
-    let f1 = crate::flow::FlowFrame::new(&seq.frame(1).unwrap(), &FlowParams::default());
+    let f0 = crate::sim::flow::FlowFrame::new(&seq.frame(0).unwrap(), &FlowParams::default());
+    let f1 = crate::sim::flow::FlowFrame::new(&seq.frame(1).unwrap(), &FlowParams::default());
     let motion = PairMotion::estimate(&f0, &f1, &FlowParams::default()).unwrap();
     let mid = motion.synthesize(&seq.frame(0).unwrap(), &seq.frame(1).unwrap(), 0.5);
     let truth = waves(w, h, 5.5);
@@ -246,8 +246,8 @@ fn folder_sequence_end_to_end() {
 
 #[test]
 fn visibility_blending_handles_occlusions() {
-    use crate::flow::bench::WaveTexture;
-    use crate::flow::FlowField;
+    use crate::sim::flow::exact_pair::WaveTexture;
+    use crate::sim::flow::FlowField;
     use crate::image::Transfer;
     // A textured square moves 16 px right over a background moving 1 px left; the middle
     // frame is rendered exactly.
@@ -302,8 +302,8 @@ fn visibility_blending_handles_occlusions() {
     // With estimated flows the bands the square uncovers and covers (seen in one frame only,
     // so their flow is not measured, only extrapolated) are the weak spot; the rest is sharp.
     let params = FlowParams::default();
-    let f0 = crate::flow::FlowFrame::new(&i0, &params);
-    let f1 = crate::flow::FlowFrame::new(&i1, &params);
+    let f0 = crate::sim::flow::FlowFrame::new(&i0, &params);
+    let f1 = crate::sim::flow::FlowFrame::new(&i1, &params);
     let motion = PairMotion::estimate(&f0, &f1, &params).unwrap();
     let mid = motion.synthesize(&i0, &i1, 0.5);
     let all = psnr(&mid, &truth, 4, w - 4);

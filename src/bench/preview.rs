@@ -1,0 +1,174 @@
+//! `evshutter bench-preview`: the preview pipeline (assembler → queue → workers → JPEG) fed
+//! in real time with a synthetic RS stream — the dense scene of `bench-correct` (a textured
+//! plane moving over the whole frame, its events thinned to a target count), repeated at the
+//! frame rate with its events shifted in time. Measures the output frame rate, skipped frames
+//! and the latency from a frame's events being complete to its JPEGs being ready. No HTTP:
+//! the server only serves the JPEGs already made.
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use evshutter_rig::device::{FrameInfo, PixelFormat};
+use evshutter_rig::events::EventBuffer;
+use serde::Serialize;
+
+use crate::acquire::preview::assemble::{FrameDesc, StreamInfo};
+use crate::acquire::preview::hub::{lock, Hub};
+use crate::acquire::preview::live_sync::ClockSource;
+use crate::acquire::preview::settings::{MethodChoice, Settings, TRef};
+use crate::acquire::preview::{start_pipeline, PreviewOptions};
+use crate::bench::correct::dense_scene;
+use crate::correct::{Method, Options};
+use crate::image::io::to_rig_image;
+use crate::image::Transfer;
+use crate::acquire::recorder::tap;
+
+#[derive(Clone, Debug)]
+pub struct BenchConfig {
+    pub width: usize,
+    pub height: usize,
+    /// Events per frame.
+    pub events: usize,
+    pub fps: f64,
+    pub seconds: f64,
+    pub workers: usize,
+    pub queue: usize,
+    pub correct: Options,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    pub method: String,
+    pub frames_offered: u64,
+    pub offered_fps: f64,
+    pub frames_out: u64,
+    pub output_fps: f64,
+    pub skipped: u64,
+    pub latency_p50_ms: Option<f64>,
+    pub latency_p95_ms: Option<f64>,
+    pub latency_max_ms: Option<f64>,
+    pub correct_p50_ms: Option<f64>,
+    pub jpeg_p50_ms: Option<f64>,
+}
+
+/// Runs the pipeline with `method` for `config.seconds` of frames at `config.fps`.
+pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow> {
+    let scene = dense_scene(config.width, config.height, config.events);
+    let (w, h) = (config.width, config.height);
+    let timing = scene.timing;
+    let rs = to_rig_image(
+        &scene.rs,
+        if scene.rs.channels() == 3 {
+            PixelFormat::Rgb8
+        } else {
+            PixelFormat::Mono8
+        },
+        Transfer::Srgb,
+    );
+    let info = StreamInfo {
+        event_geometry: scene.alignment.event_geometry(),
+        frame: Some(FrameDesc {
+            width: w,
+            height: h,
+            readout_us: Some(timing.readout_us),
+            exposure_us: Some(timing.exposure_us),
+            transfer: Transfer::Srgb,
+            alignment: scene.alignment.clone(),
+            contrast: Some((scene.contrast, scene.log_eps)),
+        }),
+        clock: ClockSource::DeviceIsEvent,
+    };
+    let settings = Settings {
+        method,
+        t_ref: TRef::Middle,
+    };
+    let hub = Arc::new(Hub::new(
+        settings,
+        h as u32,
+        config.workers,
+        serde_json::json!({}),
+    ));
+    let (tx, rx, drops) = tap(1024);
+    let options = PreviewOptions {
+        settings,
+        workers: config.workers,
+        queue: config.queue,
+        correct: config.correct.clone(),
+    };
+    let pipeline = start_pipeline(info, rx, drops, Arc::clone(&hub), &options)?;
+    let period_us = (1e6 / config.fps).round() as i64;
+    let n = (config.seconds * config.fps).round().max(1.0) as u64;
+    let start_us = timing.span_us().0;
+    let started = Instant::now();
+    let mut shifted = EventBuffer::with_capacity(scene.events.len());
+    for k in 0..n {
+        let due = started + Duration::from_secs_f64(k as f64 / config.fps);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let dt = k as i64 * period_us;
+        shifted.clear();
+        shifted.extend_from_slice(scene.events.as_slice());
+        for t in &mut shifted.t {
+            *t += dt;
+        }
+        // The frame arrives at its exposure start (a camera delivers it at the end; earlier
+        // only makes it wait longer for its events), then its events in 1 ms packets.
+        let info = FrameInfo {
+            id: k,
+            device_ns: (start_us + dt) * 1000,
+            host_ns: 0,
+            layout: rs.layout(),
+            lost_before: 0,
+        };
+        tx.offer_image(info, rs.clone());
+        let mut i = 0;
+        while i < shifted.len() {
+            let t_end = shifted.t[i] + 1000;
+            let j = i + shifted.t[i..].partition_point(|&t| t < t_end);
+            let batch = shifted.as_slice().range(i, j).to_buffer();
+            tx.offer_events(&batch, &[]);
+            i = j;
+        }
+    }
+    // One more packet past the last frame, so it completes; then the end.
+    let mut last = EventBuffer::new();
+    last.push(
+        0,
+        0,
+        start_us + n as i64 * period_us + timing.readout_us + timing.exposure_us,
+        true,
+    );
+    tx.offer_events(&last, &[]);
+    let offered_s = started.elapsed().as_secs_f64();
+    tx.end("bench done".into());
+    pipeline.join();
+    let elapsed = started.elapsed().as_secs_f64();
+    let s = lock(&hub.stats);
+    let ready = s.to_ready.percentiles();
+    let frames_out = s.frames_out.total();
+    let name = match method {
+        MethodChoice::Auto => "auto".to_string(),
+        MethodChoice::Fixed(m) => m.name().to_string(),
+    };
+    Ok(BenchRow {
+        method: name,
+        frames_offered: n,
+        offered_fps: n as f64 / offered_s.max(1e-9),
+        frames_out,
+        output_fps: frames_out as f64 / elapsed.max(1e-9),
+        skipped: s.skipped_queue + s.skipped_unsynced,
+        latency_p50_ms: ready.p50_ms,
+        latency_p95_ms: ready.p95_ms,
+        latency_max_ms: ready.max_ms,
+        correct_p50_ms: s
+            .correct_ms
+            .values()
+            .next()
+            .and_then(|l| l.percentiles().p50_ms),
+        jpeg_p50_ms: s.to_encoded.percentiles().p50_ms,
+    })
+}
+
+/// The methods a bench runs by default.
+pub const DEFAULT_METHODS: [Method; 2] = [Method::Integrate, Method::Warp];

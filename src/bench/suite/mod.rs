@@ -1,0 +1,560 @@
+//! `evshutter bench`: run time against error of every correction method over its settings
+//! (contrast threshold as a factor of the true one, tile size, skipping on/off) on simulated
+//! benchmark scenes, with clean and noisy events.
+//!
+//! Each scene is simulated once per event sensor through the real pipeline ([`simulate`]: exact
+//! renderer, ESIM-style events, sequence files), its images and events loaded once, and then
+//! every setting corrects it: one untimed run gives the scores (and warms the [`Corrector`]'s
+//! buffers), further runs give the best time. Scores are on the sRGB-encoded images against the
+//! GS ground truth at the central row's mid-exposure, as `evshutter eval` computes them.
+//!
+//! None of the model-free methods uses a voxel grid (the representations in
+//! `crate::correct::representation` feed learned methods), so voxel bins are not a setting here.
+pub mod plot;
+pub mod scenes;
+pub mod simulate;
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+
+pub use scenes::{benchmark_scenes, BenchScene};
+pub use simulate::{simulate, Recording};
+
+use crate::correct::alignment::EventToFrame;
+use crate::correct::{
+    Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, MotionOptions, Options,
+    Search,
+};
+use crate::bench::evaluate::{frame_events, InputKind};
+use crate::correct::metrics::{for_metrics, ImageScores};
+use crate::sim::spec::{parse_scene, BuildOptions};
+
+/// Which event sensor a scene was simulated with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Events {
+    /// Ideal pixels at C = 0.2.
+    Clean,
+    /// The `noisy` preset at C = 0.2: threshold mismatch σ = 0.03, 5 Hz shot noise, 0.1 Hz
+    /// leak, 100 µs refractory period.
+    Noisy,
+}
+
+impl Events {
+    pub fn name(self) -> &'static str {
+        match self {
+            Events::Clean => "clean",
+            Events::Noisy => "noisy",
+        }
+    }
+
+    /// The threshold both presets use (the value of ESIM and v2e).
+    pub const CONTRAST: f64 = 0.2;
+
+    pub fn recording(self, seed: u64) -> Recording {
+        match self {
+            Events::Clean => Recording::clean(Self::CONTRAST),
+            Events::Noisy => Recording::noisy(Self::CONTRAST, seed),
+        }
+    }
+}
+
+/// One method with one choice of its settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Setting {
+    pub method: Method,
+    /// Which RS image it corrects (`edi` deblurs the blurry one).
+    pub input: InputKind,
+    /// Contrast threshold given to the method, as a factor of the simulator's true C.
+    pub contrast_factor: f32,
+    pub tile: usize,
+    pub skip: bool,
+    /// The motion search of `warp`/`linear` (`previous-search`: [`Search::Exhaustive`], the
+    /// search before issue 15, run beside the default to compare).
+    pub search: Search,
+}
+
+impl Setting {
+    fn new(method: Method, input: InputKind) -> Self {
+        Self {
+            method,
+            input,
+            contrast_factor: 1.0,
+            tile: Options::default().tile,
+            skip: true,
+            search: Search::default(),
+        }
+    }
+
+    /// Whether the method reads the contrast threshold (the warping methods do not).
+    fn uses_contrast(&self) -> bool {
+        matches!(self.method, Method::Integrate | Method::Edi)
+    }
+
+    /// What differs from the defaults, e.g. `C×0.8`, `tile 16`, `no skip`.
+    pub fn label(&self) -> String {
+        let mut parts = Vec::new();
+        if self.contrast_factor != 1.0 {
+            parts.push(format!("C×{:.1}", self.contrast_factor));
+        }
+        if self.tile != Options::default().tile {
+            parts.push(format!("tile {}", self.tile));
+        }
+        if !self.skip {
+            parts.push("no skip".to_string());
+        }
+        if self.search == Search::Exhaustive {
+            parts.push("previous-search".to_string());
+        }
+        if parts.is_empty() {
+            "default".into()
+        } else {
+            parts.join(", ")
+        }
+    }
+}
+
+/// The settings benchmarked: per method the defaults, C off by ±20 % (a miscalibrated
+/// threshold) where a method reads it, tile sizes 16 and 64, and skipping off; for the
+/// warping methods also the previous (exhaustive) motion search, in every run, so that one run
+/// shows the speed and accuracy of both.
+pub fn settings(quick: bool) -> Vec<Setting> {
+    let mut out = vec![
+        Setting::new(Method::None, InputKind::Sharp),
+        Setting::new(Method::None, InputKind::Blurry),
+    ];
+    for (method, input) in [
+        (Method::Integrate, InputKind::Sharp),
+        (Method::Edi, InputKind::Blurry),
+        (Method::Warp, InputKind::Sharp),
+        (Method::Linear, InputKind::Sharp),
+        (Method::Net, InputKind::Sharp),
+    ] {
+        let base = Setting::new(method, input);
+        out.push(base);
+        if matches!(method, Method::Warp | Method::Linear) {
+            out.push(Setting {
+                search: Search::Exhaustive,
+                ..base
+            });
+        }
+        // The network has no tiles to size or skip, and never reads C.
+        if quick || method == Method::Net {
+            continue;
+        }
+        if base.uses_contrast() {
+            for f in [0.8, 1.2] {
+                out.push(Setting {
+                    contrast_factor: f,
+                    ..base
+                });
+            }
+        }
+        for tile in [16, 64] {
+            out.push(Setting { tile, ..base });
+        }
+        out.push(Setting {
+            skip: false,
+            ..base
+        });
+    }
+    out
+}
+
+/// What [`run`] does.
+#[derive(Clone, Debug)]
+pub struct BenchConfig {
+    /// Frame width of every scene (heights keep each scene's aspect).
+    pub width: usize,
+    pub events: Vec<Events>,
+    pub settings: Vec<Setting>,
+    /// Timed runs per setting for `none`, `integrate` and `edi` (best is reported); the
+    /// warping methods get a fifth of it, at least one.
+    pub repeats: usize,
+    pub seed: u64,
+    /// Event denoising for every method (see [`crate::correct::denoise`]).
+    pub denoise: Denoise,
+    /// Weights of `net` (default: the built-in ones).
+    pub net_weights: Option<std::path::PathBuf>,
+}
+
+/// One setting on one scene.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    pub scene: String,
+    pub events: Events,
+    pub setting: Setting,
+    pub label: String,
+    pub psnr_db: f64,
+    pub ssim: f64,
+    /// PSNR minus that of `none` on the same scene, events and input.
+    pub gain_db: f64,
+    /// Best wall time of one correction, ms.
+    pub runtime_ms: f64,
+    /// On-CPU time of all threads in that best run, ms: unlike the wall time it does not grow
+    /// when other processes share the cores.
+    pub cpu_ms: f64,
+    pub tiles_skipped: usize,
+    /// `warp`/`linear`: tiles whose warp the events contradicted (they keep the RS image).
+    pub tiles_fallback: usize,
+    pub tiles: usize,
+}
+
+/// Simulates every scene with every event sensor into `work` (one sequence folder each) and
+/// scores and times every setting on it. `progress(done, total, what)` after every step.
+pub fn run(
+    scenes: &[BenchScene],
+    config: &BenchConfig,
+    work: &Path,
+    mut progress: impl FnMut(usize, usize, &str),
+) -> Result<Vec<BenchRow>> {
+    let total = scenes.len() * config.events.len() * (1 + config.settings.len());
+    let mut done = 0;
+    let mut rows = Vec::new();
+    for scene in scenes {
+        let build = BuildOptions {
+            base_dir: scene.base_dir.clone(),
+            width: Some(config.width),
+            ..BuildOptions::default()
+        };
+        let built = parse_scene(&scene.spec, &scene.name, &build)
+            .map_err(|e| anyhow::anyhow!("benchmark scene {}: {e}", scene.name))?;
+        for &events in &config.events {
+            let what = format!("{} ({} events)", scene.name, events.name());
+            progress(done, total, &format!("simulating {what}"));
+            let dir = work.join(format!("{}-{}", scene.name, events.name()));
+            if dir.exists() {
+                std::fs::remove_dir_all(&dir)
+                    .with_context(|| format!("removing {}", dir.display()))?;
+            }
+            let seq = simulate(&built, &scene.name, &events.recording(config.seed), &dir)?;
+            done += 1;
+            let frame = Loaded::new(&seq)?;
+            let mut floors: Vec<(InputKind, f64)> = Vec::new();
+            for setting in &config.settings {
+                progress(
+                    done,
+                    total,
+                    &format!("{what}: {} {}", setting.method, setting.label()),
+                );
+                let mut row =
+                    frame.bench(setting, config.repeats, config.denoise, &config.net_weights)?;
+                row.scene = scene.name.clone();
+                row.events = events;
+                if setting.method == Method::None {
+                    floors.push((setting.input, row.psnr_db));
+                }
+                rows.push(row);
+                done += 1;
+            }
+            let n = config.settings.len();
+            let start = rows.len() - n;
+            for row in &mut rows[start..] {
+                let floor = floors.iter().find(|(i, _)| *i == row.setting.input);
+                row.gain_db = floor.map_or(f64::NAN, |(_, f)| row.psnr_db - f);
+            }
+        }
+    }
+    progress(done, total, "done");
+    Ok(rows)
+}
+
+/// One simulated frame in memory: images, events, timing and event model.
+struct Loaded {
+    sharp: crate::image::FloatImage,
+    blurry: crate::image::FloatImage,
+    truth: crate::image::FloatImage,
+    t_ref_us: i64,
+    timings: [crate::timing::RowTiming; 2],
+    events: evshutter_rig::EventBuffer,
+    alignment: EventToFrame,
+    model: EventModel,
+    transfer: crate::image::Transfer,
+}
+
+impl Loaded {
+    fn new(seq: &crate::sim::output::SimSequence) -> Result<Self> {
+        let manifest = seq.sequence().manifest();
+        let record = seq.frames().first().context("the sequence has no frame")?;
+        let sharp = seq.read_sharp(0)?;
+        let (w, h, _) = sharp.dims();
+        let gt = seq.read_gt(0, 0)?;
+        let events = frame_events(
+            seq,
+            &[record.sharp, record.blurry],
+            std::slice::from_ref(&gt),
+        )?;
+        Ok(Self {
+            blurry: seq.read_blurry(0)?,
+            sharp,
+            t_ref_us: gt.0,
+            truth: for_metrics(&gt.1, seq.transfer()),
+            timings: [record.sharp, record.blurry],
+            events,
+            alignment: EventToFrame::from_table(
+                &manifest.simulation,
+                seq.sequence().geometry(),
+                w,
+                h,
+            )?,
+            model: EventModel::from_simulation(&manifest.simulation)?,
+            transfer: seq.transfer(),
+        })
+    }
+
+    fn bench(
+        &self,
+        s: &Setting,
+        repeats: usize,
+        denoise: Denoise,
+        net_weights: &Option<std::path::PathBuf>,
+    ) -> Result<BenchRow> {
+        let (rs, timing) = match s.input {
+            InputKind::Sharp => (&self.sharp, self.timings[0]),
+            InputKind::Blurry => (&self.blurry, self.timings[1]),
+        };
+        let c = self.model.contrast;
+        let input = CorrectionInput {
+            rs,
+            timing,
+            events: self.events.as_slice(),
+            t_ref_us: self.t_ref_us,
+            contrast: Contrast {
+                pos: c.pos * s.contrast_factor,
+                neg: c.neg * s.contrast_factor,
+            },
+            log_eps: self.model.log_eps,
+            alignment: &self.alignment,
+        };
+        let mut corrector = Corrector::new(Options {
+            tile: s.tile,
+            skip: s.skip,
+            denoise: denoise.for_stream(self.model.noise_free),
+            net_weights: net_weights.clone(),
+            motion: MotionOptions {
+                search: s.search,
+                ..MotionOptions::default()
+            },
+            ..Options::default()
+        })?;
+        let first = corrector.correct(s.method, &input)?;
+        let repeats = match s.method {
+            Method::Warp | Method::Linear => (repeats / 5).max(1),
+            Method::Net => 1,
+            _ => repeats.max(1),
+        };
+        let (mut best, mut best_cpu) = (f64::INFINITY, f64::NAN);
+        for _ in 0..repeats {
+            let cpu_start = crate::cpu_time::process();
+            let start = Instant::now();
+            let c = corrector.correct(s.method, &input)?;
+            let wall = start.elapsed().as_secs_f64() * 1e3;
+            if wall < best {
+                best = wall;
+                best_cpu = match (cpu_start, crate::cpu_time::process()) {
+                    (Some(a), Some(b)) => b.saturating_sub(a).as_secs_f64() * 1e3,
+                    _ => f64::NAN,
+                };
+            }
+            std::hint::black_box(&c);
+        }
+        let scores = ImageScores::compute(
+            s.method.name(),
+            &for_metrics(&first.image, self.transfer),
+            &self.truth,
+            1.0,
+        )?;
+        Ok(BenchRow {
+            scene: String::new(),
+            events: Events::Clean,
+            setting: *s,
+            label: s.label(),
+            psnr_db: scores.psnr_db.min(100.0),
+            ssim: scores.ssim,
+            gain_db: f64::NAN,
+            runtime_ms: best,
+            cpu_ms: best_cpu,
+            tiles_skipped: first.stats.tiles_skipped,
+            tiles_fallback: first.stats.motion.as_ref().map_or(0, |m| m.tiles_fallback),
+            tiles: first.stats.tiles,
+        })
+    }
+}
+
+/// Means over scenes of one setting with one event sensor.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchSummary {
+    pub events: Events,
+    pub setting: Setting,
+    pub label: String,
+    pub scenes: usize,
+    pub psnr_db: f64,
+    pub ssim: f64,
+    pub gain_db: f64,
+    pub runtime_ms: f64,
+}
+
+/// Per (events, setting) means over the scenes, in the order first seen.
+pub fn summarise(rows: &[BenchRow]) -> Vec<BenchSummary> {
+    let mut out: Vec<BenchSummary> = Vec::new();
+    for r in rows {
+        if out
+            .iter()
+            .any(|s| s.events == r.events && s.setting == r.setting)
+        {
+            continue;
+        }
+        let sel: Vec<&BenchRow> = rows
+            .iter()
+            .filter(|x| x.events == r.events && x.setting == r.setting)
+            .collect();
+        let n = sel.len() as f64;
+        let mean = |f: fn(&BenchRow) -> f64| sel.iter().map(|x| f(x)).sum::<f64>() / n;
+        out.push(BenchSummary {
+            events: r.events,
+            setting: r.setting,
+            label: r.label.clone(),
+            scenes: sel.len(),
+            psnr_db: mean(|x| x.psnr_db),
+            ssim: mean(|x| x.ssim),
+            gain_db: mean(|x| x.gain_db),
+            runtime_ms: mean(|x| x.runtime_ms),
+        });
+    }
+    out
+}
+
+/// The summary as a text table.
+pub fn table(summary: &[BenchSummary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<7} {:<7} {:<10} {:<16} {:>8} {:>7} {:>8} {:>11}",
+        "events", "input", "method", "setting", "PSNR dB", "SSIM", "gain dB", "runtime ms"
+    );
+    for r in summary {
+        let _ = writeln!(
+            s,
+            "{:<7} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>11.2}",
+            r.events.name(),
+            r.setting.input.name(),
+            r.setting.method.name(),
+            r.label,
+            r.psnr_db,
+            r.ssim,
+            r.gain_db,
+            r.runtime_ms
+        );
+    }
+    s
+}
+
+/// Every row as CSV (one line per scene, events and setting).
+pub fn csv(rows: &[BenchRow]) -> String {
+    let mut s = String::from(
+        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,cpu_ms,tiles_skipped,tiles_fallback,tiles\n",
+    );
+    for r in rows {
+        let st = &r.setting;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{:.4},{},{},{}",
+            r.scene,
+            r.events.name(),
+            st.input.name(),
+            st.method.name(),
+            st.contrast_factor,
+            st.tile,
+            st.skip,
+            st.search.name(),
+            r.psnr_db,
+            r.ssim,
+            r.gain_db,
+            r.runtime_ms,
+            r.cpu_ms,
+            r.tiles_skipped,
+            r.tiles_fallback,
+            r.tiles
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Do no harm on every built-in benchmark scene, with both sensors: `warp` and `linear`
+    /// (fast and previous search) never more than 0.5 dB below `none`; and the fast search's
+    /// mean gain within 1 dB of the previous one's. Small frames (`bench --quick`'s width), so
+    /// that it runs in seconds.
+    #[test]
+    fn warping_never_loses_to_none_on_the_benchmark_scenes() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut settings = vec![Setting::new(Method::None, InputKind::Sharp)];
+        for method in [Method::Warp, Method::Linear] {
+            for search in [Search::Fast, Search::Exhaustive] {
+                settings.push(Setting {
+                    search,
+                    ..Setting::new(method, InputKind::Sharp)
+                });
+            }
+        }
+        let config = BenchConfig {
+            width: 160,
+            events: vec![Events::Noisy, Events::Clean],
+            settings,
+            repeats: 1,
+            seed: 1,
+            denoise: Denoise::OFFLINE_DEFAULT,
+            net_weights: None,
+        };
+        let rows = run(
+            &benchmark_scenes(None, false),
+            &config,
+            dir.path(),
+            |_, _, _| {},
+        )
+        .unwrap();
+        let describe = |r: &BenchRow| {
+            format!(
+                "{} {} {} {}: {:+.2} dB",
+                r.scene,
+                r.events.name(),
+                r.setting.method.name(),
+                r.label,
+                r.gain_db
+            )
+        };
+        let warping: Vec<&BenchRow> = rows
+            .iter()
+            .filter(|r| r.setting.method != Method::None)
+            .collect();
+        for r in &warping {
+            eprintln!("{}", describe(r));
+        }
+        let harmful: Vec<String> = warping
+            .iter()
+            .filter(|r| r.gain_db <= -0.5)
+            .map(|r| describe(r))
+            .collect();
+        assert!(harmful.is_empty(), "{harmful:#?}");
+        for method in [Method::Warp, Method::Linear] {
+            let mean = |search| {
+                let sel: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.setting.method == method && r.setting.search == search)
+                    .map(|r| r.gain_db)
+                    .collect();
+                sel.iter().sum::<f64>() / sel.len() as f64
+            };
+            let (fast, previous) = (mean(Search::Fast), mean(Search::Exhaustive));
+            eprintln!("{method}: mean gain fast {fast:+.2}, previous {previous:+.2} dB");
+            assert!(fast > previous - 1.0, "{method}: {fast} vs {previous}");
+        }
+    }
+}
