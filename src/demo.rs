@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-use crate::correct::{Denoise, Method, Options};
 use crate::bench::evaluate::{default_cases, evaluate, summarise, summary_table, InputKind};
+use crate::correct::{Denoise, Method, Options};
 use crate::figure::comparison::{comparison, Cell};
 use crate::image::{io::save_png, FloatImage, Transfer};
 use crate::rig::sequence::{Durability, WriterOptions};

@@ -74,11 +74,11 @@ pub mod synthetic;
 pub mod timing;
 
 // Layers, bottom up.
-pub mod sim;
-pub mod correct;
 pub mod acquire;
 pub mod bench;
+pub mod correct;
 pub mod demo;
+pub mod sim;
 
 pub use correct::alignment::EventToFrame;
 pub use correct::{Correction, CorrectionInput, Corrector, Method, Options};

@@ -10,6 +10,7 @@ use std::path::Path;
 use std::process::Command;
 
 use evshutter::acquire::capture::{capture, capture_with, CaptureOptions, DeviceSource, SyncCheck};
+use evshutter::acquire::rigfile::RigDescription;
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
@@ -19,7 +20,6 @@ use evshutter::rig::sequence::{
 };
 use evshutter::rig::sync::{ExposureWindow, WindowOrigin};
 use evshutter::rig::Geometry;
-use evshutter::acquire::rigfile::RigDescription;
 use evshutter::synthetic::moving_bar;
 
 const GEOMETRY: Geometry = Geometry::new(160, 120);

@@ -1,9 +1,9 @@
 //! Correction methods on the real simulator's output (exact scene renderer, ESIM-style events,
 //! sequence files read back), not on hand-made events: the accuracy claims of the correction
 //! issue, on small frames so they run in the test profile.
+use evshutter::bench::evaluate::{evaluate, summarise, EvalCase, InputKind};
 use evshutter::bench::suite::{simulate, Recording};
 use evshutter::correct::{Denoise, Method, Options};
-use evshutter::bench::evaluate::{evaluate, summarise, EvalCase, InputKind};
 use evshutter::sim::builtin;
 use evshutter::sim::spec::{parse_scene, BuildOptions};
 

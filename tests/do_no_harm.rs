@@ -5,10 +5,10 @@
 //! patterns and texture. (The sequences of `tests/sim_from_frames.rs` are checked there.)
 use std::path::Path;
 
+use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::bench::suite::scenes::benchmark_scenes;
 use evshutter::bench::suite::{run, settings, BenchConfig, Events};
 use evshutter::correct::{Denoise, Options};
-use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::sim::output::SimSequence;
 
 use crate::common::{

@@ -6,12 +6,12 @@
 use std::path::Path;
 
 use evshutter::acquire::doctor::{self, Environment, LiveOptions, Status};
+use evshutter::acquire::rigfile::{FrameCameraSpec, RigDescription};
 use evshutter::mock::prophesee::{AtEnd, EmulatedCamera, EmulatedConfig, EmulatedPacing};
 use evshutter::mock::ChunkedStream;
 use evshutter::rig::aravis::{fake, interfaces};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::formats::evt3::Evt3Encoder;
-use evshutter::acquire::rigfile::{FrameCameraSpec, RigDescription};
 
 const SECONDS: i64 = 4;
 

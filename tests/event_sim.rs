@@ -2,10 +2,10 @@
 //! change, counts and times match analytic ramps and edges, output is deterministic and
 //! refractory-clean, and nothing breaks at 2^40 µs, at black or saturated pixels, at extreme
 //! contrast or over hours.
+use evshutter::bench::events::MovingTexture;
 use evshutter::image::FloatImage;
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
-use evshutter::bench::events::MovingTexture;
 use evshutter::sim::events::{
     centred_homography, log_intensity, resample_to_event_sensor, simulate_adaptive, write_evt3,
     AdaptiveConfig, EventSimConfig, EventSimulator,

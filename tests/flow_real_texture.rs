@@ -5,8 +5,8 @@
 //! image statistics and sub-pixel motion.
 use crate::common;
 
-use evshutter::sim::flow::{estimate_bidirectional, FlowField, FlowParams};
 use evshutter::image::{io, FloatImage, Transfer};
+use evshutter::sim::flow::{estimate_bidirectional, FlowField, FlowParams};
 
 /// The `2w × 2h` crop at (x0, y0), averaged down 2×2 to `w × h`.
 fn crop_half(img: &FloatImage, x0: usize, y0: usize, w: usize, h: usize) -> FloatImage {

@@ -8,8 +8,8 @@ use crate::common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing, UsbFaults};
 use evshutter::acquire::recorder::{loss_kinds, record, DeviceSpec, RecordConfig, RecordReport};
+use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing, UsbFaults};
 use evshutter::rig::device::{EventSettings, TransferSettings};
 use evshutter::rig::events::{EventBuffer, StreamSummary, TriggerEvent};
 use evshutter::rig::formats::evt3::Evt3Decoder;

@@ -8,10 +8,10 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
 use evshutter::acquire::recorder::{
     loss_kinds, record, sequence_info, DeviceSpec, RecordConfig, RecordReport, Recording,
 };
+use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
 use evshutter::rig::events::{EventBuffer, StreamSummary, TriggerEvent};
 use evshutter::rig::sequence::{

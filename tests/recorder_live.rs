@@ -6,8 +6,8 @@ use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use evshutter::mock::{EventFaults, Pacing};
 use evshutter::acquire::recorder::{record, DeviceSpec, RecordConfig};
+use evshutter::mock::{EventFaults, Pacing};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
 use evshutter::rig::Geometry;

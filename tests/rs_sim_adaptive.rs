@@ -14,8 +14,8 @@
 //! sinusoids and the position is piecewise linear in time, the exact sharp RS row
 //! (the texture at the row's own time) and the exact blurry RS row (its average over the
 //! exposure window) have closed forms.
-use evshutter::sim::flow::FlowParams;
 use evshutter::image::FloatImage;
+use evshutter::sim::flow::FlowParams;
 use evshutter::sim::interpolate::{
     simulate_rs_from_gs, GsSequence, Interpolation, RefTime, RsFrames, RsSimSettings, Simulation,
 };

@@ -7,11 +7,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use evshutter::correct::Options;
 use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table};
+use evshutter::correct::metrics::psnr;
+use evshutter::correct::Options;
 use evshutter::image::io::save_png;
 use evshutter::image::{FloatImage, Transfer};
-use evshutter::correct::metrics::psnr;
 use evshutter::rig::events::EventBuffer;
 use evshutter::sim::events::EventSimConfig;
 use evshutter::sim::from_frames::{plan_frames, simulate_frames, FramesSimSettings};

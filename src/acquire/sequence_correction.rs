@@ -9,13 +9,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
+use crate::acquire::sequence_setup;
 use crate::correct::{
     frame_transfer, Correction, CorrectionInput, Corrector, EventModel, Method, Options,
 };
 use crate::image::{io, save, FloatImage, Transfer};
 use crate::rig::events::EventBuffer;
 use crate::rig::sequence::{FrameRecord, Manifest, RecoveryIssue, SequenceReader};
-use crate::acquire::sequence_setup;
 use crate::sim::output::SimSequence;
 use crate::sim::pipeline::RefPoint;
 use crate::timing::RowTiming;
@@ -361,8 +361,8 @@ fn events_at_most(reader: &SequenceReader, t0: i64, t1: i64) -> Option<u64> {
 mod tests {
     use super::*;
     use crate::bench::suite::simulate::{simulate, Recording};
-    use crate::correct::Options;
     use crate::correct::metrics::{for_metrics, ImageScores};
+    use crate::correct::Options;
     use crate::sim::spec::{parse_scene, BuildOptions};
 
     /// Two frames of the built-in `accelerate` scene, 160 px wide, clean events.

@@ -8,8 +8,8 @@ use anyhow::Result;
 use evshutter_rig::sequence::Manifest;
 use evshutter_rig::sync::ExposureWindow;
 
-use crate::correct::alignment::EventToFrame;
 use crate::acquire::calibrate::{CalibrationFile, CALIBRATION_FILE};
+use crate::correct::alignment::EventToFrame;
 use crate::correct::{Contrast, EventModel};
 use crate::timing::RowTiming;
 

@@ -7,9 +7,11 @@ use std::time::Instant;
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
 
-use crate::correct::analytic_scene::{Disc, AnalyticLayer, Motion, AnalyticScene, AnalyticTexture};
-use crate::correct::{Contrast, CorrectError, Correction, CorrectionInput, Corrector, Method, Options};
 use crate::correct::alignment::EventToFrame;
+use crate::correct::analytic_scene::{AnalyticLayer, AnalyticScene, AnalyticTexture, Disc, Motion};
+use crate::correct::{
+    Contrast, CorrectError, Correction, CorrectionInput, Corrector, Method, Options,
+};
 use crate::image::FloatImage;
 use crate::timing::RowTiming;
 

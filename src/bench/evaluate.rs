@@ -13,9 +13,9 @@ use evshutter_rig::events::EventBuffer;
 use serde::Serialize;
 
 use crate::correct::alignment::EventToFrame;
+use crate::correct::metrics::{for_metrics, ImageScores};
 use crate::correct::{CorrectionInput, CorrectionStats, Corrector, EventModel, Method, Options};
 use crate::image::FloatImage;
-use crate::correct::metrics::{for_metrics, ImageScores};
 use crate::sim::output::SimSequence;
 use crate::timing::RowTiming;
 

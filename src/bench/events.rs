@@ -10,11 +10,11 @@ use evshutter_rig::EventBuffer;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::image::FloatImage;
 use crate::sim::events::adaptive::{simulate_adaptive, AdaptiveConfig};
 use crate::sim::events::config::EventSimConfig;
-use crate::sim::events::EventSimError;
 use crate::sim::events::simulator::EventSimulator;
-use crate::image::FloatImage;
+use crate::sim::events::EventSimError;
 use crate::synthetic::SplitMix64;
 
 /// Side of the periodic texture tile (pixels); a multiple of every octave's cell size.

@@ -5,7 +5,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::sim::flow::exact_pair::{similarity_pair, Similarity, WaveTexture};
-use crate::sim::flow::{estimate_bidirectional, estimate_flow_frames, FlowField, FlowFrame, FlowParams};
+use crate::sim::flow::{
+    estimate_bidirectional, estimate_flow_frames, FlowField, FlowFrame, FlowParams,
+};
 
 /// What `bench-flow` measured.
 #[derive(Clone, Debug, Serialize)]

@@ -17,11 +17,11 @@ use crate::acquire::preview::hub::{lock, Hub};
 use crate::acquire::preview::live_sync::ClockSource;
 use crate::acquire::preview::settings::{MethodChoice, Settings, TRef};
 use crate::acquire::preview::{start_pipeline, PreviewOptions};
+use crate::acquire::recorder::tap;
 use crate::bench::correct::dense_scene;
 use crate::correct::{Method, Options};
 use crate::image::io::to_rig_image;
 use crate::image::Transfer;
-use crate::acquire::recorder::tap;
 
 #[derive(Clone, Debug)]
 pub struct BenchConfig {

@@ -97,35 +97,37 @@ pub fn bench_render(o: &BenchRenderOptions) -> Result<BenchRenderReport, SpecErr
     let frames = o.frames.max(1);
     let mut blurry_samples = 0u64;
     let mut spacing = 0.0f64;
-    let fps =
-        |readout: i64, exposure: i64, luma: bool, stats: &mut dyn FnMut(crate::sim::RenderStats)| {
-            let run = |k: usize| {
-                let t = timing(k, readout, exposure);
-                if luma {
-                    render::<1>(&scene, &view, &t)
-                        .expect("timing made for the scene")
-                        .1
-                } else {
-                    render::<3>(&scene, &view, &t)
-                        .expect("timing made for the scene")
-                        .1
-                }
-            };
-            run(0);
-            let cpu0 = crate::cpu_time::process();
-            let start = Instant::now();
-            for k in 1..=frames {
-                stats(run(k));
-            }
-            let wall = start.elapsed().as_secs_f64();
-            let cpu = crate::cpu_time::process()
-                .zip(cpu0)
-                .map(|(b, a)| b.saturating_sub(a).as_secs_f64() * 1e3 / frames as f64);
-            Rate {
-                fps: frames as f64 / wall,
-                cpu_ms_per_frame: cpu,
+    let fps = |readout: i64,
+               exposure: i64,
+               luma: bool,
+               stats: &mut dyn FnMut(crate::sim::RenderStats)| {
+        let run = |k: usize| {
+            let t = timing(k, readout, exposure);
+            if luma {
+                render::<1>(&scene, &view, &t)
+                    .expect("timing made for the scene")
+                    .1
+            } else {
+                render::<3>(&scene, &view, &t)
+                    .expect("timing made for the scene")
+                    .1
             }
         };
+        run(0);
+        let cpu0 = crate::cpu_time::process();
+        let start = Instant::now();
+        for k in 1..=frames {
+            stats(run(k));
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let cpu = crate::cpu_time::process()
+            .zip(cpu0)
+            .map(|(b, a)| b.saturating_sub(a).as_secs_f64() * 1e3 / frames as f64);
+        Rate {
+            fps: frames as f64 / wall,
+            cpu_ms_per_frame: cpu,
+        }
+    };
     let gs = fps(0, 0, false, &mut |_| {});
     let rs = fps(o.readout_us, 0, false, &mut |_| {});
     let blurry_rs = fps(o.readout_us, o.exposure_us, false, &mut |s| {

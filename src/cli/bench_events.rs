@@ -1,7 +1,7 @@
 use anyhow::Result;
 use clap::Args;
-use evshutter::rig::Geometry;
 use evshutter::bench::events::{run_case, EventBenchCase, EventBenchResult};
+use evshutter::rig::Geometry;
 use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};
 
 #[derive(Args)]

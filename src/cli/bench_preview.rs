@@ -2,9 +2,9 @@
 //! (events complete → JPEGs ready) per method on a synthetic real-time RS stream.
 use anyhow::Result;
 use clap::Args;
-use evshutter::correct::{Denoise, Options};
-use evshutter::bench::preview::{run as bench, BenchConfig, DEFAULT_METHODS};
 use evshutter::acquire::preview::MethodChoice;
+use evshutter::bench::preview::{run as bench, BenchConfig, DEFAULT_METHODS};
+use evshutter::correct::{Denoise, Options};
 
 #[derive(Args)]
 pub struct BenchPreviewArgs {

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use evshutter::acquire::capture::{capture, CaptureOptions, DeviceSource};
-use evshutter::mock::ReplayOptions;
 use evshutter::acquire::recorder::pacing_for_speed;
 use evshutter::acquire::rigfile::RigDescription;
+use evshutter::mock::ReplayOptions;
 
 #[derive(Args)]
 pub struct CaptureArgs {

@@ -4,6 +4,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use evshutter::acquire::sequence_correction::{
+    correct_sequence, RefTimes, SequenceJob, MAX_WINDOW_EVENTS,
+};
+use evshutter::acquire::sequence_setup;
 use evshutter::correct::alignment::EventToFrame;
 use evshutter::correct::{Correction, CorrectionInput, Corrector, Denoise, Method, Options};
 use evshutter::image::save::{self, ImageFileKind};
@@ -11,8 +15,6 @@ use evshutter::image::{io, FloatImage, Transfer};
 use evshutter::rig::events::EventBuffer;
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
 use evshutter::rig::Geometry;
-use evshutter::acquire::sequence_correction::{correct_sequence, RefTimes, SequenceJob, MAX_WINDOW_EVENTS};
-use evshutter::acquire::sequence_setup;
 use evshutter::sim::pipeline::RefPoint;
 use evshutter::timing::RowTiming;
 

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::Args;
 use evshutter::acquire::doctor::{self, checks, Environment, LiveOptions};
-use evshutter::rig::prophesee::{self, UsbBackend};
 use evshutter::acquire::rigfile::RigDescription;
+use evshutter::rig::prophesee::{self, UsbBackend};
 
 #[derive(Args)]
 pub struct DoctorArgs {

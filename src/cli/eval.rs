@@ -4,8 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
+use evshutter::bench::evaluate::{
+    default_cases, evaluate, summarise, summary_table, EvalCase, InputKind,
+};
 use evshutter::correct::{Denoise, Method, Options};
-use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table, EvalCase, InputKind};
 use evshutter::sim::output::SimSequence;
 
 #[derive(Args)]

@@ -9,9 +9,6 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
 use evshutter::acquire::capture::{apply_settings, capture_manifest, open_devices, DeviceSource};
-use evshutter::correct::{Denoise, EventModel, Options};
-use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
-use evshutter::mock::ReplayOptions;
 use evshutter::acquire::preview::{
     load_calibration, start_pipeline, start_server, stream_info, Hub, MethodChoice, PreviewOptions,
     Settings, TRef,
@@ -19,10 +16,13 @@ use evshutter::acquire::preview::{
 use evshutter::acquire::recorder::{
     chunks_beside, pacing_for_speed, record, stream_live, tap, DeviceSpec, RecordConfig,
 };
+use evshutter::acquire::rigfile::RigDescription;
+use evshutter::correct::{Denoise, EventModel, Options};
+use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
+use evshutter::mock::ReplayOptions;
 use evshutter::rig::device::{EventCamera, FrameCamera};
 use evshutter::rig::prophesee::CameraOptions;
 use evshutter::rig::sequence::{Durability, Manifest, WriterOptions};
-use evshutter::acquire::rigfile::RigDescription;
 
 #[derive(Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["mock", "rig", "event_camera"])))]

@@ -6,9 +6,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
+use evshutter::acquire::recorder::{
+    chunks_beside, pacing_for_speed, record, DeviceSpec, RecordConfig,
+};
 use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
 use evshutter::mock::{EventFaults, Pacing, ReplayOptions};
-use evshutter::acquire::recorder::{chunks_beside, pacing_for_speed, record, DeviceSpec, RecordConfig};
 use evshutter::rig::prophesee::biases::parse_bias_file;
 use evshutter::rig::prophesee::{CameraOptions, ClockMode, Roi};
 use evshutter::rig::sequence::{Durability, WriterOptions};

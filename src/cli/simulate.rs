@@ -5,12 +5,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::acquire::convert::{convert, ConvertOptions};
-use evshutter::sim::flow::FlowParams;
 use evshutter::image::Transfer;
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
 use evshutter::rig::Geometry;
 use evshutter::sim::builtin;
 use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
+use evshutter::sim::flow::FlowParams;
 use evshutter::sim::from_frames::{simulate_frames, FramesSimSettings};
 use evshutter::sim::interpolate::{
     FolderOptions, GsSequence, Interpolation, RsFrames, RsSimSettings, TimeUnit,

@@ -65,8 +65,8 @@ pub use motion::Trajectory;
 pub use stats::{CorrectionStats, DeblurStats, MotionStats};
 
 use crate::correct::fnf::{FnfError, RowClock};
-use crate::image::FloatImage;
 use crate::correct::model::NetCorrector;
+use crate::image::FloatImage;
 use accumulate::Workspace;
 use evshutter_rig::events::EventBuffer;
 use tiles::Tiling;
@@ -290,7 +290,9 @@ impl Corrector {
     pub fn network(&mut self) -> Result<Arc<NetCorrector>, CorrectError> {
         if self.network.is_none() {
             self.network = Some(match &self.options.net_weights {
-                Some(path) => Arc::new(NetCorrector::new(crate::correct::model::weights::load_file(path)?)),
+                Some(path) => Arc::new(NetCorrector::new(
+                    crate::correct::model::weights::load_file(path)?,
+                )),
                 None => NetCorrector::builtin()?,
             });
         }

@@ -2,11 +2,11 @@
 use evshutter_calibration::Homography;
 use evshutter_rig::{EventBuffer, Geometry};
 
-use super::analytic_scene::{Disc, AnalyticLayer, Motion, AnalyticScene, AnalyticTexture};
+use super::analytic_scene::{AnalyticLayer, AnalyticScene, AnalyticTexture, Disc, Motion};
 use super::*;
 use crate::correct::alignment::EventToFrame;
-use crate::image::Transfer;
 use crate::correct::metrics::{for_metrics, psnr};
+use crate::image::Transfer;
 use crate::timing::RowTiming;
 
 const EPS: f32 = 0.001;

@@ -847,9 +847,9 @@ impl<'a> Field<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::correct::analytic_scene::{Motion, AnalyticScene};
-    use crate::image::Transfer;
+    use crate::correct::analytic_scene::{AnalyticScene, Motion};
     use crate::correct::metrics::{for_metrics, psnr};
+    use crate::image::Transfer;
     use crate::timing::RowTiming;
 
     /// With the true trajectory the warp is limited only by bilinear resampling: this is the

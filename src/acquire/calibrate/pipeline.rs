@@ -16,8 +16,8 @@ use nalgebra::Point2;
 
 use super::event_image::count_image;
 use super::file::{CalibrationFile, EventToFrameCalibration, TimeCalibration};
-use crate::image::{io::from_rig_image, Transfer};
 use crate::acquire::recorder::strobe_sync_config;
+use crate::image::{io::from_rig_image, Transfer};
 
 /// What to look for and where.
 #[derive(Clone, Debug)]

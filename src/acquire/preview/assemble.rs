@@ -20,10 +20,10 @@ use super::hub::{lock, Hub};
 use super::live_sync::{ClockSource, Decision, LiveSync};
 use super::queue::DropOldest;
 use super::settings::Settings;
+use crate::acquire::recorder::{TapDrops, TapMsg};
 use crate::correct::alignment::EventToFrame;
 use crate::correct::Contrast;
 use crate::image::Transfer;
-use crate::acquire::recorder::{TapDrops, TapMsg};
 use crate::timing::RowTiming;
 
 /// What the stream is, for the preview.

@@ -47,10 +47,10 @@ pub use server::{start as start_server, Server};
 pub use settings::{MethodChoice, Settings, TRef};
 
 use crate::acquire::calibrate::CalibrationFile;
-use crate::correct::{frame_transfer, Options};
-use crate::image::Transfer;
 use crate::acquire::recorder::{strobe_sync_config, TapDrops, TapMsg};
 use crate::acquire::sequence_setup;
+use crate::correct::{frame_transfer, Options};
+use crate::image::Transfer;
 
 /// How the preview processes frames.
 #[derive(Clone, Debug)]

@@ -24,13 +24,13 @@ use serde::Serialize;
 pub use scenes::{benchmark_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
+use crate::bench::evaluate::{frame_events, InputKind};
 use crate::correct::alignment::EventToFrame;
+use crate::correct::metrics::{for_metrics, ImageScores};
 use crate::correct::{
     Contrast, CorrectionInput, Corrector, Denoise, EventModel, Method, MotionOptions, Options,
     Search,
 };
-use crate::bench::evaluate::{frame_events, InputKind};
-use crate::correct::metrics::{for_metrics, ImageScores};
 use crate::sim::spec::{parse_scene, BuildOptions};
 
 /// Which event sensor a scene was simulated with.

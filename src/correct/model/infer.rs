@@ -169,8 +169,8 @@ impl NetCorrector {
 mod tests {
     use super::*;
     use crate::correct::alignment::EventToFrame;
-    use crate::correct::Contrast;
     use crate::correct::model::weights::{fresh_seeded, LoadedNet};
+    use crate::correct::Contrast;
     use crate::timing::RowTiming;
     use evshutter_rig::events::{EventBuffer, Geometry};
 

@@ -11,10 +11,12 @@
 //! Both are divided by the root mean square of their nonzero entries: event counts scale with
 //! the contrast threshold's inverse, and after this the network never needs C (it is never
 //! given it).
-use crate::correct::CorrectionInput;
 use crate::correct::fnf::RowClock;
+use crate::correct::representation::{
+    voxel_grid, Planes, Spatial, TimeWindow, ValueNorm, VoxelOptions,
+};
+use crate::correct::CorrectionInput;
 use crate::image::{linear_to_srgb, FloatImage};
-use crate::correct::representation::{voxel_grid, Planes, Spatial, TimeWindow, ValueNorm, VoxelOptions};
 
 use super::ModelError;
 

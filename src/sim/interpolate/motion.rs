@@ -3,8 +3,8 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::sim::flow::{occlusion_mask, FlowField, FlowFrame, FlowParams};
 use crate::image::FloatImage;
+use crate::sim::flow::{occlusion_mask, FlowField, FlowFrame, FlowParams};
 
 /// Fixed-point iterations that turn the first guess of the intermediate flows into the flows
 /// of a linear motion (see [`PairMotion::synthesize_rows`]).

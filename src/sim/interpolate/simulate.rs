@@ -17,8 +17,8 @@ use serde::Serialize;
 use super::motion::PairMotion;
 use super::schedule::{Interpolation, PairGrid};
 use super::sequence::{GsSequence, SequenceError};
-use crate::sim::flow::{FlowError, FlowFrame, FlowParams};
 use crate::image::FloatImage;
+use crate::sim::flow::{FlowError, FlowFrame, FlowParams};
 use crate::timing::{RowTiming, TimingError};
 
 /// Which RS images to produce, by the mid-exposure time of their first row.

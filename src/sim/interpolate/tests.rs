@@ -1,7 +1,7 @@
 //! Simulator behaviour on scenes whose answer is known exactly.
 use super::*;
-use crate::sim::flow::FlowParams;
 use crate::image::FloatImage;
+use crate::sim::flow::FlowParams;
 
 /// A linear-light horizontal+vertical wave pattern shifted right by `shift` px.
 fn waves(w: usize, h: usize, shift: f32) -> FloatImage {
@@ -246,9 +246,9 @@ fn folder_sequence_end_to_end() {
 
 #[test]
 fn visibility_blending_handles_occlusions() {
+    use crate::image::Transfer;
     use crate::sim::flow::exact_pair::WaveTexture;
     use crate::sim::flow::FlowField;
-    use crate::image::Transfer;
     // A textured square moves 16 px right over a background moving 1 px left; the middle
     // frame is rendered exactly.
     let (w, h) = (128usize, 96usize);

@@ -5,9 +5,9 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
 
+use crate::correct::model::ModelError;
 use crate::figure::chart::{line_chart, Series};
 use crate::image::{io::save_png, FloatImage, Transfer};
-use crate::correct::model::ModelError;
 
 pub const HEADER: &str =
     "step,loss,image,gradient,warp,lr,grad_norm,elapsed_s,val_psnr_db,val_ssim,val_worst_gain_db";

@@ -15,10 +15,10 @@ use std::path::{Path, PathBuf};
 use evshutter_rig::events::{EventBuffer, Geometry};
 
 use crate::correct::alignment::EventToFrame;
-use crate::correct::{Contrast, CorrectionInput};
-use crate::image::FloatImage;
 use crate::correct::model::input::{event_tensor, srgb_planes, Encoding};
 use crate::correct::model::ModelError;
+use crate::correct::{Contrast, CorrectionInput};
+use crate::image::FloatImage;
 use crate::sim::events::{simulate_adaptive, AdaptiveConfig, EventSimConfig, EventSimulator};
 use crate::sim::spec::{parse_scene, BuildOptions};
 use crate::sim::{render_gs, render_luma, render_rs};

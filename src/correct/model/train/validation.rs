@@ -6,12 +6,12 @@
 use candle_core::{Device, Tensor};
 
 use super::data::{make_sample, Sample, SampleSettings, Split, TextureSet, TrefChoice};
-use crate::correct::{Corrector, Method, Options};
-use crate::image::{FloatImage, Transfer};
 use crate::correct::metrics::{for_metrics, ImageScores};
 use crate::correct::model::input::Encoding;
 use crate::correct::model::network::EvShutterNet;
 use crate::correct::model::ModelError;
+use crate::correct::{Corrector, Method, Options};
+use crate::image::{FloatImage, Transfer};
 
 /// Validation scenes (default count), their size and seeds.
 pub const SCENES: u64 = 16;
