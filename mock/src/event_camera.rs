@@ -5,8 +5,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use evshutter_rig::device::{
-    Acquisition, BufferPool, DeviceError, EventCamera, EventCameraInfo, EventSettings, PacketStats,
-    RawPacket, TriggerChannel, TriggerInput,
+    BufferPool, DeviceError, EventCamera, EventCameraInfo, EventSettings, PacketStats, RawPacket,
+    TriggerChannel, TriggerInput,
 };
 use evshutter_rig::events::Geometry;
 use evshutter_rig::formats::raw_header::TIME_BASE_KEY;
@@ -15,6 +15,7 @@ use evshutter_rig::rng::SplitMix64;
 
 use crate::faults::{EventFaults, FaultLog};
 use crate::pacing::ReplayClock;
+use crate::replay_state::{replay_acquisition, ReplayState};
 use crate::rng::fault_stream;
 use crate::source::{ChunkedStream, PacketSource};
 use crate::trigger_edit::TriggerEditor;
@@ -48,7 +49,7 @@ pub struct MockEventCamera {
     info: EventCameraInfo,
     settings: EventSettings,
     source: Box<dyn PacketSource>,
-    clock: Arc<ReplayClock>,
+    state: ReplayState,
     pool: BufferPool,
     faults: EventFaults,
     transport: Transport,
@@ -59,8 +60,6 @@ pub struct MockEventCamera {
     next_index: u64,
     /// Stall time added to every later due time (real-time pacing).
     delay_ns: u64,
-    running: bool,
-    disconnected: bool,
     ended: bool,
     stats: PacketStats,
     log: FaultLog,
@@ -187,7 +186,7 @@ impl MockEventCamera {
             info,
             settings,
             source,
-            clock,
+            state: ReplayState::new(clock, "the device"),
             pool,
             transport: Transport {
                 drop: fault_stream(faults.seed, 1),
@@ -201,8 +200,6 @@ impl MockEventCamera {
             queue: VecDeque::new(),
             next_index: 0,
             delay_ns: 0,
-            running: false,
-            disconnected: false,
             ended: false,
             stats: PacketStats::default(),
             log: FaultLog::default(),
@@ -219,20 +216,10 @@ impl MockEventCamera {
         &self.pool
     }
 
-    fn disconnected_error(&self) -> DeviceError {
-        DeviceError::Disconnected {
-            device: self.info.name.clone(),
-            reason: "the device went away (injected fault)".into(),
-        }
-    }
-
     /// Pulls one source packet and turns it into deliveries, applying the faults.
     fn refill(&mut self) -> Result<(), DeviceError> {
         if self.faults.disconnect_at_packet == Some(self.next_index) {
-            self.disconnected = true;
-            self.running = false;
-            self.log.disconnects += 1;
-            return Err(self.disconnected_error());
+            return Err(self.state.disconnect(&self.info.name, &mut self.log));
         }
         let Some(p) = self
             .source
@@ -248,7 +235,7 @@ impl MockEventCamera {
         self.editor.edit(&mut bytes, &self.enabled, &mut self.log);
         if self.transport.stall.chance(self.faults.stall_packet) {
             self.log.stalls += 1;
-            if self.clock.is_real_time() {
+            if self.state.clock.is_real_time() {
                 self.delay_ns += self.faults.stall.as_nanos() as u64;
             } else {
                 self.queue.push_back(Delivery::Stall);
@@ -296,14 +283,7 @@ impl MockEventCamera {
     }
 
     fn overflow(&mut self, packets: u64, bytes: u64) -> DeviceError {
-        self.stats.overflows += 1;
-        self.stats.packets_lost += packets;
-        self.stats.bytes_lost += bytes;
-        DeviceError::Overflow {
-            device: self.info.name.clone(),
-            lost_packets: packets,
-            lost_bytes: Some(bytes),
-        }
+        self.stats.overflow(&self.info.name, packets, bytes)
     }
 }
 
@@ -311,25 +291,7 @@ fn data_error(name: &str, source: FormatError) -> DeviceError {
     DeviceError::data(name, source)
 }
 
-impl Acquisition for MockEventCamera {
-    fn start(&mut self) -> Result<(), DeviceError> {
-        if self.disconnected {
-            return Err(self.disconnected_error());
-        }
-        self.clock.start();
-        self.running = true;
-        Ok(())
-    }
-
-    fn stop(&mut self) -> Result<(), DeviceError> {
-        self.running = false;
-        Ok(())
-    }
-
-    fn is_running(&self) -> bool {
-        self.running
-    }
-}
+replay_acquisition!(MockEventCamera);
 
 impl EventCamera for MockEventCamera {
     fn info(&self) -> &EventCameraInfo {
@@ -338,27 +300,12 @@ impl EventCamera for MockEventCamera {
 
     fn configure(&mut self, settings: &EventSettings) -> Result<(), DeviceError> {
         let t = &settings.transfer;
-        for (field, v) in [
-            ("transfer.in_flight", t.in_flight),
-            ("transfer.ring_buffers", t.ring_buffers),
-            ("transfer.buffer_bytes", t.buffer_bytes),
-        ] {
-            if v == 0 {
-                return Err(DeviceError::invalid_setting(
-                    &self.info.name,
-                    field,
-                    v,
-                    "must be positive",
-                ));
-            }
-        }
-        if self.running && *t != self.settings.transfer {
-            return Err(DeviceError::InvalidState {
-                device: self.info.name.clone(),
-                action: "change the transfer ring",
-                state: "streaming",
-            });
-        }
+        t.check_positive(&self.info.name)?;
+        t.check_unchanged_while_running(
+            &self.info.name,
+            &self.settings.transfer,
+            self.state.is_running(),
+        )?;
         if *t != self.settings.transfer {
             self.pool = BufferPool::new(t.ring_buffers, t.buffer_bytes);
         }
@@ -372,16 +319,8 @@ impl EventCamera for MockEventCamera {
     }
 
     fn next_packet(&mut self, timeout: Duration) -> Result<RawPacket, DeviceError> {
-        if self.disconnected {
-            return Err(self.disconnected_error());
-        }
-        if !self.running {
-            return Err(DeviceError::InvalidState {
-                device: self.info.name.clone(),
-                action: "read packets",
-                state: "stopped",
-            });
-        }
+        self.state
+            .check_streaming(&self.info.name, "read packets")?;
         loop {
             if self.queue.is_empty() {
                 if self.ended {
@@ -401,21 +340,13 @@ impl EventCamera for MockEventCamera {
                 Some(Delivery::Stall) => {
                     self.queue.pop_front();
                     self.stats.timeouts += 1;
-                    return Err(DeviceError::Timeout {
-                        device: self.info.name.clone(),
-                        waited: timeout,
-                    });
+                    return Err(DeviceError::timeout(&self.info.name, timeout));
                 }
                 Some(Delivery::Packet { due_ns, .. }) => *due_ns,
                 None => continue,
             };
-            if !self.clock.wait_until(due_ns, timeout) {
-                self.stats.timeouts += 1;
-                return Err(DeviceError::Timeout {
-                    device: self.info.name.clone(),
-                    waited: timeout,
-                });
-            }
+            self.state
+                .wait_until(&self.info.name, due_ns, timeout, &mut self.stats.timeouts)?;
             let Some(Delivery::Packet {
                 index,
                 host_ns,

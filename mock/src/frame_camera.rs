@@ -4,14 +4,15 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use evshutter_rig::device::{
-    Acquisition, BufferPool, DeviceError, Frame, FrameCamera, FrameCameraInfo, FrameInfo,
-    FrameSettings, FrameStats, ImageLayout, StrobeOutput, StrobeSettings, StrobeSource,
+    BufferPool, DeviceError, Frame, FrameCamera, FrameCameraInfo, FrameInfo, FrameSettings,
+    FrameStats, ImageLayout, StrobeOutput, StrobeSettings, StrobeSource,
 };
 use evshutter_rig::rng::SplitMix64;
 use evshutter_rig::sequence::{FrameRecord, SequenceReader};
 
 use crate::faults::{FaultLog, FrameFaults};
 use crate::pacing::ReplayClock;
+use crate::replay_state::{replay_acquisition, ReplayState};
 use crate::rng::fault_stream;
 
 /// A replayed GS camera. Each frame is due at its recorded exposure end (event clock; from the
@@ -21,7 +22,7 @@ pub struct MockFrameCamera {
     settings: FrameSettings,
     layout: ImageLayout,
     reader: Arc<SequenceReader>,
-    clock: Arc<ReplayClock>,
+    state: ReplayState,
     pool: BufferPool,
     faults: FrameFaults,
     drop: SplitMix64,
@@ -31,8 +32,6 @@ pub struct MockFrameCamera {
     first_device_ns: i64,
     lost_since_delivery: u64,
     strobe: Option<StrobeSettings>,
-    running: bool,
-    disconnected: bool,
     stats: FrameStats,
     log: FaultLog,
 }
@@ -120,7 +119,7 @@ impl MockFrameCamera {
             layout,
             first_device_ns: frames.first().map_or(0, |f| f.device_ns),
             reader,
-            clock,
+            state: ReplayState::new(clock, "the camera"),
             pool: BufferPool::new(buffers, layout.byte_len().unwrap_or(0)),
             drop: fault_stream(faults.seed, 21),
             faults,
@@ -133,8 +132,6 @@ impl MockFrameCamera {
                 source: StrobeSource::ExposureActive,
                 inverted: false,
             }),
-            running: false,
-            disconnected: false,
             stats: FrameStats::default(),
             log: FaultLog::default(),
         })
@@ -155,13 +152,6 @@ impl MockFrameCamera {
         self.first_device_ns
             .saturating_add(drifted.round() as i64)
             .saturating_add(self.faults.offset_ns)
-    }
-
-    fn disconnected_error(&self) -> DeviceError {
-        DeviceError::Disconnected {
-            device: self.info.name.clone(),
-            reason: "the camera went away (injected fault)".into(),
-        }
     }
 }
 
@@ -193,25 +183,7 @@ fn median(values: impl Iterator<Item = f64>) -> Option<f64> {
     Some(v[v.len() / 2])
 }
 
-impl Acquisition for MockFrameCamera {
-    fn start(&mut self) -> Result<(), DeviceError> {
-        if self.disconnected {
-            return Err(self.disconnected_error());
-        }
-        self.clock.start();
-        self.running = true;
-        Ok(())
-    }
-
-    fn stop(&mut self) -> Result<(), DeviceError> {
-        self.running = false;
-        Ok(())
-    }
-
-    fn is_running(&self) -> bool {
-        self.running
-    }
-}
+replay_acquisition!(MockFrameCamera);
 
 impl FrameCamera for MockFrameCamera {
     fn info(&self) -> &FrameCameraInfo {
@@ -251,16 +223,7 @@ impl FrameCamera for MockFrameCamera {
     }
 
     fn next_frame(&mut self, timeout: Duration) -> Result<Frame, DeviceError> {
-        if self.disconnected {
-            return Err(self.disconnected_error());
-        }
-        if !self.running {
-            return Err(DeviceError::InvalidState {
-                device: self.info.name.clone(),
-                action: "read frames",
-                state: "stopped",
-            });
-        }
+        self.state.check_streaming(&self.info.name, "read frames")?;
         loop {
             let i = self.next;
             let frames = self.reader.frames();
@@ -270,18 +233,14 @@ impl FrameCamera for MockFrameCamera {
                 });
             };
             if self.faults.disconnect_at_frame == Some(i as u64) {
-                self.disconnected = true;
-                self.running = false;
-                self.log.disconnects += 1;
-                return Err(self.disconnected_error());
+                return Err(self.state.disconnect(&self.info.name, &mut self.log));
             }
-            if !self.clock.wait_until(self.due_ns[i], timeout) {
-                self.stats.timeouts += 1;
-                return Err(DeviceError::Timeout {
-                    device: self.info.name.clone(),
-                    waited: timeout,
-                });
-            }
+            self.state.wait_until(
+                &self.info.name,
+                self.due_ns[i],
+                timeout,
+                &mut self.stats.timeouts,
+            )?;
             self.next += 1;
             if self.drop.chance(self.faults.drop_frame) {
                 self.log.frames_dropped += 1;

@@ -24,6 +24,7 @@ mod frame_camera;
 mod mock_rig;
 mod pacing;
 pub mod prophesee;
+mod replay_state;
 mod rng;
 mod source;
 mod trigger_edit;

@@ -93,6 +93,14 @@ impl DeviceError {
         }
     }
 
+    /// Shorthand for [`DeviceError::Timeout`].
+    pub fn timeout(device: &str, waited: Duration) -> Self {
+        Self::Timeout {
+            device: device.to_string(),
+            waited,
+        }
+    }
+
     /// Shorthand for [`DeviceError::Data`].
     pub fn data(device: &str, source: FormatError) -> Self {
         Self::Data {

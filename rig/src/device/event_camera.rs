@@ -51,6 +51,44 @@ impl Default for TransferSettings {
     }
 }
 
+impl TransferSettings {
+    /// Checks that every count is positive (`device` names the camera in the error).
+    pub fn check_positive(&self, device: &str) -> Result<(), DeviceError> {
+        for (field, v) in [
+            ("transfer.in_flight", self.in_flight),
+            ("transfer.ring_buffers", self.ring_buffers),
+            ("transfer.buffer_bytes", self.buffer_bytes),
+        ] {
+            if v == 0 {
+                return Err(DeviceError::invalid_setting(
+                    device,
+                    field,
+                    v,
+                    "must be positive",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that a camera that is `running` keeps its ring: these settings equal `current`.
+    pub fn check_unchanged_while_running(
+        &self,
+        device: &str,
+        current: &TransferSettings,
+        running: bool,
+    ) -> Result<(), DeviceError> {
+        if running && self != current {
+            return Err(DeviceError::InvalidState {
+                device: device.to_string(),
+                action: "change the transfer ring",
+                state: "streaming",
+            });
+        }
+        Ok(())
+    }
+}
+
 /// What a recorder sets on an event camera before it starts.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct EventSettings {
@@ -109,6 +147,18 @@ impl PacketStats {
         self.bytes += bytes as u64;
         self.first_host_ns.get_or_insert(host_ns);
         self.last_host_ns = Some(host_ns);
+    }
+
+    /// Counts an overflow that lost `packets` packets (`bytes` bytes) and returns its error.
+    pub fn overflow(&mut self, device: &str, packets: u64, bytes: u64) -> DeviceError {
+        self.overflows += 1;
+        self.packets_lost += packets;
+        self.bytes_lost += bytes;
+        DeviceError::Overflow {
+            device: device.to_string(),
+            lost_packets: packets,
+            lost_bytes: Some(bytes),
+        }
     }
 
     /// Mean data rate between the first and last packet, bytes per second.

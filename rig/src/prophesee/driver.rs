@@ -463,20 +463,7 @@ impl PropheseeCamera {
     /// Checks `settings` without writing; returns the ERC events per period.
     fn check_settings(&self, settings: &EventSettings) -> Result<Option<u32>, DeviceError> {
         let t = &settings.transfer;
-        for (field, v) in [
-            ("transfer.in_flight", t.in_flight),
-            ("transfer.ring_buffers", t.ring_buffers),
-            ("transfer.buffer_bytes", t.buffer_bytes),
-        ] {
-            if v == 0 {
-                return Err(DeviceError::invalid_setting(
-                    &self.info.name,
-                    field,
-                    v,
-                    "must be positive",
-                ));
-            }
-        }
+        t.check_positive(&self.info.name)?;
         if t.buffer_bytes > u32::MAX as usize / 2 {
             return Err(DeviceError::invalid_setting(
                 &self.info.name,
@@ -485,13 +472,7 @@ impl PropheseeCamera {
                 "a transfer is at most 2 GiB",
             ));
         }
-        if self.running && *t != self.settings.transfer {
-            return Err(DeviceError::InvalidState {
-                device: self.info.name.clone(),
-                action: "change the transfer ring",
-                state: "streaming",
-            });
-        }
+        t.check_unchanged_while_running(&self.info.name, &self.settings.transfer, self.running)?;
         biases::check_offsets(&settings.biases, settings.bias_range_check_bypass).map_err(
             |(name, offset, e)| {
                 DeviceError::invalid_setting(
@@ -604,14 +585,8 @@ impl PropheseeCamera {
     }
 
     fn overflow(&mut self, loss: Loss) -> DeviceError {
-        self.stats.overflows += 1;
-        self.stats.packets_lost += loss.packets;
-        self.stats.bytes_lost += loss.bytes;
-        DeviceError::Overflow {
-            device: self.info.name.clone(),
-            lost_packets: loss.packets,
-            lost_bytes: Some(loss.bytes),
-        }
+        self.stats
+            .overflow(&self.info.name, loss.packets, loss.bytes)
     }
 
     fn end_error(&self, end: &StreamEnd) -> DeviceError {
@@ -788,10 +763,7 @@ impl EventCamera for PropheseeCamera {
             }
             Err(RecvTimeoutError::Timeout) => {
                 self.stats.timeouts += 1;
-                Err(DeviceError::Timeout {
-                    device: self.info.name.clone(),
-                    waited: timeout,
-                })
+                Err(DeviceError::timeout(&self.info.name, timeout))
             }
             Err(RecvTimeoutError::Disconnected) => {
                 let end = StreamEnd::Failed("the transfer thread ended without a reason".into());
