@@ -282,3 +282,25 @@ pub enum EncodeError {
         format: &'static str,
     },
 }
+
+/// Checks that `field` = `value` of record `index` fits `format`, whose largest is `max`:
+/// [`EncodeError::FieldTooLarge`] otherwise.
+#[inline(always)]
+pub(crate) fn check_fits(
+    index: u64,
+    field: &'static str,
+    value: u64,
+    max: u64,
+    format: &'static str,
+) -> Result<(), EncodeError> {
+    if value > max {
+        return Err(EncodeError::FieldTooLarge {
+            index,
+            field,
+            value,
+            max,
+            format,
+        });
+    }
+    Ok(())
+}

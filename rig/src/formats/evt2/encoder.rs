@@ -1,6 +1,6 @@
 use super::word;
 use crate::events::{EventSlice, TriggerEvent};
-use crate::formats::common::EncodeError;
+use crate::formats::common::{check_fits, EncodeError};
 
 /// Tracks which TIME_HIGH an EVT 2.x reader holds and emits the TIME_HIGH words that move it to a
 /// new time. Shared by the EVT 2.0 and EVT 2.1 encoders.
@@ -118,17 +118,8 @@ impl Evt2Encoder {
             }
             let index = self.events_written + i as u64;
             let (x, y) = (events.x[i], events.y[i]);
-            for (field, value) in [("x", x), ("y", y)] {
-                if value > 2047 {
-                    return Err(EncodeError::FieldTooLarge {
-                        index,
-                        field,
-                        value: value as u64,
-                        max: 2047,
-                        format: "EVT 2.0",
-                    });
-                }
-            }
+            check_fits(index, "x", x as u64, 2047, "EVT 2.0")?;
+            check_fits(index, "y", y as u64, 2047, "EVT 2.0")?;
             self.time
                 .advance(t, index, "EVT 2.0", |th| push(word::TIME_HIGH << 28 | th))?;
             let kind = if events.on[i] {
@@ -152,15 +143,7 @@ fn encode_trigger(
     index: u64,
     push: &mut impl FnMut(u32),
 ) -> Result<(), EncodeError> {
-    if trig.channel > 31 {
-        return Err(EncodeError::FieldTooLarge {
-            index,
-            field: "trigger channel",
-            value: trig.channel as u64,
-            max: 31,
-            format: "EVT 2.0",
-        });
-    }
+    check_fits(index, "trigger channel", trig.channel as u64, 31, "EVT 2.0")?;
     time.advance(trig.t, index, "EVT 2.0", |th| {
         push(word::TIME_HIGH << 28 | th)
     })?;

@@ -1,6 +1,6 @@
 use super::to_bytes;
 use crate::events::{EventSlice, TriggerEvent};
-use crate::formats::common::EncodeError;
+use crate::formats::common::{check_fits, EncodeError};
 use crate::formats::evt2::{word, Evt2TimeEncoder};
 
 /// Streaming EVT 2.1 encoder. Consecutive events with the same time, row and polarity and
@@ -40,15 +40,13 @@ impl Evt21Encoder {
         while i < events.len() || k < triggers.len() {
             if k < triggers.len() && (i == events.len() || triggers[k].t <= events.t[i]) {
                 let trig = triggers[k];
-                if trig.channel > 31 {
-                    return Err(EncodeError::FieldTooLarge {
-                        index: k as u64,
-                        field: "trigger channel",
-                        value: trig.channel as u64,
-                        max: 31,
-                        format: "EVT 2.1",
-                    });
-                }
+                check_fits(
+                    k as u64,
+                    "trigger channel",
+                    trig.channel as u64,
+                    31,
+                    "EVT 2.1",
+                )?;
                 self.time.advance(trig.t, k as u64, "EVT 2.1", |th| {
                     push(word::TIME_HIGH << 28 | th, 0)
                 })?;
@@ -62,17 +60,8 @@ impl Evt21Encoder {
             }
             let index = self.events_written + i as u64;
             let (t, x, y, on) = (events.t[i], events.x[i], events.y[i], events.on[i]);
-            for (field, value) in [("x", x), ("y", y)] {
-                if value > 2047 {
-                    return Err(EncodeError::FieldTooLarge {
-                        index,
-                        field,
-                        value: value as u64,
-                        max: 2047,
-                        format: "EVT 2.1",
-                    });
-                }
-            }
+            check_fits(index, "x", x as u64, 2047, "EVT 2.1")?;
+            check_fits(index, "y", y as u64, 2047, "EVT 2.1")?;
             self.time.advance(t, index, "EVT 2.1", |th| {
                 push(word::TIME_HIGH << 28 | th, 0)
             })?;

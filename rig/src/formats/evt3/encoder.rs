@@ -1,6 +1,6 @@
 use super::{word, TIME_LOOP_US};
 use crate::events::{EventSlice, TriggerEvent};
-use crate::formats::common::EncodeError;
+use crate::formats::common::{check_fits, EncodeError};
 
 /// Largest forward TIME_HIGH step the encoder takes in one word. Any decoder (OpenEB's wrap rule,
 /// neuromorphic-drivers' "forward jump < 2048" rule) follows steps this small.
@@ -105,15 +105,13 @@ impl Evt3Encoder {
         while i < n || k < triggers.len() {
             if k < triggers.len() && (i == n || triggers[k].t <= events.t[i]) {
                 let trig = triggers[k];
-                if trig.channel > 15 {
-                    return Err(EncodeError::FieldTooLarge {
-                        index: k as u64,
-                        field: "trigger channel",
-                        value: trig.channel as u64,
-                        max: 15,
-                        format: "EVT 3.0",
-                    });
-                }
+                check_fits(
+                    k as u64,
+                    "trigger channel",
+                    trig.channel as u64,
+                    15,
+                    "EVT 3.0",
+                )?;
                 self.set_time(trig.t, k as u64, out)?;
                 push(
                     out,
@@ -288,16 +286,7 @@ impl Evt3Encoder {
 
 #[inline]
 fn check_coordinate(index: u64, field: &'static str, value: u16) -> Result<(), EncodeError> {
-    if value > 2047 {
-        return Err(EncodeError::FieldTooLarge {
-            index,
-            field,
-            value: value as u64,
-            max: 2047,
-            format: "EVT 3.0",
-        });
-    }
-    Ok(())
+    check_fits(index, field, value as u64, 2047, "EVT 3.0")
 }
 
 #[inline]
