@@ -68,3 +68,29 @@ impl FormatError {
         }
     }
 }
+
+/// Checks (in tests) that `error` is [`FormatError::Invalid`], names `path` and has the field and
+/// value wanted; returns its offset.
+#[cfg(test)]
+pub(crate) fn assert_invalid(
+    error: &FormatError,
+    path: &Path,
+    want_field: &str,
+    want_value: &str,
+) -> u64 {
+    let message = error.to_string();
+    assert!(message.contains(&path.display().to_string()), "{message}");
+    match error {
+        FormatError::Invalid {
+            field,
+            value,
+            offset,
+            ..
+        } => {
+            assert_eq!(field, want_field, "{message}");
+            assert_eq!(value, want_value, "{message}");
+            *offset
+        }
+        other => panic!("expected an Invalid error, got {other:?}"),
+    }
+}

@@ -1,5 +1,7 @@
 //! The delivery rule shared by the `.dat` and CSV readers: every good record before a bad one
 //! is returned first, the error comes with the next call, and the reader stays stopped after.
+use std::path::Path;
+
 use super::error::FormatError;
 
 #[derive(Debug)]
@@ -13,17 +15,26 @@ pub(crate) enum ReadState {
 
 impl ReadState {
     /// Called at the start of each `read_chunk`: `Ok(true)` to read on, `Ok(false)` at the end
-    /// of the file, `Err(Some(e))` for the error held back from the previous call, `Err(None)`
-    /// when an earlier error stopped the reader (the reader names where).
-    pub fn begin(&mut self) -> Result<bool, Option<FormatError>> {
+    /// of the file, `Err` with the error held back from the previous call, or, when an earlier
+    /// error stopped the reader of `path`, an error saying so and where the reader stands
+    /// (`unit` `position`: "line 12", "byte 4096").
+    pub fn begin(
+        &mut self,
+        path: &Path,
+        unit: &'static str,
+        position: u64,
+    ) -> Result<bool, FormatError> {
         match std::mem::replace(self, ReadState::Failed) {
             ReadState::Reading => Ok(true),
             ReadState::AtEnd => {
                 *self = ReadState::AtEnd;
                 Ok(false)
             }
-            ReadState::Pending(error) => Err(Some(error)),
-            ReadState::Failed => Err(None),
+            ReadState::Pending(error) => Err(error),
+            ReadState::Failed => Err(FormatError::unusable(
+                path,
+                format!("reading stopped at an earlier error ({unit} {position})"),
+            )),
         }
     }
 

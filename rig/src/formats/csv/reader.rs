@@ -109,11 +109,7 @@ impl CsvReader {
         events: &mut EventBuffer,
         triggers: &mut Vec<TriggerEvent>,
     ) -> Result<usize, FormatError> {
-        let read_on = self
-            .state
-            .begin()
-            .map_err(|held| held.unwrap_or_else(|| self.stopped_error()))?;
-        if !read_on {
+        if !self.state.begin(&self.path, "line", self.line_number)? {
             return Ok(0);
         }
         let mut count = 0;
@@ -137,16 +133,6 @@ impl CsvReader {
         }
         self.state = ReadState::Reading;
         Ok(count)
-    }
-
-    fn stopped_error(&self) -> FormatError {
-        FormatError::unusable(
-            &self.path,
-            format!(
-                "reading stopped at an earlier error (line {})",
-                self.line_number
-            ),
-        )
     }
 
     /// Checks the first line against the header of `self.kind`.
@@ -386,6 +372,7 @@ fn parse_digits(digits: &[u8]) -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::formats::error::assert_invalid;
     use proptest::prelude::*;
 
     fn file_with(bytes: &[u8]) -> (tempfile::TempDir, PathBuf) {
@@ -419,23 +406,11 @@ mod tests {
         want_field: &str,
         want_value: &str,
     ) -> u64 {
-        let message = error.to_string();
-        assert!(message.contains(&path.display().to_string()), "{message}");
-        match error {
-            FormatError::Invalid {
-                field,
-                value,
-                offset,
-                reason,
-                ..
-            } => {
-                assert!(reason.starts_with(&format!("line {line}:")), "{message}");
-                assert_eq!(field, want_field, "{message}");
-                assert_eq!(value, want_value, "{message}");
-                *offset
-            }
-            other => panic!("expected an Invalid error, got {other:?}"),
+        let offset = assert_invalid(error, path, want_field, want_value);
+        if let FormatError::Invalid { reason, .. } = error {
+            assert!(reason.starts_with(&format!("line {line}:")), "{error}");
         }
+        offset
     }
 
     fn first_error(bytes: &[u8]) -> (tempfile::TempDir, PathBuf, FormatError) {

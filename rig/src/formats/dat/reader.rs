@@ -125,11 +125,10 @@ impl DatReader {
         events: &mut EventBuffer,
         triggers: &mut Vec<TriggerEvent>,
     ) -> Result<usize, FormatError> {
-        let read_on = self
+        if !self
             .state
-            .begin()
-            .map_err(|held| held.unwrap_or_else(|| self.stopped_error()))?;
-        if !read_on {
+            .begin(&self.decoder.path, "byte", self.decoder.offset)?
+        {
             return Ok(0);
         }
         let mut total = 0;
@@ -181,16 +180,6 @@ impl DatReader {
             ),
         );
         self.state.stop(total, error)
-    }
-
-    fn stopped_error(&self) -> FormatError {
-        FormatError::unusable(
-            &self.decoder.path,
-            format!(
-                "reading stopped at an earlier error (byte {})",
-                self.decoder.offset
-            ),
-        )
     }
 }
 
@@ -534,6 +523,7 @@ fn parse_time_base(path: &Path, offset: u64, value: &str) -> Result<i64, FormatE
 mod tests {
     use super::*;
     use crate::formats::dat::event_type;
+    use crate::formats::error::assert_invalid;
     use proptest::prelude::*;
 
     const HEADER: &[u8] = b"% Date 2020-01-01 00:00:00\n% Version 2\n% Height 480\n% Width 640\n% Data file containing CD events.\n";
@@ -573,24 +563,6 @@ mod tests {
                 Ok(_) => {}
                 Err(e) => return Ok((events, triggers, Some(e))),
             }
-        }
-    }
-
-    fn assert_invalid(error: &FormatError, path: &Path, want_field: &str, want_value: &str) -> u64 {
-        let message = error.to_string();
-        assert!(message.contains(&path.display().to_string()), "{message}");
-        match error {
-            FormatError::Invalid {
-                field,
-                value,
-                offset,
-                ..
-            } => {
-                assert_eq!(field, want_field, "{message}");
-                assert_eq!(value, want_value, "{message}");
-                *offset
-            }
-            other => panic!("expected an Invalid error, got {other:?}"),
         }
     }
 

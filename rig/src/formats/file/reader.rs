@@ -68,39 +68,32 @@ trait RecordReader: Send {
     fn stats(&self) -> Option<&DecodeStats>;
 }
 
-impl RecordReader for DatReader {
-    fn read_chunk(
-        &mut self,
-        max_records: usize,
-        events: &mut EventBuffer,
-        triggers: &mut Vec<TriggerEvent>,
-    ) -> Result<usize, FormatError> {
-        DatReader::read_chunk(self, max_records, events, triggers)
-    }
-    fn bytes_read(&self) -> u64 {
-        DatReader::bytes_read(self)
-    }
-    fn stats(&self) -> Option<&DecodeStats> {
-        Some(DatReader::stats(self))
-    }
+/// [`RecordReader`] for a reader whose inherent methods of the same names do the work;
+/// `stats` is what `stats()` returns of reader `r`.
+macro_rules! record_reader_by_inherent_methods {
+    ($reader:ty, |$r:ident| $stats:expr) => {
+        impl RecordReader for $reader {
+            fn read_chunk(
+                &mut self,
+                max_records: usize,
+                events: &mut EventBuffer,
+                triggers: &mut Vec<TriggerEvent>,
+            ) -> Result<usize, FormatError> {
+                <$reader>::read_chunk(self, max_records, events, triggers)
+            }
+            fn bytes_read(&self) -> u64 {
+                <$reader>::bytes_read(self)
+            }
+            fn stats(&self) -> Option<&DecodeStats> {
+                let $r = self;
+                $stats
+            }
+        }
+    };
 }
 
-impl RecordReader for CsvReader {
-    fn read_chunk(
-        &mut self,
-        max_records: usize,
-        events: &mut EventBuffer,
-        triggers: &mut Vec<TriggerEvent>,
-    ) -> Result<usize, FormatError> {
-        CsvReader::read_chunk(self, max_records, events, triggers)
-    }
-    fn bytes_read(&self) -> u64 {
-        CsvReader::bytes_read(self)
-    }
-    fn stats(&self) -> Option<&DecodeStats> {
-        None
-    }
-}
+record_reader_by_inherent_methods!(DatReader, |r| Some(DatReader::stats(r)));
+record_reader_by_inherent_methods!(CsvReader, |_r| None);
 
 #[cfg(feature = "hdf5")]
 impl RecordReader for crate::formats::hdf5::Hdf5Reader {
