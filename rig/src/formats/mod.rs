@@ -15,6 +15,7 @@ pub mod file;
 pub mod hdf5;
 pub mod raw_header;
 mod read_state;
+mod record_file;
 mod stream_decoder;
 mod vector;
 

@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 
 use super::{trigger_csv_path_for, CsvKind};
 use crate::events::{EventSlice, TriggerEvent};
+use crate::formats::record_file::{check_columns, create_buffered, finish_file};
 use crate::formats::FormatError;
 
-const WRITE_BUFFER_BYTES: usize = 1 << 16;
 /// Formatted text handed to the file at a time.
 const TEXT_BATCH_BYTES: usize = 1 << 16;
 
@@ -121,8 +121,7 @@ fn write_lines<const N: usize>(
 }
 
 fn create_with_header(path: &Path, kind: CsvKind) -> Result<BufWriter<File>, FormatError> {
-    let file = File::create(path).map_err(|e| FormatError::io(path, e))?;
-    let mut out = BufWriter::with_capacity(WRITE_BUFFER_BYTES, file);
+    let mut out = create_buffered(path)?;
     writeln!(out, "{}", kind.header()).map_err(|e| FormatError::io(path, e))?;
     Ok(out)
 }
@@ -132,31 +131,6 @@ fn remove_stale(path: &Path) -> Result<(), FormatError> {
         Err(e) if e.kind() != io::ErrorKind::NotFound => Err(FormatError::io(path, e)),
         _ => Ok(()),
     }
-}
-
-fn finish_file(path: &Path, mut out: BufWriter<File>) -> Result<(), FormatError> {
-    out.flush().map_err(|e| FormatError::io(path, e))?;
-    out.get_ref()
-        .sync_all()
-        .map_err(|e| FormatError::io(path, e))
-}
-
-/// Guards the indexing of the write loop: columns of different lengths are a caller bug, reported
-/// instead of panicking.
-fn check_columns(path: &Path, events: EventSlice<'_>) -> Result<(), FormatError> {
-    let n = events.t.len();
-    if events.x.len() == n && events.y.len() == n && events.on.len() == n {
-        return Ok(());
-    }
-    Err(FormatError::unusable(
-        path,
-        format!(
-            "event columns differ in length: t {n}, x {}, y {}, on {}",
-            events.x.len(),
-            events.y.len(),
-            events.on.len()
-        ),
-    ))
 }
 
 #[cfg(test)]

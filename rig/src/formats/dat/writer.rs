@@ -9,9 +9,9 @@ use super::{
 };
 use crate::events::{EventSlice, Geometry, TriggerEvent};
 use crate::formats::date::utc_now_string;
+use crate::formats::record_file::{check_columns, create_buffered, finish_file};
 use crate::formats::FormatError;
 
-const WRITE_BUFFER_BYTES: usize = 1 << 16;
 /// Records encoded before each write (64 KiB of records).
 const BATCH_RECORDS: usize = 1 << 13;
 
@@ -53,10 +53,9 @@ impl DatWriter {
         if let Some(g) = geometry {
             check_geometry(path, g)?;
         }
-        let file = File::create(path).map_err(|e| FormatError::io(path, e))?;
         Ok(Self {
             path: path.to_path_buf(),
-            out: BufWriter::with_capacity(WRITE_BUFFER_BYTES, file),
+            out: create_buffered(path)?,
             kind,
             geometry,
             clock: None,
@@ -114,12 +113,7 @@ impl DatWriter {
         if self.clock.is_none() {
             self.write_header(0)?;
         }
-        let path = &self.path;
-        self.out.flush().map_err(|e| FormatError::io(path, e))?;
-        self.out
-            .get_ref()
-            .sync_all()
-            .map_err(|e| FormatError::io(path, e))
+        finish_file(&self.path, self.out)
     }
 
     fn expect_kind(&self, wanted: DatKind) -> Result<(), FormatError> {
@@ -264,24 +258,6 @@ fn check_geometry(path: &Path, g: Geometry) -> Result<(), FormatError> {
         ));
     }
     Ok(())
-}
-
-/// Guards the indexing of the write loop: columns of different lengths are a caller bug, reported
-/// instead of panicking.
-fn check_columns(path: &Path, events: EventSlice<'_>) -> Result<(), FormatError> {
-    let n = events.t.len();
-    if events.x.len() == n && events.y.len() == n && events.on.len() == n {
-        return Ok(());
-    }
-    Err(FormatError::unusable(
-        path,
-        format!(
-            "event columns differ in length: t {n}, x {}, y {}, on {}",
-            events.x.len(),
-            events.y.len(),
-            events.on.len()
-        ),
-    ))
 }
 
 /// The header text: date, version, geometry, time base (when not 0) and the record description.
