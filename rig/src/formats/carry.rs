@@ -51,6 +51,17 @@ impl<const N: usize> WordCarry<N> {
         words
     }
 
+    /// The words of `input` after those of earlier calls: a carried word completed from its
+    /// front (if one was), then its whole words; the tail is kept for the next call. Adds the
+    /// number of words to `count`.
+    #[inline]
+    pub fn words<'a>(&mut self, input: &'a [u8], count: &mut u64) -> (Option<[u8; N]>, &'a [u8]) {
+        let (first, rest) = self.complete(input);
+        let whole = self.split_tail(rest);
+        *count += first.is_some() as u64 + (whole.len() / N) as u64;
+        (first, whole)
+    }
+
     /// Number of bytes waiting for the rest of their word.
     pub fn pending(&self) -> usize {
         self.len

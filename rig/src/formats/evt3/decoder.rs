@@ -447,13 +447,10 @@ impl Evt3Decoder {
 
 impl StreamDecoder for Evt3Decoder {
     fn decode(&mut self, bytes: &[u8], events: &mut EventBuffer, triggers: &mut Vec<TriggerEvent>) {
-        let (first, rest) = self.carry.complete(bytes);
+        let (first, whole) = self.carry.words(bytes, &mut self.stats.words);
         if let Some(b) = first {
-            self.stats.words += 1;
             self.word(u16::from_le_bytes(b), events, triggers);
         }
-        let whole = self.carry.split_tail(rest);
-        self.stats.words += (whole.len() / 2) as u64;
         events.reserve(whole.len() / 2);
         match self.path {
             #[cfg(target_arch = "x86_64")]
