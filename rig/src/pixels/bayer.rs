@@ -164,19 +164,25 @@ mod tests {
             .collect()
     }
 
+    /// `rgb` (`w`×`h`) through a `pattern` sensor, demosaiced back to RGB8.
+    fn mosaic_and_demosaic(rgb: &[[u8; 3]], w: usize, h: usize, pattern: BayerPattern) -> Vec<u8> {
+        let mut out = Vec::new();
+        demosaic_bilinear(
+            &mosaic(rgb, w, pattern),
+            PackedLayout::packed(w as u32, h as u32, 1),
+            pattern,
+            &mut out,
+        )
+        .unwrap();
+        out
+    }
+
     #[test]
     fn a_flat_scene_stays_flat_up_to_the_edges() {
         let (w, h) = (7, 5);
         for pattern in BayerPattern::ALL {
             let scene = vec![[200u8, 90, 13]; w * h];
-            let mut out = Vec::new();
-            demosaic_bilinear(
-                &mosaic(&scene, w, pattern),
-                PackedLayout::packed(w as u32, h as u32, 1),
-                pattern,
-                &mut out,
-            )
-            .unwrap();
+            let out = mosaic_and_demosaic(&scene, w, h, pattern);
             let expected: Vec<u8> = scene.iter().flatten().copied().collect();
             assert_eq!(out, expected, "{pattern}");
         }
@@ -233,14 +239,7 @@ mod tests {
             })
             .collect();
         for pattern in BayerPattern::ALL {
-            let mut out = Vec::new();
-            demosaic_bilinear(
-                &mosaic(&scene, w, pattern),
-                PackedLayout::packed(w as u32, h as u32, 1),
-                pattern,
-                &mut out,
-            )
-            .unwrap();
+            let out = mosaic_and_demosaic(&scene, w, h, pattern);
             for y in 0..h {
                 for x in 1..w - 1 {
                     let i = (y * w + x) * 3;

@@ -38,10 +38,8 @@ impl CameraFormat {
     /// The PFNC name, or the V4L2 fourcc for the V4L2-only formats.
     pub fn name(self) -> &'static str {
         match self {
-            Self::Mono8 => "Mono8",
-            Self::Mono16 => "Mono16",
-            Self::Rgb8 => "RGB8",
-            Self::Rgb16 => "RGB16",
+            // Stored as they come: named like the stored format.
+            Self::Mono8 | Self::Mono16 | Self::Rgb8 | Self::Rgb16 => self.default_store().name(),
             Self::Bayer8(p) => p.pfnc_name(),
             Self::Yuyv => "YUYV",
             Self::Mjpeg => "MJPEG",

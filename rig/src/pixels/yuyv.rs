@@ -50,16 +50,12 @@ pub fn yuyv_to_rgb8(
     layout: PackedLayout,
     out: &mut Vec<u8>,
 ) -> Result<(), ConvertError> {
-    let row = check(src, layout)?;
-    out.clear();
-    out.reserve(layout.width as usize * layout.height as usize * 3);
-    for r in rows(src, layout, row) {
+    convert_rows(src, layout, out, 3, |r, out| {
         for q in r.chunks_exact(4) {
             out.extend_from_slice(&yuv601_to_rgb(q[0], q[1], q[3]));
             out.extend_from_slice(&yuv601_to_rgb(q[2], q[1], q[3]));
         }
-    }
-    Ok(())
+    })
 }
 
 /// YUYV → Mono8: the luma bytes as they are (limited range, not stretched), so a grey stream
@@ -69,11 +65,26 @@ pub fn yuyv_to_mono8(
     layout: PackedLayout,
     out: &mut Vec<u8>,
 ) -> Result<(), ConvertError> {
+    convert_rows(src, layout, out, 1, |r, out| {
+        out.extend(r.iter().step_by(2))
+    })
+}
+
+/// Checks `src`, then appends what `convert_row` makes of each of its rows to `out` (cleared
+/// first, with room for `out_bytes_per_pixel` bytes a pixel).
+#[inline(always)]
+fn convert_rows(
+    src: &[u8],
+    layout: PackedLayout,
+    out: &mut Vec<u8>,
+    out_bytes_per_pixel: usize,
+    mut convert_row: impl FnMut(&[u8], &mut Vec<u8>),
+) -> Result<(), ConvertError> {
     let row = check(src, layout)?;
     out.clear();
-    out.reserve(layout.width as usize * layout.height as usize);
+    out.reserve(layout.width as usize * layout.height as usize * out_bytes_per_pixel);
     for r in rows(src, layout, row) {
-        out.extend(r.iter().step_by(2));
+        convert_row(r, out);
     }
     Ok(())
 }
