@@ -41,12 +41,12 @@ impl EventBuffer {
 
     #[inline]
     pub fn len(&self) -> usize {
-        self.t.len()
+        self.as_slice().len()
     }
 
     #[inline]
     pub fn is_empty(&self) -> bool {
-        self.t.is_empty()
+        self.as_slice().is_empty()
     }
 
     #[inline(always)]
@@ -111,6 +111,7 @@ impl EventBuffer {
         Ok(())
     }
 
+    #[inline]
     pub fn as_slice(&self) -> EventSlice<'_> {
         EventSlice {
             x: &self.x,
