@@ -182,6 +182,41 @@ impl Contents {
         Ok(file)
     }
 
+    /// A decoder of `events.raw` from index point `entry` (`None`: from the start).
+    pub(super) fn decoder_at(&self, entry: Option<&IndexEntry>) -> Evt3Decoder {
+        match entry {
+            Some(e) => Evt3Decoder::resume_at(Some(self.geometry), TimePolicy::Monotonic, e.t_us),
+            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic)
+                .with_time_base(self.time_base),
+        }
+    }
+
+    /// Reads bytes `from..to` of `events.raw` in steps of at most `step` bytes, handing each to
+    /// `each`, until `to` or until `each` returns `false`.
+    pub(super) fn read_steps(
+        &self,
+        from: u64,
+        to: u64,
+        step: usize,
+        mut each: impl FnMut(&[u8]) -> bool,
+    ) -> Result<(), FormatError> {
+        let mut file = self.open_stream(from)?;
+        // Small steps: the buffer stays in the allocator's reused memory (no fresh pages per
+        // call).
+        let mut buf = vec![0u8; ((to - from) as usize).min(step)];
+        let mut pos = from;
+        while pos < to {
+            let n = ((to - pos) as usize).min(buf.len());
+            file.read_exact(&mut buf[..n])
+                .map_err(|e| FormatError::io(&self.events_path(), e))?;
+            pos += n as u64;
+            if !each(&buf[..n]) {
+                break;
+            }
+        }
+        Ok(())
+    }
+
     /// Totals and time range: from the complete manifest, else by decoding the first chunk and
     /// the unindexed tail (cost: the tail, at most one checkpoint interval for a recording that
     /// stopped; the whole file only if the index is gone).
@@ -234,30 +269,20 @@ impl Contents {
         if from >= to {
             return Ok(out);
         }
-        let mut decoder = match entry {
-            Some(e) => Evt3Decoder::resume_at(Some(self.geometry), TimePolicy::Monotonic, e.t_us),
-            None => Evt3Decoder::new(Some(self.geometry), TimePolicy::Monotonic)
-                .with_time_base(self.time_base),
-        };
-        let mut file = self.open_stream(from)?;
-        let mut buf = vec![0u8; ((to - from) as usize).min(SCAN_CHUNK)];
+        let mut decoder = self.decoder_at(entry);
         let (mut events, mut triggers) = (EventBuffer::new(), Vec::new());
-        let mut pos = from;
-        while pos < to {
-            let n = ((to - pos) as usize).min(buf.len());
-            file.read_exact(&mut buf[..n])
-                .map_err(|e| FormatError::io(&self.events_path(), e))?;
-            pos += n as u64;
+        self.read_steps(from, to, SCAN_CHUNK, |bytes| {
             events.clear();
             triggers.clear();
-            decoder.decode(&buf[..n], &mut events, &mut triggers);
+            decoder.decode(bytes, &mut events, &mut triggers);
             out.events += events.len() as u64;
             out.triggers += triggers.len() as u64;
             let first = [events.t.first().copied(), triggers.first().map(|t| t.t)];
             let last = [events.t.last().copied(), triggers.last().map(|t| t.t)];
             out.first = out.first.or(first.into_iter().flatten().min());
             out.last = out.last.max(last.into_iter().flatten().max());
-        }
+            true
+        })?;
         Ok(out)
     }
 

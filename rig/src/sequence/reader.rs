@@ -1,6 +1,5 @@
 //! Reading an open sequence: the events of a time window through the index, all events, the
 //! frames and their times.
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use super::frames::FrameRecord;
@@ -13,7 +12,6 @@ use super::recovery::RecoveryReport;
 use super::FRAMES_FILE;
 use crate::device::Image;
 use crate::events::{EventBuffer, Geometry, TriggerEvent};
-use crate::formats::evt3::Evt3Decoder;
 use crate::formats::file::{EventReader, OpenOptions};
 use crate::formats::{DecodeStats, EventFormat, FormatError, StreamDecoder, TimePolicy};
 
@@ -47,7 +45,8 @@ impl SequenceReader {
     }
 
     /// The absolute time of `events.raw`'s stream time 0 (a multiple of 2²⁴ µs): what a
-    /// decoder reading the stream from its start adds ([`Evt3Decoder::with_time_base`]).
+    /// decoder reading the stream from its start adds
+    /// ([`Evt3Decoder::with_time_base`](crate::formats::evt3::Evt3Decoder::with_time_base)).
     pub fn time_base_us(&self) -> i64 {
         self.contents.time_base
     }
@@ -125,26 +124,12 @@ impl SequenceReader {
         let to = end.map_or(self.contents.events_end, |e| e.offset);
         let (n0, m0) = (events.len(), triggers.len());
         let mut read = WindowRead::default();
-        let mut file = self.contents.open_stream(from)?;
-        let mut decoder = match start {
-            Some(e) => {
-                Evt3Decoder::resume_at(Some(self.contents.geometry), TimePolicy::Monotonic, e.t_us)
-            }
-            None => Evt3Decoder::new(Some(self.contents.geometry), TimePolicy::Monotonic)
-                .with_time_base(self.contents.time_base),
-        };
-        // Small steps: the buffer stays in the allocator's reused memory (no fresh pages per
-        // call), and decoding goes straight into the caller's buffers, trimmed per step.
-        let mut buf = vec![0u8; ((to - from) as usize).min(WINDOW_STEP)];
-        let mut pos = from;
-        while pos < to {
-            let n = ((to - pos) as usize).min(buf.len());
-            file.read_exact(&mut buf[..n])
-                .map_err(|e| FormatError::io(&self.events_path(), e))?;
-            pos += n as u64;
-            read.bytes_read += n as u64;
+        let mut decoder = self.contents.decoder_at(start);
+        // Decoding goes straight into the caller's buffers, trimmed per step.
+        self.contents.read_steps(from, to, WINDOW_STEP, |bytes| {
+            read.bytes_read += bytes.len() as u64;
             let (len0, tlen0) = (events.len(), triggers.len());
-            decoder.decode(&buf[..n], events, triggers);
+            decoder.decode(bytes, events, triggers);
             let past_end = events.t.last().is_some_and(|&t| t >= t1)
                 || triggers[tlen0..].last().is_some_and(|t| t.t >= t1);
             keep_window(events, len0, t0, t1);
@@ -155,10 +140,8 @@ impl SequenceReader {
                     .collect();
                 triggers.extend(new);
             }
-            if past_end {
-                break;
-            }
-        }
+            !past_end
+        })?;
         read.events = events.len() - n0;
         read.triggers = triggers.len() - m0;
         read.decode = decoder.stats().clone();
