@@ -181,6 +181,14 @@ impl Trajectory {
         ]
     }
 
+    /// The constant velocity that displaces by `d` px over `tau_ms`.
+    fn straight(d: [f32; 2], tau_ms: f32) -> Trajectory {
+        Trajectory {
+            b: [d[0] / tau_ms, d[1] / tau_ms],
+            c: [0.0; 2],
+        }
+    }
+
     pub(crate) fn scaled_add(&self, other: &Trajectory, w: f32) -> Trajectory {
         Trajectory {
             b: [self.b[0] + w * other.b[0], self.b[1] + w * other.b[1]],
@@ -368,14 +376,7 @@ impl Estimator {
         }
         let fine = frame_at(FINE_CELL);
         if model == Model::Constant {
-            return self.judge(
-                Trajectory {
-                    b: [best[0] / tau_max, best[1] / tau_max],
-                    c: [0.0; 2],
-                },
-                best_score,
-                fine,
-            );
+            return self.judge(Trajectory::straight(best, tau_max), best_score, fine);
         }
         // Stage 2: displacements K1, K2 at knot times k1, k2 (normalised).
         let knots = Knots::of(&self.t);
@@ -447,14 +448,7 @@ impl Estimator {
         let f = fine;
         let score_q = eval(self, f, &p);
         if score_q <= score_c * (1.0 + QUADRATIC_MARGIN) {
-            return self.judge(
-                Trajectory {
-                    b: [line[0] / tau_max, line[1] / tau_max],
-                    c: [0.0; 2],
-                },
-                score_c,
-                f,
-            );
+            return self.judge(Trajectory::straight(line, tau_max), score_c, f);
         }
         let (b, c) = coeffs(&p);
         self.judge(
@@ -486,14 +480,7 @@ impl Estimator {
         let f = Frame::new(bounds, range, FINE_CELL);
         let b = previous.map_or([0.0; 2], |t| t.at(tau_max));
         let (p, score) = self.ascend_line(f, b, range);
-        self.judge(
-            Trajectory {
-                b: [p[0] / tau_max, p[1] / tau_max],
-                c: [0.0; 2],
-            },
-            score,
-            f,
-        )
+        self.judge(Trajectory::straight(p, tau_max), score, f)
     }
 
     /// How significantly `trajectory` (whose objective at the finest cell, all events, is
@@ -922,8 +909,21 @@ fn norm(v: [f32; 2]) -> f32 {
 mod tests {
     use super::*;
 
+    /// Events of a tile, owned: x, y, τ (ms).
+    struct OwnedEvents(Vec<f32>, Vec<f32>, Vec<f32>);
+
+    impl OwnedEvents {
+        fn tile(&self) -> TileEvents<'_> {
+            TileEvents {
+                x: &self.0,
+                y: &self.1,
+                tau_ms: &self.2,
+            }
+        }
+    }
+
     /// Points on three vertical and three diagonal lines, moving along `traj` for 4 ms.
-    fn edge_events(traj: impl Fn(f32) -> [f32; 2]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    fn edge_events(traj: impl Fn(f32) -> [f32; 2]) -> OwnedEvents {
         let lines = [
             ((4.0, 0.0), (0.0, 1.0)),
             ((12.0, 0.0), (0.0, 1.0)),
@@ -943,7 +943,7 @@ mod tests {
                 t.push(tau);
             }
         }
-        (x, y, t)
+        OwnedEvents(x, y, t)
     }
 
     #[test]
@@ -954,12 +954,8 @@ mod tests {
             b: [1.5, -0.75],
             c: [0.0, 0.0],
         };
-        let (x, y, t) = edge_events(|tau| truth.at(tau));
-        let ev = TileEvents {
-            x: &x,
-            y: &y,
-            tau_ms: &t,
-        };
+        let edge = edge_events(|tau| truth.at(tau));
+        let ev = edge.tile();
         let got = est
             .estimate(&ev, bounds, 12.0, Model::Constant, 10_000, None)
             .trajectory;
@@ -973,12 +969,8 @@ mod tests {
             b: [0.5, 0.25],
             c: [0.5, -0.2],
         };
-        let (x, y, t) = edge_events(|tau| truth.at(tau));
-        let ev = TileEvents {
-            x: &x,
-            y: &y,
-            tau_ms: &t,
-        };
+        let edge = edge_events(|tau| truth.at(tau));
+        let ev = edge.tile();
         let q = est
             .estimate(&ev, bounds, 12.0, Model::Quadratic, 10_000, None)
             .trajectory;
@@ -1003,12 +995,8 @@ mod tests {
             b: [0.5, 0.25],
             c: [0.5, -0.2],
         };
-        let (x, y, t) = edge_events(|tau| truth.at(tau));
-        let ev = TileEvents {
-            x: &x,
-            y: &y,
-            tau_ms: &t,
-        };
+        let edge = edge_events(|tau| truth.at(tau));
+        let ev = edge.tile();
         let mut est = Estimator::default();
         let tau_max = est.load(&ev, 10_000).unwrap();
         let (k1, k2) = (0.5f32, 1.0f32);
