@@ -11,30 +11,12 @@
 //!
 //! Deblurring runs only where it changes something: not at all for a zero exposure, and only in
 //! tiles with events inside their rows' exposure windows (elsewhere M = 1 exactly).
-use super::accumulate::Workspace;
-use super::integrate::render;
-use super::{Correction, CorrectionInput, Method, Options};
-use crate::correct::fnf::FnfFrame;
-use crate::image::FloatImage;
+//!
+//! The pass and the rendering are `integrate`'s ([`super::integrate::correct`]), with the
+//! exposure integrals on.
+use super::CorrectionInput;
 
-pub(crate) fn correct(
-    ws: &mut Workspace,
-    input: &CorrectionInput<'_>,
-    frame: &FnfFrame<'_>,
-    options: &Options,
-    image: FloatImage,
-) -> Correction {
-    let (w, h, _) = input.rs.dims();
-    let deblur = input.timing.exposure_us > 0;
-    ws.prepare(w, h, options.tile, deblur);
-    let report = ws.accumulate(frame, input.contrast, deblur);
-    render(
-        ws,
-        input,
-        image,
-        frame.t_ref_us(),
-        options,
-        &report,
-        Method::Edi,
-    )
+/// Whether `edi` deblurs `input` at all: not for a zero exposure.
+pub(crate) fn deblurs(input: &CorrectionInput<'_>) -> bool {
+    input.timing.exposure_us > 0
 }

@@ -24,25 +24,21 @@ use crate::image::FloatImage;
 /// noisy events): `integrate` went from −2.43 dB under `none` to +0.78 dB.
 pub const MIN_TILE_EVENTS: u32 = 8;
 
+/// `integrate`, or `edi` (`method`): one pass over the FnF events (for `edi` with the exposure
+/// integrals, where [`super::edi::deblurs`]) into the workspace, then the corrected image.
 pub(crate) fn correct(
     ws: &mut Workspace,
     input: &CorrectionInput<'_>,
     frame: &FnfFrame<'_>,
     options: &Options,
     image: FloatImage,
+    method: Method,
 ) -> Correction {
+    let deblur = method == Method::Edi && super::edi::deblurs(input);
     let (w, h, _) = input.rs.dims();
-    ws.prepare(w, h, options.tile, false);
-    let report = ws.accumulate(frame, input.contrast, false);
-    render(
-        ws,
-        input,
-        image,
-        frame.t_ref_us(),
-        options,
-        &report,
-        Method::Integrate,
-    )
+    ws.prepare(w, h, options.tile, deblur);
+    let report = ws.accumulate(frame, input.contrast, deblur);
+    render(ws, input, image, frame.t_ref_us(), options, &report, method)
 }
 
 /// The corrected image from the workspace's sums (and, for `edi`, its exposure integrals);

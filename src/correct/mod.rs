@@ -338,8 +338,9 @@ impl Corrector {
         let o = &self.options;
         let mut c = match method {
             Method::None | Method::Net => unreachable!("handled above"),
-            Method::Integrate => integrate::correct(&mut self.workspace, input, &frame, o, image),
-            Method::Edi => edi::correct(&mut self.workspace, input, &frame, o, image),
+            Method::Integrate | Method::Edi => {
+                integrate::correct(&mut self.workspace, input, &frame, o, image, method)
+            }
             Method::Warp | Method::Linear => {
                 let warm = if o.warm_start {
                     self.warm.as_ref()
