@@ -4,7 +4,7 @@
 //! element with a strided scatter, which on this network cost twice the matrix products
 //! themselves; the weights keep candle's (O, C, 3, 3) layout and names, so weight files are the
 //! same either way (a test checks the two agree).
-use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor, WithDType};
 use candle_nn::{Init, VarBuilder};
 use num_traits::Float;
 use rayon::prelude::*;
@@ -20,15 +20,26 @@ pub struct Im2Col3 {
     pub stride: usize,
 }
 
-fn im2col<T: Float + Send + Sync>(
-    x: &[T],
+/// The shapes of an im2col: an (N, H, W, C) input, stride `s`.
+#[derive(Clone, Copy, Debug)]
+struct Cols {
     n: usize,
     h: usize,
     w: usize,
     c: usize,
     s: usize,
-) -> Vec<T> {
-    let (ho, wo) = (out_size(h, s), out_size(w, s));
+}
+
+impl Cols {
+    /// Output height and width.
+    fn out(&self) -> (usize, usize) {
+        (out_size(self.h, self.s), out_size(self.w, self.s))
+    }
+}
+
+fn im2col<T: Float + Send + Sync>(x: &[T], cols: Cols) -> Vec<T> {
+    let Cols { n, h, w, c, s } = cols;
+    let (ho, wo) = cols.out();
     let row = wo * 9 * c;
     let mut out = vec![T::zero(); n * ho * row];
     out.par_chunks_mut(row).enumerate().for_each(|(ny, dst)| {
@@ -56,15 +67,9 @@ fn im2col<T: Float + Send + Sync>(
 }
 
 /// The adjoint of [`im2col`]: each input pixel gathers the column entries it was copied to.
-fn col2im<T: Float + Send + Sync>(
-    g: &[T],
-    n: usize,
-    h: usize,
-    w: usize,
-    c: usize,
-    s: usize,
-) -> Vec<T> {
-    let (ho, wo) = (out_size(h, s), out_size(w, s));
+fn col2im<T: Float + Send + Sync>(g: &[T], cols: Cols) -> Vec<T> {
+    let Cols { n, h, w, c, s } = cols;
+    let (ho, wo) = cols.out();
     let mut out = vec![T::zero(); n * h * w * c];
     out.par_chunks_mut(w * c).enumerate().for_each(|(ny, dst)| {
         let (b, yi) = (ny / h, ny % h);
@@ -106,44 +111,40 @@ impl CustomOp1 for Im2Col3 {
         let (a, b) = l
             .contiguous_offsets()
             .ok_or_else(|| candle_core::Error::Msg("im2col3: input not contiguous".into()))?;
-        let shape = Shape::from((
+        let cols = Cols {
             n,
-            out_size(h, self.stride) * out_size(w, self.stride),
-            9 * c,
-        ));
+            h,
+            w,
+            c,
+            s: self.stride,
+        };
+        let (ho, wo) = cols.out();
+        let shape = Shape::from((n, ho * wo, 9 * c));
         match s {
-            CpuStorage::F32(v) => Ok((
-                CpuStorage::F32(im2col(&v[a..b], n, h, w, c, self.stride)),
-                shape,
-            )),
-            CpuStorage::F64(v) => Ok((
-                CpuStorage::F64(im2col(&v[a..b], n, h, w, c, self.stride)),
-                shape,
-            )),
+            CpuStorage::F32(v) => Ok((CpuStorage::F32(im2col(&v[a..b], cols)), shape)),
+            CpuStorage::F64(v) => Ok((CpuStorage::F64(im2col(&v[a..b], cols)), shape)),
             _ => candle_core::bail!("im2col3: f32 or f64 only"),
         }
     }
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
         let (n, h, w, c) = arg.dims4()?;
+        let cols = Cols {
+            n,
+            h,
+            w,
+            c,
+            s: self.stride,
+        };
         let g = grad.contiguous()?;
+        // The gradient of the input, shaped like it.
+        fn gathered<T: Float + WithDType>(g: &Tensor, cols: Cols, arg: &Tensor) -> Result<Tensor> {
+            let v = g.flatten_all()?.to_vec1::<T>()?;
+            Tensor::from_vec(col2im(&v, cols), arg.shape(), arg.device())
+        }
         let out = match arg.dtype() {
-            candle_core::DType::F32 => {
-                let v = g.flatten_all()?.to_vec1::<f32>()?;
-                Tensor::from_vec(
-                    col2im(&v, n, h, w, c, self.stride),
-                    arg.shape(),
-                    arg.device(),
-                )?
-            }
-            candle_core::DType::F64 => {
-                let v = g.flatten_all()?.to_vec1::<f64>()?;
-                Tensor::from_vec(
-                    col2im(&v, n, h, w, c, self.stride),
-                    arg.shape(),
-                    arg.device(),
-                )?
-            }
+            candle_core::DType::F32 => gathered::<f32>(&g, cols, arg)?,
+            candle_core::DType::F64 => gathered::<f64>(&g, cols, arg)?,
             other => candle_core::bail!("im2col3: {other:?} unsupported"),
         };
         Ok(Some(out))
