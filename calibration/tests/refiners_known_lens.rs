@@ -3,24 +3,16 @@
 //! (docs/calibration.md), and this shows neither refiner is biased on a board that is what it
 //! should be (flat, uniformly printed, no JPEG). Each calibration's standard deviation is
 //! printed beside it.
-use crate::common::{posed_boards, BoardScene, BOARD_POSES};
+use crate::common::{board_9x6, corners_through, posed_boards, radial_lens, BOARD_POSES};
 use evshutter_calibration::{
-    calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
-    DetectorOptions, Distortion, GrayImage, Homography, PlanarView, SubpixelOptions,
+    calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, DetectorOptions,
+    GrayImage, Homography, PlanarView, SubpixelOptions,
 };
 use nalgebra::Point2;
 const W: usize = 640;
 const H: usize = 480;
 fn lens() -> Camera {
-    Camera {
-        matrix: CameraMatrix {
-            fx: 536.0,
-            fy: 536.0,
-            cx: 342.0,
-            cy: 235.0,
-        },
-        distortion: Distortion::from_array([-0.27, 0.0, 0.0, 0.0, 0.0]),
-    }
+    radial_lens(536.0, 342.0, 235.0, -0.27)
 }
 /// The wide-angle test's eight poses and two more, further out and tilted more.
 fn views() -> Vec<Homography> {
@@ -42,23 +34,8 @@ fn both_refiners_recover_a_known_lens_at_the_opencv_sample_scale() {
             .into_iter()
             .enumerate()
             .map(|(k, h)| {
-                let s = BoardScene {
-                    cols: 9,
-                    rows: 6,
-                    board_to_image: h,
-                    width: W,
-                    height: H,
-                    dark: 35.0,
-                    light: 215.0,
-                    background: 120.0,
-                    blur_sigma,
-                    noise_sigma: 2.0,
-                };
-                let truth = s
-                    .true_corners()
-                    .into_iter()
-                    .map(|p| lens.distort_pixel(p))
-                    .collect();
+                let s = board_9x6(h, W, H, blur_sigma);
+                let truth = corners_through(&s, &lens);
                 (
                     s.render_through(k as u64 + 1, 4, |p| lens.undistort_pixel(p).ok()),
                     truth,

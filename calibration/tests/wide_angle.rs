@@ -1,46 +1,22 @@
 //! Chessboards through a strong barrel lens (k1 = −0.4): the lattice check follows the board's
 //! curvature, so every view of a wide-angle set is found, and the calibration recovers the lens.
 
-use crate::common::{posed_boards, BoardScene, BOARD_POSES};
+use crate::common::{board_9x6, corners_through, posed_boards, radial_lens, BOARD_POSES};
 use evshutter_calibration::{
-    calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, CameraMatrix,
-    DetectorOptions, Distortion, Homography, PlanarView,
+    calibrate_camera, detect_chessboard, BoardSpec, CalibrationOptions, Camera, DetectorOptions,
+    Homography, PlanarView,
 };
-use nalgebra::Point2;
 
 const W: usize = 1024;
 const H: usize = 768;
 
 fn lens() -> Camera {
-    Camera {
-        matrix: CameraMatrix {
-            fx: 1000.0,
-            fy: 1000.0,
-            cx: 512.0,
-            cy: 384.0,
-        },
-        distortion: Distortion::from_array([-0.4, 0.0, 0.0, 0.0, 0.0]),
-    }
+    radial_lens(1000.0, 512.0, 384.0, -0.4)
 }
 
 /// The board at [`BOARD_POSES`], through the lens's camera matrix.
 fn views() -> Vec<Homography> {
     posed_boards(lens().matrix.matrix(), &BOARD_POSES)
-}
-
-fn scene(h: Homography) -> BoardScene {
-    BoardScene {
-        cols: 9,
-        rows: 6,
-        board_to_image: h,
-        width: W,
-        height: H,
-        dark: 35.0,
-        light: 215.0,
-        background: 120.0,
-        blur_sigma: 0.9,
-        noise_sigma: 2.0,
-    }
 }
 
 #[test]
@@ -50,12 +26,8 @@ fn every_wide_angle_view_is_found_and_the_lens_recovered() {
     let mut planar = Vec::new();
     let mut max_bend = 0.0f64;
     for (k, h) in views().into_iter().enumerate() {
-        let s = scene(h);
-        let truth: Vec<Point2<f64>> = s
-            .true_corners()
-            .into_iter()
-            .map(|p| lens.distort_pixel(p))
-            .collect();
+        let s = board_9x6(h, W, H, 0.9);
+        let truth = corners_through(&s, &lens);
         // How far the lens moves the corners from the pinhole board (the bend to follow).
         for (t, p) in truth.iter().zip(s.true_corners()) {
             max_bend = max_bend.max((t - p).norm());

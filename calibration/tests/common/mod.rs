@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use evshutter_calibration::{GrayImage, Homography};
+use evshutter_calibration::{Camera, CameraMatrix, Distortion, GrayImage, Homography};
 use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
 
 /// `../../shared/data` from this crate, or `None` (with a message) when it is absent, so that
@@ -209,5 +209,49 @@ pub fn posed_boards(k: Matrix3<f64>, poses: &[(f64, f64, f64, f64, f64, f64)]) -
             ]);
             Homography::from_matrix(k * rt * centre).unwrap()
         })
+        .collect()
+}
+
+/// A lens with square pixels (fx = fy) and radial distortion `k1` alone.
+pub fn radial_lens(f: f64, cx: f64, cy: f64, k1: f64) -> Camera {
+    Camera {
+        matrix: CameraMatrix {
+            fx: f,
+            fy: f,
+            cx,
+            cy,
+        },
+        distortion: Distortion::from_array([k1, 0.0, 0.0, 0.0, 0.0]),
+    }
+}
+
+/// The 9×6 board at `board_to_image` in a `width`×`height` image, dark 35 on light 215 over a
+/// 120 background, blurred by `blur_sigma`, with noise of σ 2.
+pub fn board_9x6(
+    board_to_image: Homography,
+    width: usize,
+    height: usize,
+    blur_sigma: f64,
+) -> BoardScene {
+    BoardScene {
+        cols: 9,
+        rows: 6,
+        board_to_image,
+        width,
+        height,
+        dark: 35.0,
+        light: 215.0,
+        background: 120.0,
+        blur_sigma,
+        noise_sigma: 2.0,
+    }
+}
+
+/// Where `lens` puts the scene's inner corners (the true pinhole corners, distorted).
+pub fn corners_through(scene: &BoardScene, lens: &Camera) -> Vec<Point2<f64>> {
+    scene
+        .true_corners()
+        .into_iter()
+        .map(|p| lens.distort_pixel(p))
         .collect()
 }
