@@ -107,37 +107,17 @@ fn restore_seq(factory: [u8; 6]) -> Vec<Step> {
 /// The emulated camera's factory bytes (the bias table's defaults).
 const DEFAULT_FACTORY: [u8; 6] = [0x53, 0x00, 0x66, 0x4D, 0x49, 0x14];
 
-// §3 "ISSD destroy".
+/// §3 "ISSD destroy" (the analog part, then the digital part), in the notation of
+/// [`PUBLISHED_ISSD_INIT`], written out independently of the driver's table.
+const PUBLISHED_ISSD_DESTROY: &str = "
+    W 70 400008; W 6C EE47114; D 500; W A00C 20400; D 500; W A010 8068; D 200; W 1104 0;
+    D 200; W A020 50; D 200; W A004 B0500; D 200; W A008 2404; D 200; W A000 B0500;
+    W B044 0; W B004 A; W B040 E; W B0C8 0; W B040 6; W B040 4; W 0 4F006442; W 0 F006442;
+    W B8 401; W B8 400; W B07C 0;
+";
+
 fn destroy_seq() -> Vec<Step> {
-    vec![
-        w(0x0070, 0x0040_0008),
-        w(0x006C, 0x0EE4_7114),
-        wait(500),
-        w(0xA00C, 0x0002_0400),
-        wait(500),
-        w(0xA010, 0x0000_8068),
-        wait(200),
-        w(0x1104, 0),
-        wait(200),
-        w(0xA020, 0x50),
-        wait(200),
-        w(0xA004, 0x000B_0500),
-        wait(200),
-        w(0xA008, 0x2404),
-        wait(200),
-        w(0xA000, 0x000B_0500),
-        w(0xB044, 0),
-        w(0xB004, 0xA),
-        w(0xB040, 0xE),
-        w(0xB0C8, 0),
-        w(0xB040, 0x6),
-        w(0xB040, 0x4),
-        w(0x0000, 0x4F00_6442),
-        w(0x0000, 0x0F00_6442),
-        w(0x00B8, 0x401),
-        w(0x00B8, 0x400),
-        w(0xB07C, 0),
-    ]
+    published_steps(PUBLISHED_ISSD_DESTROY)
 }
 
 // §3 "ISSD init": steps 1–4 with OpenEB's waits, then the listed MIPI/PLL writes.
@@ -159,7 +139,12 @@ const PUBLISHED_ISSD_INIT: &str = "
 ";
 
 fn init_seq() -> Vec<Step> {
-    PUBLISHED_ISSD_INIT
+    published_steps(PUBLISHED_ISSD_INIT)
+}
+
+/// The steps of a table in the notation of [`PUBLISHED_ISSD_INIT`].
+fn published_steps(table: &str) -> Vec<Step> {
+    table
         .split(';')
         .map(str::trim)
         .filter(|op| !op.is_empty())
