@@ -3,6 +3,8 @@
 //! undistorted preview and a camera.toml that `calibrate SEQ --camera` reads.
 use crate::common;
 
+use std::path::Path;
+
 use evshutter::acquire::calibrate::CameraFile;
 
 /// OpenCV's own result for these photos (shared data README): fx = fy = 535.916.
@@ -28,17 +30,23 @@ fn calibrates_from_a_folder_of_photos_and_explains_rejected_views() {
         .save(photos.join("zz_small.png"))
         .unwrap();
     let out = tmp.path().join("cam/camera.toml");
-    let text = common::run_evshutter(&[
-        "calibrate-camera",
-        photos.to_str().unwrap(),
-        "--board",
-        "9x6",
-        "--square",
-        "25mm",
-        "--fix-aspect",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    // The 9x6 board of 25 mm squares in OpenCV's samples, fx = fy; `extra` flags appended.
+    let calibrate = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "calibrate-camera",
+            photos.to_str().unwrap(),
+            "--board",
+            "9x6",
+            "--square",
+            "25mm",
+            "--fix-aspect",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        common::run_evshutter(&args)
+    };
+    let text = calibrate(&out, &[]);
     assert!(
         text.contains("views: 15 images, board found in 13"),
         "{text}"
@@ -66,19 +74,7 @@ fn calibrates_from_a_folder_of_photos_and_explains_rejected_views() {
     // `--corners opencv` refines corners as OpenCV's sample does and reproduces its focal
     // length to within 0.5 % (the default refiner fits better and lands 0.56 % lower: README).
     let cv_out = tmp.path().join("cam/opencv.toml");
-    common::run_evshutter(&[
-        "calibrate-camera",
-        photos.to_str().unwrap(),
-        "--board",
-        "9x6",
-        "--square",
-        "25mm",
-        "--fix-aspect",
-        "--corners",
-        "opencv",
-        "-o",
-        cv_out.to_str().unwrap(),
-    ]);
+    calibrate(&cv_out, &["--corners", "opencv"]);
     let cv = CameraFile::load(&cv_out).unwrap();
     assert!(
         (cv.fx - CV_FX).abs() / CV_FX < 0.005,
@@ -90,11 +86,6 @@ fn calibrates_from_a_folder_of_photos_and_explains_rejected_views() {
     let few = tmp.path().join("few");
     std::fs::create_dir(&few).unwrap();
     std::fs::copy(data.join("left01.jpg"), few.join("left01.jpg")).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
-        .args(["calibrate-camera", few.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = common::run_evshutter_failing(&["calibrate-camera", few.to_str().unwrap()]);
     assert!(err.contains("found in 1 of 1 images; at least 3"), "{err}");
 }

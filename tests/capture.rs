@@ -7,7 +7,6 @@ use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 
 use evshutter::acquire::capture::{capture, capture_with, CaptureOptions, DeviceSource, SyncCheck};
 use evshutter::acquire::rigfile::RigDescription;
@@ -15,8 +14,7 @@ use evshutter::mock::{EventFaults, FrameFaults, MockRig, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::{
-    Durability, EventSensor, FrameMeta, FrameSensor, Manifest, SequenceReader, SequenceWriter,
-    WriterOptions,
+    Durability, EventSensor, FrameMeta, FrameSensor, Manifest, SequenceReader, WriterOptions,
 };
 use evshutter::rig::sync::{ExposureWindow, WindowOrigin};
 use evshutter::rig::Geometry;
@@ -44,9 +42,8 @@ fn write_source(dir: &Path, duration_us: i64) -> BTreeMap<u64, ExposureWindow> {
         durability: Durability::Flush,
         ..WriterOptions::default()
     };
-    let mut w = SequenceWriter::create(dir, &m, options).unwrap();
     let mut truth = BTreeMap::new();
-    let (mut i, mut k) = (0, 0);
+    let mut frames = Vec::new();
     for (n, t) in triggers.iter().filter(|t| t.rising).enumerate() {
         let window = ExposureWindow {
             start: t.t,
@@ -61,18 +58,9 @@ fn write_source(dir: &Path, duration_us: i64) -> BTreeMap<u64, ExposureWindow> {
         };
         truth.insert(meta.frame_id, window);
         let pixels: Vec<u8> = (0..300).map(|p| (p * 7 + n * 13) as u8).collect();
-        let until = window.end + 1;
-        let j = events.t.partition_point(|&t| t < until);
-        let kk = triggers.partition_point(|t| t.t < until);
-        w.write_events(events.as_slice().range(i, j), &triggers[k..kk])
-            .unwrap();
-        w.write_frame(&meta, Image::new(layout, pixels).unwrap().view())
-            .unwrap();
-        (i, k) = (j, kk);
+        frames.push((meta, Image::new(layout, pixels).unwrap()));
     }
-    w.write_events(events.as_slice().range(i, events.len()), &triggers[k..])
-        .unwrap();
-    w.finish().unwrap();
+    common::write_interleaved(dir, &m, options, &events, &triggers, &frames);
     truth
 }
 
@@ -303,25 +291,20 @@ fn the_cli_captures_and_names_the_keys_of_a_bad_description() {
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("src");
     write_source(&src, 500_000);
-    let bin = env!("CARGO_BIN_EXE_evshutter");
     let good = dir.path().join("rig.toml");
     std::fs::write(&good, common::MOCK_RIG).unwrap();
+    let (good_s, src_s) = (good.to_str().unwrap(), src.to_str().unwrap());
     let out = dir.path().join("out");
-    let run = Command::new(bin)
-        .args(["capture", "--fast", "--rig"])
-        .arg(&good)
-        .arg("--mock")
-        .arg(&src)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let stdout = common::run_evshutter(&[
+        "capture",
+        "--fast",
+        "--rig",
+        good_s,
+        "--mock",
+        src_s,
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert!(
         stdout.contains("15 frames: 15 matched to strobe windows"),
         "{stdout}"
@@ -337,17 +320,17 @@ fn the_cli_captures_and_names_the_keys_of_a_bad_description() {
         ),
     )
     .unwrap();
-    let run = Command::new(bin)
-        .args(["capture", "--fast", "--rig"])
-        .arg(&bad)
-        .arg("--mock")
-        .arg(&src)
-        .arg("-o")
-        .arg(dir.path().join("out2"))
-        .output()
-        .unwrap();
-    assert!(!run.status.success());
-    let stderr = String::from_utf8_lossy(&run.stderr);
+    let out2 = dir.path().join("out2");
+    let stderr = common::run_evshutter_failing(&[
+        "capture",
+        "--fast",
+        "--rig",
+        bad.to_str().unwrap(),
+        "--mock",
+        src_s,
+        "-o",
+        out2.to_str().unwrap(),
+    ]);
     assert!(
         stderr.contains(
             "frame_camera.exposure_us: expected a positive number (µs), found the string \"5ms\""
@@ -358,32 +341,23 @@ fn the_cli_captures_and_names_the_keys_of_a_bad_description() {
         stderr.contains("frame_camera.frame_rte_hz: unknown key; did you mean `frame_rate_hz`?"),
         "{stderr}"
     );
-    assert!(
-        !dir.path().join("out2").exists(),
-        "nothing is created for a bad description"
-    );
+    assert!(!out2.exists(), "nothing is created for a bad description");
 
     // Without --mock, the devices the description names are opened (here: none is built in),
     // and a live capture must say how long it runs.
-    let run = Command::new(bin)
-        .args(["capture", "--rig"])
-        .arg(&good)
-        .arg("-o")
-        .arg(dir.path().join("out3"))
-        .output()
-        .unwrap();
-    assert!(!run.status.success());
-    let stderr = String::from_utf8_lossy(&run.stderr);
+    let out3 = dir.path().join("out3");
+    let out3_s = out3.to_str().unwrap();
+    let stderr = common::run_evshutter_failing(&["capture", "--rig", good_s, "-o", out3_s]);
     assert!(stderr.contains("needs --duration S"), "{stderr}");
-    let run = Command::new(bin)
-        .args(["capture", "--duration", "1", "--rig"])
-        .arg(&good)
-        .arg("-o")
-        .arg(dir.path().join("out3"))
-        .output()
-        .unwrap();
-    assert!(!run.status.success());
-    let stderr = String::from_utf8_lossy(&run.stderr);
+    let stderr = common::run_evshutter_failing(&[
+        "capture",
+        "--duration",
+        "1",
+        "--rig",
+        good_s,
+        "-o",
+        out3_s,
+    ]);
     assert!(
         stderr.contains("frame_camera.backend = \"mock\""),
         "{stderr}"

@@ -171,7 +171,7 @@ fn digest_of(events: &EventBuffer) -> [String; 4] {
 
 #[test]
 fn ros_stream_at_its_usb_packet_boundaries_gives_the_reference() {
-    let (Some(path), Some(chunks)) = (shared_file(ROS_EVT3), shared_file(ROS_CHUNKS)) else {
+    let Some((path, chunks)) = ros_stream_files() else {
         return;
     };
     let bytes = std::fs::read(path).unwrap();

@@ -19,23 +19,11 @@ use std::time::{Duration, Instant};
 use evshutter::rig::events::EventBuffer;
 use evshutter::rig::sequence::SequenceReader;
 
+use crate::common::{self, Rng};
+
 /// Per-run limits.
 const TIME_LIMIT: Duration = Duration::from_secs(30);
 const MEMORY_LIMIT_BYTES: u64 = 4 << 30;
-
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
-    }
-}
 
 #[derive(Default, Debug)]
 struct Totals {
@@ -81,16 +69,7 @@ fn limited(args: &[String]) -> Outcome {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     unsafe {
-        cmd.pre_exec(|| {
-            let lim = libc::rlimit {
-                rlim_cur: MEMORY_LIMIT_BYTES,
-                rlim_max: MEMORY_LIMIT_BYTES,
-            };
-            if libc::setrlimit(libc::RLIMIT_AS, &lim) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
+        cmd.pre_exec(|| common::set_rlimit(libc::RLIMIT_AS, MEMORY_LIMIT_BYTES));
     }
     let mut child = cmd.spawn().expect("starting evshutter");
     // Drain the pipes on threads so a chatty child cannot block on a full pipe.
@@ -243,39 +222,13 @@ fn p(p: &Path) -> String {
     p.to_str().unwrap().to_string()
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let src = e.path();
-        if src.is_dir() {
-            copy_dir(&src, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&src, to.join(e.file_name())).unwrap();
-        }
-    }
+/// The tests' mock rig, its event camera with biases (a key to break).
+fn rig_with_biases() -> String {
+    common::MOCK_RIG.trim_start().replace(
+        "device = \"mock\"\n",
+        "device = \"mock\"\nbiases = { diff_on = 10, diff_off = -5 }\n",
+    )
 }
-
-const RIG: &str = r#"[rig]
-name = "bench"
-description = "mock beamsplitter rig"
-
-[event_camera]
-device = "mock"
-biases = { diff_on = 10, diff_off = -5 }
-
-[frame_camera]
-backend = "mock"
-pixel_format = "Mono8"
-exposure_us = 5000
-frame_rate_hz = 30
-
-[trigger]
-strobe_line = "Line2"
-event_channel = 0
-
-[output]
-fsync = false
-"#;
 
 #[test]
 fn corruption_campaign() {
@@ -287,20 +240,9 @@ fn corruption_campaign() {
     let started = Instant::now();
     let work = tempfile::tempdir().unwrap();
     let seq = work.path().join("seq");
-    let sim = limited(&strs(&[
-        "simulate",
-        "--scene",
-        "calib-board",
-        "--strobe-channel",
-        "0",
-        "--count",
-        "2",
-        "--width",
-        "160",
-        "--no-fsync",
-        "-o",
-        seq.to_str().unwrap(),
-    ]));
+    let mut sim_args = common::calib_board_args("2", "160", seq.to_str().unwrap());
+    sim_args.push("--no-fsync");
+    let sim = limited(&strs(&sim_args));
     assert_eq!(sim.code, Some(0), "simulate failed:\n{}", sim.out);
     let pristine = SequenceReader::open(&seq).unwrap();
     let events = pristine.event_count().unwrap();
@@ -324,7 +266,7 @@ fn corruption_campaign() {
     let mut damaged = |name: &str, damage: &mut dyn FnMut(&Path)| -> PathBuf {
         n += 1;
         let d = work.path().join(format!("{n:03}-{name}"));
-        copy_dir(&seq, &d);
+        common::copy_dir(&seq, &d);
         damage(&d);
         d
     };
@@ -542,17 +484,18 @@ fn corruption_campaign() {
     }
 
     // 7. Broken rig files.
+    let rig = rig_with_biases();
     for k in 0..24 {
         let text = match k % 4 {
-            0 => RIG.replace(
+            0 => rig.replace(
                 "diff_on = 10",
                 ["turbo = 5", "diff_on = \"high\"", "diff_on = 99999999999"][k / 4 % 3],
             ),
-            1 => RIG[..rng.below(RIG.len() as u64) as usize].to_string(),
+            1 => rig[..rng.below(rig.len() as u64) as usize].to_string(),
             2 => {
-                let l: Vec<&str> = RIG.lines().filter(|l| l.contains(" = ")).collect();
+                let l: Vec<&str> = rig.lines().filter(|l| l.contains(" = ")).collect();
                 let line = l[rng.below(l.len() as u64) as usize];
-                RIG.replace(line, &format!("{} = -7", line.split(" = ").next().unwrap()))
+                rig.replace(line, &format!("{} = -7", line.split(" = ").next().unwrap()))
             }
             _ => String::from_utf8_lossy(&(0..400).map(|_| rng.next() as u8).collect::<Vec<_>>())
                 .into_owned(),

@@ -4,7 +4,6 @@
 use crate::common;
 
 use std::path::Path;
-use std::process::Command;
 
 use evshutter::acquire::rigfile::{FrameBackend, RigDescription};
 
@@ -40,35 +39,18 @@ fn every_example_rig_parses() {
 fn the_mock_rig_captures_a_simulated_sequence_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("sim");
-    common::run_evshutter(&[
-        "simulate",
-        "--scene",
-        "calib-board",
-        "--strobe-channel",
-        "0",
-        "--count",
-        "4",
-        "--width",
-        "320",
-        "-o",
-        seq.to_str().unwrap(),
-    ]);
+    common::run_evshutter(&common::calib_board_args("4", "320", seq.to_str().unwrap()));
     let out = dir.path().join("captured");
-    let run = Command::new(env!("CARGO_BIN_EXE_evshutter"))
-        .args(["capture", "--fast", "--rig"])
-        .arg(example("mock.toml"))
-        .arg("--mock")
-        .arg(&seq)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        run.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let stdout = common::run_evshutter(&[
+        "capture",
+        "--fast",
+        "--rig",
+        example("mock.toml").to_str().unwrap(),
+        "--mock",
+        seq.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert!(
         stdout.contains("4 frames: 4 matched to strobe windows"),
         "{stdout}"

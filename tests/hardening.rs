@@ -10,6 +10,8 @@ use evshutter::rig::events::EventBuffer;
 use evshutter::rig::rng::SplitMix64;
 use evshutter::rig::sequence::SequenceReader;
 
+use crate::common;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_evshutter"))
 }
@@ -72,20 +74,9 @@ fn sequence() -> &'static Path {
         let dir = tempfile::tempdir().unwrap().keep();
         let seq = dir.join("seq");
         let s = seq.to_str().unwrap();
-        succeeds(&[
-            "simulate",
-            "--scene",
-            "calib-board",
-            "--strobe-channel",
-            "0",
-            "--count",
-            "4",
-            "--width",
-            "320",
-            "--no-fsync",
-            "-o",
-            s,
-        ]);
+        let mut args = common::calib_board_args("4", "320", s);
+        args.push("--no-fsync");
+        succeeds(&args);
         seq
     })
 }
@@ -94,20 +85,8 @@ fn sequence() -> &'static Path {
 fn copy() -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let to = dir.path().join("seq");
-    copy_dir(sequence(), &to);
+    common::copy_dir(sequence(), &to);
     (dir, to)
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
 }
 
 fn s(p: &Path) -> &str {
@@ -544,14 +523,7 @@ fn on_full_disk(args: &[&str], bytes: u64) -> Output {
     unsafe {
         cmd.pre_exec(move || {
             libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-            let lim = libc::rlimit {
-                rlim_cur: bytes,
-                rlim_max: bytes,
-            };
-            if libc::setrlimit(libc::RLIMIT_FSIZE, &lim) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
+            common::set_rlimit(libc::RLIMIT_FSIZE, bytes)
         });
     }
     cmd.output().unwrap()

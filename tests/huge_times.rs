@@ -130,19 +130,7 @@ fn simulate_far_from_zero_costs_what_its_events_cost() {
     let dir = tempfile::tempdir().unwrap();
     let sim = |name: &str, start: Option<&str>| {
         let out = dir.path().join(name);
-        let mut args = vec![
-            "simulate",
-            "--scene",
-            "calib-board",
-            "--strobe-channel",
-            "0",
-            "--count",
-            "2",
-            "--width",
-            "160",
-            "-o",
-            out.to_str().unwrap(),
-        ];
+        let mut args = common::calib_board_args("2", "160", out.to_str().unwrap());
         if let Some(s) = start {
             args.extend(["--start-us", s]);
         }

@@ -17,7 +17,7 @@ use evshutter::rig::formats::csv::CsvWriter;
 use evshutter::rig::formats::file::EventWriter;
 use evshutter::rig::formats::EventFormat;
 use evshutter::rig::sequence::{
-    Durability, EventSensor, FrameMeta, FrameSensor, Manifest, SequenceWriter, WriterOptions,
+    Durability, EventSensor, FrameMeta, FrameSensor, Manifest, WriterOptions,
 };
 use evshutter::rig::sync::{ExposureWindow, WindowOrigin};
 use evshutter::rig::Geometry;
@@ -157,10 +157,7 @@ fn faery_reads_a_recorded_camera_stream() {
     let Some(python) = faery_python() else {
         return;
     };
-    let (Some(stream), Some(chunks)) = (
-        common::shared_file(common::ROS_EVT3),
-        common::shared_file(common::ROS_CHUNKS),
-    ) else {
+    let Some((stream, chunks)) = common::ros_stream_files() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -232,19 +229,7 @@ fn faery_reads_simulate_record_mock_and_convert_outputs() {
     let far = dir.path().join("far");
     let sim = |out: &Path, start: Option<i64>| {
         let start = start.map(|s| s.to_string());
-        let mut args = vec![
-            "simulate",
-            "--scene",
-            "calib-board",
-            "--strobe-channel",
-            "0",
-            "--count",
-            "2",
-            "--width",
-            "160",
-            "-o",
-            path_str(out),
-        ];
+        let mut args = common::calib_board_args("2", "160", path_str(out));
         if let Some(s) = &start {
             args.extend(["--start-us", s]);
         }
@@ -364,8 +349,7 @@ fn write_capture_source(dir: &Path) {
         durability: Durability::Flush,
         ..WriterOptions::default()
     };
-    let mut w = SequenceWriter::create(dir, &m, options).unwrap();
-    let (mut i, mut k) = (0, 0);
+    let mut frames = Vec::new();
     for (n, t) in triggers.iter().filter(|t| t.rising).enumerate() {
         let window = ExposureWindow {
             start: t.t,
@@ -379,16 +363,7 @@ fn write_capture_source(dir: &Path) {
             exposure: Some(window),
         };
         let pixels: Vec<u8> = (0..300).map(|p| (p * 7 + n * 13) as u8).collect();
-        let until = window.end + 1;
-        let j = events.t.partition_point(|&t| t < until);
-        let kk = triggers.partition_point(|t| t.t < until);
-        w.write_events(events.as_slice().range(i, j), &triggers[k..kk])
-            .unwrap();
-        w.write_frame(&meta, Image::new(layout, pixels).unwrap().view())
-            .unwrap();
-        (i, k) = (j, kk);
+        frames.push((meta, Image::new(layout, pixels).unwrap()));
     }
-    w.write_events(events.as_slice().range(i, events.len()), &triggers[k..])
-        .unwrap();
-    w.finish().unwrap();
+    common::write_interleaved(dir, &m, options, &events, &triggers, &frames);
 }

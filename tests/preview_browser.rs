@@ -161,22 +161,8 @@ fn preview_page_in_headless_chromium() {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
-    let seq = tmp.path().join("seq");
+    let seq = common::simulate_demo(tmp.path(), "8", "192", "120", &[]);
     let s = seq.to_str().unwrap();
-    common::run_evshutter(&[
-        "simulate",
-        "--scene",
-        "demo",
-        "-o",
-        s,
-        "-n",
-        "8",
-        "--width",
-        "192",
-        "--height",
-        "120",
-        "--no-fsync",
-    ]);
     let off = tmp.path().join("offline");
     common::run_evshutter(&[
         "correct",

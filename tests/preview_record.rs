@@ -34,28 +34,21 @@ fn contents(dir: &Path) -> (String, Vec<String>, Vec<Vec<u8>>) {
 #[test]
 fn recording_while_previewing_loses_nothing() {
     let tmp = tempfile::tempdir().unwrap();
-    let seq = tmp.path().join("seq");
-    let s = seq.to_str().unwrap();
-    common::run_evshutter(&[
-        "simulate",
-        "--scene",
-        "demo",
-        "-o",
-        s,
-        "-n",
+    let seq = common::simulate_demo(
+        tmp.path(),
         "6",
-        "--width",
         "160",
-        "--height",
         "100",
-        "--strobe-channel",
-        "0",
-        "--strobe-exposure-us",
-        "4000",
-        "--frame-clock-offset-us",
-        "-2500.5",
-        "--no-fsync",
-    ]);
+        &[
+            "--strobe-channel",
+            "0",
+            "--strobe-exposure-us",
+            "4000",
+            "--frame-clock-offset-us",
+            "-2500.5",
+        ],
+    );
+    let s = seq.to_str().unwrap();
     let a = tmp.path().join("recorded");
     let b = tmp.path().join("previewed");
     common::run_evshutter(&[
@@ -124,22 +117,8 @@ fn ctrl_c_finishes_the_recording_and_a_stalled_client_stalls_nobody() {
     use std::time::{Duration, Instant};
 
     let tmp = tempfile::tempdir().unwrap();
-    let seq = tmp.path().join("seq");
+    let seq = common::simulate_demo(tmp.path(), "60", "160", "100", &[]);
     let s = seq.to_str().unwrap();
-    common::run_evshutter(&[
-        "simulate",
-        "--scene",
-        "demo",
-        "-o",
-        s,
-        "-n",
-        "60",
-        "--width",
-        "160",
-        "--height",
-        "100",
-        "--no-fsync",
-    ]);
     let out = tmp.path().join("previewed");
     let mut child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
         .args([

@@ -5,24 +5,17 @@
 //! camera on a machine without one.
 use crate::common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-use evshutter::acquire::recorder::{loss_kinds, record, DeviceSpec, RecordConfig, RecordReport};
+use evshutter::acquire::recorder::{loss_kinds, DeviceSpec, RecordConfig, RecordReport};
 use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing, UsbFaults};
 use evshutter::rig::device::{EventSettings, TransferSettings};
-use evshutter::rig::events::{EventBuffer, StreamSummary, TriggerEvent};
+use evshutter::rig::events::{EventBuffer, StreamSummary};
 use evshutter::rig::formats::evt3::Evt3Decoder;
 use evshutter::rig::formats::{StreamDecoder, TimePolicy};
 use evshutter::rig::prophesee::CameraOptions;
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
-
-fn vga() -> Option<(PathBuf, PathBuf)> {
-    Some((
-        common::shared_file(common::ROS_EVT3)?,
-        common::shared_file(common::ROS_CHUNKS)?,
-    ))
-}
 
 fn config() -> RecordConfig {
     RecordConfig {
@@ -41,57 +34,18 @@ fn record_emulated(
     options: CameraOptions,
     out: &Path,
 ) -> RecordReport {
-    let devices = DeviceSpec::EmulatedCamera {
+    let spec = DeviceSpec::EmulatedCamera {
         file: stream.to_path_buf(),
         chunks: Some(chunks.to_path_buf()),
         config: Box::new(emulated),
         options,
-    }
-    .open()
-    .unwrap();
-    let rec = record(
-        devices.events,
-        devices.frames,
-        &devices.manifest,
-        out,
-        &config(),
-    )
-    .unwrap();
-    rec.report
-}
-
-/// Reads a sequence back: it opens, and holds exactly what the report says was written.
-fn read_back(out: &Path, report: &RecordReport) -> (EventBuffer, Vec<TriggerEvent>) {
-    let r = SequenceReader::open(out).unwrap();
-    let (events, triggers) = r.event_reader().unwrap().read_all().unwrap();
-    assert_eq!(events.len() as u64, report.written.events);
-    assert_eq!(triggers.len() as u64, report.written.triggers);
-    let stored: Vec<(String, u64)> = r
-        .losses()
-        .iter()
-        .map(|l| (l.kind.clone(), l.count))
-        .collect();
-    let reported: Vec<(String, u64)> = report
-        .losses
-        .iter()
-        .map(|l| (l.kind.clone(), l.count))
-        .collect();
-    assert_eq!(stored, reported, "losses.csv = the report's losses");
-    (events, triggers)
-}
-
-fn loss_total(report: &RecordReport, kind: &str) -> u64 {
-    report
-        .losses
-        .iter()
-        .filter(|l| l.kind == kind)
-        .map(|l| l.count)
-        .sum()
+    };
+    common::record_spec(spec, out, &config()).report
 }
 
 #[test]
 fn the_vga_recording_through_driver_decoder_and_recorder_gives_the_reference_values() {
-    let Some((stream, chunks)) = vga() else {
+    let Some((stream, chunks)) = common::ros_stream_files() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -113,7 +67,7 @@ fn the_vga_recording_through_driver_decoder_and_recorder_gives_the_reference_val
         "one packet per recorded USB packet"
     );
     assert_eq!(report.event_device.bytes, 2_250_308);
-    let (events, triggers) = read_back(&out, &report);
+    let (events, triggers) = common::check_acknowledged(&out, &report);
     let mut s = StreamSummary::new();
     s.add_events(events.as_slice());
     s.add_triggers(&triggers);
@@ -127,7 +81,7 @@ fn the_vga_recording_through_driver_decoder_and_recorder_gives_the_reference_val
 
 #[test]
 fn a_slow_recorder_gets_counted_overflows_and_a_readable_sequence() {
-    let Some((stream, chunks)) = vga() else {
+    let Some((stream, chunks)) = common::ros_stream_files() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -154,14 +108,17 @@ fn a_slow_recorder_gets_counted_overflows_and_a_readable_sequence() {
         "every packet delivered or counted lost"
     );
     assert_eq!(d.bytes + d.bytes_lost, 2_250_308);
-    assert_eq!(loss_total(&report, loss_kinds::OVERFLOW), d.packets_lost);
-    let (events, _) = read_back(&out, &report);
+    assert_eq!(
+        common::loss_total(&report, loss_kinds::OVERFLOW),
+        d.packets_lost
+    );
+    let (events, _) = common::check_acknowledged(&out, &report);
     assert!(!events.is_empty() && events.len() < 343_474);
 }
 
 #[test]
 fn a_disconnect_mid_stream_leaves_a_readable_recording_and_a_clear_error() {
-    let Some((stream, chunks)) = vga() else {
+    let Some((stream, chunks)) = common::ros_stream_files() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -181,8 +138,8 @@ fn a_disconnect_mid_stream_leaves_a_readable_recording_and_a_clear_error() {
         report.event_device.packets, 200,
         "every packet before the disconnect"
     );
-    assert_eq!(loss_total(&report, loss_kinds::DISCONNECT), 1);
-    let (events, _) = read_back(&out, &report);
+    assert_eq!(common::loss_total(&report, loss_kinds::DISCONNECT), 1);
+    let (events, _) = common::check_acknowledged(&out, &report);
     // What was written is exactly the decoded first 200 packets, minus events after the last
     // durable index point at most: a prefix of the full stream.
     let bytes = std::fs::read(&stream).unwrap();
@@ -213,7 +170,9 @@ fn the_cli_lists_no_camera_here_and_refuses_bad_settings() {
         "{text}"
     );
     let dir = tempfile::tempdir().unwrap();
-    let Some((stream, _)) = vga() else { return };
+    let Some((stream, _)) = common::ros_stream_files() else {
+        return;
+    };
     let emulated = format!("emulated:{}", stream.display());
     let bad = Command::new(bin)
         .args([

@@ -9,14 +9,13 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use evshutter::acquire::recorder::{
-    loss_kinds, record, sequence_info, DeviceSpec, RecordConfig, RecordReport, Recording,
+    loss_kinds, record, sequence_info, DeviceSpec, RecordConfig, Recording,
 };
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
 use evshutter::rig::events::{EventBuffer, StreamSummary, TriggerEvent};
 use evshutter::rig::sequence::{
-    Durability, EventSensor, FrameMeta, FrameSensor, Manifest, RecoveryIssue, SequenceReader,
-    SequenceWriter, WriterOptions,
+    EventSensor, FrameMeta, FrameSensor, Manifest, RecoveryIssue, SequenceReader,
 };
 use evshutter::rig::sync::{fit_periodic, ExposureWindow, Polarity, WindowOrigin};
 use evshutter::rig::Geometry;
@@ -74,37 +73,20 @@ fn manifest() -> Manifest {
     m
 }
 
-fn flush_options() -> WriterOptions {
-    WriterOptions {
-        durability: Durability::Flush,
-        digests: true,
-        ..WriterOptions::default()
-    }
-}
-
 fn write_source(dir: &Path, s: &Source) {
-    let mut w = SequenceWriter::create(dir, &manifest(), flush_options()).unwrap();
-    let (mut i, mut k) = (0, 0);
-    for (meta, img) in &s.frames {
-        let until = meta.exposure.unwrap().end + 1;
-        let j = s.events.t.partition_point(|&t| t < until);
-        let kk = s.triggers.partition_point(|t| t.t < until);
-        w.write_events(s.events.as_slice().range(i, j), &s.triggers[k..kk])
-            .unwrap();
-        w.write_frame(meta, img.view()).unwrap();
-        (i, k) = (j, kk);
-    }
-    w.write_events(
-        s.events.as_slice().range(i, s.events.len()),
-        &s.triggers[k..],
-    )
-    .unwrap();
-    w.finish().unwrap();
+    common::write_interleaved(
+        dir,
+        &manifest(),
+        common::flush_options(),
+        &s.events,
+        &s.triggers,
+        &s.frames,
+    );
 }
 
 fn config() -> RecordConfig {
     RecordConfig {
-        writer: flush_options(),
+        writer: common::flush_options(),
         ..RecordConfig::default()
     }
 }
@@ -116,55 +98,6 @@ fn record_replay(src: &Path, out: &Path, options: &ReplayOptions) -> MockRecordi
     let rig = MockRig::from_sequence(src, options).unwrap();
     let m = rig.reader.manifest().clone();
     record(rig.events, rig.frames, &m, out, &config()).unwrap()
-}
-
-/// Checks what every recording must satisfy, faults or not: the sequence opens, it holds
-/// exactly what the report says was written (nothing acknowledged is lost), and its
-/// `losses.csv` is the report's loss list.
-fn check_acknowledged(out: &Path, report: &RecordReport) -> (EventBuffer, Vec<TriggerEvent>) {
-    let r = SequenceReader::open(out).unwrap();
-    assert_eq!(r.recovery().complete, report.complete);
-    let (events, triggers) = r.event_reader().unwrap().read_all().unwrap();
-    assert_eq!(
-        events.len() as u64,
-        report.written.events,
-        "acknowledged events"
-    );
-    assert_eq!(triggers.len() as u64, report.written.triggers);
-    assert_eq!(
-        r.triggers(),
-        &triggers[..],
-        "triggers.csv = events.raw edges"
-    );
-    assert_eq!(
-        r.frames().len() as u64,
-        report.written.frames,
-        "acknowledged frames"
-    );
-    for i in 0..r.frames().len() {
-        r.read_frame(i).unwrap();
-    }
-    let stored: Vec<(String, String, u64)> = r
-        .losses()
-        .iter()
-        .map(|l| (l.source.clone(), l.kind.clone(), l.count))
-        .collect();
-    let reported: Vec<(String, String, u64)> = report
-        .losses
-        .iter()
-        .map(|l| (l.source.clone(), l.kind.clone(), l.count))
-        .collect();
-    assert_eq!(stored, reported, "losses.csv = the report's losses");
-    (events, triggers)
-}
-
-fn loss_total(report: &RecordReport, kind: &str) -> u64 {
-    report
-        .losses
-        .iter()
-        .filter(|l| l.kind == kind)
-        .map(|l| l.count)
-        .sum()
 }
 
 fn is_prefix(part: &EventBuffer, whole: &EventBuffer) -> bool {
@@ -198,7 +131,7 @@ fn a_recorded_mock_replay_reads_back_exactly() {
     );
     assert!(report.losses.is_empty(), "{}", report.to_text());
 
-    let (events, triggers) = check_acknowledged(&out, report);
+    let (events, triggers) = common::check_acknowledged(&out, report);
     assert_eq!(events, s.events);
     assert_eq!(triggers, s.triggers);
     let (a, b) = (summary(&events, &triggers), summary(&s.events, &s.triggers));
@@ -254,31 +187,19 @@ fn a_recorded_mock_replay_reads_back_exactly() {
 
 #[test]
 fn the_ros_stream_at_its_packet_boundaries_records_the_reference_values() {
-    let (Some(stream), Some(chunks)) = (
-        common::shared_file(common::ROS_EVT3),
-        common::shared_file(common::ROS_CHUNKS),
-    ) else {
+    let Some((stream, chunks)) = common::ros_stream_files() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ros");
-    let devices = DeviceSpec::MockStream {
+    let spec = DeviceSpec::MockStream {
         stream,
         chunks,
         geometry: Some(Geometry::new(640, 480)),
         pacing: Pacing::AsFastAsPossible,
         faults: EventFaults::none(),
-    }
-    .open()
-    .unwrap();
-    let rec = record(
-        devices.events,
-        devices.frames,
-        &devices.manifest,
-        &out,
-        &config(),
-    )
-    .unwrap();
+    };
+    let rec = common::record_spec(spec, &out, &config());
     let report = &rec.report;
     assert!(
         report.complete && report.losses.is_empty(),
@@ -286,7 +207,7 @@ fn the_ros_stream_at_its_packet_boundaries_records_the_reference_values() {
         report.to_text()
     );
     assert_eq!(report.event_device.packets, 517);
-    let (events, triggers) = check_acknowledged(&out, report);
+    let (events, triggers) = common::check_acknowledged(&out, report);
     let s = summary(&events, &triggers);
     assert_eq!((s.events, s.off, s.on), (343_474, 218_291, 125_183));
     assert_eq!(s.triggers.channels.get(&6), Some(&(2_079, 2_078)));
@@ -348,10 +269,10 @@ fn dropped_and_short_packets_are_counted_overflows() {
     );
     assert_eq!(report.event_device.overflows, overflows.len() as u64);
     assert_eq!(
-        loss_total(report, loss_kinds::OVERFLOW),
+        common::loss_total(report, loss_kinds::OVERFLOW),
         report.event_device.packets_lost
     );
-    let (events, _) = check_acknowledged(&out, report);
+    let (events, _) = common::check_acknowledged(&out, report);
     assert!(events.len() < s.events.len());
     assert_eq!(
         report.written.frames as usize,
@@ -377,7 +298,7 @@ fn stalls_are_timeouts_and_lose_nothing() {
     assert!(rec.events.fault_log().stalls > 0);
     assert!(rec.report.event_device.timeouts >= rec.events.fault_log().stalls);
     assert!(rec.report.losses.is_empty(), "{}", rec.report.to_text());
-    let (events, triggers) = check_acknowledged(&out, &rec.report);
+    let (events, triggers) = common::check_acknowledged(&out, &rec.report);
     assert_eq!((events, triggers), (s.events, s.triggers));
 }
 
@@ -397,8 +318,8 @@ fn a_disconnect_mid_stream_stops_with_a_clear_error_and_a_readable_prefix() {
     let report = &rec.report;
     let error = report.error.as_deref().unwrap_or("");
     assert!(error.contains("disconnected"), "{}", report.to_text());
-    assert_eq!(loss_total(report, loss_kinds::DISCONNECT), 1);
-    let (events, triggers) = check_acknowledged(&out, report);
+    assert_eq!(common::loss_total(report, loss_kinds::DISCONNECT), 1);
+    let (events, triggers) = common::check_acknowledged(&out, report);
     assert!(!events.is_empty() && events.len() < s.events.len());
     assert!(is_prefix(&events, &s.events), "events are a prefix");
     assert_eq!(triggers[..], s.triggers[..triggers.len()]);
@@ -430,9 +351,12 @@ fn dropped_frames_are_counted_losses() {
         "{}",
         report.to_text()
     );
-    assert_eq!(loss_total(report, loss_kinds::FRAME_DROPPED), dropped);
+    assert_eq!(
+        common::loss_total(report, loss_kinds::FRAME_DROPPED),
+        dropped
+    );
     assert_eq!(report.written.frames, s.frames.len() as u64 - dropped);
-    let (events, _) = check_acknowledged(&out, report);
+    let (events, _) = common::check_acknowledged(&out, report);
     assert_eq!(events, s.events, "events unaffected");
     assert!(report.sync.error.is_none(), "{}", report.to_text());
     let r = SequenceReader::open(&out).unwrap();
@@ -474,10 +398,10 @@ fn missing_and_duplicated_edges_are_repaired_and_counted() {
         "{sync:?}"
     );
     assert_eq!(
-        loss_total(report, loss_kinds::EDGE_MISSING),
+        common::loss_total(report, loss_kinds::EDGE_MISSING),
         log.edges_removed
     );
-    check_acknowledged(&out, report);
+    common::check_acknowledged(&out, report);
     let r = SequenceReader::open(&out).unwrap();
     assert_eq!(r.frames().len(), s.frames.len());
     for (f, (meta, _)) in r.frames().iter().zip(&s.frames) {
@@ -507,7 +431,7 @@ fn clock_drift_is_fitted_and_exposures_stay_exact() {
     let sync = rec.report.sync.frames.as_ref().unwrap();
     assert!((sync.clock.drift_ppm - 300.0).abs() < 5.0, "{sync:?}");
     assert_eq!(sync.measured, s.frames.len());
-    check_acknowledged(&out, &rec.report);
+    common::check_acknowledged(&out, &rec.report);
     let r = SequenceReader::open(&out).unwrap();
     for (f, (meta, _)) in r.frames().iter().zip(&s.frames) {
         assert_eq!(f.exposure, meta.exposure);

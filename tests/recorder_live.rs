@@ -6,7 +6,7 @@ use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use evshutter::acquire::recorder::{record, DeviceSpec, RecordConfig};
+use evshutter::acquire::recorder::{DeviceSpec, RecordConfig};
 use evshutter::mock::{EventFaults, Pacing};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
@@ -36,23 +36,14 @@ fn record_stream(
     out: &Path,
     store_camera_bytes: bool,
 ) {
-    let devices = DeviceSpec::MockStream {
+    let spec = DeviceSpec::MockStream {
         stream: stream.to_path_buf(),
         chunks: chunks.to_path_buf(),
         geometry: Some(geometry),
         pacing: Pacing::AsFastAsPossible,
         faults,
-    }
-    .open()
-    .unwrap();
-    let rec = record(
-        devices.events,
-        devices.frames,
-        &devices.manifest,
-        out,
-        &config(store_camera_bytes),
-    )
-    .unwrap();
+    };
+    let rec = common::record_spec(spec, out, &config(store_camera_bytes));
     assert!(rec.report.complete, "{}", rec.report.to_text());
 }
 
@@ -146,10 +137,7 @@ fn write_chunks(dir: &Path, total: usize, sizes: &[usize]) -> PathBuf {
 
 #[test]
 fn the_ros_stream_stored_as_it_came_reads_back_like_re_encoded() {
-    let (Some(stream), Some(chunks)) = (
-        common::shared_file(common::ROS_EVT3),
-        common::shared_file(common::ROS_CHUNKS),
-    ) else {
+    let Some((stream, chunks)) = common::ros_stream_files() else {
         return;
     };
     let source_len = std::fs::metadata(&stream).unwrap().len();

@@ -1,5 +1,7 @@
 //! Simulated sequences: writing (`SimSequenceWriter`), reading back (`SimSequence`), and the
 //! errors a damaged or non-simulated folder gives.
+use crate::common;
+
 use std::path::Path;
 
 use evshutter::image::io::{from_rig_image, to_rig_image};
@@ -86,19 +88,6 @@ fn write(dir: &Path, frames: &[RenderedFrame]) {
     }
     assert_eq!(w.frames(), frames.len() as u64);
     w.finish().unwrap();
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let dst = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &dst);
-        } else {
-            std::fs::copy(e.path(), dst).unwrap();
-        }
-    }
 }
 
 /// What the 16-bit sRGB files hold of a rendered image, decoded (pixel-exact both ways).
@@ -197,7 +186,7 @@ fn damaged_or_plain_sequences_give_clear_errors() {
     write(&good, &frames);
     let case = |name: &str, damage: &dyn Fn(&Path), expect: &[&str]| {
         let dir = tmp.path().join(name);
-        copy_dir(&good, &dir);
+        common::copy_dir(&good, &dir);
         damage(&dir);
         let e = match SimSequence::open(&dir) {
             Ok(_) => panic!("{name}: opened"),

@@ -5,5 +5,9 @@
 //! A new test file here needs its `mod` line below: with `autotests = false` cargo does not
 //! build it otherwise.
 
+// Helpers shared with the test binaries of the root crate and of evshutter-rig.
+#[path = "../../tests/common/rig.rs"]
+mod common;
+
 mod prophesee;
 mod replay;

@@ -1,7 +1,7 @@
 //! Mock devices end to end: the recorded ROS stream replayed at its USB packet boundaries gives
 //! the reference values; a sequence replayed and recorded again is reproduced exactly; every
 //! injected fault ends in a counted loss or a clear error downstream.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -16,34 +16,19 @@ use evshutter_rig::device::{
 use evshutter_rig::events::{EventBuffer, Geometry, StreamSummary, TriggerEvent};
 use evshutter_rig::formats::TimePolicy;
 use evshutter_rig::sequence::{
-    Durability, EventSensor, FrameMeta, FrameSensor, Manifest, SequenceReader, SequenceWriter,
-    WriterOptions,
+    EventSensor, FrameMeta, FrameSensor, Manifest, SequenceReader, SequenceWriter,
 };
 use evshutter_rig::sync::{
     clean_channel, sync_frames, EdgeConfig, ExposureWindow, FrameStamp, SyncConfig, WindowOrigin,
 };
 
+use crate::common::{flush_options, pulse, ros_stream_files, write_interleaved};
+
 const VGA: Geometry = Geometry::new(640, 480);
 const WAIT: Duration = Duration::from_secs(5);
 
-fn shared(relative: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data")
-        .join(relative);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "skipping: {} is absent (the shared data set is not part of a fresh clone)",
-            path.display()
-        );
-        None
-    }
-}
-
 fn ros_stream() -> Option<ChunkedStream> {
-    let stream = shared("events/ros_evt3_vga_triggers.evt3")?;
-    let chunks = shared("events/ros_evt3_vga_triggers.chunks.txt")?;
+    let (stream, chunks) = ros_stream_files()?;
     Some(ChunkedStream::load(&stream, &chunks).unwrap())
 }
 
@@ -377,16 +362,7 @@ fn synthetic(frames: usize) -> Synthetic {
     for k in 0..frames {
         let start = t0 + 2_000 + k as i64 * PERIOD_US;
         let end = start + EXPOSURE_US;
-        triggers.push(TriggerEvent {
-            t: start,
-            channel: STROBE,
-            rising: true,
-        });
-        triggers.push(TriggerEvent {
-            t: end,
-            channel: STROBE,
-            rising: false,
-        });
+        triggers.extend(pulse(STROBE, start, end));
         let layout = ImageLayout::new(16, 12, PixelFormat::Mono16);
         let samples: Vec<u16> = (0..16 * 12).map(|i| (i * 331 + k * 7919) as u16).collect();
         let meta = FrameMeta {
@@ -417,32 +393,15 @@ fn seq_manifest() -> Manifest {
     m
 }
 
-fn fast_options() -> WriterOptions {
-    WriterOptions {
-        durability: Durability::Flush,
-        digests: true,
-        ..WriterOptions::default()
-    }
-}
-
 fn write_synthetic(dir: &Path, s: &Synthetic) {
-    let mut w = SequenceWriter::create(dir, &seq_manifest(), fast_options()).unwrap();
-    let (mut i, mut k) = (0, 0);
-    for (meta, img) in &s.frames {
-        let until = meta.exposure.unwrap().end + 1;
-        let j = s.events.t.partition_point(|&t| t < until);
-        let kk = s.triggers.partition_point(|t| t.t < until);
-        w.write_events(s.events.as_slice().range(i, j), &s.triggers[k..kk])
-            .unwrap();
-        w.write_frame(meta, img.view()).unwrap();
-        (i, k) = (j, kk);
-    }
-    w.write_events(
-        s.events.as_slice().range(i, s.events.len()),
-        &s.triggers[k..],
-    )
-    .unwrap();
-    w.finish().unwrap();
+    write_interleaved(
+        dir,
+        &seq_manifest(),
+        flush_options(),
+        &s.events,
+        &s.triggers,
+        &s.frames,
+    );
 }
 
 /// A minimal recorder: drains both mock cameras into a new sequence.
@@ -453,7 +412,7 @@ fn record(rig: MockRig, out: &Path) -> (MockRig, u64) {
         reader,
     } = rig;
     let mut frames = frames.unwrap();
-    let mut w = SequenceWriter::create(out, &reader.manifest().clone(), fast_options()).unwrap();
+    let mut w = SequenceWriter::create(out, &reader.manifest().clone(), flush_options()).unwrap();
     let mut stream = EventStream::new(events, TimePolicy::Monotonic).unwrap();
     stream.camera_mut().start().unwrap();
     frames.start().unwrap();

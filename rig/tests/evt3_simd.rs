@@ -6,18 +6,7 @@ use evshutter_rig::formats::raw_header::RawHeader;
 use evshutter_rig::formats::{StreamDecoder, TimePolicy};
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
+use crate::common::{shared_file, Rng, EVT3_EVK4};
 
 /// A stream shaped like a sparse EVK4 recording (TIME_LOW, ADDR_Y, ADDR_X; repeated TIME_HIGH;
 /// OTHERS + CONTINUED; now and then vectors, triggers, wraps, small backward steps and words
@@ -193,12 +182,10 @@ fn block_paths_match_per_word_on_mostly_clean_streams() {
 
 #[test]
 fn block_paths_match_per_word_on_the_evk4_file() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/events/evt3_evk4_imx636_hd_10p8s.raw");
-    let Ok(bytes) = std::fs::read(&path) else {
-        eprintln!("skipping: {} is absent", path.display());
+    let Some(path) = shared_file(EVT3_EVK4) else {
         return;
     };
+    let bytes = std::fs::read(&path).unwrap();
     let data = &bytes[RawHeader::parse(&bytes).len..];
     let scalar = decode(data, Evt3Path::PerWord, TimePolicy::Monotonic, data.len());
     assert_eq!(scalar.0.len(), 1_218_618);

@@ -6,6 +6,10 @@
 //! build it otherwise.
 
 // Re-runs itself inside a network namespace (only loopback there): see the module.
+// Helpers shared with the test binaries of the root crate and of evshutter-mock.
+#[path = "../../tests/common/rig.rs"]
+mod common;
+
 #[cfg(all(feature = "aravis", target_os = "linux"))]
 mod aravis_gv;
 mod evt3_simd;

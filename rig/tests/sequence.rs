@@ -18,6 +18,8 @@ use evshutter_rig::sequence::{
 use evshutter_rig::sync::{ExposureWindow, WindowOrigin};
 use proptest::prelude::*;
 
+use crate::common::pulse;
+
 const GEOMETRY: Geometry = Geometry::new(640, 480);
 const STROBE: u8 = 0;
 
@@ -66,16 +68,7 @@ fn recording_from(t0: i64, seed: u64, frames: usize, format: PixelFormat) -> Rec
     for k in 0..frames {
         let start = t0 + 1_000 + k as i64 * 20_000;
         let end = start + 5_000;
-        triggers.push(TriggerEvent {
-            t: start,
-            channel: STROBE,
-            rising: true,
-        });
-        triggers.push(TriggerEvent {
-            t: end,
-            channel: STROBE,
-            rising: false,
-        });
+        triggers.extend(pulse(STROBE, start, end));
         let meta = FrameMeta {
             frame_id: 100 + k as u64,
             device_ns: 7_000_000_000 + k as i64 * 20_000_123,
@@ -94,16 +87,7 @@ fn recording_from(t0: i64, seed: u64, frames: usize, format: PixelFormat) -> Rec
     }
     let mut lt = t0;
     while lt < t0 + span {
-        triggers.push(TriggerEvent {
-            t: lt,
-            channel: 6,
-            rising: true,
-        });
-        triggers.push(TriggerEvent {
-            t: lt + 500,
-            channel: 6,
-            rising: false,
-        });
+        triggers.extend(pulse(6, lt, lt + 500));
         lt += 1_000;
     }
     triggers.sort_by_key(|t| t.t);

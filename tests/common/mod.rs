@@ -1,27 +1,14 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// `../shared/data/<relative>` if it exists; otherwise prints why the test is skipped.
-pub fn shared_file(relative: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(relative);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "skipping: {} is absent (the shared data set is not part of a fresh clone)",
-            path.display()
-        );
-        None
-    }
-}
+mod rig;
+pub use rig::*;
 
-pub const EVT2_GEN3: &str = "events/evt2_gen3_vga_96ms.raw";
-pub const EVT3_EVK4: &str = "events/evt3_evk4_imx636_hd_10p8s.raw";
-pub const ROS_EVT3: &str = "events/ros_evt3_vga_triggers.evt3";
-pub const ROS_CHUNKS: &str = "events/ros_evt3_vga_triggers.chunks.txt";
+use evshutter::acquire::recorder::{record, DeviceSpec, RecordConfig, RecordReport, Recording};
+use evshutter::rig::device::{EventCamera, FrameCamera};
+use evshutter::rig::events::{EventBuffer, TriggerEvent};
+use evshutter::rig::sequence::SequenceReader;
 
 /// Runs the `evshutter` binary with `args`, fails the test (showing stdout and stderr) unless it
 /// succeeds, and returns its stdout.
@@ -37,6 +24,39 @@ pub fn run_evshutter(args: &[&str]) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     text
+}
+
+/// Runs the `evshutter` binary with `args`, fails the test (showing stdout) if it succeeds, and
+/// returns its stderr.
+pub fn run_evshutter_failing(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evshutter"))
+        .args(args)
+        .output()
+        .expect("running the evshutter binary");
+    assert!(
+        !out.status.success(),
+        "evshutter {args:?} succeeded where it should fail:\n{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// `simulate` arguments for a small calib-board sequence with strobe edges on trigger channel
+/// 0: `count` frames `width` pixels wide, written to `out`. Callers may append more flags.
+pub fn calib_board_args<'a>(count: &'a str, width: &'a str, out: &'a str) -> Vec<&'a str> {
+    vec![
+        "simulate",
+        "--scene",
+        "calib-board",
+        "--strobe-channel",
+        "0",
+        "--count",
+        count,
+        "--width",
+        width,
+        "-o",
+        out,
+    ]
 }
 
 /// Do no harm: the most a method may lose against the RS image (`none`) on one frame, dB.
@@ -103,3 +123,126 @@ event_channel = 0
 [output]
 fsync = false
 "#;
+
+/// A recording of the devices a [`DeviceSpec`] opens.
+pub type SpecRecording = Recording<Box<dyn EventCamera>, Box<dyn FrameCamera>>;
+
+/// Opens the devices `spec` names and records them into `out` with `config`.
+pub fn record_spec(spec: DeviceSpec, out: &Path, config: &RecordConfig) -> SpecRecording {
+    let devices = spec.open().unwrap();
+    record(
+        devices.events,
+        devices.frames,
+        &devices.manifest,
+        out,
+        config,
+    )
+    .unwrap()
+}
+
+/// Checks what every recording must satisfy, faults or not: the sequence opens, it holds
+/// exactly what the report says was written (nothing acknowledged is lost), and its
+/// `losses.csv` is the report's loss list.
+pub fn check_acknowledged(out: &Path, report: &RecordReport) -> (EventBuffer, Vec<TriggerEvent>) {
+    let r = SequenceReader::open(out).unwrap();
+    assert_eq!(r.recovery().complete, report.complete);
+    let (events, triggers) = r.event_reader().unwrap().read_all().unwrap();
+    assert_eq!(
+        events.len() as u64,
+        report.written.events,
+        "acknowledged events"
+    );
+    assert_eq!(triggers.len() as u64, report.written.triggers);
+    assert_eq!(
+        r.triggers(),
+        &triggers[..],
+        "triggers.csv = events.raw edges"
+    );
+    assert_eq!(
+        r.frames().len() as u64,
+        report.written.frames,
+        "acknowledged frames"
+    );
+    for i in 0..r.frames().len() {
+        r.read_frame(i).unwrap();
+    }
+    let stored: Vec<(String, String, u64)> = r
+        .losses()
+        .iter()
+        .map(|l| (l.source.clone(), l.kind.clone(), l.count))
+        .collect();
+    let reported: Vec<(String, String, u64)> = report
+        .losses
+        .iter()
+        .map(|l| (l.source.clone(), l.kind.clone(), l.count))
+        .collect();
+    assert_eq!(stored, reported, "losses.csv = the report's losses");
+    (events, triggers)
+}
+
+/// The report's lost count of `kind`, over all sources.
+pub fn loss_total(report: &RecordReport, kind: &str) -> u64 {
+    report
+        .losses
+        .iter()
+        .filter(|l| l.kind == kind)
+        .map(|l| l.count)
+        .sum()
+}
+
+/// Limits `resource` (a `libc::RLIMIT_*`) of the calling process to `bytes`, soft and hard: for
+/// a child's `pre_exec` (it only calls `setrlimit`, so it is safe there).
+pub fn set_rlimit(resource: libc::__rlimit_resource_t, bytes: u64) -> std::io::Result<()> {
+    let lim = libc::rlimit {
+        rlim_cur: bytes,
+        rlim_max: bytes,
+    };
+    // SAFETY: `lim` is a valid rlimit that outlives the call.
+    if unsafe { libc::setrlimit(resource, &lim) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// Simulates the `demo` scene into `<dir>/seq` without fsync: `frames` frames of
+/// `width`×`height`, with `extra` flags appended. Returns the sequence's folder.
+pub fn simulate_demo(
+    dir: &Path,
+    frames: &str,
+    width: &str,
+    height: &str,
+    extra: &[&str],
+) -> std::path::PathBuf {
+    let seq = dir.join("seq");
+    let mut args = vec![
+        "simulate",
+        "--scene",
+        "demo",
+        "-o",
+        seq.to_str().unwrap(),
+        "-n",
+        frames,
+        "--width",
+        width,
+        "--height",
+        height,
+        "--no-fsync",
+    ];
+    args.extend_from_slice(extra);
+    run_evshutter(&args);
+    seq
+}
+
+/// Copies the folder `from` (a sequence, say) with everything below it to `to`.
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let dst = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &dst);
+        } else {
+            std::fs::copy(e.path(), dst).unwrap();
+        }
+    }
+}
