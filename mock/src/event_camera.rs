@@ -121,7 +121,7 @@ impl MockEventCamera {
         })?;
         let time_base_us = match stream.header() {
             Some(h) => h.time_base_us(EventFormat::Evt3).map_err(|reason| {
-                DeviceError::invalid_setting(&name, TIME_BASE_KEY, "header", reason)
+                DeviceError::invalid_setting(&name, TIME_BASE_KEY, "header", reason.to_string())
             })?,
             None => 0,
         };

@@ -55,6 +55,21 @@ pub struct Region {
     pub height: Option<u32>,
 }
 
+/// Why a camera would refuse a [`Region`] or silently round it (the message is the reason of
+/// the `region` setting's [`DeviceError::InvalidSetting`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum RegionError {
+    #[error("the largest region is {width_max}x{height_max} (WidthMax x HeightMax)")]
+    OutOfSensor { width_max: u32, height_max: u32 },
+    #[error("{field} {value} is not a multiple of the camera's increment {increment} (try {})", value - value % increment)]
+    Increment {
+        /// `width`, `height`, `offset_x` or `offset_y`.
+        field: &'static str,
+        value: u32,
+        increment: u32,
+    },
+}
+
 /// What region the camera accepts: `Width`/`Height` bounds (SFNC `WidthMax`/`HeightMax`,
 /// which are smaller than `SensorWidth` on cameras with binning or a reserved border) and the
 /// increments of sizes and offsets (a Blackfly S takes widths in steps of 4 or 16).
@@ -89,7 +104,7 @@ impl RegionLimits {
 
     /// The region's size (`None` sizes: the rest of the largest region, rounded down to the
     /// increment), or why the camera would refuse or silently round it.
-    pub fn check(&self, r: &Region) -> Result<(u32, u32), String> {
+    pub fn check(&self, r: &Region) -> Result<(u32, u32), RegionError> {
         let rest = |max: u32, offset: u32, inc: u32| {
             let left = max.saturating_sub(offset);
             left - left % inc
@@ -101,10 +116,10 @@ impl RegionLimits {
             .height
             .unwrap_or(rest(self.height_max, r.offset_y, self.height_inc));
         if w == 0 || h == 0 || r.offset_x + w > self.width_max || r.offset_y + h > self.height_max {
-            return Err(format!(
-                "the largest region is {}x{} (WidthMax x HeightMax)",
-                self.width_max, self.height_max
-            ));
+            return Err(RegionError::OutOfSensor {
+                width_max: self.width_max,
+                height_max: self.height_max,
+            });
         }
         for (what, v, inc) in [
             ("width", w, self.width_inc),
@@ -113,10 +128,11 @@ impl RegionLimits {
             ("offset_y", r.offset_y, self.y_inc),
         ] {
             if v % inc != 0 {
-                return Err(format!(
-                    "{what} {v} is not a multiple of the camera's increment {inc} (try {})",
-                    v - v % inc
-                ));
+                return Err(RegionError::Increment {
+                    field: what,
+                    value: v,
+                    increment: inc,
+                });
             }
         }
         Ok((w, h))
@@ -270,7 +286,7 @@ impl AravisCamera {
         let limits = RegionLimits::read(&camera, &name)?;
         let r = config.region;
         let (w, h) = limits.check(&r).map_err(|reason| {
-            DeviceError::invalid_setting(&name, "region", describe(&r), reason)
+            DeviceError::invalid_setting(&name, "region", describe(&r), reason.to_string())
         })?;
         camera
             .set_region(r.offset_x as i32, r.offset_y as i32, w as i32, h as i32)

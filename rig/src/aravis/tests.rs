@@ -578,13 +578,22 @@ fn regions_follow_width_max_and_the_increments() {
         Ok((1424, 720)),
         "the rest, rounded down to the increment"
     );
-    let e = limits.check(&r(0, 0, Some(1000), Some(720))).unwrap_err();
+    let e = limits
+        .check(&r(0, 0, Some(1000), Some(720)))
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("width 1000 is not a multiple of the camera's increment 16 (try 992)"),
         "{e}"
     );
-    let e = limits.check(&r(2, 0, Some(640), Some(480))).unwrap_err();
+    let e = limits
+        .check(&r(2, 0, Some(640), Some(480)))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("offset_x 2"), "{e}");
-    let e = limits.check(&r(0, 0, Some(1456), Some(480))).unwrap_err();
+    let e = limits
+        .check(&r(0, 0, Some(1456), Some(480)))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("1440x1080 (WidthMax x HeightMax)"), "{e}");
 }

@@ -16,6 +16,16 @@ pub struct EventBuffer {
     pub on: Vec<bool>,
 }
 
+/// An [`EventBuffer`] whose columns differ in length (each column's length).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("event columns differ in length: t {t}, x {x}, y {y}, on {on}")]
+pub struct ColumnLengthError {
+    pub t: usize,
+    pub x: usize,
+    pub y: usize,
+    pub on: usize,
+}
+
 /// A borrowed, contiguous run of events (same columns as [`EventBuffer`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct EventSlice<'a> {
@@ -98,15 +108,15 @@ impl EventBuffer {
     }
 
     /// Panics-free invariant check for buffers assembled by hand.
-    pub fn check_consistent(&self) -> Result<(), String> {
+    pub fn check_consistent(&self) -> Result<(), ColumnLengthError> {
         let n = self.t.len();
         if self.x.len() != n || self.y.len() != n || self.on.len() != n {
-            return Err(format!(
-                "event columns differ in length: t {n}, x {}, y {}, on {}",
-                self.x.len(),
-                self.y.len(),
-                self.on.len()
-            ));
+            return Err(ColumnLengthError {
+                t: n,
+                x: self.x.len(),
+                y: self.y.len(),
+                on: self.on.len(),
+            });
         }
         Ok(())
     }
@@ -230,6 +240,11 @@ mod tests {
         b.t[3] = 5;
         assert_eq!(b.as_slice().first_unsorted(), Some(3));
         b.x.pop();
-        assert!(b.check_consistent().is_err());
+        let e = b.check_consistent().unwrap_err();
+        assert_eq!((e.t, e.x), (b.t.len(), b.t.len() - 1));
+        assert!(
+            e.to_string().starts_with("event columns differ in length"),
+            "{e}"
+        );
     }
 }

@@ -5,7 +5,7 @@ mod geometry;
 mod summary;
 mod trigger;
 
-pub use buffer::{EventBuffer, EventSlice};
+pub use buffer::{ColumnLengthError, EventBuffer, EventSlice};
 pub use digest::{DigestHex, FieldDigests};
 pub use geometry::{Geometry, GeometryError};
 pub use summary::{StreamSummary, TriggerSummary};

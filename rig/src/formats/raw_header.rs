@@ -49,20 +49,33 @@ pub fn time_base_for(format: EventFormat, t: i64) -> i64 {
     time_period_us(format).map_or(0, |p| t - t.rem_euclid(p))
 }
 
+/// A header's [`TIME_BASE_KEY`] that is not a time base of its stream's clock.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "header {TIME_BASE_KEY} = {value:?}: expected a non-negative multiple of {period_us} µs (the {format} clock period)"
+)]
+pub struct TimeBaseError {
+    /// The value as the header gives it.
+    pub value: String,
+    pub period_us: i64,
+    pub format: EventFormat,
+}
+
 impl RawHeader {
     /// The stream's time base ([`TIME_BASE_KEY`]; 0 when absent), checked to be a non-negative
     /// multiple of the clock period of `format`. The error names the key and the value.
-    pub fn time_base_us(&self, format: EventFormat) -> Result<i64, String> {
+    pub fn time_base_us(&self, format: EventFormat) -> Result<i64, TimeBaseError> {
         let Some(value) = self.get(TIME_BASE_KEY) else {
             return Ok(0);
         };
         let period = time_period_us(format).unwrap_or(1);
         match value.trim().parse::<i64>() {
             Ok(base) if base >= 0 && base % period == 0 => Ok(base),
-            _ => Err(format!(
-                "header {TIME_BASE_KEY} = {value:?}: expected a non-negative multiple of \
-                 {period} µs (the {format} clock period)"
-            )),
+            _ => Err(TimeBaseError {
+                value: value.to_string(),
+                period_us: period,
+                format,
+            }),
         }
     }
 
@@ -325,6 +338,29 @@ fn system_for(format: EventFormat, g: Geometry) -> Option<(u32, &'static str, &'
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn time_bases_are_multiples_of_the_clock_period() {
+        let header = |value: &str| {
+            RawHeader::parse(format!("% {TIME_BASE_KEY} {value}\n% end\n").as_bytes())
+        };
+        assert_eq!(RawHeader::default().time_base_us(EventFormat::Evt3), Ok(0));
+        let base = 3 << 24;
+        assert_eq!(
+            header(&base.to_string()).time_base_us(EventFormat::Evt3),
+            Ok(base)
+        );
+        let e = header("1000").time_base_us(EventFormat::Evt3).unwrap_err();
+        assert_eq!((e.value.as_str(), e.period_us), ("1000", 1 << 24));
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "header {TIME_BASE_KEY} = \"1000\": expected a non-negative multiple of 16777216 µs (the evt3 clock period)"
+            )
+        );
+        assert!(header("-16777216").time_base_us(EventFormat::Evt3).is_err());
+        assert!(header("x").time_base_us(EventFormat::Evt2).is_err());
+    }
 
     #[test]
     fn header_without_end_stops_at_binary() {

@@ -413,7 +413,7 @@ fn read_events_header(path: &Path) -> Result<(u64, Geometry, i64, u64), FormatEr
             Some(g) => {
                 let base = header
                     .time_base_us(EventFormat::Evt3)
-                    .map_err(|reason| FormatError::unusable(path, reason))?;
+                    .map_err(|reason| FormatError::unusable(path, reason.to_string()))?;
                 Ok((header.len as u64, g, base, file_len))
             }
             None => Err(FormatError::unusable(

@@ -180,7 +180,7 @@ impl EventReader {
                 let base = match &detected.header {
                     Some(h) => h
                         .time_base_us(format)
-                        .map_err(|reason| FormatError::unusable(path, reason))?,
+                        .map_err(|reason| FormatError::unusable(path, reason.to_string()))?,
                     None => 0,
                 };
                 let decoder = stream_decoder(format, geometry, policy, base).ok_or_else(|| {
