@@ -9,16 +9,16 @@ use evshutter::image::Transfer;
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
 use evshutter::rig::Geometry;
 use evshutter::sim::builtin;
-use evshutter::sim::events::{centred_homography, AdaptiveConfig, EventSimConfig};
+use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};
 use evshutter::sim::flow::FlowParams;
+use evshutter::sim::frame_timing::{check_frame_timing, periodic_rs_frames, FrameTimingError};
 use evshutter::sim::from_frames::{simulate_frames, FramesSimSettings};
 use evshutter::sim::interpolate::{
-    FolderOptions, GsSequence, Interpolation, RsFrames, RsSimSettings, TimeUnit,
+    FolderOptions, GsSequence, Interpolation, RsSimSettings, TimeUnit,
 };
 use evshutter::sim::pipeline::{simulate_scene, EventSensorGrid, RefPoint, SceneSimSettings};
 use evshutter::sim::spec::BuildOptions;
 use evshutter::sim::strobe::FrameStrobe;
-use evshutter::sim::Homography;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
@@ -142,7 +142,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         return Ok(());
     }
     let out = a.out.clone().context("--out is required")?;
-    check_timing(&a)?;
+    check_frame_timing(a.readout_us, a.exposure_us, a.fps, &a.t_ref).map_err(flag_error)?;
     let mut events = match a.events.as_str() {
         "clean" => EventSimConfig::clean(),
         "noisy" => EventSimConfig::noisy(),
@@ -208,10 +208,7 @@ fn event_sensor(a: &SimulateArgs, frame: (usize, usize)) -> Result<Option<EventS
                     h.len()
                 )
             })?;
-            return Ok(Some(EventSensorGrid {
-                geometry: g,
-                event_to_frame: Homography::from_row_major(m),
-            }));
+            return Ok(Some(EventSensorGrid::from_row_major(g, m)));
         }
         (Some(g), None) => g,
     };
@@ -219,16 +216,25 @@ fn event_sensor(a: &SimulateArgs, frame: (usize, usize)) -> Result<Option<EventS
         [x, y] => (*x, *y),
         other => anyhow::bail!("--event-shift {other:?}: expected DX,DY"),
     };
-    Ok(Some(EventSensorGrid {
-        geometry: g,
-        event_to_frame: centred_homography(
-            (g.width as usize, g.height as usize),
-            frame,
-            a.event_scale,
-            a.event_rotation_deg.to_radians(),
-            shift,
-        ),
-    }))
+    Ok(Some(EventSensorGrid::centred(
+        g,
+        frame,
+        a.event_scale,
+        a.event_rotation_deg.to_radians(),
+        shift,
+    )))
+}
+
+/// A frame-timing error named by the flag that set the field.
+fn flag_error(e: FrameTimingError) -> anyhow::Error {
+    let flag = match e.field {
+        "readout_us" => "--readout-us",
+        "exposure_us" => "--exposure-us",
+        "frame_rate_hz" => "--fps",
+        "t_ref" => "--t-ref",
+        other => other,
+    };
+    anyhow::anyhow!("{flag} {}: {}", e.value, e.reason)
 }
 
 fn progress_bar(len: usize, unit: &str) -> ProgressBar {
@@ -256,7 +262,7 @@ fn run_scene(
         seed: Some(a.seed),
         ..BuildOptions::default()
     };
-    let scene = builtin::scene_or_file(&scene_name, &build).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let scene = builtin::scene_or_file(&scene_name, &build)?;
     let frames = a.count.unwrap_or(4);
     let settings = SceneSimSettings {
         frames,
@@ -337,25 +343,17 @@ fn run_frames(
     };
     let seq = GsSequence::load_folder(dir, &folder)?;
     let h = seq.height() as u32;
-    let fps = a.fps;
-    if !(fps.is_finite() && fps > 0.0) {
-        anyhow::bail!("--fps {fps}: must be positive");
-    }
-    let period_us = (1e6 / fps).round() as i64;
-    let rs_frames = match a.start_us {
-        None => RsFrames::Every { period_us },
-        Some(t0) => {
-            let n = a
-                .count
-                .context("--start-us with --frames needs --count (how many RS frames)")?;
-            RsFrames::At((0..n as i64).map(|k| t0 + k * period_us).collect())
-        }
+    let first = match a.start_us {
+        None => None,
+        Some(t0) => Some((
+            t0,
+            a.count
+                .context("--start-us with --frames needs --count (how many RS frames)")?,
+        )),
     };
+    let rs_frames = periodic_rs_frames(a.fps, first).map_err(flag_error)?;
     let t_refs = a.t_ref.iter().map(|r| r.as_ref_time(h)).collect();
-    let timestamps = a
-        .timestamps
-        .clone()
-        .unwrap_or_else(|| dir.join("timestamps.txt"));
+    let timestamps = folder.timestamps_file(dir);
     let settings = FramesSimSettings {
         rs: RsSimSettings {
             readout_us: a.readout_us,
@@ -370,7 +368,7 @@ fn run_frames(
             },
         },
         max_frames: a.count,
-        frame_rate_hz: Some(fps),
+        frame_rate_hz: Some(a.fps),
         events,
         event_sensor: event_sensor(a, (seq.width(), seq.height()))?,
         source_folder: dir.display().to_string(),
@@ -410,42 +408,5 @@ fn run_frames(
         report.event_time.as_secs_f64(),
         report.latent_frames
     );
-    Ok(())
-}
-
-/// The frame timing must describe frames a camera could make: a positive readout shorter than
-/// the frame interval, and GS times inside the frame (a t_ref seconds away made tens of
-/// seconds of events for nothing).
-fn check_timing(a: &SimulateArgs) -> Result<()> {
-    if a.readout_us <= 0 {
-        anyhow::bail!(
-            "--readout-us {}: must be positive (a rolling shutter reads its rows over time; use a GS camera for 0)",
-            a.readout_us
-        );
-    }
-    if a.exposure_us < 0 {
-        anyhow::bail!("--exposure-us {}: must be ≥ 0", a.exposure_us);
-    }
-    if !(a.fps.is_finite() && a.fps > 0.0) {
-        anyhow::bail!("--fps {}: must be positive", a.fps);
-    }
-    let interval_us = 1e6 / a.fps;
-    if a.readout_us as f64 >= interval_us {
-        anyhow::bail!(
-            "--readout-us {}: not shorter than the frame interval {interval_us:.0} µs of --fps {} (the next frame would start before this one is read out)",
-            a.readout_us,
-            a.fps
-        );
-    }
-    for t in &a.t_ref {
-        if let RefPoint::Offset(d) = t {
-            if *d < 0 || *d > a.readout_us {
-                anyhow::bail!(
-                    "--t-ref {d}: µs after row 0 must lie within the readout 0 ..= {} µs",
-                    a.readout_us
-                );
-            }
-        }
-    }
     Ok(())
 }

@@ -13,7 +13,6 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
 use evshutter_rig::events::{EventBuffer, Geometry};
 use evshutter_rig::sequence::{EventSensor, Manifest, WriterOptions};
 
@@ -23,6 +22,7 @@ use super::interpolate::{
 };
 use super::output::{RenderedFrame, SimSequenceOptions, SimulationInfo, SourceFrames};
 use super::pipeline::{open_outputs, EventSensorGrid};
+use super::SimSequenceError;
 use crate::image::FloatImage;
 
 /// Everything a simulation from GS frames needs besides the frames.
@@ -60,25 +60,26 @@ pub struct FramesSimReport {
 /// The first-row mid-exposure times of the RS frames `settings` gives, checked: they fit the
 /// sequence, and the readout is not longer than the interval between two frames (a rolling
 /// shutter reads frame k + 1 only after the last row of frame k).
-pub fn plan_frames(seq: &GsSequence, settings: &FramesSimSettings) -> Result<Vec<i64>> {
+pub fn plan_frames(
+    seq: &GsSequence,
+    settings: &FramesSimSettings,
+) -> Result<Vec<i64>, SimSequenceError> {
     let mut starts = plan_rs_frames(seq, &settings.rs)?;
     if let Some(n) = settings.max_frames {
         if n == 0 {
-            bail!("frames = 0: nothing to simulate");
+            return Err(SimSequenceError::NoFrames);
         }
         starts.truncate(n);
     }
     for pair in starts.windows(2) {
         let gap = pair[1] - pair[0];
         if settings.rs.readout_us > gap {
-            bail!(
-                "readout_us = {} is longer than the {gap} µs between RS frames at {} and {} µs: \
-                 a rolling shutter reads the next frame only after the last row of this one \
-                 (lower the readout or the RS frame rate)",
-                settings.rs.readout_us,
-                pair[0],
-                pair[1]
-            );
+            return Err(SimSequenceError::ReadoutOverlap {
+                readout_us: settings.rs.readout_us,
+                gap_us: gap,
+                from_us: pair[0],
+                to_us: pair[1],
+            });
         }
     }
     Ok(starts)
@@ -91,30 +92,29 @@ pub fn simulate_frames(
     settings: &FramesSimSettings,
     out: &Path,
     mut progress: impl FnMut(usize, usize),
-) -> Result<FramesSimReport> {
+) -> Result<FramesSimReport, SimSequenceError> {
     let start = Instant::now();
     if settings.rs.t_refs.is_empty() {
-        bail!("t_refs is empty: name at least one ground-truth time");
+        return Err(SimSequenceError::NoTRefs);
     }
     let starts = plan_frames(seq, settings)?;
     let first_us = seq.time(0);
     if first_us < 0 {
-        bail!(
-            "{}: the first frame is at {first_us} µs, but event times start at 0 (shift the \
-             timestamps)",
-            settings.source_timestamps
-        );
+        return Err(SimSequenceError::NegativeFrameTime {
+            timestamps: settings.source_timestamps.clone(),
+            first_us,
+        });
     }
     let (w, h) = (seq.width() as u32, seq.height() as u32);
     let geometry = settings
         .event_sensor
         .map_or(Geometry::new(w as u16, h as u16), |g| g.geometry);
     if settings.event_sensor.is_none() && (w > 2048 || h > 2048) {
-        bail!(
-            "{}: {w}×{h} frames are too large for an EVT 3.0 event sensor of the same grid \
-             (≤ 2048 per side)",
-            settings.source_folder
-        );
+        return Err(SimSequenceError::FrameTooLarge {
+            source_name: settings.source_folder.clone(),
+            width: w,
+            height: h,
+        });
     }
     let mut rs = settings.rs.clone();
     rs.frames = RsFrames::At(starts.clone());
@@ -139,7 +139,7 @@ pub fn simulate_frames(
     options.writer = settings.writer;
     let (mut writer, mut sim) = open_outputs(out, &options, geometry, &settings.events)?;
     let grid = settings.event_sensor;
-    let to_event_sensor = |img: &FloatImage| -> Result<Option<FloatImage>> {
+    let to_event_sensor = |img: &FloatImage| -> Result<Option<FloatImage>, SimSequenceError> {
         Ok(match grid {
             None => None,
             Some(g) => Some(resample_to_event_sensor(
@@ -161,7 +161,7 @@ pub fn simulate_frames(
         elapsed: Duration::ZERO,
         manifest: Manifest::new(EventSensor::new(geometry), None),
     };
-    let stats = simulate_rs_sweep(seq, &rs, true, |item| -> Result<()> {
+    let stats = simulate_rs_sweep(seq, &rs, true, |item| -> Result<(), SimSequenceError> {
         match item {
             SweepItem::Latent { t_us, image, .. } => {
                 let clock = Instant::now();
@@ -172,8 +172,9 @@ pub fn simulate_frames(
                 } else {
                     sim.advance(t_us, luma, &mut events).map(|_| ())
                 }
-                .with_context(|| {
-                    format!("simulating events up to the latent frame at {t_us} µs")
+                .map_err(|e| SimSequenceError::LatentEvents {
+                    t_us,
+                    source: Box::new(e),
                 })?;
                 report.latent_frames += 1;
                 report.event_time += clock.elapsed();

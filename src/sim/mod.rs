@@ -24,6 +24,7 @@
 pub mod builtin;
 pub mod events;
 pub mod flow;
+pub mod frame_timing;
 pub mod from_frames;
 pub mod interpolate;
 mod motion;
@@ -32,6 +33,7 @@ mod param;
 pub mod pipeline;
 pub mod render;
 mod scene;
+mod sequence_error;
 mod shape;
 pub mod spec;
 pub mod strobe;
@@ -43,8 +45,10 @@ pub use motion::{MotionPath, TILT_LIMIT, ZOOM_LIMIT_LOG2};
 pub use param::{fold, splitmix64, Param, Profile};
 pub use render::{render, render_gs, render_luma, render_rs, RenderStats, View};
 pub use scene::{Illumination, Layer, Object, Region, Scene, Schedule, EV_LIMIT};
+pub use sequence_error::SimSequenceError;
 pub use shape::Shape;
 pub use spec::SpecError;
+pub use strobe::StrobeError;
 pub use texture::Texture;
 
 /// Why a render could not be made.

@@ -8,19 +8,19 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
 use evshutter_calibration::Homography;
 use evshutter_rig::events::{EventBuffer, Geometry, TriggerEvent};
 use evshutter_rig::sequence::{Manifest, WriterOptions};
 
 use super::events::{
-    resample_to_event_sensor, simulate_adaptive, AdaptiveConfig, EventSimConfig, EventSimulator,
+    centred_homography, resample_to_event_sensor, simulate_adaptive, AdaptiveConfig,
+    EventSimConfig, EventSimulator,
 };
 use super::output::{
     render_frame, FramePlan, SimSequenceOptions, SimSequenceWriter, SimulationInfo,
 };
 use super::strobe::FrameStrobe;
-use super::{render_luma, Scene};
+use super::{render_luma, Scene, SimSequenceError};
 
 /// Where in each RS frame the GS ground truth is taken.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -86,6 +86,40 @@ pub struct EventSensorGrid {
     pub event_to_frame: Homography,
 }
 
+impl EventSensorGrid {
+    /// An event sensor of `geometry` behind a beamsplitter over a `frame` = (width, height)
+    /// image: its centre on the frame's centre shifted by `shift_frame_px`, one event pixel
+    /// `frame_px_per_event_px` frame pixels wide, rotated by `rotation_rad` against the frame
+    /// (a similarity; [`centred_homography`]).
+    pub fn centred(
+        geometry: Geometry,
+        frame: (usize, usize),
+        frame_px_per_event_px: f64,
+        rotation_rad: f64,
+        shift_frame_px: (f64, f64),
+    ) -> Self {
+        Self {
+            geometry,
+            event_to_frame: centred_homography(
+                (geometry.width as usize, geometry.height as usize),
+                frame,
+                frame_px_per_event_px,
+                rotation_rad,
+                shift_frame_px,
+            ),
+        }
+    }
+
+    /// An event sensor of `geometry` with the whole event → frame homography given, row-major
+    /// (as `[simulation] event_to_frame` stores it).
+    pub fn from_row_major(geometry: Geometry, event_to_frame: [f64; 9]) -> Self {
+        Self {
+            geometry,
+            event_to_frame: Homography::from_row_major(event_to_frame),
+        }
+    }
+}
+
 /// Everything a scene simulation needs besides the scene.
 #[derive(Clone, Debug)]
 pub struct SceneSimSettings {
@@ -141,29 +175,32 @@ pub fn simulate_scene(
     settings: &SceneSimSettings,
     out: &Path,
     mut progress: impl FnMut(usize, usize),
-) -> Result<SceneSimReport> {
+) -> Result<SceneSimReport, SimSequenceError> {
     let start = Instant::now();
     if settings.frames == 0 {
-        bail!("frames = 0: nothing to simulate");
+        return Err(SimSequenceError::NoFrames);
     }
     if !(settings.frame_rate_hz.is_finite() && settings.frame_rate_hz > 0.0) {
-        bail!(
-            "frame_rate_hz = {}: must be positive",
-            settings.frame_rate_hz
-        );
+        return Err(SimSequenceError::FrameRate {
+            value: settings.frame_rate_hz,
+        });
     }
     if settings.t_refs.is_empty() {
-        bail!("t_refs is empty: name at least one ground-truth time");
+        return Err(SimSequenceError::NoTRefs);
     }
     let (w, h) = (scene.width as u32, scene.height as u32);
     let geometry = settings
         .event_sensor
         .map_or(Geometry::new(w as u16, h as u16), |g| g.geometry);
     if settings.event_sensor.is_none() && (w > 2048 || h > 2048) {
-        bail!("a {w}×{h} frame is too large for an EVT 3.0 event sensor of the same grid (≤ 2048)");
+        return Err(SimSequenceError::FrameTooLarge {
+            source_name: settings.scene_name.clone(),
+            width: w,
+            height: h,
+        });
     }
     if let Some(s) = &settings.strobe {
-        s.validate().map_err(anyhow::Error::msg)?;
+        s.validate()?;
     }
     let mut options = SimSequenceOptions::new(w, h, settings.readout_us, geometry, info(settings));
     options.frame_rate_hz = Some(settings.frame_rate_hz);
@@ -218,10 +255,10 @@ pub fn simulate_scene(
             .unwrap_or(settings.start_us),
     );
     if t_events < 0 {
-        bail!(
-            "the first exposure starts at {t_events} µs: choose start_us ≥ {}",
-            settings.start_us - t_events
-        );
+        return Err(SimSequenceError::StartTooEarly {
+            first_us: t_events,
+            min_start_us: settings.start_us - t_events,
+        });
     }
     let mut report = SceneSimReport {
         frames: 0,
@@ -251,7 +288,10 @@ pub fn simulate_scene(
             &adaptive,
             &mut events,
         )
-        .with_context(|| format!("simulating events for frame {k}"))?;
+        .map_err(|e| SimSequenceError::FrameEvents {
+            frame: k,
+            source: Box::new(e),
+        })?;
         report.samples_rendered += stats.samples_rendered;
         report.render_time += stats.render_time;
         report.event_time += stats.sim_time;
@@ -316,13 +356,52 @@ pub(crate) fn open_outputs(
     options: &SimSequenceOptions,
     geometry: Geometry,
     events: &EventSimConfig,
-) -> Result<(SimSequenceWriter, EventSimulator)> {
-    let writer = SimSequenceWriter::create(out, options)
-        .with_context(|| format!("creating {}", out.display()))?;
+) -> Result<(SimSequenceWriter, EventSimulator), SimSequenceError> {
+    let writer = SimSequenceWriter::create(out, options).map_err(|e| SimSequenceError::Create {
+        path: out.to_path_buf(),
+        source: Box::new(e),
+    })?;
     let sim = EventSimulator::new(
         geometry.width as usize,
         geometry.height as usize,
         events.clone(),
     )?;
     Ok((writer, sim))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_centred_event_sensor_lands_on_the_frame_centre() {
+        // 10×10 event pixels of 2 frame pixels each over a 40×30 frame, shifted by (3, -1).
+        let g = EventSensorGrid::centred(Geometry::new(10, 10), (40, 30), 2.0, 0.0, (3.0, -1.0));
+        let (u, v) = g.event_to_frame.apply(4.5, 4.5);
+        assert!(
+            (u - 22.5).abs() < 1e-9 && (v - 13.5).abs() < 1e-9,
+            "({u}, {v})"
+        );
+        let (u, _) = g.event_to_frame.apply(5.5, 4.5);
+        assert!(
+            (u - 24.5).abs() < 1e-9,
+            "one event pixel is two frame pixels: {u}"
+        );
+        // A quarter turn maps the event x axis onto the frame's y axis.
+        let r = EventSensorGrid::centred(
+            Geometry::new(10, 10),
+            (10, 10),
+            1.0,
+            std::f64::consts::FRAC_PI_2,
+            (0.0, 0.0),
+        );
+        let (u, v) = r.event_to_frame.apply(5.5, 4.5);
+        assert!(
+            (u - 4.5).abs() < 1e-9 && (v - 5.5).abs() < 1e-9,
+            "({u}, {v})"
+        );
+        let m = [1.0, 0.0, 2.0, 0.0, 1.0, 3.0, 0.0, 0.0, 1.0];
+        let h = EventSensorGrid::from_row_major(Geometry::new(4, 4), m);
+        assert_eq!(h.event_to_frame.to_row_major(), m);
+    }
 }

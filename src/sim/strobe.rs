@@ -9,6 +9,15 @@
 use evshutter_rig::events::TriggerEvent;
 use evshutter_rig::sync::{ExposureWindow, WindowOrigin};
 
+/// A [`FrameStrobe`] value no wired rig could have: which field, its value and why.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("strobe {field} = {value}: {reason}")]
+pub struct StrobeError {
+    pub field: &'static str,
+    pub value: String,
+    pub reason: &'static str,
+}
+
 /// The frame camera's clock and strobe wiring.
 ///
 /// Clock relation (the form `calibration.toml` `[time]` reports):
@@ -27,31 +36,38 @@ pub struct FrameStrobe {
 }
 
 impl FrameStrobe {
-    /// Checks the values; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the values; the error names the field and its value.
+    pub fn validate(&self) -> Result<(), StrobeError> {
+        let err = |field, value: String, reason| {
+            Err(StrobeError {
+                field,
+                value,
+                reason,
+            })
+        };
         if self.channel > 15 {
-            return Err(format!(
-                "strobe channel {}: trigger channels are 0..=15",
-                self.channel
-            ));
+            return err(
+                "channel",
+                self.channel.to_string(),
+                "trigger channels are 0..=15",
+            );
         }
         if self.exposure_us <= 0 {
-            return Err(format!(
-                "strobe exposure_us = {}: must be positive (two edges per frame)",
-                self.exposure_us
-            ));
+            return err(
+                "exposure_us",
+                self.exposure_us.to_string(),
+                "must be positive (two edges per frame)",
+            );
         }
         if !self.offset_us.is_finite() {
-            return Err(format!(
-                "strobe offset_us = {} is not finite",
-                self.offset_us
-            ));
+            return err("offset_us", self.offset_us.to_string(), "must be finite");
         }
         if !(self.drift_ppm.is_finite() && self.drift_ppm.abs() < 1e5) {
-            return Err(format!(
-                "strobe drift_ppm = {}: must be finite and within ±1e5",
-                self.drift_ppm
-            ));
+            return err(
+                "drift_ppm",
+                self.drift_ppm.to_string(),
+                "must be finite and within ±1e5",
+            );
         }
         Ok(())
     }
@@ -121,7 +137,11 @@ mod tests {
         // event = frame + offset + drift·frame.
         let back = f_us + s.offset_at_us(f_us);
         assert!((back - w.start as f64).abs() < 1e-3, "{back}");
-        assert!(FrameStrobe { channel: 16, ..s }.validate().is_err());
+        let e = FrameStrobe { channel: 16, ..s }.validate().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "strobe channel = 16: trigger channels are 0..=15"
+        );
         assert!(FrameStrobe {
             exposure_us: 0,
             ..s

@@ -74,6 +74,16 @@ pub struct FolderOptions {
     pub transfer: Transfer,
 }
 
+impl FolderOptions {
+    /// The timestamps file of the frames in `dir`: the one given, else `dir/timestamps.txt`
+    /// (one place, so what a simulation records as its source is the file it read).
+    pub fn timestamps_file(&self, dir: &Path) -> PathBuf {
+        self.timestamps
+            .clone()
+            .unwrap_or_else(|| dir.join("timestamps.txt"))
+    }
+}
+
 impl Default for FolderOptions {
     fn default() -> Self {
         Self {
@@ -168,10 +178,7 @@ impl GsSequence {
             });
         }
         paths.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
-        let ts_path = options
-            .timestamps
-            .clone()
-            .unwrap_or_else(|| dir.join("timestamps.txt"));
+        let ts_path = options.timestamps_file(dir);
         let times = read_timestamps(&ts_path, options.unit)?;
         if times.len() != paths.len() {
             return Err(SequenceError::CountMismatch {
