@@ -5,19 +5,67 @@
 //! panels with an error map each) and the metrics are written.
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
-
-use crate::bench::evaluate::{default_cases, evaluate, summarise, summary_table, InputKind};
+use crate::bench::evaluate::{
+    default_cases, evaluate, summarise, summary_table, EvaluateError, InputKind,
+};
 use crate::correct::{Denoise, Method, Options};
 use crate::figure::comparison::{comparison, Cell};
-use crate::image::{io::save_png, FloatImage, Transfer};
+use crate::figure::FigureError;
+use crate::image::io::{save_png, ImageIoError};
+use crate::image::{FloatImage, Transfer};
+use crate::rig::formats::FormatError;
 use crate::rig::sequence::{Durability, WriterOptions};
 use crate::sim::builtin;
 use crate::sim::events::{AdaptiveConfig, EventSimConfig};
 use crate::sim::output::SimSequence;
 use crate::sim::pipeline::{simulate_scene, RefPoint, SceneSimReport, SceneSimSettings};
 use crate::sim::spec::BuildOptions;
-use crate::sim::Scene;
+use crate::sim::{Scene, SimSequenceError, SpecError};
+
+/// Why the demo stopped; each variant names the file or the step.
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    #[error("the built-in demo scene")]
+    Scene(#[source] SpecError),
+    /// `OUT/sequence` holds something the demo did not write: it is not removed.
+    #[error("{} exists and is not a simulated sequence: choose another --out", path.display())]
+    NotASimulation { path: PathBuf },
+    #[error("{action} {}", path.display())]
+    Io {
+        /// `creating`, `removing` or `writing`.
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("simulating the demo sequence")]
+    Simulate(#[source] SimSequenceError),
+    /// The caller's `simulated` callback failed (e.g. its output went away: the error stays
+    /// in the chain, where the CLI finds a closed pipe).
+    #[error("reporting the simulation")]
+    Report(#[source] std::io::Error),
+    #[error("opening the simulated sequence")]
+    Open(#[source] FormatError),
+    #[error(transparent)]
+    Evaluate(#[from] EvaluateError),
+    #[error("the comparison figure")]
+    Figure(#[source] FigureError),
+    #[error(transparent)]
+    Image(#[from] ImageIoError),
+    #[error("the metrics as JSON")]
+    Json(#[source] serde_json::Error),
+}
+
+impl DemoError {
+    fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> Self {
+        let path = path.to_path_buf();
+        move |source| DemoError::Io {
+            action,
+            path,
+            source,
+        }
+    }
+}
 
 /// What the demo does.
 #[derive(Clone, Debug)]
@@ -61,7 +109,7 @@ pub struct DemoReport {
 }
 
 /// The built-in demo scene at `width`.
-pub fn scene(width: usize, seed: u64) -> Result<Scene> {
+pub fn scene(width: usize, seed: u64) -> Result<Scene, DemoError> {
     builtin::scene(
         "demo",
         &BuildOptions {
@@ -70,32 +118,31 @@ pub fn scene(width: usize, seed: u64) -> Result<Scene> {
             ..BuildOptions::default()
         },
     )
-    .map_err(|e| anyhow::anyhow!("{e}"))
+    .map_err(DemoError::Scene)
 }
 
 /// A previous demo's sequence may be replaced; anything else in the way is an error.
-fn clear_previous(seq: &Path) -> Result<()> {
+fn clear_previous(seq: &Path) -> Result<(), DemoError> {
     if !seq.exists() {
         return Ok(());
     }
     let manifest = std::fs::read_to_string(seq.join("sequence.toml")).unwrap_or_default();
     if !manifest.contains("evshutter simulate") {
-        bail!(
-            "{} exists and is not a simulated sequence: choose another --out",
-            seq.display()
-        );
+        return Err(DemoError::NotASimulation {
+            path: seq.to_path_buf(),
+        });
     }
-    std::fs::remove_dir_all(seq).with_context(|| format!("removing {}", seq.display()))
+    std::fs::remove_dir_all(seq).map_err(DemoError::io("removing", seq))
 }
 
 /// Simulates, corrects and writes everything; `simulated` is told when the sequence is
-/// written (correction takes longer); an error it returns ends the run.
+/// written (correction takes longer); an error it returns (it prints) ends the run.
 pub fn run(
     config: &DemoConfig,
-    simulated: impl FnOnce(&SceneSimReport) -> Result<()>,
-) -> Result<DemoReport> {
+    simulated: impl FnOnce(&SceneSimReport) -> std::io::Result<()>,
+) -> Result<DemoReport, DemoError> {
     let out = &config.out;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(DemoError::io("creating", out))?;
     let seq_dir = out.join("sequence");
     clear_previous(&seq_dir)?;
     let scene = scene(config.width, config.seed)?;
@@ -117,10 +164,11 @@ pub fn run(
         },
         strobe: None,
     };
-    let simulation = simulate_scene(&scene, &settings, &seq_dir, |_, _| {})?;
-    simulated(&simulation)?;
+    let simulation =
+        simulate_scene(&scene, &settings, &seq_dir, |_, _| {}).map_err(DemoError::Simulate)?;
+    simulated(&simulation).map_err(DemoError::Report)?;
 
-    let seq = SimSequence::open(&seq_dir)?;
+    let seq = SimSequence::open(&seq_dir).map_err(DemoError::Open)?;
     let transfer = seq.transfer();
     let cases = default_cases();
     let mut images = Vec::new();
@@ -164,8 +212,8 @@ pub fn run(
     }
     let json = serde_json::json!({ "summary": summary, "images": rows });
     let metrics = out.join("metrics.json");
-    std::fs::write(&metrics, serde_json::to_string_pretty(&json)?)
-        .with_context(|| format!("writing {}", metrics.display()))?;
+    let text = serde_json::to_string_pretty(&json).map_err(DemoError::Json)?;
+    std::fs::write(&metrics, text).map_err(DemoError::io("writing", &metrics))?;
     Ok(DemoReport {
         simulation,
         sequence: seq_dir,
@@ -182,7 +230,7 @@ fn figure_of(
     truth: &FloatImage,
     outputs: &[(String, f64, FloatImage)],
     transfer: Transfer,
-) -> Result<FloatImage> {
+) -> Result<FloatImage, DemoError> {
     let mut cells = Vec::new();
     for (i, (label, title)) in FIGURE.iter().enumerate() {
         if i == 1 {
@@ -203,4 +251,5 @@ fn figure_of(
         &cells,
         transfer,
     )
+    .map_err(DemoError::Figure)
 }

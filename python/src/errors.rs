@@ -29,7 +29,9 @@ pub fn format(arg: &str, error: FormatError) -> PyErr {
     }
 }
 
-/// An error of the library's pipelines, with its whole chain as the CLI prints it.
-pub fn chain(arg: &str, error: anyhow::Error) -> PyErr {
+/// An error of the library's pipelines (typed or anyhow), with its whole chain of causes as
+/// the CLI prints it.
+pub fn chain(arg: &str, error: impl Into<anyhow::Error>) -> PyErr {
+    let error = error.into();
     PyValueError::new_err(format!("{arg}: {error:#}"))
 }

@@ -3,7 +3,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::figure::{draw_error, rgb, text, to_image};
+use crate::figure::{draw_error, rgb, text, to_image, FigureError};
 use crate::image::FloatImage;
 
 /// The size of one chart panel, px.
@@ -43,8 +43,8 @@ pub fn tick_label(v: f64) -> String {
 pub fn bitmap(
     w: u32,
     h: u32,
-    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> anyhow::Result<()>,
-) -> anyhow::Result<FloatImage> {
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), FigureError>,
+) -> Result<FloatImage, FigureError> {
     let mut buf = vec![255u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
@@ -69,7 +69,7 @@ pub fn line_chart(
     y_label: &str,
     log_y: bool,
     series: &[Series<'_>],
-) -> anyhow::Result<FloatImage> {
+) -> Result<FloatImage, FigureError> {
     // The y axis is drawn in log10 units where `log_y`, with its labels shown as values.
     let ty = |v: f64| if log_y { v.max(1e-9).log10() } else { v };
     let all = || series.iter().flat_map(|s| s.points.iter());

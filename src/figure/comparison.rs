@@ -1,10 +1,9 @@
 //! The demo's comparison figure: a grid of labelled panels, the RS input, the GS truth and
 //! each method's output, each with its error map |output − truth| under it (viridis colour
 //! map, dark = right, yellow = wrong) and the colour scale under the truth.
-use anyhow::{ensure, Result};
 use plotters::prelude::*;
 
-use super::{draw_error, text, to_image};
+use super::{draw_error, text, to_image, FigureError};
 use crate::image::{FloatImage, Transfer};
 
 /// Errors at or above this display-value difference (of 1) are drawn in the top colour.
@@ -41,17 +40,22 @@ pub fn comparison(
     truth: &FloatImage,
     cells: &[Cell<'_>],
     transfer: Transfer,
-) -> Result<FloatImage> {
-    ensure!(!cells.is_empty(), "a comparison figure needs a cell");
+) -> Result<FloatImage, FigureError> {
+    if cells.is_empty() {
+        return Err(FigureError::NoCells);
+    }
     let (w, h) = (truth.width(), truth.height());
     for c in cells {
         if let Cell::Output { title, image } = c {
-            ensure!(
-                image.width() == w && image.height() == h,
-                "{title}: {}×{}, the truth is {w}×{h}",
-                image.width(),
-                image.height()
-            );
+            if image.width() != w || image.height() != h {
+                return Err(FigureError::CellSize {
+                    title: title.clone(),
+                    width: image.width(),
+                    height: image.height(),
+                    truth_width: w,
+                    truth_height: h,
+                });
+            }
         }
     }
     let cell_w = w.max(MIN_CELL_W);
@@ -256,6 +260,14 @@ mod tests {
             }],
             Transfer::Linear,
         );
-        assert!(e.is_err());
+        let e = e.unwrap_err().to_string();
+        assert!(
+            e.contains("\"small\": the image is 8×8, the truth 64×40"),
+            "{e}"
+        );
+        assert!(matches!(
+            comparison("x", &truth, &[], Transfer::Linear),
+            Err(FigureError::NoCells)
+        ));
     }
 }

@@ -58,9 +58,34 @@ pub fn to_image(width: usize, height: usize, rgb: &[u8]) -> FloatImage {
     .expect("a figure has a non-zero size")
 }
 
-/// A drawing error as text (plotters' error type is generic over the backend).
-pub(crate) fn draw_error(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("drawing a figure: {e}")
+/// Why a figure could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// plotters refused to draw. Its error type is generic over the backend (and borrows
+    /// nothing useful beyond its message), so the message is kept as text.
+    #[error("drawing a figure: {message}")]
+    Draw { message: String },
+    /// [`comparison::comparison`] was given no cell to draw.
+    #[error("a comparison figure needs at least one cell")]
+    NoCells,
+    /// A comparison cell's image is not the size of the truth it is compared with.
+    #[error(
+        "comparison figure cell {title:?}: the image is {width}×{height}, the truth {truth_width}×{truth_height}"
+    )]
+    CellSize {
+        title: String,
+        width: usize,
+        height: usize,
+        truth_width: usize,
+        truth_height: usize,
+    },
+}
+
+/// A plotters drawing error as a [`FigureError::Draw`].
+pub(crate) fn draw_error(e: impl std::fmt::Display) -> FigureError {
+    FigureError::Draw {
+        message: e.to_string(),
+    }
 }
 
 #[cfg(test)]
