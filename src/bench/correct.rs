@@ -10,7 +10,8 @@ use serde::Serialize;
 use crate::correct::alignment::EventToFrame;
 use crate::correct::analytic_scene::{AnalyticLayer, AnalyticScene, AnalyticTexture, Disc, Motion};
 use crate::correct::{
-    Contrast, CorrectError, Correction, CorrectionInput, Corrector, Method, Options,
+    Contrast, CorrectError, Correction, CorrectionInput, CorrectionStats, Corrector, Method,
+    Options,
 };
 use crate::image::FloatImage;
 use crate::timing::RowTiming;
@@ -75,19 +76,30 @@ fn build(name: &'static str, scene: AnalyticScene, max_events: Option<usize>) ->
     }
 }
 
-/// A textured plane moving diagonally over the whole frame, its events thinned to `events`.
-/// Frame sizes the synthetic bench scenes can be built at (a scene of fewer than 16 rows or
-/// columns has no tiles to time), as `--width`/`--height` errors.
-pub fn check_scene_size(width: usize, height: usize) -> Result<(), String> {
-    const RANGE: std::ops::RangeInclusive<usize> = 16..=8192;
-    for (name, v) in [("--width", width), ("--height", height)] {
-        if !RANGE.contains(&v) {
-            return Err(format!("{name} {v}: must be 16..=8192 pixels"));
+/// A frame size the synthetic bench scenes cannot be built at, named as the `--width` or
+/// `--height` flag of the commands that take it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{flag} {value}: must be {}..={} pixels", SCENE_SIZES.start(), SCENE_SIZES.end())]
+pub struct SceneSizeError {
+    pub flag: &'static str,
+    pub value: usize,
+}
+
+/// Sides the synthetic bench scenes can be built at: a scene of fewer than 16 rows or columns
+/// has no tiles to time.
+pub const SCENE_SIZES: std::ops::RangeInclusive<usize> = 16..=8192;
+
+/// Checks a frame size against [`SCENE_SIZES`].
+pub fn check_scene_size(width: usize, height: usize) -> Result<(), SceneSizeError> {
+    for (flag, value) in [("--width", width), ("--height", height)] {
+        if !SCENE_SIZES.contains(&value) {
+            return Err(SceneSizeError { flag, value });
         }
     }
     Ok(())
 }
 
+/// A textured plane moving diagonally over the whole frame, its events thinned to `events`.
 pub fn dense_scene(width: usize, height: usize, events: usize) -> BenchScene {
     let motion = Motion {
         velocity: [400.0, 150.0],
@@ -202,4 +214,173 @@ pub fn time_method(
         },
         first,
     ))
+}
+
+/// What `evshutter bench-correct` times.
+#[derive(Clone, Debug)]
+pub struct CorrectBenchConfig {
+    pub width: usize,
+    pub height: usize,
+    /// Events of the dense scene (thinned evenly to this count).
+    pub events: usize,
+    /// Timed runs of `integrate`, `edi` and `none`; `warp` and `linear` get a fifth (at least
+    /// 2), `net` 2.
+    pub repeats: usize,
+    pub methods: Vec<Method>,
+    /// Only the dense scene (no skipping comparison on the mostly static one).
+    pub dense_only: bool,
+}
+
+/// How much skipping still tiles saves one method on the mostly static scene.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct SkipSpeedup {
+    pub method: Method,
+    /// Best wall time without skipping / with it.
+    pub wall: f64,
+    /// The same in on-CPU time, where the platform measures it.
+    pub cpu: Option<f64>,
+}
+
+/// Every timing of a `bench-correct` run.
+#[derive(Clone, Debug)]
+pub struct CorrectBenchReport {
+    /// Per method: the dense scene, then (unless dense only) the mostly static one with and
+    /// without skipping.
+    pub rows: Vec<MethodTiming>,
+    pub speedups: Vec<SkipSpeedup>,
+    /// Each first correction's statistics, labelled with its scene and skipping, in run order.
+    pub stats: Vec<(&'static str, CorrectionStats)>,
+}
+
+/// Why `bench-correct` stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchCorrectError {
+    #[error(transparent)]
+    Size(#[from] SceneSizeError),
+    #[error("{method} on the {scene} scene")]
+    Correct {
+        method: Method,
+        scene: &'static str,
+        #[source]
+        source: CorrectError,
+    },
+    /// Skipping tiles without events must not change a pixel.
+    #[error("{method}: skipping changed the output on the mostly static scene")]
+    SkipChanged { method: Method },
+}
+
+/// Timed runs of `method` out of `repeats` (the warping methods and the network are slower).
+pub fn repeats_for(method: Method, repeats: usize) -> usize {
+    match method {
+        Method::Warp | Method::Linear => (repeats / 5).max(2),
+        Method::Net => 2,
+        _ => repeats,
+    }
+}
+
+/// Builds the dense and the mostly static scene and times every method of `config` on them,
+/// the static one with and without skipping (whose outputs must agree exactly).
+pub fn run(config: &CorrectBenchConfig) -> Result<CorrectBenchReport, BenchCorrectError> {
+    check_scene_size(config.width, config.height)?;
+    let dense = dense_scene(config.width, config.height, config.events);
+    let still = (!config.dense_only).then(|| static_scene(config.width, config.height));
+    let mut report = CorrectBenchReport {
+        rows: Vec::new(),
+        speedups: Vec::new(),
+        stats: Vec::new(),
+    };
+    let time = |scene: &BenchScene, method, skip, repeats| {
+        time_method(scene, method, skip, repeats).map_err(|source| BenchCorrectError::Correct {
+            method,
+            scene: scene.name,
+            source,
+        })
+    };
+    for &method in &config.methods {
+        let repeats = repeats_for(method, config.repeats);
+        let (timing, c) = time(&dense, method, true, repeats)?;
+        report.stats.push(("dense", c.stats));
+        report.rows.push(timing);
+        let Some(still) = &still else {
+            continue;
+        };
+        let (with, a) = time(still, method, true, repeats)?;
+        let (without, b) = time(still, method, false, repeats)?;
+        if a.image != b.image {
+            return Err(BenchCorrectError::SkipChanged { method });
+        }
+        report.stats.push(("mostly static, skipping", a.stats));
+        report.stats.push(("mostly static, not skipping", b.stats));
+        report.speedups.push(SkipSpeedup {
+            method,
+            wall: without.best_ms / with.best_ms,
+            cpu: with
+                .cpu_best_ms
+                .zip(without.cpu_best_ms)
+                .map(|(a, b)| b / a),
+        });
+        report.rows.push(with);
+        report.rows.push(without);
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_outside_the_scene_range_name_their_flag() {
+        assert_eq!(check_scene_size(16, 8192), Ok(()));
+        let e = check_scene_size(64, 5).unwrap_err();
+        assert_eq!(e.to_string(), "--height 5: must be 16..=8192 pixels");
+        assert_eq!(check_scene_size(0, 0).unwrap_err().flag, "--width");
+    }
+
+    #[test]
+    fn every_method_is_timed_on_both_scenes_with_and_without_skipping() {
+        let config = CorrectBenchConfig {
+            width: 64,
+            height: 48,
+            events: 2_000,
+            repeats: 1,
+            methods: vec![Method::None, Method::Integrate],
+            dense_only: false,
+        };
+        let r = run(&config).unwrap();
+        let rows: Vec<(&str, Method, bool)> = r
+            .rows
+            .iter()
+            .map(|t| (t.scene.as_str(), t.method, t.skip))
+            .collect();
+        assert_eq!(
+            rows,
+            [
+                ("dense", Method::None, true),
+                ("mostly static", Method::None, true),
+                ("mostly static", Method::None, false),
+                ("dense", Method::Integrate, true),
+                ("mostly static", Method::Integrate, true),
+                ("mostly static", Method::Integrate, false),
+            ]
+        );
+        assert_eq!(r.stats.len(), 6);
+        assert_eq!(r.speedups.len(), 2);
+        assert!(r.speedups.iter().all(|s| s.wall > 0.0));
+        assert!(r.rows[0].events <= 2_000);
+        let dense = run(&CorrectBenchConfig {
+            dense_only: true,
+            ..config.clone()
+        })
+        .unwrap();
+        assert_eq!(dense.rows.len(), 2);
+        assert!(dense.speedups.is_empty());
+        assert!(matches!(
+            run(&CorrectBenchConfig { width: 8, ..config }),
+            Err(BenchCorrectError::Size(_))
+        ));
+        assert_eq!(repeats_for(Method::Warp, 20), 4);
+        assert_eq!(repeats_for(Method::Linear, 3), 2);
+        assert_eq!(repeats_for(Method::Edi, 20), 20);
+    }
 }

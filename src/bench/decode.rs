@@ -1,18 +1,46 @@
 //! `evshutter bench-decode`: decode throughput on one core, on real files and on a dense synthetic
 //! EVT 3.0 stream. Decoding runs on bytes already in memory (disk speed is not the decoder's)
 //! into a reused buffer, repeated; best and median are reported.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Result};
 use evshutter_rig::formats::evt2::Evt2Encoder;
 use evshutter_rig::formats::evt3::Evt3Encoder;
 use evshutter_rig::formats::file::{detect, EventReader, OpenOptions};
-use evshutter_rig::formats::{stream_decoder, EventFormat, StreamDecoder, TimePolicy};
+use evshutter_rig::formats::raw_header::RawHeader;
+use evshutter_rig::formats::{
+    stream_decoder, EncodeError, EventFormat, FormatError, StreamDecoder, TimePolicy,
+};
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
 
 use crate::synthetic::dense_stream;
+
+/// Why a decode benchmark could not run; each variant names the format or the file.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchDecodeError {
+    #[error("decode benchmarks cover EVT streams, not {format}")]
+    NotAStream { format: EventFormat },
+    #[error("no dense benchmark stream for {format}")]
+    NoDenseStream { format: EventFormat },
+    #[error("encoding the dense {format} stream")]
+    Encode {
+        format: EventFormat,
+        #[source]
+        source: EncodeError,
+    },
+    /// Detecting or reading an event file (the error names it).
+    #[error(transparent)]
+    File(#[from] FormatError),
+    #[error("{action} {}", path.display())]
+    Io {
+        /// `reading` or `writing`.
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 #[derive(Clone, Debug, Serialize)]
 pub struct DecodeBench {
@@ -31,12 +59,12 @@ pub struct DecodeBench {
     pub mb_per_s: f64,
 }
 
-fn decoder_for(format: EventFormat, geometry: Option<Geometry>) -> Result<Box<dyn StreamDecoder>> {
-    let policy = TimePolicy::Monotonic;
-    match stream_decoder(format, geometry, policy, 0) {
-        Some(d) => Ok(d),
-        None => bail!("decode benchmarks cover EVT streams, not {format}"),
-    }
+fn decoder_for(
+    format: EventFormat,
+    geometry: Option<Geometry>,
+) -> Result<Box<dyn StreamDecoder>, BenchDecodeError> {
+    stream_decoder(format, geometry, TimePolicy::Monotonic, 0)
+        .ok_or(BenchDecodeError::NotAStream { format })
 }
 
 /// Decodes `stream` `repeats` times and times each run.
@@ -52,7 +80,7 @@ pub fn bench_decode(
     stream: &[u8],
     repeats: usize,
     chunk: Option<usize>,
-) -> Result<DecodeBench> {
+) -> Result<DecodeBench, BenchDecodeError> {
     let mut events = EventBuffer::new();
     let mut triggers = Vec::new();
     let mut times = Vec::with_capacity(repeats.max(1));
@@ -124,7 +152,11 @@ impl DecodeBench {
 /// it and reads every event into fresh buffers ([`EventReader::read_all`]: file I/O, decoding
 /// in 128 KiB pieces, the buffers growing from empty), so unlike [`bench_decode`] it pays for
 /// new memory on every run. This is the Rust baseline of the Python binding's `read`.
-pub fn bench_read_file(path: &Path, options: &OpenOptions, repeats: usize) -> Result<DecodeBench> {
+pub fn bench_read_file(
+    path: &Path,
+    options: &OpenOptions,
+    repeats: usize,
+) -> Result<DecodeBench, BenchDecodeError> {
     let mut times = Vec::with_capacity(repeats.max(1));
     let mut n = 0;
     let mut format = String::new();
@@ -137,7 +169,13 @@ pub fn bench_read_file(path: &Path, options: &OpenOptions, repeats: usize) -> Re
         format = reader.format().name().to_string();
         std::hint::black_box((events, triggers));
     }
-    let bytes = std::fs::metadata(path)?.len() as usize;
+    let bytes = std::fs::metadata(path)
+        .map_err(|source| BenchDecodeError::Io {
+            action: "reading",
+            path: path.to_path_buf(),
+            source,
+        })?
+        .len() as usize;
     Ok(DecodeBench::of(
         format!("{} (read_all, fresh buffers)", path.display()),
         format,
@@ -154,9 +192,13 @@ pub fn bench_file(
     options: &OpenOptions,
     repeats: usize,
     chunk: Option<usize>,
-) -> Result<DecodeBench> {
+) -> Result<DecodeBench, BenchDecodeError> {
     let detected = detect(path, options.format, options.geometry)?;
-    let bytes = std::fs::read(path)?;
+    let bytes = std::fs::read(path).map_err(|source| BenchDecodeError::Io {
+        action: "reading",
+        path: path.to_path_buf(),
+        source,
+    })?;
     let skip = detected.header.as_ref().map_or(0, |h| h.len);
     // The stream in its own buffer, as a reader holds it after skipping the header.
     let stream = bytes[skip..].to_vec();
@@ -171,14 +213,128 @@ pub fn bench_file(
 }
 
 /// A dense synthetic stream encoded as EVT 3.0 (with vectors), or EVT 2.0.
-pub fn dense_stream_bytes(format: EventFormat, events: usize) -> Result<(Geometry, Vec<u8>)> {
+pub fn dense_stream_bytes(
+    format: EventFormat,
+    events: usize,
+) -> Result<(Geometry, Vec<u8>), BenchDecodeError> {
     let geometry = Geometry::new(1280, 720);
     let ev = dense_stream(geometry, events, 0.85, 42);
     let mut bytes = Vec::new();
     match format {
-        EventFormat::Evt3 => Evt3Encoder::new().encode(ev.as_slice(), &[], &mut bytes)?,
-        EventFormat::Evt2 => Evt2Encoder::new().encode(ev.as_slice(), &[], &mut bytes)?,
-        other => bail!("no dense benchmark stream for {other}"),
+        EventFormat::Evt3 => Evt3Encoder::new().encode(ev.as_slice(), &[], &mut bytes),
+        EventFormat::Evt2 => Evt2Encoder::new().encode(ev.as_slice(), &[], &mut bytes),
+        other => return Err(BenchDecodeError::NoDenseStream { format: other }),
     }
+    .map_err(|source| BenchDecodeError::Encode { format, source })?;
     Ok((geometry, bytes))
+}
+
+/// What `evshutter bench-decode` measures.
+#[derive(Clone, Debug)]
+pub struct DecodeConfig {
+    /// Event files, each decoded from memory (or read as a program reads it, `read_file`).
+    pub files: Vec<PathBuf>,
+    pub open: OpenOptions,
+    /// Time [`bench_read_file`] on the files instead of [`bench_file`].
+    pub read_file: bool,
+    /// CD events of the dense synthetic EVT 3.0 and EVT 2.0 streams (0: none).
+    pub dense_events: usize,
+    /// Input piece size, bytes (`None`: each input whole into one buffer).
+    pub chunk: Option<usize>,
+    pub repeats: usize,
+    /// Also write the dense EVT 3.0 stream here as a `.raw` file (header included), to time
+    /// other tools on the same bytes.
+    pub save_dense: Option<PathBuf>,
+}
+
+/// The formats of the dense synthetic streams, in the order they are timed.
+pub const DENSE_FORMATS: [EventFormat; 2] = [EventFormat::Evt3, EventFormat::Evt2];
+
+/// Every benchmark of `config`: the files first, then the dense synthetic streams.
+pub fn run(config: &DecodeConfig) -> Result<Vec<DecodeBench>, BenchDecodeError> {
+    let mut results = Vec::new();
+    for file in &config.files {
+        results.push(if config.read_file {
+            bench_read_file(file, &config.open, config.repeats)?
+        } else {
+            bench_file(file, &config.open, config.repeats, config.chunk)?
+        });
+    }
+    let dense: &[EventFormat] = if config.dense_events > 0 {
+        &DENSE_FORMATS
+    } else {
+        &[]
+    };
+    for &format in dense {
+        let (geometry, bytes) = dense_stream_bytes(format, config.dense_events)?;
+        if let (EventFormat::Evt3, Some(path)) = (format, &config.save_dense) {
+            save_raw(path, format, geometry, &bytes)?;
+        }
+        let name = format!("dense synthetic {format}");
+        results.push(bench_decode(
+            &name,
+            format,
+            Some(geometry),
+            &bytes,
+            config.repeats,
+            config.chunk,
+        )?);
+    }
+    Ok(results)
+}
+
+/// `stream` as a `.raw` file: the header that names its format and geometry, then the bytes.
+fn save_raw(
+    path: &Path,
+    format: EventFormat,
+    geometry: Geometry,
+    stream: &[u8],
+) -> Result<(), BenchDecodeError> {
+    let mut file = RawHeader::for_stream(format, geometry, None).to_bytes();
+    file.extend_from_slice(stream);
+    std::fs::write(path, file).map_err(|source| BenchDecodeError::Io {
+        action: "writing",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dense streams are timed after the files, and the saved `.raw` file reads back as
+    /// the same events.
+    #[test]
+    fn run_times_the_dense_streams_and_saves_the_evt3_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let saved = dir.path().join("dense.raw");
+        let config = DecodeConfig {
+            files: Vec::new(),
+            open: OpenOptions::default(),
+            read_file: false,
+            dense_events: 20_000,
+            chunk: Some(4096),
+            repeats: 1,
+            save_dense: Some(saved.clone()),
+        };
+        let results = run(&config).unwrap();
+        let formats: Vec<&str> = results.iter().map(|r| r.format.as_str()).collect();
+        assert_eq!(formats, ["evt3", "evt2"]);
+        assert!(results.iter().all(|r| r.events > 19_000), "{results:?}");
+        let again = run(&DecodeConfig {
+            files: vec![saved],
+            dense_events: 0,
+            save_dense: None,
+            ..config
+        })
+        .unwrap();
+        assert_eq!(again.len(), 1);
+        assert_eq!(again[0].format, "evt3");
+        assert_eq!(again[0].events, results[0].events);
+        assert!(matches!(
+            dense_stream_bytes(EventFormat::Csv, 10),
+            Err(BenchDecodeError::NoDenseStream { .. })
+        ));
+    }
 }

@@ -8,16 +8,54 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
 use evshutter_rig::events::EventBuffer;
+use evshutter_rig::formats::FormatError;
 use serde::Serialize;
 
-use crate::correct::alignment::EventToFrame;
-use crate::correct::metrics::{for_metrics, ImageScores};
-use crate::correct::{CorrectionInput, CorrectionStats, Corrector, EventModel, Method, Options};
+use crate::correct::alignment::{AlignmentError, EventToFrame};
+use crate::correct::metrics::{for_metrics, ImageScores, MetricError};
+use crate::correct::{
+    CorrectError, CorrectionInput, CorrectionStats, Corrector, EventModel, Method, Options,
+};
 use crate::image::FloatImage;
 use crate::sim::output::SimSequence;
 use crate::timing::RowTiming;
+
+/// Why a simulated sequence could not be scored; each variant names the frame or the part of
+/// the sequence at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluateError {
+    /// `[simulation]` of the manifest does not describe the event sensor (contrast, ε).
+    #[error("the sequence's event model")]
+    Model(#[source] CorrectError),
+    /// The corrector refused its options.
+    #[error("the correction options")]
+    Options(#[source] CorrectError),
+    /// Reading an image, the ground truth or the events of a frame.
+    #[error(transparent)]
+    Read(#[from] FormatError),
+    #[error("frame {frame}: the event → frame alignment")]
+    Alignment {
+        frame: usize,
+        #[source]
+        source: AlignmentError,
+    },
+    #[error("frame {frame}, {case} at t_ref {t_ref_us} µs")]
+    Correct {
+        frame: usize,
+        case: String,
+        t_ref_us: i64,
+        #[source]
+        source: CorrectError,
+    },
+    #[error("frame {frame}, {case}: scoring against the ground truth")]
+    Scores {
+        frame: usize,
+        case: String,
+        #[source]
+        source: MetricError,
+    },
+}
 
 /// Which RS images a case corrects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -98,21 +136,23 @@ pub fn evaluate(
     cases: &[EvalCase],
     options: &Options,
     mut keep: impl FnMut(EvalImages<'_>),
-) -> Result<Vec<EvalRow>> {
+) -> Result<Vec<EvalRow>, EvaluateError> {
     let manifest = seq.sequence().manifest();
-    let model = EventModel::from_simulation(&manifest.simulation)?;
+    let model = EventModel::from_simulation(&manifest.simulation).map_err(EvaluateError::Model)?;
     let transfer = seq.transfer();
     let mut corrector = Corrector::new(Options {
         denoise: options.denoise.for_stream(model.noise_free),
         ..options.clone()
-    })?;
+    })
+    .map_err(EvaluateError::Options)?;
     let mut rows = Vec::new();
     for (i, record) in seq.frames().iter().enumerate() {
         let sharp = seq.read_sharp(i)?;
         let blurry = seq.read_blurry(i)?;
         let (w, h, _) = sharp.dims();
         let alignment =
-            EventToFrame::from_table(&manifest.simulation, seq.sequence().geometry(), w, h)?;
+            EventToFrame::from_table(&manifest.simulation, seq.sequence().geometry(), w, h)
+                .map_err(|source| EvaluateError::Alignment { frame: i, source })?;
         let gts: Vec<(i64, FloatImage)> = (0..record.gt.len())
             .map(|j| seq.read_gt(i, j))
             .collect::<Result<_, _>>()?;
@@ -133,8 +173,13 @@ pub fn evaluate(
                     alignment: &alignment,
                 };
                 let start = Instant::now();
-                let corrected = corrector.correct(case.method, &input).with_context(|| {
-                    format!("frame {i}, {} at t_ref {t_ref_us} µs", case.label())
+                let corrected = corrector.correct(case.method, &input).map_err(|source| {
+                    EvaluateError::Correct {
+                        frame: i,
+                        case: case.label(),
+                        t_ref_us: *t_ref_us,
+                        source,
+                    }
                 })?;
                 let runtime_ms = start.elapsed().as_secs_f64() * 1e3;
                 let scores = ImageScores::compute(
@@ -142,7 +187,12 @@ pub fn evaluate(
                     &for_metrics(&corrected.image, transfer),
                     &for_metrics(truth, transfer),
                     1.0,
-                )?;
+                )
+                .map_err(|source| EvaluateError::Scores {
+                    frame: i,
+                    case: case.label(),
+                    source,
+                })?;
                 let row = EvalRow {
                     frame: i,
                     t_ref_us: *t_ref_us,
@@ -169,7 +219,7 @@ pub fn frame_events(
     seq: &SimSequence,
     timings: &[RowTiming],
     gts: &[(i64, FloatImage)],
-) -> Result<EventBuffer> {
+) -> Result<EventBuffer, FormatError> {
     let mut t0 = i64::MAX;
     let mut t1 = i64::MIN;
     for t in timings {

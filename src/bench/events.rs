@@ -136,6 +136,66 @@ pub struct EventBenchResult {
     pub cpu_mev_per_s: Option<f64>,
 }
 
+/// What `evshutter bench-events` measures: every case at every thread count.
+#[derive(Clone, Debug)]
+pub struct EventBenchConfig {
+    pub width: usize,
+    pub height: usize,
+    pub duration_us: i64,
+    /// Frame interval of the fixed-step cases, µs.
+    pub step_us: i64,
+    pub speed_px_per_s: f64,
+    /// Thread counts, in order (a repeated count is measured once).
+    pub threads: Vec<usize>,
+    pub repeats: usize,
+}
+
+/// The cases of `config`: per thread count, clean and noisy events at fixed steps, and clean
+/// events at adaptive steps.
+pub fn cases(config: &EventBenchConfig) -> Vec<EventBenchCase> {
+    let mut threads = config.threads.clone();
+    threads.dedup();
+    let mut out = Vec::new();
+    for n in threads {
+        for (name, events, step_us) in [
+            (
+                "clean, fixed steps",
+                EventSimConfig::clean(),
+                Some(config.step_us),
+            ),
+            (
+                "noisy, fixed steps",
+                EventSimConfig::noisy(),
+                Some(config.step_us),
+            ),
+            (
+                "clean, adaptive (|Δlog| ≤ 0.1)",
+                EventSimConfig::clean(),
+                None,
+            ),
+        ] {
+            out.push(EventBenchCase {
+                name: name.to_string(),
+                width: config.width,
+                height: config.height,
+                config: events,
+                duration_us: config.duration_us,
+                step_us,
+                adaptive: AdaptiveConfig::default(),
+                speed_px_per_s: config.speed_px_per_s,
+                threads: n,
+                repeats: config.repeats,
+            });
+        }
+    }
+    out
+}
+
+/// Runs every case of `config`, in [`cases`] order.
+pub fn run(config: &EventBenchConfig) -> Result<Vec<EventBenchResult>, EventSimError> {
+    cases(config).iter().map(run_case).collect()
+}
+
 /// Runs one case on a pool of `case.threads` threads.
 pub fn run_case(case: &EventBenchCase) -> Result<EventBenchResult, EventSimError> {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -257,6 +317,41 @@ fn run_once(case: &EventBenchCase) -> Result<Run, EventSimError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn three_cases_per_thread_count_each_measured_once() {
+        let config = EventBenchConfig {
+            width: 32,
+            height: 16,
+            duration_us: 2_000,
+            step_us: 1_000,
+            speed_px_per_s: 1_000.0,
+            threads: vec![1, 1, 2],
+            repeats: 1,
+        };
+        let all = cases(&config);
+        let shape: Vec<(usize, Option<i64>)> = all.iter().map(|c| (c.threads, c.step_us)).collect();
+        assert_eq!(
+            shape,
+            [
+                (1, Some(1_000)),
+                (1, Some(1_000)),
+                (1, None),
+                (2, Some(1_000)),
+                (2, Some(1_000)),
+                (2, None),
+            ]
+        );
+        assert!(all[1].name.starts_with("noisy"));
+        let results = run(&EventBenchConfig {
+            threads: vec![1],
+            ..config
+        })
+        .unwrap();
+        let names: Vec<&str> = results.iter().map(|r| r.name.as_str()).collect();
+        let want: Vec<&str> = all[..3].iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, want);
+    }
 
     #[test]
     fn texture_moves_at_the_configured_speed() {

@@ -9,12 +9,15 @@
 //! - [`net`]: `bench-net`, the network's inference time and accuracy;
 //! - [`decode`]: `bench-decode`, event decoding throughput on synthetic streams;
 //! - [`record`]: `bench-record`, the recorder's throughput from emulated devices;
+//! - [`driver`]: `bench-driver`, the EVK4 driver path's throughput (emulated camera → transfer
+//!   ring → decoder);
 //! - [`preview`]: `bench-preview`, the live preview's frame rate and latency;
 //! - [`render`]: `bench-render`, the scene renderer's time per image;
 //! - [`events`]: `bench-events`, the event simulator's throughput;
 //! - [`flow`]: `bench-flow`, dense optical flow's time and error.
 pub mod correct;
 pub mod decode;
+pub mod driver;
 pub mod evaluate;
 pub mod events;
 pub mod flow;

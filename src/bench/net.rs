@@ -1,6 +1,8 @@
 //! `evshutter bench-net`: the network's inference time per frame (event tensor, forward pass,
 //! whole correction), peak memory, parameters and FLOPs, on a simulated frame with noisy
 //! events — by default 970×625, the RS-ERGB size the budget is stated at.
+use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -8,7 +10,7 @@ use serde::Serialize;
 use crate::correct::model::input::{event_tensor, Encoding};
 use crate::correct::model::network::EvShutterNet;
 use crate::correct::model::train::data::{simulate_frame, Sample};
-use crate::correct::model::weights::parameter_count;
+use crate::correct::model::weights::{fresh, load_file, parameter_count, LoadedNet};
 use crate::correct::model::{ModelError, NetCorrector};
 use crate::sim::events::EventSimConfig;
 use crate::sim::spec::BuildOptions;
@@ -97,6 +99,34 @@ pub fn bench_frame(o: &NetBenchOptions, encoding: Encoding) -> Result<Sample, Mo
     )
 }
 
+/// Which network `bench-net` times.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NetChoice {
+    /// The weights shipped in the binary.
+    Builtin,
+    /// A weights file.
+    File(PathBuf),
+    /// Freshly initialised weights of this encoding: the cost of the architecture alone,
+    /// before any training.
+    Untrained(Encoding),
+}
+
+/// The corrector of `choice`.
+pub fn load_net(choice: &NetChoice) -> Result<Arc<NetCorrector>, ModelError> {
+    Ok(match choice {
+        NetChoice::Builtin => NetCorrector::builtin()?,
+        NetChoice::File(path) => Arc::new(NetCorrector::new(load_file(path)?)),
+        NetChoice::Untrained(encoding) => {
+            let varmap = candle_nn::VarMap::new();
+            Arc::new(NetCorrector::new(LoadedNet {
+                net: fresh(*encoding, &varmap)?,
+                metadata: Default::default(),
+                source: "untrained".into(),
+            }))
+        }
+    })
+}
+
 pub fn bench_net(o: &NetBenchOptions, net: &NetCorrector) -> Result<NetBenchReport, ModelError> {
     let encoding = net.encoding();
     let sample = bench_frame(o, encoding)?;
@@ -168,4 +198,20 @@ fn time_dcn(w: usize, h: usize, c: usize, repeats: usize) -> Result<(f64, f64), 
         k.push(t.elapsed().as_secs_f64() * 1e3);
     }
     Ok((median(d), median(k)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_untrained_network_loads_and_a_missing_file_is_named() {
+        let net = load_net(&NetChoice::Untrained(Encoding::Fnf)).unwrap();
+        assert_eq!(net.loaded().source, "untrained");
+        let e = load_net(&NetChoice::File("/nonexistent/weights.safetensors".into()))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("/nonexistent/weights.safetensors"), "{e}");
+    }
 }

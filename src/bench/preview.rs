@@ -7,7 +7,6 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use anyhow::Result;
 use evshutter_rig::device::{FrameInfo, PixelFormat};
 use evshutter_rig::events::EventBuffer;
 use serde::Serialize;
@@ -22,6 +21,18 @@ use crate::bench::correct::dense_scene;
 use crate::correct::{Method, Options};
 use crate::image::io::to_rig_image;
 use crate::image::Transfer;
+
+/// Why the preview benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchPreviewError {
+    /// The preview pipeline (of the acquire layer, with its own error) did not start.
+    #[error("starting the preview pipeline ({method})")]
+    Pipeline {
+        method: String,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+}
 
 #[derive(Clone, Debug)]
 pub struct BenchConfig {
@@ -52,7 +63,7 @@ pub struct BenchRow {
 }
 
 /// Runs the pipeline with `method` for `config.seconds` of frames at `config.fps`.
-pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow> {
+pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow, BenchPreviewError> {
     let scene = dense_scene(config.width, config.height, config.events);
     let (w, h) = (config.width, config.height);
     let timing = scene.timing;
@@ -95,7 +106,12 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow> {
         queue: config.queue,
         correct: config.correct.clone(),
     };
-    let pipeline = start_pipeline(info, rx, drops, Arc::clone(&hub), &options)?;
+    let pipeline = start_pipeline(info, rx, drops, Arc::clone(&hub), &options).map_err(|e| {
+        BenchPreviewError::Pipeline {
+            method: method_name(method),
+            source: Box::<dyn std::error::Error + Send + Sync>::from(e),
+        }
+    })?;
     let period_us = (1e6 / config.fps).round() as i64;
     let n = (config.seconds * config.fps).round().max(1.0) as u64;
     let start_us = timing.span_us().0;
@@ -147,12 +163,8 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow> {
     let s = lock(&hub.stats);
     let ready = s.to_ready.percentiles();
     let frames_out = s.frames_out.total();
-    let name = match method {
-        MethodChoice::Auto => "auto".to_string(),
-        MethodChoice::Fixed(m) => m.name().to_string(),
-    };
     Ok(BenchRow {
-        method: name,
+        method: method_name(method),
         frames_offered: n,
         offered_fps: n as f64 / offered_s.max(1e-9),
         frames_out,
@@ -168,6 +180,14 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow> {
             .and_then(|l| l.percentiles().p50_ms),
         jpeg_p50_ms: s.to_encoded.percentiles().p50_ms,
     })
+}
+
+/// `auto` or the fixed method's name.
+fn method_name(method: MethodChoice) -> String {
+    match method {
+        MethodChoice::Auto => "auto".to_string(),
+        MethodChoice::Fixed(m) => m.name().to_string(),
+    }
 }
 
 /// The methods a bench runs by default.

@@ -5,9 +5,10 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context as _, Result};
 use evshutter_mock::{MockRig, ReplayOptions};
+use evshutter_rig::device::DeviceError;
 use evshutter_rig::events::EventBuffer;
+use evshutter_rig::formats::FormatError;
 use evshutter_rig::sequence::{
     Durability, EventSensor, Manifest, SequenceReader, SequenceWriter, WriterOptions,
 };
@@ -19,6 +20,45 @@ use crate::acquire::recorder::pipeline::record;
 use crate::synthetic::SplitMix64;
 
 const EVK4: Geometry = Geometry::new(1280, 720);
+
+/// Why the recorder benchmark stopped; each variant names the file or folder.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchRecordError {
+    #[error("{action} {}", path.display())]
+    Io {
+        /// `creating`, `writing`, `syncing` or `removing`.
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing a generated sequence or reading a window back (the error names the file).
+    #[error(transparent)]
+    Sequence(#[from] FormatError),
+    #[error("replaying {}", path.display())]
+    Replay {
+        path: PathBuf,
+        #[source]
+        source: DeviceError,
+    },
+    /// The recorder itself failed (its own error, whatever type the acquire layer gives it).
+    #[error("recording {} into {}", from.display(), into.display())]
+    Record {
+        from: PathBuf,
+        into: PathBuf,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+}
+
+fn io_error(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> BenchRecordError {
+    let path = path.to_path_buf();
+    move |source| BenchRecordError::Io {
+        action,
+        path,
+        source,
+    }
+}
 
 /// What to measure.
 #[derive(Clone, Debug)]
@@ -63,18 +103,17 @@ pub struct BenchRecordReport {
 }
 
 /// `dd if=/dev/zero of=FILE bs=1M count=N oflag=dsync` in std code: MB/s.
-pub fn dd_dsync(path: &Path, mib: usize) -> Result<f64> {
+pub fn dd_dsync(path: &Path, mib: usize) -> Result<f64, BenchRecordError> {
     let block = vec![0u8; 1 << 20];
-    let mut f =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut f = std::fs::File::create(path).map_err(io_error("creating", path))?;
     let start = Instant::now();
     for _ in 0..mib {
-        f.write_all(&block)?;
-        f.sync_data()?;
+        f.write_all(&block).map_err(io_error("writing", path))?;
+        f.sync_data().map_err(io_error("syncing", path))?;
     }
     let secs = start.elapsed().as_secs_f64();
     drop(f);
-    std::fs::remove_file(path)?;
+    std::fs::remove_file(path).map_err(io_error("removing", path))?;
     Ok((mib << 20) as f64 / secs / 1e6)
 }
 
@@ -86,7 +125,7 @@ fn flush() -> WriterOptions {
 }
 
 /// `seconds` of uniformly random events at `rate` events/s (a busy scene at a realistic rate).
-fn write_uniform(dir: &Path, seconds: u64, rate: u64) -> Result<(u64, u64)> {
+fn write_uniform(dir: &Path, seconds: u64, rate: u64) -> Result<(u64, u64), FormatError> {
     let mut w = SequenceWriter::create(dir, &Manifest::new(EventSensor::new(EVK4), None), flush())?;
     let mut rng = SplitMix64::new(42);
     let per_ms = (rate / 1000).max(1);
@@ -115,8 +154,10 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport> {
-    std::fs::create_dir_all(&o.dir)?;
+/// Measures `dd`, two recordings of a replayed source (camera bytes kept, and re-encoded) and
+/// window reads on a long recording, all in `o.dir`.
+pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport, BenchRecordError> {
+    std::fs::create_dir_all(&o.dir).map_err(io_error("creating", &o.dir))?;
     tracing::info!(
         "dd-equivalent: {} MiB, 1 MiB blocks, fdatasync each",
         o.dd_mib
@@ -135,23 +176,38 @@ pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport> {
         packet_bytes: 128 << 10,
         ..ReplayOptions::default()
     };
-    let rig = MockRig::from_sequence(&src, &options)?;
+    let replay = || {
+        MockRig::from_sequence(&src, &options).map_err(|source| BenchRecordError::Replay {
+            path: src.clone(),
+            source,
+        })
+    };
+    let failed = |into: &Path| {
+        let (from, into) = (src.clone(), into.to_path_buf());
+        move |e| BenchRecordError::Record {
+            from,
+            into,
+            source: Box::<dyn std::error::Error + Send + Sync>::from(e),
+        }
+    };
+    let rig = replay()?;
     let m = rig.reader.manifest().clone();
     tracing::info!(
         "recording ({} MB of EVT 3.0) with fdatasync",
         source_raw_bytes / 1_000_000
     );
-    let rec = record(rig.events, rig.frames, &m, &out, &RecordConfig::default())?;
+    let rec =
+        record(rig.events, rig.frames, &m, &out, &RecordConfig::default()).map_err(failed(&out))?;
     let r = &rec.report;
     tracing::info!("recording it again, re-encoding every event");
     let out2 = o.dir.join("bench-recording-reencoded");
     let _ = std::fs::remove_dir_all(&out2);
-    let rig2 = MockRig::from_sequence(&src, &options)?;
+    let rig2 = replay()?;
     let reencode = RecordConfig {
         store_camera_bytes: false,
         ..RecordConfig::default()
     };
-    let rec2 = record(rig2.events, rig2.frames, &m, &out2, &reencode)?;
+    let rec2 = record(rig2.events, rig2.frames, &m, &out2, &reencode).map_err(failed(&out2))?;
     let r2 = &rec2.report;
 
     let long = o.dir.join("bench-long");

@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::bench::suite::{
-    benchmark_scenes, csv, plot, run as run_bench, settings, summarise, table, BenchConfig, Events,
+    benchmark_scenes, run as run_bench, select_scenes, settings_for, summarise, table, BenchConfig,
+    BenchFolder, Events,
 };
 use evshutter::correct::{Denoise, Method};
-use evshutter::image::{io::save_png, Transfer};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
@@ -61,21 +61,13 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let events: Vec<Events> = a
         .events
         .iter()
-        .map(|e| match e.trim() {
-            "noisy" => Ok(Events::Noisy),
-            "clean" => Ok(Events::Clean),
-            other => anyhow::bail!("--events {other:?}: expected noisy or clean"),
-        })
-        .collect::<Result<_>>()?;
+        .map(|e| e.parse())
+        .collect::<Result<_, _>>()
+        .context("--events")?;
     let config = BenchConfig {
         width: a.width.unwrap_or(if a.quick { 160 } else { 320 }),
         events,
-        settings: settings(a.quick || a.defaults_only)
-            .into_iter()
-            .filter(|s| {
-                a.methods.is_empty() || s.method == Method::None || a.methods.contains(&s.method)
-            })
-            .collect(),
+        settings: settings_for(a.quick || a.defaults_only, &a.methods),
         repeats: a.repeats,
         seed: a.seed,
         denoise: match &a.denoise {
@@ -85,29 +77,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
         net_weights: a.weights.clone(),
     };
     let textures = a.textures.is_dir().then_some(a.textures.as_path());
-    let mut scenes = benchmark_scenes(textures, a.quick);
-    if !a.scenes.is_empty() {
-        for name in &a.scenes {
-            if !scenes.iter().any(|s| s.name == name.trim()) {
-                anyhow::bail!(
-                    "--scenes {name:?}: not a benchmark scene (have {})",
-                    scenes
-                        .iter()
-                        .map(|s| s.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
-            }
-        }
-        scenes.retain(|s| a.scenes.iter().any(|n| n.trim() == s.name));
-    }
+    let scenes =
+        select_scenes(benchmark_scenes(textures, a.quick), &a.scenes).context("--scenes")?;
     if textures.is_none() {
         eprintln!(
             "note: {} not found, benchmarking built-in scenes only",
             a.textures.display()
         );
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let folder = BenchFolder::create(&a.out)?;
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("[{bar:30}] {pos}/{len} {elapsed} {msg}")
@@ -117,7 +95,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let rows = run_bench(
         &scenes,
         &config,
-        &a.out.join("sequences"),
+        &folder.sequences(),
         |done, total, what| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
@@ -164,19 +142,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
             );
         }
     }
-    let png = a.out.join("runtime_psnr.png");
-    save_png(&png, &plot::runtime_psnr(&summary)?, 8, Transfer::Linear)?;
-    let rows_csv = a.out.join("bench.csv");
-    std::fs::write(&rows_csv, csv(&rows))
-        .with_context(|| format!("writing {}", rows_csv.display()))?;
-    let json = a.out.join("summary.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", json.display()))?;
+    folder.write(&rows, &summary)?;
     outln!(
         "plot: {}; rows: {}; summary: {}",
-        png.display(),
-        rows_csv.display(),
-        json.display()
+        folder.plot().display(),
+        folder.rows().display(),
+        folder.summary().display()
     );
     Ok(())
 }

@@ -1,6 +1,8 @@
-use anyhow::{ensure, Result};
+//! `evshutter bench-correct`: the correction methods' run time on synthetic frames at camera
+//! resolution, with and without skipping still tiles.
+use anyhow::Result;
 use clap::Args;
-use evshutter::bench::correct::{dense_scene, static_scene, time_method, MethodTiming};
+use evshutter::bench::correct::{CorrectBenchConfig, SkipSpeedup};
 use evshutter::correct::Method;
 
 #[derive(Args)]
@@ -31,61 +33,36 @@ pub struct BenchCorrectArgs {
     json: bool,
 }
 
-/// Builds a dense and a mostly static synthetic frame, then times each method on both, the
-/// static one with and without skipping (outputs must agree exactly).
+/// Times each method on the dense and the mostly static synthetic frame
+/// ([`evshutter::bench::correct::run`]) and prints the table.
 pub fn run(args: BenchCorrectArgs) -> Result<()> {
-    evshutter::bench::correct::check_scene_size(args.width, args.height)
-        .map_err(anyhow::Error::msg)?;
-    let methods = if args.methods.is_empty() {
-        Method::ALL.to_vec()
-    } else {
-        args.methods.clone()
+    let config = CorrectBenchConfig {
+        width: args.width,
+        height: args.height,
+        events: args.events,
+        repeats: args.repeats,
+        methods: if args.methods.is_empty() {
+            Method::ALL.to_vec()
+        } else {
+            args.methods.clone()
+        },
+        dense_only: args.dense_only,
     };
     eprintln!(
-        "building synthetic scenes {}x{} (rayon threads: {}) …",
+        "timing synthetic scenes {}x{} (rayon threads: {}) …",
         args.width,
         args.height,
         rayon::current_num_threads()
     );
-    let dense = dense_scene(args.width, args.height, args.events);
-    let still = if args.dense_only {
-        static_scene(16, 16)
-    } else {
-        static_scene(args.width, args.height)
-    };
-    let mut rows: Vec<MethodTiming> = Vec::new();
-    let mut speedups = Vec::new();
-    for &m in &methods {
-        let repeats = match m {
-            Method::Warp | Method::Linear => (args.repeats / 5).max(2),
-            Method::Net => 2,
-            _ => args.repeats,
-        };
-        let (timing, c) = time_method(&dense, m, true, repeats)?;
-        if args.stats {
-            eprintln!("dense: {}", c.stats);
+    let report = evshutter::bench::correct::run(&config)?;
+    if args.stats {
+        for (what, stats) in &report.stats {
+            eprintln!("{what}: {stats}");
         }
-        rows.push(timing);
-        if args.dense_only {
-            continue;
-        }
-        let (with, a) = time_method(&still, m, true, repeats)?;
-        let (without, b) = time_method(&still, m, false, repeats)?;
-        if args.stats {
-            eprintln!("mostly static, skipping: {}", a.stats);
-            eprintln!("mostly static, not skipping: {}", b.stats);
-        }
-        ensure!(a.image == b.image, "{m}: skipping changed the output");
-        let cpu = with
-            .cpu_best_ms
-            .zip(without.cpu_best_ms)
-            .map(|(a, b)| b / a);
-        speedups.push((m, without.best_ms / with.best_ms, cpu));
-        rows.push(with);
-        rows.push(without);
     }
+    let rows = &report.rows;
     if args.json {
-        for r in &rows {
+        for r in rows {
             outln!("{}", serde_json::to_string(r)?);
         }
         return Ok(());
@@ -104,7 +81,7 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
         "changed"
     );
     let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
-    for r in &rows {
+    for r in rows {
         outln!(
             "{:<14} {:<10} {:>5} {:>8} {:>9.2} {:>9.2} {:>9} {:>9} {:>10} {:>8}",
             r.scene,
@@ -124,10 +101,10 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     outln!("skipping on the mostly static scene (without / with; identical output checked):");
-    for (m, wall, cpu) in speedups {
+    for SkipSpeedup { method, wall, cpu } in &report.speedups {
         outln!(
             "  {:<10} wall best {wall:.1}x, cpu best {}",
-            m.name(),
+            method.name(),
             cpu.map_or("-".into(), |c: f64| format!("{c:.1}x"))
         );
     }

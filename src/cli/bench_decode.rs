@@ -1,13 +1,9 @@
 //! `evshutter bench-decode`: decode throughput on files and dense synthetic streams.
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
-use evshutter::bench::decode::{
-    bench_decode, bench_file, bench_read_file, dense_stream_bytes, DecodeBench,
-};
-use evshutter::rig::formats::raw_header::RawHeader;
-use evshutter::rig::formats::EventFormat;
+use evshutter::bench::decode::DecodeConfig;
 
 use super::InputArgs;
 
@@ -42,38 +38,16 @@ pub struct BenchDecodeArgs {
 }
 
 pub fn run(args: BenchDecodeArgs) -> Result<()> {
-    let mut results: Vec<DecodeBench> = Vec::new();
     let chunk = (args.chunk > 0).then_some(args.chunk);
-    for file in &args.files {
-        results.push(if args.read_file {
-            bench_read_file(file, &args.input.open_options(), args.repeats)?
-        } else {
-            bench_file(file, &args.input.open_options(), args.repeats, chunk)?
-        });
-    }
-    let synthetic: &[EventFormat] = if args.dense_events > 0 {
-        &[EventFormat::Evt3, EventFormat::Evt2]
-    } else {
-        &[]
-    };
-    for &format in synthetic {
-        let (geometry, bytes) = dense_stream_bytes(format, args.dense_events)?;
-        if let (EventFormat::Evt3, Some(path)) = (format, &args.save_dense) {
-            let header = RawHeader::for_stream(format, geometry, None);
-            let mut file = header.to_bytes();
-            file.extend_from_slice(&bytes);
-            std::fs::write(path, file).with_context(|| format!("writing {}", path.display()))?;
-        }
-        let name = format!("dense synthetic {format}");
-        results.push(bench_decode(
-            &name,
-            format,
-            Some(geometry),
-            &bytes,
-            args.repeats,
-            chunk,
-        )?);
-    }
+    let results = evshutter::bench::decode::run(&DecodeConfig {
+        files: args.files.clone(),
+        open: args.input.open_options(),
+        read_file: args.read_file,
+        dense_events: args.dense_events,
+        chunk,
+        repeats: args.repeats,
+        save_dense: args.save_dense.clone(),
+    })?;
     if args.json {
         for r in &results {
             outln!("{}", serde_json::to_string(r)?);

@@ -1,8 +1,9 @@
+//! `evshutter bench-events`: the event simulator's throughput on a moving texture
+//! ([`evshutter::bench::events`]), per case and thread count.
 use anyhow::Result;
 use clap::Args;
-use evshutter::bench::events::{run_case, EventBenchCase, EventBenchResult};
+use evshutter::bench::events::EventBenchConfig;
 use evshutter::rig::Geometry;
-use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};
 
 #[derive(Args)]
 pub struct BenchEventsArgs {
@@ -31,90 +32,64 @@ pub struct BenchEventsArgs {
 
 pub fn run(args: BenchEventsArgs) -> Result<()> {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut threads = if args.threads.is_empty() {
-        vec![1, all]
-    } else {
-        args.threads.clone()
-    };
-    threads.dedup();
     let (width, height) = (args.size.width as usize, args.size.height as usize);
-    let mut results: Vec<EventBenchResult> = Vec::new();
-    for &n in &threads {
-        for (name, config, step) in [
-            (
-                "clean, fixed steps",
-                EventSimConfig::clean(),
-                Some(args.step_us),
-            ),
-            (
-                "noisy, fixed steps",
-                EventSimConfig::noisy(),
-                Some(args.step_us),
-            ),
-            (
-                "clean, adaptive (|Δlog| ≤ 0.1)",
-                EventSimConfig::clean(),
-                None,
-            ),
-        ] {
-            let case = EventBenchCase {
-                name: name.to_string(),
-                width,
-                height,
-                config,
-                duration_us: args.duration_ms * 1000,
-                step_us: step,
-                adaptive: AdaptiveConfig::default(),
-                speed_px_per_s: args.speed,
-                threads: n,
-                repeats: args.repeats,
-            };
-            let r = run_case(&case)?;
-            if args.json {
-                outln!("{}", serde_json::to_string(&r)?);
-            }
-            results.push(r);
-        }
-    }
-    if !args.json {
-        outln!(
-            "moving texture {}x{} at {} px/s, {} ms simulated, best of {} runs; rendering not timed; \
-             CPU Mev/s: per second of the simulating thread's CPU time (1 thread)",
-            width,
-            height,
-            args.speed,
-            args.duration_ms,
-            args.repeats
-        );
-        outln!(
-            "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>9} {:>10} {:>9}",
-            "case",
-            "threads",
-            "steps",
-            "events",
-            "ev/px/st",
-            "best s",
-            "Mev/s",
-            "med Mev/s",
-            "Mpx·st/s",
-            "CPU Mev/s"
-        );
+    let config = EventBenchConfig {
+        width,
+        height,
+        duration_us: args.duration_ms * 1000,
+        step_us: args.step_us,
+        speed_px_per_s: args.speed,
+        threads: if args.threads.is_empty() {
+            vec![1, all]
+        } else {
+            args.threads.clone()
+        },
+        repeats: args.repeats,
+    };
+    let results = evshutter::bench::events::run(&config)?;
+    if args.json {
         for r in &results {
-            outln!(
-                "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>9.1} {:>10.0} {:>9}",
-                r.name,
-                r.threads,
-                r.steps,
-                r.events,
-                r.events_per_pixel_step,
-                r.sim_s,
-                r.mev_per_s,
-                r.mev_per_s_median,
-                r.mpix_steps_per_s,
-                r.cpu_mev_per_s
-                    .map_or_else(|| "-".to_string(), |v| format!("{v:.1}"))
-            );
+            outln!("{}", serde_json::to_string(r)?);
         }
+        return Ok(());
+    }
+    outln!(
+        "moving texture {}x{} at {} px/s, {} ms simulated, best of {} runs; rendering not timed; \
+         CPU Mev/s: per second of the simulating thread's CPU time (1 thread)",
+        width,
+        height,
+        args.speed,
+        args.duration_ms,
+        args.repeats
+    );
+    outln!(
+        "{:<32} {:>7} {:>6} {:>11} {:>9} {:>8} {:>8} {:>9} {:>10} {:>9}",
+        "case",
+        "threads",
+        "steps",
+        "events",
+        "ev/px/st",
+        "best s",
+        "Mev/s",
+        "med Mev/s",
+        "Mpx·st/s",
+        "CPU Mev/s"
+    );
+    for r in &results {
+        outln!(
+            "{:<32} {:>7} {:>6} {:>11} {:>9.3} {:>8.3} {:>8.1} {:>9.1} {:>10.0} {:>9}",
+            r.name,
+            r.threads,
+            r.steps,
+            r.events,
+            r.events_per_pixel_step,
+            r.sim_s,
+            r.mev_per_s,
+            r.mev_per_s_median,
+            r.mpix_steps_per_s,
+            r.cpu_mev_per_s
+                .map_or_else(|| "-".to_string(), |v| format!("{v:.1}"))
+        );
     }
     Ok(())
 }

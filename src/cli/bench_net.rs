@@ -1,12 +1,10 @@
 //! `evshutter bench-net`: the network's inference time, memory, parameters and FLOPs per frame.
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use anyhow::{anyhow, Result};
 use clap::Args;
-use evshutter::bench::net::{bench_net, NetBenchOptions};
-use evshutter::correct::model::weights::{fresh, load_file, LoadedNet};
-use evshutter::correct::model::{Encoding, NetCorrector};
+use evshutter::bench::net::{bench_net, load_net, NetBenchOptions, NetChoice};
+use evshutter::correct::model::Encoding;
 
 #[derive(Args)]
 pub struct BenchNetArgs {
@@ -30,20 +28,14 @@ pub struct BenchNetArgs {
 }
 
 pub fn run(a: BenchNetArgs) -> Result<()> {
-    let net = match (&a.weights, &a.untrained) {
-        (Some(p), _) => Arc::new(NetCorrector::new(load_file(p)?)),
-        (None, Some(e)) => {
-            let enc = Encoding::parse(e)
-                .ok_or_else(|| anyhow!("--untrained {e:?}: fnf or linearised"))?;
-            let vm = candle_nn::VarMap::new();
-            Arc::new(NetCorrector::new(LoadedNet {
-                net: fresh(enc, &vm)?,
-                metadata: Default::default(),
-                source: "untrained".into(),
-            }))
-        }
-        (None, None) => NetCorrector::builtin()?,
+    let choice = match (&a.weights, &a.untrained) {
+        (Some(p), _) => NetChoice::File(p.clone()),
+        (None, Some(e)) => NetChoice::Untrained(
+            Encoding::parse(e).ok_or_else(|| anyhow!("--untrained {e:?}: fnf or linearised"))?,
+        ),
+        (None, None) => NetChoice::Builtin,
     };
+    let net = load_net(&choice)?;
     let r = bench_net(
         &NetBenchOptions {
             scene: a.scene,

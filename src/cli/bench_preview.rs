@@ -44,7 +44,7 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
     if !(a.fps.is_finite() && a.fps > 0.0 && a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--fps and --seconds must be positive");
     }
-    evshutter::bench::correct::check_scene_size(a.width, a.height).map_err(anyhow::Error::msg)?;
+    evshutter::bench::correct::check_scene_size(a.width, a.height)?;
     if a.events == 0 || a.workers == 0 || a.queue == 0 {
         anyhow::bail!(
             "--events {}, --workers {}, --queue {}: each must be at least 1",

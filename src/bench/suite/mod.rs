@@ -10,6 +10,8 @@
 //!
 //! None of the model-free methods uses a voxel grid (the representations in
 //! `crate::correct::representation` feed learned methods), so voxel bins are not a setting here.
+pub mod error;
+pub mod output;
 pub mod plot;
 pub mod scenes;
 pub mod simulate;
@@ -18,10 +20,12 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
 use serde::Serialize;
 
-pub use scenes::{benchmark_scenes, BenchScene};
+pub use error::SuiteError;
+
+pub use output::BenchFolder;
+pub use scenes::{benchmark_scenes, select_scenes, BenchScene};
 pub use simulate::{simulate, Recording};
 
 use crate::bench::evaluate::{frame_events, InputKind};
@@ -59,6 +63,21 @@ impl Events {
         match self {
             Events::Clean => Recording::clean(Self::CONTRAST),
             Events::Noisy => Recording::noisy(Self::CONTRAST, seed),
+        }
+    }
+}
+
+impl std::str::FromStr for Events {
+    type Err = SuiteError;
+
+    /// `noisy` or `clean` (surrounding blanks ignored, as in a comma-separated list).
+    fn from_str(s: &str) -> Result<Self, SuiteError> {
+        match s.trim() {
+            "noisy" => Ok(Events::Noisy),
+            "clean" => Ok(Events::Clean),
+            other => Err(SuiteError::UnknownEvents {
+                name: other.to_string(),
+            }),
         }
     }
 }
@@ -165,6 +184,15 @@ pub fn settings(quick: bool) -> Vec<Setting> {
     out
 }
 
+/// [`settings`] of the methods in `methods` only (every method when it is empty); `none`
+/// always stays, since every gain is measured against it.
+pub fn settings_for(quick: bool, methods: &[Method]) -> Vec<Setting> {
+    settings(quick)
+        .into_iter()
+        .filter(|s| methods.is_empty() || s.method == Method::None || methods.contains(&s.method))
+        .collect()
+}
+
 /// What [`run`] does.
 #[derive(Clone, Debug)]
 pub struct BenchConfig {
@@ -211,7 +239,7 @@ pub fn run(
     config: &BenchConfig,
     work: &Path,
     mut progress: impl FnMut(usize, usize, &str),
-) -> Result<Vec<BenchRow>> {
+) -> Result<Vec<BenchRow>, SuiteError> {
     let total = scenes.len() * config.events.len() * (1 + config.settings.len());
     let mut done = 0;
     let mut rows = Vec::new();
@@ -221,15 +249,21 @@ pub fn run(
             width: Some(config.width),
             ..BuildOptions::default()
         };
-        let built = parse_scene(&scene.spec, &scene.name, &build)
-            .map_err(|e| anyhow::anyhow!("benchmark scene {}: {e}", scene.name))?;
+        let built =
+            parse_scene(&scene.spec, &scene.name, &build).map_err(|source| SuiteError::Scene {
+                name: scene.name.clone(),
+                source,
+            })?;
         for &events in &config.events {
             let what = format!("{} ({} events)", scene.name, events.name());
             progress(done, total, &format!("simulating {what}"));
             let dir = work.join(format!("{}-{}", scene.name, events.name()));
             if dir.exists() {
-                std::fs::remove_dir_all(&dir)
-                    .with_context(|| format!("removing {}", dir.display()))?;
+                std::fs::remove_dir_all(&dir).map_err(|source| SuiteError::Io {
+                    action: "removing",
+                    path: dir.clone(),
+                    source,
+                })?;
             }
             let seq = simulate(&built, &scene.name, &events.recording(config.seed), &dir)?;
             done += 1;
@@ -277,9 +311,11 @@ struct Loaded {
 }
 
 impl Loaded {
-    fn new(seq: &crate::sim::output::SimSequence) -> Result<Self> {
+    fn new(seq: &crate::sim::output::SimSequence) -> Result<Self, SuiteError> {
         let manifest = seq.sequence().manifest();
-        let record = seq.frames().first().context("the sequence has no frame")?;
+        let record = seq.frames().first().ok_or_else(|| SuiteError::NoFrame {
+            path: seq.dir().to_path_buf(),
+        })?;
         let sharp = seq.read_sharp(0)?;
         let (w, h, _) = sharp.dims();
         let gt = seq.read_gt(0, 0)?;
@@ -301,7 +337,7 @@ impl Loaded {
                 w,
                 h,
             )?,
-            model: EventModel::from_simulation(&manifest.simulation)?,
+            model: EventModel::from_simulation(&manifest.simulation).map_err(SuiteError::Model)?,
             transfer: seq.transfer(),
         })
     }
@@ -312,7 +348,7 @@ impl Loaded {
         repeats: usize,
         denoise: Denoise,
         net_weights: &Option<std::path::PathBuf>,
-    ) -> Result<BenchRow> {
+    ) -> Result<BenchRow, SuiteError> {
         let (rs, timing) = match s.input {
             InputKind::Sharp => (&self.sharp, self.timings[0]),
             InputKind::Blurry => (&self.blurry, self.timings[1]),
@@ -340,8 +376,11 @@ impl Loaded {
                 ..MotionOptions::default()
             },
             ..Options::default()
-        })?;
-        let first = corrector.correct(s.method, &input)?;
+        })
+        .map_err(|e| SuiteError::correct(s, e))?;
+        let first = corrector
+            .correct(s.method, &input)
+            .map_err(|e| SuiteError::correct(s, e))?;
         let repeats = match s.method {
             Method::Warp | Method::Linear => (repeats / 5).max(1),
             Method::Net => 1,
@@ -351,7 +390,9 @@ impl Loaded {
         for _ in 0..repeats {
             let cpu_start = crate::cpu_time::process();
             let start = Instant::now();
-            let c = corrector.correct(s.method, &input)?;
+            let c = corrector
+                .correct(s.method, &input)
+                .map_err(|e| SuiteError::correct(s, e))?;
             let wall = start.elapsed().as_secs_f64() * 1e3;
             if wall < best {
                 best = wall;
@@ -367,7 +408,11 @@ impl Loaded {
             &for_metrics(&first.image, self.transfer),
             &self.truth,
             1.0,
-        )?;
+        )
+        .map_err(|e| SuiteError::Scores {
+            setting: format!("{} {}", s.method, s.label()),
+            source: e,
+        })?;
         Ok(BenchRow {
             scene: String::new(),
             events: Events::Clean,

@@ -6,7 +6,7 @@ use plotters::prelude::*;
 use super::{BenchSummary, Events};
 use crate::correct::Method;
 use crate::figure::chart::{bitmap, range, tick_label, Rgb, PANEL_H, PANEL_W};
-use crate::figure::{draw_error, rgb, text};
+use crate::figure::{draw_error, rgb, text, FigureError};
 use crate::image::FloatImage;
 
 /// The legend strip under the panels (two lines on a one-panel plot).
@@ -29,7 +29,7 @@ fn panel(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     title: &str,
     points: &[&BenchSummary],
-) -> anyhow::Result<()> {
+) -> Result<(), FigureError> {
     let (lx0, lx1) = range(points.iter().map(|p| p.runtime_ms.max(1e-3).log10()), 1.0);
     let (py0, py1) = range(points.iter().map(|p| p.psnr_db), 4.0);
     let (x0, x1) = (10f64.powf(lx0), 10f64.powf(lx1));
@@ -73,7 +73,7 @@ fn panel(
 }
 
 /// The plot of `summary`: one panel per event sensor present (noisy first).
-pub fn runtime_psnr(summary: &[BenchSummary]) -> anyhow::Result<FloatImage> {
+pub fn runtime_psnr(summary: &[BenchSummary]) -> Result<FloatImage, FigureError> {
     let sensors: Vec<Events> = [Events::Noisy, Events::Clean]
         .into_iter()
         .filter(|e| summary.iter().any(|s| s.events == *e))
@@ -94,7 +94,7 @@ pub fn runtime_psnr(summary: &[BenchSummary]) -> anyhow::Result<FloatImage> {
 
 /// Under the panels: a disc per method, then what filled discs and hollow squares mean;
 /// entries left to right, wrapping to a second line on a one-panel plot.
-fn legend(area: &DrawingArea<BitMapBackend<'_>, Shift>, width: u32) -> anyhow::Result<()> {
+fn legend(area: &DrawingArea<BitMapBackend<'_>, Shift>, width: u32) -> Result<(), FigureError> {
     let style = text(15, BLACK);
     let entries: Vec<(String, RGBColor, bool)> = Method::ALL
         .into_iter()

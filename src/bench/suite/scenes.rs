@@ -4,6 +4,7 @@
 //! data set is present, a real photograph under a shaking, rolling camera.
 use std::path::{Path, PathBuf};
 
+use super::SuiteError;
 use crate::sim::builtin;
 
 /// A scene spec and the folder its relative paths are relative to.
@@ -49,6 +50,27 @@ pub fn benchmark_scenes(textures: Option<&Path>, quick: bool) -> Vec<BenchScene>
     out
 }
 
+/// The scenes of `scenes` named in `names` (surrounding blanks ignored), in benchmark order;
+/// all of them when `names` is empty. A name that is none of them is an error listing them.
+pub fn select_scenes(
+    mut scenes: Vec<BenchScene>,
+    names: &[String],
+) -> Result<Vec<BenchScene>, SuiteError> {
+    if names.is_empty() {
+        return Ok(scenes);
+    }
+    for name in names {
+        if !scenes.iter().any(|s| s.name == name.trim()) {
+            return Err(SuiteError::UnknownScene {
+                name: name.clone(),
+                have: scenes.iter().map(|s| s.name.clone()).collect(),
+            });
+        }
+    }
+    scenes.retain(|s| names.iter().any(|n| n.trim() == s.name));
+    Ok(scenes)
+}
+
 /// A 512² photograph stretched over the frame (0.6 texels per pixel, mirrored beyond its
 /// edges), seen by a camera that pans, shakes and rolls: real image statistics instead of
 /// procedural noise.
@@ -72,5 +94,29 @@ rotation = {{ profile = "oscillating", amplitude = 0.01, freq_hz = 4 }}
         name: "photo".into(),
         spec,
         base_dir: dir.to_path_buf(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenes_are_selected_by_name_in_benchmark_order() {
+        let all = benchmark_scenes(None, false);
+        assert_eq!(select_scenes(all.clone(), &[]).unwrap().len(), all.len());
+        let names = [" static-mostly".to_string(), "demo".to_string()];
+        let picked: Vec<String> = select_scenes(all.clone(), &names)
+            .unwrap()
+            .into_iter()
+            .map(|s| s.name)
+            .collect();
+        assert_eq!(picked, ["demo", "static-mostly"]);
+        let e = select_scenes(all, &["photo".to_string()]).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.starts_with("scene \"photo\": not a benchmark scene (have demo, fast-pan,"),
+            "{text}"
+        );
     }
 }

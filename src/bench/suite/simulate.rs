@@ -3,9 +3,9 @@
 //! come from what a user's simulated sequence would give, not from hand-made events.
 use std::path::Path;
 
-use anyhow::{Context, Result};
 use evshutter_rig::sequence::{Durability, WriterOptions};
 
+use super::SuiteError;
 use crate::sim::events::{AdaptiveConfig, EventSimConfig};
 use crate::sim::output::SimSequence;
 use crate::sim::pipeline::{simulate_scene, RefPoint, SceneSimSettings};
@@ -64,7 +64,12 @@ impl Recording {
 
 /// Simulates `scene` as `rec` says into the new folder `dir` (GS ground truth at the central
 /// row's mid-exposure) and opens it.
-pub fn simulate(scene: &Scene, name: &str, rec: &Recording, dir: &Path) -> Result<SimSequence> {
+pub fn simulate(
+    scene: &Scene,
+    name: &str,
+    rec: &Recording,
+    dir: &Path,
+) -> Result<SimSequence, SuiteError> {
     let settings = SceneSimSettings {
         frames: rec.frames,
         frame_rate_hz: rec.frame_rate_hz,
@@ -85,7 +90,9 @@ pub fn simulate(scene: &Scene, name: &str, rec: &Recording, dir: &Path) -> Resul
             ..WriterOptions::default()
         },
     };
-    simulate_scene(scene, &settings, dir, |_, _| {})
-        .with_context(|| format!("simulating scene {name}"))?;
+    simulate_scene(scene, &settings, dir, |_, _| {}).map_err(|source| SuiteError::Simulate {
+        name: name.to_string(),
+        source,
+    })?;
     Ok(SimSequence::open(dir)?)
 }

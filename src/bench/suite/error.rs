@@ -1,0 +1,81 @@
+//! Why `evshutter bench` stopped: the scene, setting or file at fault, with the error of the
+//! layer below (scene spec, simulation, sequence files, correction, metrics, plot) as the
+//! `source()`.
+use std::path::PathBuf;
+
+use evshutter_rig::formats::FormatError;
+
+use crate::correct::alignment::AlignmentError;
+use crate::correct::metrics::MetricError;
+use crate::correct::CorrectError;
+use crate::figure::FigureError;
+use crate::sim::{SimSequenceError, SpecError};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SuiteError {
+    #[error("benchmark scene {name}")]
+    Scene {
+        name: String,
+        #[source]
+        source: SpecError,
+    },
+    /// A scene name that is not one of the benchmark's (`have` lists them).
+    #[error("scene {name:?}: not a benchmark scene (have {})", have.join(", "))]
+    UnknownScene { name: String, have: Vec<String> },
+    #[error("event sensor {name:?}: expected noisy or clean")]
+    UnknownEvents { name: String },
+    #[error("simulating scene {name}")]
+    Simulate {
+        name: String,
+        #[source]
+        source: SimSequenceError,
+    },
+    #[error("{}: the sequence has no frame", path.display())]
+    NoFrame { path: PathBuf },
+    /// Opening a simulated sequence, reading a frame's images, ground truth or events (the
+    /// error names the file).
+    #[error(transparent)]
+    Read(#[from] FormatError),
+    #[error(transparent)]
+    Alignment(#[from] AlignmentError),
+    /// `[simulation]` of a benchmark sequence does not describe its event sensor.
+    #[error("the sequence's event model")]
+    Model(#[source] CorrectError),
+    #[error("correcting with {setting}")]
+    Correct {
+        setting: String,
+        #[source]
+        source: CorrectError,
+    },
+    #[error("scoring {setting}")]
+    Scores {
+        setting: String,
+        #[source]
+        source: MetricError,
+    },
+    #[error("the run-time plot")]
+    Plot(#[source] FigureError),
+    #[error("the summary as JSON")]
+    Json(#[source] serde_json::Error),
+    #[error("{action} {}", path.display())]
+    Io {
+        /// `creating`, `removing` or `writing`.
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing the plot (the error names the file).
+    #[error(transparent)]
+    Image(#[from] crate::image::io::ImageIoError),
+}
+
+impl SuiteError {
+    /// The corrector's error for setting `s` (method and what differs from its defaults).
+    pub(super) fn correct(s: &super::Setting, source: CorrectError) -> Self {
+        Self::Correct {
+            setting: format!("{} {}", s.method, s.label()),
+            source,
+        }
+    }
+}
