@@ -9,7 +9,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
-use evshutter::acquire::capture::{capture, capture_with, CaptureOptions, DeviceSource, SyncCheck};
+use evshutter::acquire::capture::{capture, capture_with, CaptureOptions, SyncCheck};
+use evshutter::acquire::devices::DeviceSpec;
 use evshutter::acquire::rigfile::RigDescription;
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
@@ -101,8 +102,8 @@ fn capture_on_mock_devices_matches_every_frame_to_its_window() {
     let dir = tempfile::tempdir().unwrap();
     let (src, out) = (dir.path().join("src"), dir.path().join("out"));
     let truth = write_source(&src, 1_000_000);
-    let source = DeviceSource::Mock {
-        sequence: src.clone(),
+    let source = DeviceSpec::MockSequence {
+        dir: src.clone(),
         replay: ReplayOptions::default(),
     };
     let report = capture(
@@ -235,8 +236,8 @@ fn a_reversed_polarity_shows_as_mismatches() {
         "event_channel = 0",
         "event_channel = 0\npolarity = \"active_low\"",
     );
-    let source = DeviceSource::Mock {
-        sequence: src,
+    let source = DeviceSpec::MockSequence {
+        dir: src,
         replay: ReplayOptions::default(),
     };
     let report = capture(&rig(&text), &source, &out, &CaptureOptions::default()).unwrap();
@@ -254,8 +255,8 @@ fn a_description_that_does_not_fit_the_devices_names_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("src");
     write_source(&src, 300_000);
-    let source = DeviceSource::Mock {
-        sequence: src,
+    let source = DeviceSpec::MockSequence {
+        dir: src,
         replay: ReplayOptions::default(),
     };
     let err = |text: &str, out: &str| {
@@ -266,7 +267,7 @@ fn a_description_that_does_not_fit_the_devices_names_the_key() {
             &CaptureOptions::default(),
         )
         .unwrap_err();
-        format!("{e:#}")
+        evshutter::acquire::errors::chain(&e)
     };
     let e = err(
         &common::MOCK_RIG.replace("event_channel = 0", "event_channel = 5"),

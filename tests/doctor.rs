@@ -92,7 +92,8 @@ fn run(cam: &EmulatedCamera, rig: &RigDescription) -> doctor::Report {
     )
     .unwrap();
     let open_frames = |spec: &FrameCameraSpec| {
-        evshutter::acquire::capture::open_frame_camera(spec).map_err(|e| format!("{e:#}"))
+        evshutter::acquire::devices::open_frame_camera(spec)
+            .map_err(|e| evshutter::acquire::errors::chain(&e))
     };
     let v = evshutter::rig::aravis::runtime_version();
     let env = Environment {

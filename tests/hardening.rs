@@ -577,3 +577,107 @@ fn a_full_disk_leaves_no_partial_output_under_the_final_name() {
         "temporary files left"
     );
 }
+
+// Issue 16: the acquisition layer's errors are typed, and each names the file, the key and
+// the value it is about, whichever of `record`, `capture` and `preview` opened the devices.
+
+/// The mock rig description, written as `rig.toml` into `dir`.
+fn mock_rig(dir: &Path) -> PathBuf {
+    let rig = dir.join("rig.toml");
+    std::fs::write(&rig, crate::common::MOCK_RIG).unwrap();
+    rig
+}
+
+#[test]
+fn a_missing_sequence_is_named_by_record_capture_and_preview() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no-such-seq");
+    let rig = mock_rig(dir.path());
+    let want = format!("replaying {}: ", missing.display());
+    let out = |name: &str| dir.path().join(name);
+    fails(
+        &["record", "--mock", s(&missing), "-o", s(&out("a"))],
+        &[&want],
+    );
+    fails(
+        &[
+            "capture",
+            "--rig",
+            s(&rig),
+            "--mock",
+            s(&missing),
+            "-o",
+            s(&out("b")),
+        ],
+        &[&want],
+    );
+    fails(
+        &["preview", "--mock", s(&missing), "--listen", "127.0.0.1:0"],
+        &[&want],
+    );
+}
+
+#[test]
+fn a_rigs_mock_camera_without_a_sequence_names_the_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = mock_rig(dir.path());
+    let want = format!(
+        "{}: frame_camera.backend = \"mock\": give the sequence to replay with --mock SEQ",
+        rig.display()
+    );
+    let out = dir.path().join("out");
+    fails(
+        &[
+            "capture",
+            "--rig",
+            s(&rig),
+            "-o",
+            s(&out),
+            "--duration",
+            "1",
+        ],
+        &[&want],
+    );
+    fails(
+        &["preview", "--rig", s(&rig), "--listen", "127.0.0.1:0"],
+        &[&want],
+    );
+}
+
+#[test]
+fn a_bad_preview_parameter_or_calibration_names_the_value() {
+    let seq = s(sequence());
+    let preview = |extra: &[&str], needles: &[&str]| {
+        let mut args = vec!["preview", "--mock", seq, "--listen", "127.0.0.1:0"];
+        args.extend_from_slice(extra);
+        fails(&args, needles);
+    };
+    preview(
+        &["--method", "sharpen"],
+        &["--method: method `sharpen` is unknown: expected auto, "],
+    );
+    preview(
+        &["--t-ref", "soon"],
+        &["--t-ref: t_ref `soon` is not a row number or first/middle/last"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let cal = dir.path().join("bad.toml");
+    std::fs::write(&cal, "format = \"evshutter-calibration\"\nversion = 7\n").unwrap();
+    preview(
+        &["--calibration", s(&cal)],
+        &[&format!(
+            "{}: version = 7: this reader knows version 1",
+            cal.display()
+        )],
+    );
+    fails(
+        &[
+            "preview",
+            "--event-camera",
+            "gige:1",
+            "--listen",
+            "127.0.0.1:0",
+        ],
+        &["--event-camera gige:1: expected usb, usb:SERIAL or emulated:FILE"],
+    );
+}

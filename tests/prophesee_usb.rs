@@ -8,7 +8,8 @@ use crate::common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use evshutter::acquire::recorder::{loss_kinds, record, DeviceSpec, RecordConfig, RecordReport};
+use evshutter::acquire::devices::DeviceSpec;
+use evshutter::acquire::recorder::{loss_kinds, record, RecordConfig, RecordReport};
 use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing, UsbFaults};
 use evshutter::rig::device::{EventSettings, TransferSettings};
 use evshutter::rig::events::{EventBuffer, StreamSummary, TriggerEvent};
@@ -49,14 +50,8 @@ fn record_emulated(
     }
     .open()
     .unwrap();
-    let rec = record(
-        devices.events,
-        devices.frames,
-        &devices.manifest,
-        out,
-        &config(),
-    )
-    .unwrap();
+    let manifest = devices.manifest();
+    let rec = record(devices.events, devices.frames, &manifest, out, &config()).unwrap();
     rec.report
 }
 

@@ -8,8 +8,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use evshutter::acquire::devices::DeviceSpec;
 use evshutter::acquire::recorder::{
-    loss_kinds, record, sequence_info, DeviceSpec, RecordConfig, RecordReport, Recording,
+    loss_kinds, record, sequence_info, RecordConfig, RecordReport, Recording,
 };
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
@@ -271,14 +272,8 @@ fn the_ros_stream_at_its_packet_boundaries_records_the_reference_values() {
     }
     .open()
     .unwrap();
-    let rec = record(
-        devices.events,
-        devices.frames,
-        &devices.manifest,
-        &out,
-        &config(),
-    )
-    .unwrap();
+    let manifest = devices.manifest();
+    let rec = record(devices.events, devices.frames, &manifest, &out, &config()).unwrap();
     let report = &rec.report;
     assert!(
         report.complete && report.losses.is_empty(),

@@ -6,7 +6,8 @@ use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use evshutter::acquire::recorder::{record, DeviceSpec, RecordConfig};
+use evshutter::acquire::devices::DeviceSpec;
+use evshutter::acquire::recorder::{record, RecordConfig};
 use evshutter::mock::{EventFaults, Pacing};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};
@@ -45,10 +46,11 @@ fn record_stream(
     }
     .open()
     .unwrap();
+    let manifest = devices.manifest();
     let rec = record(
         devices.events,
         devices.frames,
-        &devices.manifest,
+        &manifest,
         out,
         &config(store_camera_bytes),
     )

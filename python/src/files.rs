@@ -240,11 +240,6 @@ pub fn inspect_json(
     let options = open_options(format, geometry)?;
     let report = py
         .detach(|| evshutter::acquire::inspect::inspect_file(&path, &options, None))
-        .map_err(
-            |e| match e.downcast::<evshutter::rig::formats::FormatError>() {
-                Ok(f) => errors::format("path", f),
-                Err(e) => errors::chain("path", e),
-            },
-        )?;
+        .map_err(|e| errors::format("path", e))?;
     Ok(report.to_json().to_string())
 }

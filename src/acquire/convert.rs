@@ -3,15 +3,56 @@
 //! The input streams through chunk by chunk (any file size), its digests are computed on the
 //! way, and with `verify` the output is read back and must give the same four digests, the same
 //! trigger edges and the same Σt — so "lossless" is checked, not assumed.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
 use evshutter_rig::events::DigestHex;
 use evshutter_rig::formats::file::{EventReader, EventWriter, OpenOptions};
-use evshutter_rig::formats::EventFormat;
+use evshutter_rig::formats::{EventFormat, FormatError};
 use indicatif::ProgressBar;
 
 use crate::acquire::inspect::summarise_chunks;
+
+/// Why a conversion failed; each names the file it is about.
+#[derive(Debug, thiserror::Error)]
+pub enum ConvertError {
+    #[error("{}: input and output are the same file", path.display())]
+    SameFile { path: PathBuf },
+    #[error(
+        "{}: cannot tell the output format from the extension; pass --to evt3|evt2|dat|csv|hdf5",
+        path.display()
+    )]
+    UnknownFormat { path: PathBuf },
+    /// Reading the input or writing the output failed (the error names the file).
+    #[error(transparent)]
+    Format(#[from] FormatError),
+    /// The finished output could not take its name.
+    #[error("renaming {} to {}", from.display(), to.display())]
+    Rename {
+        from: PathBuf,
+        to: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The output, read back, could not be read.
+    #[error("reading back {}", path.display())]
+    ReadBack {
+        path: PathBuf,
+        #[source]
+        source: Box<FormatError>,
+    },
+    /// The output, read back, holds other events than the input.
+    #[error(
+        "{}: read back differs from {} (events {} vs {}, triggers {} vs {})",
+        output.display(), input.display(), events.0, events.1, triggers.0, triggers.1
+    )]
+    Differs {
+        output: PathBuf,
+        input: PathBuf,
+        /// (read back, input)
+        events: (u64, u64),
+        triggers: (u64, u64),
+    },
+}
 
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ConvertOptions {
@@ -53,16 +94,19 @@ pub fn convert(
     output: &Path,
     options: &ConvertOptions,
     progress: Option<&ProgressBar>,
-) -> Result<ConvertReport> {
+) -> Result<ConvertReport, ConvertError> {
     if same_file(input, output) {
-        bail!("{}: input and output are the same file", output.display());
+        return Err(ConvertError::SameFile {
+            path: output.to_path_buf(),
+        });
     }
     let to = match options.to.or_else(|| format_for_output(output)) {
         Some(f) => f,
-        None => bail!(
-            "{}: cannot tell the output format from the extension; pass --to evt3|evt2|dat|csv|hdf5",
-            output.display()
-        ),
+        None => {
+            return Err(ConvertError::UnknownFormat {
+                path: output.to_path_buf(),
+            })
+        }
     };
     let mut reader = EventReader::open(input, &options.open)?;
     // A single-file format is written under a temporary name and renamed when whole, so a full
@@ -74,15 +118,19 @@ pub fn convert(
     } else {
         output.to_path_buf()
     };
-    let written = (|| -> Result<_> {
+    let written = (|| -> Result<_, ConvertError> {
         let mut writer = EventWriter::create(&target, to, reader.geometry(), reader.header())?;
         let summary = summarise_chunks(&mut reader, progress, |events, triggers| {
-            Ok(writer.write(events.as_slice(), triggers)?)
+            writer
+                .write(events.as_slice(), triggers)
+                .map_err(ConvertError::from)
         })?;
         writer.finish()?;
         if single_file {
-            std::fs::rename(&target, output).with_context(|| {
-                format!("renaming {} to {}", target.display(), output.display())
+            std::fs::rename(&target, output).map_err(|source| ConvertError::Rename {
+                from: target.clone(),
+                to: output.to_path_buf(),
+                source,
             })?;
         }
         Ok(summary)
@@ -113,21 +161,23 @@ pub fn convert(
             geometry: reader.geometry(),
             ..options.open
         };
-        let again = crate::acquire::inspect::inspect_file(output, &read_back, None)
-            .with_context(|| format!("reading back {}", output.display()))?;
+        let again =
+            crate::acquire::inspect::inspect_file(output, &read_back, None).map_err(|source| {
+                ConvertError::ReadBack {
+                    path: output.to_path_buf(),
+                    source: Box::new(source),
+                }
+            })?;
         let same = again.summary.digests() == report.digests
             && again.summary.triggers == summary.triggers
             && again.summary.sum_t_us == summary.sum_t_us;
         if !same {
-            bail!(
-                "{}: read back differs from {} (events {} vs {}, triggers {} vs {})",
-                output.display(),
-                input.display(),
-                again.summary.events,
-                summary.events,
-                again.summary.triggers.count,
-                summary.triggers.count
-            );
+            return Err(ConvertError::Differs {
+                output: output.to_path_buf(),
+                input: input.to_path_buf(),
+                events: (again.summary.events, summary.events),
+                triggers: (again.summary.triggers.count, summary.triggers.count),
+            });
         }
         report.verified = Some(true);
     }

@@ -1,11 +1,13 @@
 //! `evshutter inspect`: everything a user needs to know about an event file, and the per-field
 //! digests that prove two files hold the same events.
+//!
+//! Reading is the only thing that can fail here, so the error is the reader's own
+//! [`FormatError`], which names the file, the offset or record, the field and the value.
 use std::path::Path;
 
-use anyhow::Result;
 use evshutter_rig::events::StreamSummary;
 use evshutter_rig::formats::file::{EventReader, OpenOptions};
-use evshutter_rig::formats::{DecodeStats, EventFormat};
+use evshutter_rig::formats::{DecodeStats, EventFormat, FormatError};
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 use indicatif::ProgressBar;
 use serde_json::{json, Value};
@@ -27,9 +29,9 @@ pub fn inspect_file(
     path: &Path,
     options: &OpenOptions,
     progress: Option<&ProgressBar>,
-) -> Result<InspectReport> {
+) -> Result<InspectReport, FormatError> {
     let mut reader = EventReader::open(path, options)?;
-    let summary = summarise_chunks(&mut reader, progress, |_, _| Ok(()))?;
+    let summary = summarise_chunks::<FormatError>(&mut reader, progress, |_, _| Ok(()))?;
     Ok(InspectReport {
         path: path.display().to_string(),
         format: reader.format(),
@@ -45,12 +47,13 @@ pub fn inspect_file(
 }
 
 /// Reads `reader` to the end chunk by chunk, hands each chunk to `each` and summarises it;
-/// `progress` (if any) tracks bytes read. Shared by `inspect` and `convert`.
-pub fn summarise_chunks(
+/// `progress` (if any) tracks bytes read. Shared by `inspect` and `convert` (whose `each`
+/// writes, so it has an error type of its own that a read error converts into).
+pub fn summarise_chunks<E: From<FormatError>>(
     reader: &mut EventReader,
     progress: Option<&ProgressBar>,
-    mut each: impl FnMut(&EventBuffer, &[TriggerEvent]) -> Result<()>,
-) -> Result<StreamSummary> {
+    mut each: impl FnMut(&EventBuffer, &[TriggerEvent]) -> Result<(), E>,
+) -> Result<StreamSummary, E> {
     let mut summary = StreamSummary::new();
     let mut events = EventBuffer::new();
     let mut triggers = Vec::new();

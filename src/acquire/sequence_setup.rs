@@ -4,14 +4,45 @@
 //! event model (contrast thresholds, log ε).
 use std::path::Path;
 
-use anyhow::Result;
 use evshutter_rig::sequence::Manifest;
 use evshutter_rig::sync::ExposureWindow;
 
-use crate::acquire::calibrate::{CalibrationFile, CALIBRATION_FILE};
-use crate::correct::alignment::EventToFrame;
+use crate::acquire::calibrate::{CalibrationFile, CalibrationFileError, CALIBRATION_FILE};
+use crate::correct::alignment::{AlignmentError, EventToFrame};
 use crate::correct::{Contrast, EventModel};
-use crate::timing::RowTiming;
+use crate::timing::{RowTiming, TimingError};
+
+/// Why a frame's timing, the alignment or the event model cannot be had from a sequence.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    /// A row timing that cannot be (the error names the value).
+    #[error(transparent)]
+    Timing(#[from] TimingError),
+    /// A strobe window too short to span the readout.
+    #[error(
+        "exposure window [{start}, {end}) µs is {} µs long, shorter than the readout ({readout_us} µs): a strobe window spans the readout",
+        end - start
+    )]
+    ShortWindow {
+        start: i64,
+        end: i64,
+        readout_us: i64,
+    },
+    /// The sequence's calibration file cannot be used (the error names it).
+    #[error(transparent)]
+    Calibration(#[from] CalibrationFileError),
+    /// A calibration built in memory whose homography is not 3×3.
+    #[error("event_to_frame.homography has {numbers} numbers, expected 9")]
+    Homography { numbers: usize },
+    /// The sensors cannot be aligned as the manifest or calibration says.
+    #[error(transparent)]
+    Alignment(#[from] AlignmentError),
+    /// Neither the caller nor the manifest gives the contrast threshold.
+    #[error(
+        "the contrast threshold is unknown: the sequence has no [simulation] contrast_pos/contrast_neg; give --contrast C"
+    )]
+    UnknownContrast,
+}
 
 /// What a frame's exposure window spans.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -44,27 +75,36 @@ pub fn frame_timing(
     height: u32,
     readout_us: i64,
     meaning: WindowMeaning,
-) -> Result<RowTiming> {
+) -> Result<RowTiming, SetupError> {
     let len = window.len_us();
     let timing = match meaning {
         WindowMeaning::RowZero => RowTiming::new(height, window.mid_t(), readout_us, len)?,
-        WindowMeaning::StrobeSpan if len == 0 => RowTiming::new(height, window.start, readout_us, 0)?,
+        WindowMeaning::StrobeSpan if len == 0 => {
+            RowTiming::new(height, window.start, readout_us, 0)?
+        }
         WindowMeaning::StrobeSpan if len >= readout_us => {
             let exposure = len - readout_us;
             RowTiming::new(height, window.start + exposure / 2, readout_us, exposure)?
         }
-        WindowMeaning::StrobeSpan => anyhow::bail!(
-            "exposure window [{}, {}) µs is {len} µs long, shorter than the readout ({readout_us} µs): a strobe window spans the readout",
-            window.start,
-            window.end
-        ),
+        WindowMeaning::StrobeSpan => {
+            return Err(SetupError::ShortWindow {
+                start: window.start,
+                end: window.end,
+                readout_us,
+            })
+        }
     };
     Ok(timing)
 }
 
 /// The event→frame mapping of a sequence: its calibration file, else `[simulation]
 /// event_to_frame`, else the identity.
-pub fn sequence_alignment(dir: &Path, m: &Manifest, w: usize, h: usize) -> Result<EventToFrame> {
+pub fn sequence_alignment(
+    dir: &Path,
+    m: &Manifest,
+    w: usize,
+    h: usize,
+) -> Result<EventToFrame, SetupError> {
     let cal = dir.join(CALIBRATION_FILE);
     let file = if cal.exists() {
         Some(CalibrationFile::load(&cal)?)
@@ -81,14 +121,13 @@ pub fn alignment(
     m: &Manifest,
     w: usize,
     h: usize,
-) -> Result<EventToFrame> {
+) -> Result<EventToFrame, SetupError> {
     let g = m.event_sensor.geometry();
     if let Some(e) = calibration.and_then(|c| c.event_to_frame.as_ref()) {
         if e.homography.len() != 9 {
-            anyhow::bail!(
-                "event_to_frame.homography has {} numbers, expected 9",
-                e.homography.len()
-            );
+            return Err(SetupError::Homography {
+                numbers: e.homography.len(),
+            });
         }
         return Ok(EventToFrame::homography(g, w, h, e.to_homography())?);
     }
@@ -100,14 +139,12 @@ pub fn event_model(
     contrast: Option<f32>,
     log_eps: Option<f32>,
     m: Option<&Manifest>,
-) -> Result<(Contrast, f32)> {
+) -> Result<(Contrast, f32), SetupError> {
     let sim = m.and_then(|m| EventModel::from_simulation(&m.simulation).ok());
     let c = match (contrast, sim) {
         (Some(c), _) => Contrast::symmetric(c),
         (None, Some(s)) => s.contrast,
-        (None, None) => anyhow::bail!(
-            "the contrast threshold is unknown: the sequence has no [simulation] contrast_pos/contrast_neg; give --contrast C"
-        ),
+        (None, None) => return Err(SetupError::UnknownContrast),
     };
     Ok((c, log_eps.or(sim.map(|s| s.log_eps)).unwrap_or(1e-3)))
 }
@@ -158,5 +195,30 @@ mod tests {
         // 30 ms exposure, 20 ms readout, no strobe: row 0's window, whatever its length.
         let t = frame_timing(&w(10_000, 40_000), 100, 20_000, RowZero).unwrap();
         assert_eq!((t.first_row_mid_us, t.exposure_us), (25_000, 30_000));
+    }
+
+    #[test]
+    fn a_broken_calibration_file_is_named_with_its_key_and_value() {
+        use evshutter_rig::sequence::EventSensor;
+        use evshutter_rig::Geometry;
+        let dir = tempfile::tempdir().unwrap();
+        let cal = dir.path().join(CALIBRATION_FILE);
+        std::fs::create_dir_all(cal.parent().unwrap()).unwrap();
+        std::fs::write(&cal, "format = \"evshutter-calibration\"\nversion = 7\n").unwrap();
+        let m = Manifest::new(EventSensor::new(Geometry::new(64, 48)), None);
+        let e = sequence_alignment(dir.path(), &m, 64, 48)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}: version = 7: this reader knows version 1",
+                cal.display()
+            )
+        );
+        assert!(matches!(
+            event_model(None, None, Some(&m)),
+            Err(SetupError::UnknownContrast)
+        ));
     }
 }

@@ -62,8 +62,8 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
         a.methods
             .iter()
             .map(|m| {
-                m.parse()
-                    .map_err(|e: String| anyhow::anyhow!("--methods: {e}"))
+                m.parse::<MethodChoice>()
+                    .map_err(|e| anyhow::anyhow!("--methods: {e}"))
             })
             .collect::<Result<_>>()?
     };

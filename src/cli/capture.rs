@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use evshutter::acquire::capture::{capture, CaptureOptions, DeviceSource};
-use evshutter::acquire::recorder::pacing_for_speed;
+use evshutter::acquire::capture::{capture, CaptureOptions};
+use evshutter::acquire::devices::{pacing_for_speed, DeviceSpec};
 use evshutter::acquire::rigfile::RigDescription;
 use evshutter::mock::ReplayOptions;
 
@@ -37,21 +37,21 @@ pub struct CaptureArgs {
 
 pub fn run(args: CaptureArgs) -> Result<()> {
     let rig = RigDescription::load(&args.rig)?;
-    let source = match &args.mock {
-        Some(seq) => DeviceSource::Mock {
-            sequence: seq.clone(),
+    let devices = match &args.mock {
+        Some(seq) => DeviceSpec::MockSequence {
+            dir: seq.clone(),
             replay: ReplayOptions {
                 pacing: pacing_for_speed(if args.fast { 0.0 } else { args.speed })?,
                 ..ReplayOptions::default()
             },
         },
-        None => DeviceSource::Rig,
+        None => DeviceSpec::Rig,
     };
     let options = CaptureOptions {
         duration_s: args.duration,
         progress: true,
     };
-    let report = capture(&rig, &source, &args.out, &options)?;
+    let report = capture(&rig, &devices, &args.out, &options)?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report.to_json())?);
     } else {

@@ -122,7 +122,9 @@ pub fn run(a: CorrectArgs) -> Result<()> {
         contrast: a.contrast,
         log_eps: a.log_eps,
     };
-    let done = correct_sequence(&dir, &a.out, &job, &mut corrector, print_stats)?;
+    let done = correct_sequence(&dir, &a.out, &job, &mut corrector, |path, c| {
+        print_stats(path, c).map_err(Into::into)
+    })?;
     if let Some(list) = &done.skipped_list {
         outln!(
             "{} frames corrected ({} images), {} skipped: listed in {}",

@@ -29,7 +29,8 @@ pub fn run(args: DoctorArgs) -> Result<()> {
         None => prophesee::default_backend(),
     };
     let open_frames = |spec: &evshutter::acquire::rigfile::FrameCameraSpec| {
-        evshutter::acquire::capture::open_frame_camera(spec).map_err(|e| format!("{e:#}"))
+        evshutter::acquire::devices::open_frame_camera(spec)
+            .map_err(|e| evshutter::acquire::errors::chain(&e))
     };
     let env = Environment {
         udev_dirs: checks::system_rule_dirs(),

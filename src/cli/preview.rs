@@ -8,17 +8,17 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
-use evshutter::acquire::capture::{apply_settings, capture_manifest, open_devices, DeviceSource};
+use evshutter::acquire::capture::{apply_settings, capture_manifest};
+use evshutter::acquire::devices::{pacing_for_speed, DeviceSpec};
+use evshutter::acquire::errors::chain;
 use evshutter::acquire::preview::{
     load_calibration, start_pipeline, start_server, stream_info, Hub, MethodChoice, PreviewOptions,
     Settings, TRef,
 };
-use evshutter::acquire::recorder::{
-    chunks_beside, pacing_for_speed, record, stream_live, tap, DeviceSpec, RecordConfig,
-};
+use evshutter::acquire::recorder::{record, stream_live, tap, RecordConfig};
 use evshutter::acquire::rigfile::RigDescription;
 use evshutter::correct::{Denoise, EventModel, Options};
-use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
+use evshutter::mock::prophesee::EmulatedPacing;
 use evshutter::mock::ReplayOptions;
 use evshutter::rig::device::{EventCamera, FrameCamera};
 use evshutter::rig::prophesee::CameraOptions;
@@ -99,7 +99,7 @@ pub fn run(a: PreviewArgs) -> Result<()> {
     let method: MethodChoice = a
         .method
         .parse()
-        .map_err(|e: String| anyhow::anyhow!("--method: {e}"))?;
+        .map_err(|e| anyhow::anyhow!("--method: {e}"))?;
     if !a.listen.ip().is_loopback() {
         tracing::warn!(
             "--listen {}: the preview is reachable from other machines (no authentication); \
@@ -128,21 +128,22 @@ pub fn run(a: PreviewArgs) -> Result<()> {
                     },
                 }
                 .open()?;
-                (d.events, d.frames, d.manifest, Some(seq.clone()), None)
+                let m = d.manifest();
+                (d.events, d.frames, m, Some(seq.clone()), None)
             }
             (mock, Some(path), _) => {
                 let rig = RigDescription::load(path)?;
-                let source = match mock {
-                    Some(seq) => DeviceSource::Mock {
-                        sequence: seq.clone(),
+                let devices = match mock {
+                    Some(seq) => DeviceSpec::MockSequence {
+                        dir: seq.clone(),
                         replay: ReplayOptions {
                             pacing,
                             ..ReplayOptions::default()
                         },
                     },
-                    None => DeviceSource::Rig,
+                    None => DeviceSpec::Rig,
                 };
-                let mut d = open_devices(&rig, &source)?;
+                let mut d = devices.open_for(&rig)?;
                 let applied =
                     apply_settings(&rig, &mut d.events, d.frames.as_mut(), d.recorded.is_some())?;
                 for n in &applied.notes {
@@ -158,8 +159,14 @@ pub fn run(a: PreviewArgs) -> Result<()> {
                 (d.events, d.frames, m, mock.clone(), Some(rig))
             }
             (None, None, Some(spec)) => {
-                let d = event_camera_spec(spec, a.speed)?.open()?;
-                (d.events, d.frames, d.manifest, None, None)
+                let d = DeviceSpec::event_camera(
+                    spec,
+                    CameraOptions::default(),
+                    EmulatedPacing::Recorded { speed: a.speed },
+                )?
+                .open()?;
+                let m = d.manifest();
+                (d.events, d.frames, m, None, None)
             }
             _ => bail!("choose the source: --mock SEQ, --rig RIG.toml or --event-camera"),
         };
@@ -230,14 +237,14 @@ pub fn run(a: PreviewArgs) -> Result<()> {
                     let rec = record(events, frames, &manifest, out, &config);
                     let summary = match &rec {
                         Ok(r) => r.report.to_text(),
-                        Err(e) => format!("recording failed: {e:#}"),
+                        Err(e) => format!("recording failed: {}", chain(e)),
                     };
                     tap_tx.end(match &rec {
                         Ok(r) => match &r.report.error {
                             Some(e) => format!("recording stopped: {e}"),
                             None => "the devices ended; the recording is complete".into(),
                         },
-                        Err(e) => format!("recording failed: {e:#}"),
+                        Err(e) => format!("recording failed: {}", chain(e)),
                     });
                     rec?;
                     summary
@@ -294,29 +301,4 @@ pub fn run(a: PreviewArgs) -> Result<()> {
     }
     server.shutdown();
     Ok(())
-}
-
-fn event_camera_spec(spec: &str, speed: f64) -> Result<DeviceSpec> {
-    if spec == "usb" || spec.starts_with("usb:") {
-        return Ok(DeviceSpec::UsbCamera {
-            serial: spec
-                .strip_prefix("usb:")
-                .filter(|s| !s.is_empty())
-                .map(str::to_string),
-            options: CameraOptions::default(),
-        });
-    }
-    let Some(file) = spec.strip_prefix("emulated:").filter(|f| !f.is_empty()) else {
-        bail!("--event-camera {spec}: expected usb, usb:SERIAL or emulated:FILE");
-    };
-    let file = PathBuf::from(file);
-    Ok(DeviceSpec::EmulatedCamera {
-        chunks: chunks_beside(&file),
-        file,
-        config: Box::new(EmulatedConfig {
-            pacing: EmulatedPacing::Recorded { speed },
-            ..EmulatedConfig::default()
-        }),
-        options: CameraOptions::default(),
-    })
 }

@@ -6,10 +6,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
-use evshutter::acquire::recorder::{
-    chunks_beside, pacing_for_speed, record, DeviceSpec, RecordConfig,
-};
-use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing};
+use evshutter::acquire::devices::{pacing_for_speed, DeviceSpec};
+use evshutter::acquire::recorder::{record, RecordConfig};
+use evshutter::mock::prophesee::EmulatedPacing;
 use evshutter::mock::{EventFaults, Pacing, ReplayOptions};
 use evshutter::rig::prophesee::biases::parse_bias_file;
 use evshutter::rig::prophesee::{CameraOptions, ClockMode, Roi};
@@ -130,6 +129,7 @@ pub fn run(args: RecordArgs) -> Result<()> {
         Some(s) => anyhow::bail!("--duration {s}: must be a positive number of seconds"),
     };
     let devices = spec.open()?;
+    let manifest = devices.manifest();
     let interrupt = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = interrupt.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -152,7 +152,7 @@ pub fn run(args: RecordArgs) -> Result<()> {
     let rec = record(
         devices.events,
         devices.frames,
-        &devices.manifest,
+        &manifest,
         &args.out,
         &config,
     )?;
@@ -178,36 +178,22 @@ pub fn run(args: RecordArgs) -> Result<()> {
 /// The `--event-camera` device and its settings.
 fn event_camera_spec(spec: &str, args: &RecordArgs, pacing: Pacing) -> Result<DeviceSpec> {
     let options = camera_options(args)?;
-    if spec == "usb" || spec.starts_with("usb:") {
-        let serial = spec.strip_prefix("usb:").filter(|s| !s.is_empty());
-        if args.emulated_rate.is_some() {
-            bail!("--emulated-rate is for an emulated: camera, not {spec}");
+    let mut device = DeviceSpec::event_camera(spec, options, EmulatedPacing::Unlimited)?;
+    match &mut device {
+        DeviceSpec::EmulatedCamera { config, .. } => {
+            config.pacing = match (args.emulated_rate, pacing) {
+                (Some(r), _) if r.is_finite() && r > 0.0 => EmulatedPacing::BytesPerSecond(r * 1e6),
+                (Some(r), _) => bail!("--emulated-rate {r}: must be a positive number of MB/s"),
+                (None, Pacing::AsFastAsPossible) => EmulatedPacing::Unlimited,
+                (None, Pacing::RealTime { speed }) => EmulatedPacing::Recorded { speed },
+            };
         }
-        return Ok(DeviceSpec::UsbCamera {
-            serial: serial.map(str::to_string),
-            options,
-        });
+        _ if args.emulated_rate.is_some() => {
+            bail!("--emulated-rate is for an emulated: camera, not {spec}")
+        }
+        _ => {}
     }
-    let Some(file) = spec.strip_prefix("emulated:").filter(|f| !f.is_empty()) else {
-        bail!("--event-camera {spec}: expected usb, usb:SERIAL or emulated:FILE");
-    };
-    let file = PathBuf::from(file);
-    let chunks = chunks_beside(&file);
-    let pacing = match (args.emulated_rate, pacing) {
-        (Some(r), _) if r.is_finite() && r > 0.0 => EmulatedPacing::BytesPerSecond(r * 1e6),
-        (Some(r), _) => bail!("--emulated-rate {r}: must be a positive number of MB/s"),
-        (None, Pacing::AsFastAsPossible) => EmulatedPacing::Unlimited,
-        (None, Pacing::RealTime { speed }) => EmulatedPacing::Recorded { speed },
-    };
-    Ok(DeviceSpec::EmulatedCamera {
-        file,
-        chunks,
-        config: Box::new(EmulatedConfig {
-            pacing,
-            ..EmulatedConfig::default()
-        }),
-        options,
-    })
+    Ok(device)
 }
 
 fn camera_options(args: &RecordArgs) -> Result<CameraOptions> {

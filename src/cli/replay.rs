@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use evshutter::acquire::recorder::{pacing_for_speed, replay_sequence, ReplayReport};
+use evshutter::acquire::devices::pacing_for_speed;
+use evshutter::acquire::recorder::{replay_sequence, ReplayReport};
 use evshutter::mock::ReplayOptions;
 use evshutter::rig::sequence::{Manifest, SequenceReader};
 

@@ -29,16 +29,72 @@
 //! ```
 //!
 //! The tables are optional. Readers check every value and name the key that is wrong.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
 use evshutter_calibration::Homography;
 use serde::{Deserialize, Serialize};
+
+use super::CameraFileError;
+use crate::acquire::errors::Origin;
 
 /// Where the file lives inside a sequence folder.
 pub const CALIBRATION_FILE: &str = "calibration/calibration.toml";
 
 const FORMAT: &str = "evshutter-calibration";
+
+/// Why a calibration file cannot be read, written or used. A bad value names the file (where
+/// it was read from one), the key and the value.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationFileError {
+    /// Reading, writing or renaming failed.
+    #[error("{action} {}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not TOML, or keys of the wrong type.
+    #[error("{}: not a calibration file", path.display())]
+    Parse {
+        path: PathBuf,
+        #[source]
+        source: toml::de::Error,
+    },
+    /// The calibration could not be written as TOML.
+    #[error("encoding the calibration")]
+    Encode(#[source] toml::ser::Error),
+    /// A value outside what it can mean.
+    #[error("{at}{key}{}: {problem}", value.as_ref().map_or(String::new(), |v| format!(" = {v}")))]
+    Invalid {
+        at: Origin,
+        key: String,
+        value: Option<String>,
+        problem: String,
+    },
+    /// The `[frame_camera]` table is not a valid camera file.
+    #[error(transparent)]
+    FrameCamera(#[from] CameraFileError),
+}
+
+impl CalibrationFileError {
+    fn invalid(key: impl Into<String>, value: Option<String>, problem: impl Into<String>) -> Self {
+        Self::Invalid {
+            at: Origin::none(),
+            key: key.into(),
+            value,
+            problem: problem.into(),
+        }
+    }
+
+    /// This error, naming the file `path` if it is about one of its values.
+    fn in_file(mut self, path: &Path) -> Self {
+        if let Self::Invalid { at, .. } = &mut self {
+            *at = Origin::file(path);
+        }
+        self
+    }
+}
 
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,43 +175,65 @@ impl CalibrationFile {
     }
 
     /// Reads and checks a file.
-    pub fn load(path: &Path) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let file: CalibrationFile = toml::from_str(&text)
-            .with_context(|| format!("{}: not a calibration file", path.display()))?;
-        file.validate()
-            .with_context(|| format!("{}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Self, CalibrationFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
+            action: "reading",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let file: CalibrationFile =
+            toml::from_str(&text).map_err(|source| CalibrationFileError::Parse {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        file.validate().map_err(|e| e.in_file(path))?;
         Ok(file)
     }
 
     /// Writes the file (temporary file, then rename, so a crash never leaves half a file).
-    pub fn save(&self, path: &Path) -> Result<()> {
-        self.validate()?;
+    pub fn save(&self, path: &Path) -> Result<(), CalibrationFileError> {
+        self.validate().map_err(|e| e.in_file(path))?;
+        let io = |action, path: &Path| {
+            let path = path.to_path_buf();
+            move |source| CalibrationFileError::Io {
+                action,
+                path,
+                source,
+            }
+        };
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(io("creating", dir))?;
         }
-        let text = toml::to_string(self).context("encoding the calibration")?;
+        let text = toml::to_string(self).map_err(CalibrationFileError::Encode)?;
         let tmp = path.with_extension("toml.tmp");
-        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+        std::fs::write(&tmp, text).map_err(io("writing", &tmp))?;
+        std::fs::rename(&tmp, path).map_err(io("renaming to", path))?;
         Ok(())
     }
 
     /// The checks `load` applies; each error names the key and value.
-    pub fn validate(&self) -> Result<()> {
+    pub fn validate(&self) -> Result<(), CalibrationFileError> {
         if self.format != FORMAT {
-            bail!("format = {:?}: expected {FORMAT:?}", self.format);
+            return Err(CalibrationFileError::invalid(
+                "format",
+                Some(format!("{:?}", self.format)),
+                format!("expected {FORMAT:?}"),
+            ));
         }
         if self.version != 1 {
-            bail!("version = {}: this reader knows version 1", self.version);
+            return Err(CalibrationFileError::invalid(
+                "version",
+                Some(self.version.to_string()),
+                "this reader knows version 1",
+            ));
         }
         if let Some(e) = &self.event_to_frame {
             if e.homography.len() != 9 {
-                bail!(
-                    "event_to_frame.homography has {} numbers, expected 9 (row-major 3×3)",
-                    e.homography.len()
-                );
+                return Err(CalibrationFileError::invalid(
+                    "event_to_frame.homography",
+                    None,
+                    format!("{} numbers, expected 9 (row-major 3×3)", e.homography.len()),
+                ));
             }
             if let Some((i, v)) = e
                 .homography
@@ -163,12 +241,20 @@ impl CalibrationFile {
                 .enumerate()
                 .find(|(_, v)| !v.is_finite())
             {
-                bail!("event_to_frame.homography[{i}] = {v} is not finite");
+                return Err(CalibrationFileError::invalid(
+                    format!("event_to_frame.homography[{i}]"),
+                    Some(v.to_string()),
+                    "not finite",
+                ));
             }
             let det = e.to_homography().matrix().determinant();
             let scale: f64 = e.homography.iter().map(|v| v * v).sum::<f64>().sqrt();
             if det.abs() <= 1e-12 * scale.powi(3) {
-                bail!("event_to_frame.homography is singular (determinant {det:e})");
+                return Err(CalibrationFileError::invalid(
+                    "event_to_frame.homography",
+                    None,
+                    format!("singular (determinant {det:e})"),
+                ));
             }
             for (key, v) in [
                 ("event_width", e.event_width),
@@ -177,12 +263,20 @@ impl CalibrationFile {
                 ("frame_height", e.frame_height),
             ] {
                 if v == 0 {
-                    bail!("event_to_frame.{key} = 0: must be positive");
+                    return Err(CalibrationFileError::invalid(
+                        format!("event_to_frame.{key}"),
+                        Some("0".into()),
+                        "must be positive",
+                    ));
                 }
             }
             for (key, v) in [("rms_px", e.rms_px), ("max_px", e.max_px)] {
                 if !(v.is_finite() && v >= 0.0) {
-                    bail!("event_to_frame.{key} = {v}: must be a finite number ≥ 0");
+                    return Err(CalibrationFileError::invalid(
+                        format!("event_to_frame.{key}"),
+                        Some(v.to_string()),
+                        "must be a finite number ≥ 0",
+                    ));
                 }
             }
         }
@@ -191,10 +285,11 @@ impl CalibrationFile {
         }
         if let Some(t) = &self.time {
             if t.method != "triggers" && t.method != "activity" {
-                bail!(
-                    "time.method = {:?}: expected \"triggers\" or \"activity\"",
-                    t.method
-                );
+                return Err(CalibrationFileError::invalid(
+                    "time.method",
+                    Some(format!("{:?}", t.method)),
+                    "expected \"triggers\" or \"activity\"",
+                ));
             }
             for (key, v) in [
                 ("offset_us", t.offset_us),
@@ -202,7 +297,11 @@ impl CalibrationFile {
                 ("residual_rms_us", t.residual_rms_us),
             ] {
                 if !v.is_finite() {
-                    bail!("time.{key} = {v} is not finite");
+                    return Err(CalibrationFileError::invalid(
+                        format!("time.{key}"),
+                        Some(v.to_string()),
+                        "not finite",
+                    ));
                 }
             }
         }
@@ -276,5 +375,33 @@ mod tests {
         std::fs::write(&path, "format = \"evshutter-calibration\"\nversion = 2\n").unwrap();
         let e = format!("{:#}", CalibrationFile::load(&path).unwrap_err());
         assert!(e.contains("c.toml") && e.contains("version = 2"), "{e}");
+    }
+
+    #[test]
+    fn a_bad_value_in_a_file_names_the_file_key_and_value() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("calibration.toml");
+        let mut f = sample();
+        f.time.as_mut().unwrap().method = "guess".into();
+        std::fs::write(&path, toml::to_string(&f).unwrap()).unwrap();
+        let e = CalibrationFile::load(&path).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}: time.method = \"guess\": expected \"triggers\" or \"activity\"",
+                path.display()
+            )
+        );
+        // Checked in memory, the same problem has no file to name.
+        let e = f.validate().unwrap_err().to_string();
+        assert!(e.starts_with("time.method = \"guess\""), "{e}");
+        // Not TOML: the file, and the parser's reason below it.
+        std::fs::write(&path, "format = ").unwrap();
+        let e = CalibrationFile::load(&path).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("{}: not a calibration file", path.display())
+        );
+        assert!(std::error::Error::source(&e).is_some());
     }
 }

@@ -17,5 +17,10 @@ pub mod photos;
 pub mod pipeline;
 
 pub use camera_file::{CameraFile, CameraFileError};
-pub use file::{CalibrationFile, EventToFrameCalibration, TimeCalibration, CALIBRATION_FILE};
-pub use pipeline::{calibrate_sequence, CalibrateOptions, CalibrationReport, ViewResult};
+pub use file::{
+    CalibrationFile, CalibrationFileError, EventToFrameCalibration, TimeCalibration,
+    CALIBRATION_FILE,
+};
+pub use pipeline::{
+    calibrate_sequence, CalibrateError, CalibrateOptions, CalibrationReport, ViewResult,
+};

@@ -4,12 +4,12 @@
 //! calibration is right, the event edges sit on the frame's edges and the crosses coincide.
 use std::path::Path;
 
-use anyhow::Result;
 use evshutter_rig::events::EventSlice;
 use nalgebra::Point2;
 
 use super::file::EventToFrameCalibration;
-use crate::image::{io::save_png, FloatImage, Transfer};
+use crate::image::io::{save_png, ImageIoError};
+use crate::image::{FloatImage, Transfer};
 
 /// Draws the overlay and writes it as an 8-bit sRGB PNG.
 pub fn write_overlay(
@@ -20,7 +20,7 @@ pub fn write_overlay(
     map: Option<&EventToFrameCalibration>,
     frame_corners: &[Point2<f64>],
     event_corners: &[Point2<f64>],
-) -> Result<()> {
+) -> Result<(), ImageIoError> {
     let img = render_overlay(
         frame_luma,
         transfer,
@@ -29,8 +29,7 @@ pub fn write_overlay(
         frame_corners,
         event_corners,
     );
-    save_png(path, &img, 8, Transfer::Srgb)?;
-    Ok(())
+    save_png(path, &img, 8, Transfer::Srgb)
 }
 
 /// The overlay as a linear RGB image (see the module doc for the colours).

@@ -1,23 +1,74 @@
 //! The calibration of one sequence: geometry from chessboards seen by both sensors, time from
 //! the strobe's trigger edges (or, without wiring, from scene activity).
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
 use evshutter_calibration::subpixel::refine_grid;
 use evshutter_calibration::{
     detect_chessboard_f32, estimate_activity_offset, estimate_homography, ActivityOptions,
-    BoardDetection, BoardSpec, DetectorOptions, FrameChange, GrayImage, HomographyEstimate,
-    HomographyOptions,
+    BoardDetection, BoardSpec, CalibError, DetectorOptions, FrameChange, GrayImage,
+    HomographyEstimate, HomographyOptions,
 };
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
+use evshutter_rig::formats::FormatError;
 use evshutter_rig::sequence::SequenceReader;
-use evshutter_rig::sync::sync_frames;
+use evshutter_rig::sync::{sync_frames, SyncError};
 use nalgebra::Point2;
 
 use super::event_image::count_image;
 use super::file::{CalibrationFile, EventToFrameCalibration, TimeCalibration};
+use crate::acquire::errors::chain;
 use crate::acquire::recorder::strobe_sync_config;
-use crate::image::{io::from_rig_image, Transfer};
+use crate::image::{io::from_rig_image, ImageSizeError, Transfer};
+
+/// Why a sequence cannot be calibrated (a step that fails on its own — the homography, the
+/// clock — is reported in [`CalibrationReport`] instead). Each names the file it is about.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrateError {
+    /// The sequence, a frame or its events could not be read (the error names the file).
+    #[error(transparent)]
+    Read(#[from] FormatError),
+    #[error("{}: the sequence has no frame camera ([frame_sensor]); nothing to calibrate against", manifest.display())]
+    NoFrameSensor { manifest: PathBuf },
+    #[error("{}: the sequence has no frames", frames_csv.display())]
+    NoFrames { frames_csv: PathBuf },
+    #[error("{}: frame_sensor.transfer = {value:?}: {reason}", manifest.display())]
+    Transfer {
+        manifest: PathBuf,
+        value: String,
+        reason: String,
+    },
+    #[error(
+        "--camera: the camera file is for {}x{} images, the sequence's frames are {}x{} ({})",
+        camera.0, camera.1, frames.0, frames.1, manifest.display()
+    )]
+    CameraSize {
+        camera: (u32, u32),
+        frames: (u32, u32),
+        manifest: PathBuf,
+    },
+    /// A frame's pixels cannot be brought to linear light.
+    #[error("{file}: converting the frame to linear light")]
+    Frame {
+        file: String,
+        #[source]
+        source: ImageSizeError,
+    },
+    #[error("trigger sync on strobe channel {channel}")]
+    TriggerSync {
+        channel: u8,
+        #[source]
+        source: SyncError,
+    },
+    #[error(
+        "{frames} frames: the activity method needs at least 9 (and wired strobe edges are absent)"
+    )]
+    TooFewFrames { frames: usize },
+    #[error("{}: no events to relate to the frames", events.display())]
+    NoEvents { events: PathBuf },
+    /// The activity method found no clock offset.
+    #[error(transparent)]
+    Activity(#[from] CalibError),
+}
 
 /// What to look for and where.
 #[derive(Clone, Debug)]
@@ -87,44 +138,48 @@ pub struct CalibrationReport {
 }
 
 /// Calibrates a sequence (does not write anything).
-pub fn calibrate_sequence(dir: &Path, options: &CalibrateOptions) -> Result<CalibrationReport> {
+pub fn calibrate_sequence(
+    dir: &Path,
+    options: &CalibrateOptions,
+) -> Result<CalibrationReport, CalibrateError> {
     let seq = SequenceReader::open(dir)?;
     let manifest = seq.manifest();
+    let manifest_path = dir.join("sequence.toml");
     let Some(frame_sensor) = manifest.frame_sensor.clone() else {
-        bail!(
-            "{}: the sequence has no frame camera ([frame_sensor]); nothing to calibrate against",
-            dir.join("sequence.toml").display()
-        );
+        return Err(CalibrateError::NoFrameSensor {
+            manifest: manifest_path,
+        });
     };
     if seq.frames().is_empty() {
-        bail!(
-            "{}: the sequence has no frames",
-            dir.join("frames.csv").display()
-        );
+        return Err(CalibrateError::NoFrames {
+            frames_csv: dir.join("frames.csv"),
+        });
     }
     let transfer = match frame_sensor.transfer.as_deref() {
-        Some(t) => t.parse::<Transfer>().map_err(anyhow::Error::msg)?,
+        Some(t) => t
+            .parse::<Transfer>()
+            .map_err(|reason| CalibrateError::Transfer {
+                manifest: manifest_path.clone(),
+                value: t.to_string(),
+                reason,
+            })?,
         None => Transfer::Srgb,
     };
     let geometry = seq.geometry();
     if let Some(c) = &options.frame_camera {
         if (c.image_width, c.image_height) != (frame_sensor.width, frame_sensor.height) {
-            bail!(
-                "--camera: the camera file is for {}x{} images, the sequence's frames are {}x{} \
-                 ({})",
-                c.image_width,
-                c.image_height,
-                frame_sensor.width,
-                frame_sensor.height,
-                dir.join("sequence.toml").display()
-            );
+            return Err(CalibrateError::CameraSize {
+                camera: (c.image_width, c.image_height),
+                frames: (frame_sensor.width, frame_sensor.height),
+                manifest: manifest_path,
+            });
         }
     }
 
     // Time first: a frame without a synced exposure window is placed by the clock relation.
     let (time, time_error) = match time_calibration(&seq, options, transfer) {
         Ok(t) => (Some(t), None),
-        Err(e) => (None, Some(format!("{e:#}"))),
+        Err(e) => (None, Some(chain(&e))),
     };
     let views = examine_views(&seq, options, transfer, time.as_ref())?;
     let (src, dst, paired) = correspondences(&views);
@@ -189,7 +244,7 @@ fn examine_views(
     options: &CalibrateOptions,
     transfer: Transfer,
     time: Option<&TimeCalibration>,
-) -> Result<Vec<ViewResult>> {
+) -> Result<Vec<ViewResult>, CalibrateError> {
     let (ev_w, ev_h) = (
         seq.geometry().width as usize,
         seq.geometry().height as usize,
@@ -206,7 +261,10 @@ fn examine_views(
         let record = &seq.frames()[i];
         let image = seq.read_frame(i)?;
         let luma = from_rig_image(&image, transfer)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", record.file))?
+            .map_err(|source| CalibrateError::Frame {
+                file: record.file.clone(),
+                source,
+            })?
             .luminance();
         // Detect in the encoded domain, where a board's contrast looks as a person sees it.
         let encoded: Vec<f32> = luma
@@ -323,14 +381,17 @@ fn time_calibration(
     seq: &SequenceReader,
     options: &CalibrateOptions,
     transfer: Transfer,
-) -> Result<TimeCalibration> {
+) -> Result<TimeCalibration, CalibrateError> {
     let manifest = seq.manifest();
     let frames = seq.frames();
     if let Some(ch) = manifest.rig.strobe_channel {
         if seq.triggers().iter().any(|t| t.channel == ch) {
             let stamps: Vec<_> = frames.iter().map(|f| f.stamp()).collect();
             let sync = sync_frames(seq.triggers(), ch, &stamps, &strobe_sync_config(manifest))
-                .with_context(|| format!("trigger sync on strobe channel {ch}"))?;
+                .map_err(|source| CalibrateError::TriggerSync {
+                    channel: ch,
+                    source,
+                })?;
             let model = sync.clock.model;
             let reference_us = model.device_ref_us;
             return Ok(TimeCalibration {
@@ -352,20 +413,22 @@ fn activity_time(
     seq: &SequenceReader,
     options: &CalibrateOptions,
     transfer: Transfer,
-) -> Result<TimeCalibration> {
+) -> Result<TimeCalibration, CalibrateError> {
     let frames = seq.frames();
     if frames.len() < 9 {
-        bail!(
-            "{} frames: the activity method needs at least 9 (and wired strobe edges are absent)",
-            frames.len()
-        );
+        return Err(CalibrateError::TooFewFrames {
+            frames: frames.len(),
+        });
     }
     let mut changes = Vec::with_capacity(frames.len() - 1);
     let mut prev: Option<(i64, Vec<f32>)> = None;
     for (i, record) in frames.iter().enumerate() {
         let image = seq.read_frame(i)?;
         let luma = from_rig_image(&image, transfer)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", record.file))?
+            .map_err(|source| CalibrateError::Frame {
+                file: record.file.clone(),
+                source,
+            })?
             .luminance();
         let log: Vec<f32> = luma
             .data()
@@ -393,9 +456,9 @@ fn activity_time(
     }
     let mut events = EventBuffer::default();
     let mut triggers = Vec::new();
-    let (t0, t1) = seq
-        .time_range()
-        .context("the sequence has no events to relate to the frames")?;
+    let (t0, t1) = seq.time_range().ok_or_else(|| CalibrateError::NoEvents {
+        events: seq.events_path(),
+    })?;
     seq.read_window(t0, t1 + 1, &mut events, &mut triggers)?;
     let est = estimate_activity_offset(
         &events.t,

@@ -9,11 +9,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use anyhow::{Context as _, Result};
 use evshutter_rig::sequence::SequenceReader;
 use evshutter_rig::sync::WindowOrigin;
 use serde::Serialize;
 
+use super::error::CaptureError;
 use crate::acquire::recorder::RecordReport;
 
 /// Window length tolerance, µs (the edge cleaner's default: both edges quantise to 1 µs and a
@@ -69,7 +69,7 @@ impl SyncCheck {
         out: &Path,
         exposure_us: Option<f64>,
         wired: bool,
-    ) -> Result<Self> {
+    ) -> Result<Self, CaptureError> {
         let mut c = SyncCheck {
             wired,
             exposure_us,
@@ -79,8 +79,10 @@ impl SyncCheck {
         if let Some(f) = &report.frame_device {
             c.dropped_by_camera = f.frames_lost + f.frames_lost_no_buffer;
         }
-        let reader =
-            SequenceReader::open(out).with_context(|| format!("reading back {}", out.display()))?;
+        let reader = SequenceReader::open(out).map_err(|source| CaptureError::ReadBack {
+            out: out.to_path_buf(),
+            source: Box::new(source),
+        })?;
         c.frames = reader.frames().len();
         let Some(sync) = &report.sync.frames else {
             return Ok(c);

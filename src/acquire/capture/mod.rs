@@ -1,7 +1,7 @@
 //! `evshutter capture`: a rig description in, a synchronised sequence out.
 //!
-//! 1. `devices`: open the cameras the description names (or, for `--mock SEQ`, mock devices
-//!    replaying a recorded sequence: the same pipeline without hardware);
+//! 1. open the cameras the description names (or, for `--mock SEQ`, mock devices replaying a
+//!    recorded sequence: the same pipeline without hardware), as [`DeviceSpec::open_for`];
 //! 2. `setup`: apply the description through the device traits — event-camera biases and
 //!    trigger-in, frame-camera exposure, rate, format, strobe output and frame trigger;
 //! 3. `manifest`: describe the new sequence (rig wiring, sensors, readout);
@@ -10,21 +10,21 @@
 //! 5. `check`: every frame's window is checked against the frame ([`SyncCheck`]): matched
 //!    frames, mismatches, dropped frames and lost strobe edges.
 mod check;
-mod devices;
+mod error;
 mod manifest;
 mod setup;
 
 use std::path::Path;
 
-use anyhow::{Context as _, Result};
 use evshutter_rig::device::{EventCamera, FrameCamera};
 use evshutter_rig::sequence::{Durability, Manifest, WriterOptions};
 
+use crate::acquire::devices::DeviceSpec;
 use crate::acquire::recorder::{record, RecordConfig, RecordReport, Recording};
 use crate::acquire::rigfile::RigDescription;
 
 pub use check::{Mismatch, SyncCheck};
-pub use devices::{evk4_options, open_devices, open_frame_camera, CaptureDevices, DeviceSource};
+pub use error::CaptureError;
 pub use manifest::capture_manifest;
 pub use setup::{apply_settings, Applied};
 
@@ -69,19 +69,18 @@ impl CaptureReport {
     }
 }
 
-/// Opens the devices of `rig` (or the mocks of `source`) and captures into `out`.
+/// Opens `devices` for `rig` (its cameras, [`DeviceSpec::Rig`], or a mock sequence in their
+/// place) and captures into `out`.
 pub fn capture(
     rig: &RigDescription,
-    source: &DeviceSource,
+    devices: &DeviceSpec,
     out: &Path,
     options: &CaptureOptions,
-) -> Result<CaptureReport> {
-    if matches!(source, DeviceSource::Rig) && options.duration_s.or(rig.output.duration_s).is_none()
-    {
-        // Live cameras never end on their own.
-        anyhow::bail!("a capture from live devices needs --duration S (or `output.duration_s`)");
+) -> Result<CaptureReport, CaptureError> {
+    if devices.is_live() && options.duration_s.or(rig.output.duration_s).is_none() {
+        return Err(CaptureError::NeedsDuration);
     }
-    let devices = open_devices(rig, source)?;
+    let devices = devices.open_for(rig)?;
     let (report, _) = capture_with(
         rig,
         devices.events,
@@ -105,14 +104,14 @@ pub fn capture_with<E: EventCamera, F: FrameCamera>(
     source: &str,
     out: &Path,
     options: &CaptureOptions,
-) -> Result<(CaptureReport, Recording<E, F>)> {
+) -> Result<(CaptureReport, Recording<E, F>), CaptureError> {
     let applied = apply_settings(rig, &mut events, frames.as_mut(), recorded.is_some())?;
     let manifest = capture_manifest(rig, &events, frames.as_ref(), recorded, source);
     let duration_s = options.duration_s.or(rig.output.duration_s);
     let duration_us = match duration_s {
         None => None,
         Some(s) if s.is_finite() && s > 0.0 => Some((s * 1e6).round() as i64),
-        Some(s) => anyhow::bail!("duration {s} s: must be a positive number of seconds"),
+        Some(seconds) => return Err(CaptureError::Duration { seconds }),
     };
     let config = RecordConfig {
         writer: WriterOptions {
@@ -129,8 +128,11 @@ pub fn capture_with<E: EventCamera, F: FrameCamera>(
         progress: options.progress,
         ..RecordConfig::default()
     };
-    let rec = record(events, frames, &manifest, out, &config)
-        .with_context(|| format!("capturing into {}", out.display()))?;
+    let rec =
+        record(events, frames, &manifest, out, &config).map_err(|source| CaptureError::Record {
+            out: out.to_path_buf(),
+            source: Box::new(source),
+        })?;
     let check = SyncCheck::of(&rec.report, out, applied.exposure_us, rig.trigger.is_some())?;
     Ok((
         CaptureReport {

@@ -1,10 +1,10 @@
 //! Applying a rig description to the devices, through the device traits only, so real cameras
 //! and mocks are set up by the same code.
-use anyhow::{bail, Context as _, Result};
 use evshutter_rig::device::{
     EventCamera, EventSettings, FrameCamera, FrameSettings, FrameTrigger, TransferSettings,
 };
 
+use super::error::CaptureError;
 use crate::acquire::rigfile::RigDescription;
 
 /// What setup did.
@@ -27,7 +27,28 @@ pub fn apply_settings<E: EventCamera, F: FrameCamera>(
     events: &mut E,
     frames: Option<&mut F>,
     replay: bool,
-) -> Result<Applied> {
+) -> Result<Applied, CaptureError> {
+    let apply = |section: &'static str| {
+        move |source| CaptureError::Apply {
+            rig: rig.path.clone(),
+            section,
+            source: Box::new(source),
+        }
+    };
+    let missing = |key: &'static str, device: String, what: &'static str| CaptureError::Missing {
+        rig: rig.path.clone(),
+        key,
+        device,
+        what,
+    };
+    let refused = |key: &'static str, value: String| {
+        move |source| CaptureError::Trigger {
+            rig: rig.path.clone(),
+            key,
+            value,
+            source: Box::new(source),
+        }
+    };
     let mut notes = Vec::new();
     let ev = &rig.event_camera;
     events
@@ -37,18 +58,16 @@ pub fn apply_settings<E: EventCamera, F: FrameCamera>(
             bias_range_check_bypass: ev.bias_range_check_bypass,
             transfer: TransferSettings::default(),
         })
-        .context("applying [event_camera]")?;
+        .map_err(apply("[event_camera]"))?;
     if let Some(t) = &rig.trigger {
         let name = events.info().name.clone();
         let Some(input) = events.trigger_input() else {
-            bail!("trigger.event_channel: {name} has no trigger input");
+            return Err(missing("trigger.event_channel", name, "trigger input"));
         };
-        input.set_enabled(t.event_channel, true).with_context(|| {
-            format!(
-                "trigger.event_channel = {}: enabling trigger-in",
-                t.event_channel
-            )
-        })?;
+        input.set_enabled(t.event_channel, true).map_err(refused(
+            "trigger.event_channel",
+            t.event_channel.to_string(),
+        ))?;
     }
 
     let Some(frames) = frames else {
@@ -78,9 +97,7 @@ pub fn apply_settings<E: EventCamera, F: FrameCamera>(
         wanted.exposure_us = recorded.exposure_us;
         wanted.frame_rate_hz = recorded.frame_rate_hz;
     }
-    frames
-        .configure(&wanted)
-        .context("applying [frame_camera]")?;
+    frames.configure(&wanted).map_err(apply("[frame_camera]"))?;
     let got = frames.settings();
     if !replay && (got.exposure_us - wanted.exposure_us).abs() > 1.0 {
         notes.push(format!(
@@ -91,22 +108,24 @@ pub fn apply_settings<E: EventCamera, F: FrameCamera>(
     if let Some(t) = &rig.trigger {
         let name = frames.info().name.clone();
         let Some(strobe) = frames.strobe_output() else {
-            bail!("trigger.strobe_line: {name} has no strobe output");
+            return Err(missing("trigger.strobe_line", name, "strobe output"));
         };
-        strobe
-            .set_strobe(Some(&t.strobe))
-            .with_context(|| format!("trigger.strobe_line = {:?}", t.strobe.line))?;
+        strobe.set_strobe(Some(&t.strobe)).map_err(refused(
+            "trigger.strobe_line",
+            format!("{:?}", t.strobe.line),
+        ))?;
         match frames.frame_trigger_input() {
-            Some(input) => input
-                .set_frame_trigger(&t.frame_start)
-                .context("trigger.frame_start")?,
+            Some(input) => input.set_frame_trigger(&t.frame_start).map_err(refused(
+                "trigger.frame_start",
+                format!("{:?}", t.frame_start),
+            ))?,
             // A camera without triggering free-runs, which is what `free_run` asks for.
             None if t.frame_start == FrameTrigger::FreeRun => {}
             None if replay => notes.push(format!(
                 "trigger.frame_start = {:?}: a replay runs as recorded",
                 t.frame_start
             )),
-            None => bail!("trigger.frame_start: {name} cannot be triggered"),
+            None => return Err(missing("trigger.frame_start", name, "frame trigger input")),
         }
     }
     Ok(Applied {

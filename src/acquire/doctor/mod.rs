@@ -63,7 +63,7 @@ pub fn run(env: &Environment<'_>, rig: Option<&RigDescription>, live: &LiveOptio
         return report;
     };
     // Trigger-in off at open: the live check switches every channel on itself.
-    let options = crate::acquire::capture::evk4_options(&rig.event_camera, None);
+    let options = crate::acquire::devices::evk4_options(&rig.event_camera, None);
     let event_cam = prophesee::open_camera(env.usb, rig.event_camera.serial.as_deref(), options);
     let mut event_cam = match event_cam {
         Ok(c) => {

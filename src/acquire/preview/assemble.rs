@@ -218,7 +218,7 @@ pub fn assemble(
                         }
                         None => {
                             RowTiming::global(desc.height as u32, window.mid_t(), window.len_us())
-                                .map_err(anyhow::Error::from)
+                                .map_err(crate::acquire::sequence_setup::SetupError::from)
                         }
                     };
                     let timing = match timing {

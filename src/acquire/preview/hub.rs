@@ -10,7 +10,7 @@ use serde::Serialize;
 use tokio::sync::broadcast;
 
 use super::render::Rgb8;
-use super::settings::Settings;
+use super::settings::{ParamError, Settings};
 use super::stats::Stats;
 
 /// Frames kept for the page to fetch (it fetches the newest it was told of).
@@ -28,14 +28,15 @@ pub enum Panel {
 }
 
 impl Panel {
-    pub fn parse(file: &str) -> Result<Self, String> {
+    /// The panel of a frame's image route (`/frame/{seq}/{file}`).
+    pub fn parse(file: &str) -> Result<Self, ParamError> {
         match file {
             "rs.jpg" => Ok(Self::Rs),
             "corrected.jpg" => Ok(Self::Corrected),
             "events.jpg" => Ok(Self::Events),
-            other => Err(format!(
-                "panel `{other}` is unknown: rs.jpg, corrected.jpg or events.jpg"
-            )),
+            other => Err(ParamError::UnknownPanel {
+                value: other.to_string(),
+            }),
         }
     }
 }

@@ -16,10 +16,12 @@
 //! - `queue`: the bounded hand-off that drops the oldest frame; `worker`: correction and
 //!   panels; `auto`: `--method auto`; `render`, `jpeg`: the panels as images;
 //! - `hub`: what the pipeline and the server share; `server`: the HTTP routes; `settings`:
-//!   the page's settings and their checks; `stats`: the counters.
+//!   the page's settings and their checks ([`ParamError`]); `stats`: the counters;
+//! - `error`: why the preview could not start ([`PreviewError`]).
 //! - `bench`: `evshutter bench-preview`.
 pub(crate) mod assemble;
 mod auto;
+mod error;
 pub(crate) mod hub;
 mod jpeg;
 pub(crate) mod live_sync;
@@ -35,16 +37,16 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
-use anyhow::{Context as _, Result};
 use crossbeam_channel::Receiver;
 use evshutter_rig::sequence::Manifest;
 
 pub use assemble::{FrameDesc, StreamInfo};
 pub use auto::ORDER as AUTO_ORDER;
+pub use error::PreviewError;
 pub use hub::Hub;
 pub use live_sync::ClockSource;
 pub use server::{start as start_server, Server};
-pub use settings::{MethodChoice, Settings, TRef};
+pub use settings::{MethodChoice, ParamError, Settings, TRef};
 
 use crate::acquire::calibrate::CalibrationFile;
 use crate::acquire::recorder::{strobe_sync_config, TapDrops, TapMsg};
@@ -71,16 +73,14 @@ pub fn stream_info(
     m: &Manifest,
     calibration: Option<&CalibrationFile>,
     contrast: Option<f32>,
-) -> Result<StreamInfo> {
+) -> Result<StreamInfo, PreviewError> {
     let frame = match &m.frame_sensor {
         None => None,
         Some(fs) => {
             let (w, h) = (fs.width as usize, fs.height as usize);
             let rolling = fs.shutter.as_deref() == Some("rolling");
             let readout_us = if rolling {
-                Some(fs.readout_us.context(
-                    "frame_sensor.readout_us is missing: a rolling shutter's readout is needed to correct it",
-                )?)
+                Some(fs.readout_us.ok_or(PreviewError::NoReadout)?)
             } else {
                 None
             };
@@ -91,15 +91,13 @@ pub fn stream_info(
                     Transfer::Srgb
                 }
             };
-            let alignment = sequence_setup::alignment(calibration, m, w, h).context(
-                "the event → frame alignment (give --calibration FILE for sensors of different sizes)",
-            )?;
+            let alignment =
+                sequence_setup::alignment(calibration, m, w, h).map_err(PreviewError::Alignment)?;
             let model = sequence_setup::event_model(contrast, None, Some(m));
-            if rolling {
-                if let Err(e) = &model {
-                    anyhow::bail!("{e}");
-                }
-            }
+            let model = match model {
+                Err(e) if rolling => return Err(e.into()),
+                model => model,
+            };
             Some(FrameDesc {
                 width: w,
                 height: h,
@@ -133,7 +131,7 @@ pub fn stream_info(
 pub fn load_calibration(
     path: Option<&Path>,
     sequence: Option<&Path>,
-) -> Result<Option<CalibrationFile>> {
+) -> Result<Option<CalibrationFile>, PreviewError> {
     if let Some(p) = path {
         return Ok(Some(CalibrationFile::load(p)?));
     }
@@ -158,7 +156,11 @@ pub fn start_pipeline(
     drops: Arc<TapDrops>,
     hub: Arc<Hub>,
     options: &PreviewOptions,
-) -> Result<Pipeline> {
+) -> Result<Pipeline, PreviewError> {
+    let thread = |source| PreviewError::Start {
+        what: "preview threads",
+        source,
+    };
     options.correct.check()?;
     let info = Arc::new(info);
     let queue = Arc::new(queue::DropOldest::new(options.queue));
@@ -169,7 +171,8 @@ pub fn start_pipeline(
         threads.push(
             std::thread::Builder::new()
                 .name("preview-assembler".into())
-                .spawn(move || assemble::assemble(&info, rx, &drops, &queue, &hub))?,
+                .spawn(move || assemble::assemble(&info, rx, &drops, &queue, &hub))
+                .map_err(thread)?,
         );
     }
     for k in 0..options.workers.max(1) {
@@ -183,7 +186,8 @@ pub fn start_pipeline(
         threads.push(
             std::thread::Builder::new()
                 .name(format!("preview-worker-{k}"))
-                .spawn(move || worker::work(&info, &correct, &queue, &hub, &auto))?,
+                .spawn(move || worker::work(&info, &correct, &queue, &hub, &auto))
+                .map_err(thread)?,
         );
     }
     Ok(Pipeline { threads })

@@ -8,7 +8,7 @@ use evshutter_rig::device::{Image, PixelFormat};
 use evshutter_rig::events::EventSlice;
 
 use crate::correct::alignment::EventToFrame;
-use crate::image::{FloatImage, Transfer};
+use crate::image::{FloatImage, ImageSizeError, Transfer};
 
 /// An 8-bit RGB image.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -99,7 +99,7 @@ pub fn encode_linear(img: &FloatImage, transfer: Transfer) -> Rgb8 {
 
 /// A camera frame's codes as 8-bit RGB, without a round trip through linear light (16-bit
 /// codes are rounded to 8; float frames are encoded with `transfer`).
-pub fn frame_codes(image: &Image, transfer: Transfer) -> Result<Rgb8, String> {
+pub fn frame_codes(image: &Image, transfer: Transfer) -> Result<Rgb8, ImageSizeError> {
     let layout = image.layout();
     let (w, h) = (layout.width as usize, layout.height as usize);
     let view = image.view();
@@ -114,8 +114,7 @@ pub fn frame_codes(image: &Image, transfer: Transfer) -> Result<Rgb8, String> {
             data.extend([c, c, c])
         }),
         PixelFormat::Mono32f | PixelFormat::Rgb32f => {
-            let img =
-                crate::image::io::from_rig_image(image, transfer).map_err(|e| e.to_string())?;
+            let img = crate::image::io::from_rig_image(image, transfer)?;
             return Ok(encode_linear(&img, transfer));
         }
     }

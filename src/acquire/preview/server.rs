@@ -21,7 +21,6 @@ use std::sync::atomic::Ordering::Relaxed;
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::{Context as _, Result};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
@@ -31,6 +30,7 @@ use axum::{Json, Router};
 use tokio_stream::wrappers::BroadcastStream;
 use tokio_stream::StreamExt as _;
 
+use super::error::PreviewError;
 use super::hub::{lock, Hub, Panel};
 use super::jpeg::encode_png;
 
@@ -49,17 +49,21 @@ pub struct Server {
 }
 
 /// Binds `listen` and serves `hub` on a thread of its own.
-pub fn start(listen: SocketAddr, hub: Arc<Hub>) -> Result<Server> {
+pub fn start(listen: SocketAddr, hub: Arc<Hub>) -> Result<Server, PreviewError> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .thread_name("preview-http")
         .enable_all()
         .build()
-        .context("starting the HTTP runtime")?;
+        .map_err(|source| PreviewError::Start {
+            what: "HTTP runtime",
+            source,
+        })?;
+    let bind = |source| PreviewError::Bind { listen, source };
     let listener = rt
         .block_on(tokio::net::TcpListener::bind(listen))
-        .with_context(|| format!("--listen {listen}: cannot bind"))?;
-    let addr = listener.local_addr()?;
+        .map_err(bind)?;
+    let addr = listener.local_addr().map_err(bind)?;
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let app = router(Arc::clone(&hub));
     let thread = std::thread::Builder::new()
@@ -86,7 +90,10 @@ pub fn start(listen: SocketAddr, hub: Arc<Hub>) -> Result<Server> {
             });
             rt.shutdown_timeout(Duration::from_millis(200));
         })
-        .context("starting the server thread")?;
+        .map_err(|source| PreviewError::Start {
+            what: "server thread",
+            source,
+        })?;
     Ok(Server {
         addr,
         stop: Some(stop_tx),
@@ -211,7 +218,7 @@ async fn set_settings(
             hub.send(&serde_json::json!({ "type": "settings", "settings": json }));
             Json(new.to_json(h)).into_response()
         }
-        Err(e) => bad(StatusCode::BAD_REQUEST, e),
+        Err(e) => bad(StatusCode::BAD_REQUEST, e.to_string()),
     }
 }
 
@@ -252,7 +259,7 @@ async fn frame(State(hub): State<Arc<Hub>>, Path((seq, file)): Path<(String, Str
     };
     let panel = match Panel::parse(&file) {
         Ok(p) => p,
-        Err(e) => return bad(StatusCode::BAD_REQUEST, e),
+        Err(e) => return bad(StatusCode::BAD_REQUEST, e.to_string()),
     };
     let Some(p) = hub.frame(seq) else {
         return bad(

@@ -9,6 +9,24 @@ use serde::Serialize;
 use crate::correct::Method;
 use crate::timing::RowTiming;
 
+/// A request parameter the page (or `--method`, `--t-ref`) got wrong; each names the parameter
+/// and the value, and says what is allowed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("method `{value}` is unknown: expected auto, {known}")]
+    UnknownMethod { value: String, known: String },
+    #[error("t_ref `{value}` is not a row number or first/middle/last")]
+    NotARow { value: String },
+    #[error(
+        "t_ref {value} is outside the frame: a whole row from 0 (first row) to {last} (last row)"
+    )]
+    OutsideFrame { value: f64, last: u32 },
+    #[error("parameter `{name}` is unknown: the settings are method and t_ref")]
+    UnknownSetting { name: String },
+    #[error("panel `{value}` is unknown: rs.jpg, corrected.jpg or events.jpg")]
+    UnknownPanel { value: String },
+}
+
 /// The method the page asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MethodChoice {
@@ -27,17 +45,17 @@ impl fmt::Display for MethodChoice {
 }
 
 impl FromStr for MethodChoice {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, ParamError> {
         if s.trim().eq_ignore_ascii_case("auto") {
             return Ok(Self::Auto);
         }
-        s.parse::<Method>().map(Self::Fixed).map_err(|_| {
-            format!(
-                "method `{s}` is unknown: expected auto, {}",
-                Method::ALL.map(|m| m.name()).join(", ")
-            )
-        })
+        s.parse::<Method>()
+            .map(Self::Fixed)
+            .map_err(|_| ParamError::UnknownMethod {
+                value: s.to_string(),
+                known: Method::ALL.map(|m| m.name()).join(", "),
+            })
     }
 }
 
@@ -53,14 +71,17 @@ pub enum TRef {
 
 impl TRef {
     /// The row this t_ref names in a frame of `height` rows (`Err`: outside the frame).
-    pub fn row(self, height: u32) -> Result<u32, String> {
+    pub fn row(self, height: u32) -> Result<u32, ParamError> {
         let last = height.saturating_sub(1);
         match self {
             Self::First => Ok(0),
             Self::Middle => Ok(last / 2),
             Self::Last => Ok(last),
             Self::Row(r) if r <= last => Ok(r),
-            Self::Row(r) => Err(outside(r as f64, last)),
+            Self::Row(r) => Err(ParamError::OutsideFrame {
+                value: r as f64,
+                last,
+            }),
         }
     }
 
@@ -74,18 +95,18 @@ impl TRef {
     }
 
     /// Parses `first`, `middle`, `last` or a row number, checked against `height` rows.
-    pub fn parse(s: &str, height: u32) -> Result<Self, String> {
+    pub fn parse(s: &str, height: u32) -> Result<Self, ParamError> {
         let t = match s.trim() {
             "first" => Self::First,
             "middle" => Self::Middle,
             "last" => Self::Last,
             other => {
-                let v: f64 = other
-                    .parse()
-                    .map_err(|_| format!("t_ref `{s}` is not a row number or first/middle/last"))?;
+                let v: f64 = other.parse().map_err(|_| ParamError::NotARow {
+                    value: s.to_string(),
+                })?;
                 let last = height.saturating_sub(1);
                 if !v.is_finite() || v < 0.0 || v > last as f64 || v.fract() != 0.0 {
-                    return Err(outside(v, last));
+                    return Err(ParamError::OutsideFrame { value: v, last });
                 }
                 Self::Row(v as u32)
             }
@@ -93,10 +114,6 @@ impl TRef {
         t.row(height)?;
         Ok(t)
     }
-}
-
-fn outside(v: f64, last: u32) -> String {
-    format!("t_ref {v} is outside the frame: a whole row from 0 (first row) to {last} (last row)")
 }
 
 impl fmt::Display for TRef {
@@ -141,16 +158,16 @@ impl Settings {
         &self,
         query: &BTreeMap<String, String>,
         height: u32,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ParamError> {
         let mut out = *self;
         for (key, value) in query {
             match key.as_str() {
                 "method" => out.method = value.parse()?,
                 "t_ref" => out.t_ref = TRef::parse(value, height)?,
                 other => {
-                    return Err(format!(
-                        "parameter `{other}` is unknown: the settings are method and t_ref"
-                    ))
+                    return Err(ParamError::UnknownSetting {
+                        name: other.to_string(),
+                    })
                 }
             }
         }
@@ -180,14 +197,49 @@ mod tests {
             .unwrap();
         assert_eq!(ok.method, MethodChoice::Fixed(Method::Warp));
         assert_eq!(ok.t_ref, TRef::Row(99));
-        let e = s.with_query(&q(&[("method", "sharpen")]), 100).unwrap_err();
+        let e = s
+            .with_query(&q(&[("method", "sharpen")]), 100)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("sharpen") && e.contains("integrate"), "{e}");
-        let e = s.with_query(&q(&[("t_ref", "100")]), 100).unwrap_err();
+        let e = s
+            .with_query(&q(&[("t_ref", "100")]), 100)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("outside the frame") && e.contains("99"), "{e}");
         for bad in ["-1", "1.5", "NaN", "soon"] {
             assert!(s.with_query(&q(&[("t_ref", bad)]), 100).is_err(), "{bad}");
         }
         assert!(s.with_query(&q(&[("speed", "2")]), 100).is_err());
+    }
+
+    #[test]
+    fn a_bad_parameter_names_the_parameter_and_value() {
+        let s = Settings {
+            method: MethodChoice::Auto,
+            t_ref: TRef::Middle,
+        };
+        let e = s.with_query(&q(&[("t_ref", "soon")]), 100).unwrap_err();
+        assert_eq!(
+            e,
+            ParamError::NotARow {
+                value: "soon".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "t_ref `soon` is not a row number or first/middle/last"
+        );
+        let e = s.with_query(&q(&[("speed", "2")]), 100).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "parameter `speed` is unknown: the settings are method and t_ref"
+        );
+        let e = s.with_query(&q(&[("t_ref", "1.5")]), 100).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t_ref 1.5 is outside the frame: a whole row from 0 (first row) to 99 (last row)"
+        );
     }
 
     #[test]

@@ -90,7 +90,7 @@ fn process(
     };
     let image = job.image.as_ref().ok_or("a frame without pixels")?;
     let timing = job.timing.ok_or("a frame without timing")?;
-    let rs_codes = frame_codes(image, desc.transfer)?;
+    let rs_codes = frame_codes(image, desc.transfer).map_err(|e| e.to_string())?;
     let (second, corrected) = match desc.readout_us {
         Some(_) => {
             let c = correct(desc, corrector, &job, hub, auto)?;

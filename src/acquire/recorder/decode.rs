@@ -2,13 +2,13 @@
 //! duration cut and the decoder reset after every device loss.
 use std::sync::atomic::Ordering::Relaxed;
 
-use anyhow::{bail, Result};
 use evshutter_rig::device::EventCameraInfo;
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
 use evshutter_rig::formats::{stream_decoder, DecodeStats, StreamDecoder, TimePolicy};
 
 use super::context::Shared;
 use super::counters::Counters;
+use super::error::RecordError;
 use super::losses::{loss, DECODE, OVERFLOW};
 use super::messages::{EventMsg, LiveBytes, PacketMsg};
 use super::queue::{Rx, Tx};
@@ -18,13 +18,16 @@ const MAX_OFFSET_SAMPLES: usize = 1 << 16;
 
 /// The decoder for a camera's packet format (events outside its geometry are dropped and
 /// counted by the decoder).
-pub fn decoder_for(info: &EventCameraInfo) -> Result<Box<dyn StreamDecoder>> {
+pub fn decoder_for(info: &EventCameraInfo) -> Result<Box<dyn StreamDecoder>, RecordError> {
     let g = Some(info.geometry);
     let p = TimePolicy::Monotonic;
     let base = info.time_base_us;
     match stream_decoder(info.format, g, p, base) {
         Some(d) => Ok(d),
-        None => bail!("{}: cannot record a {} stream", info.name, info.format),
+        None => Err(RecordError::NoDecoder {
+            device: info.name.clone(),
+            format: info.format,
+        }),
     }
 }
 

@@ -4,10 +4,10 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use evshutter_rig::sequence::SequenceReader;
 use serde::Serialize;
 
+use super::error::RecordError;
 use super::report::{write_channels_and_time, LossReport};
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -55,8 +55,11 @@ pub struct SequenceInfo {
 }
 
 /// Opens the sequence at `dir` (recovering a stopped recording) and describes it.
-pub fn sequence_info(dir: &Path) -> Result<SequenceInfo> {
-    let r = SequenceReader::open(dir).with_context(|| format!("opening {}", dir.display()))?;
+pub fn sequence_info(dir: &Path) -> Result<SequenceInfo, RecordError> {
+    let r = SequenceReader::open(dir).map_err(|source| RecordError::Open {
+        dir: dir.to_path_buf(),
+        source: Box::new(source),
+    })?;
     let m = r.manifest();
     let mut by_channel: BTreeMap<u8, (u64, u64)> = BTreeMap::new();
     for t in r.triggers() {

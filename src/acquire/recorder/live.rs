@@ -4,13 +4,13 @@
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::Duration;
 
-use anyhow::{anyhow, Result};
 use crossbeam_channel::{never, select};
 use evshutter_rig::device::{EventCamera, FrameCamera};
 
 use super::context::{RecordConfig, Shared};
 use super::counters::CounterSnapshot;
 use super::decode::{decode, decoder_for};
+use super::error::RecordError;
 use super::messages::{EventMsg, FrameMsg};
 use super::queue::queue;
 use super::readers::{read_events, read_frames, DeviceEnd};
@@ -33,7 +33,7 @@ pub fn stream_live<E: EventCamera, F: FrameCamera>(
     mut frames: Option<F>,
     tap: &Tap,
     config: &RecordConfig,
-) -> Result<LiveReport> {
+) -> Result<LiveReport, RecordError> {
     let decoder = decoder_for(events.info())?;
     events.start()?;
     if let Some(f) = &mut frames {
@@ -82,10 +82,10 @@ pub fn stream_live<E: EventCamera, F: FrameCamera>(
                 tracing::info!("interrupted: stopping the devices");
             }
         }
-        let panicked = |what: &str| anyhow!("the {what} thread panicked");
+        let panicked = |thread: &'static str| RecordError::Panicked { thread };
         forward.join().map_err(|_| panicked("forwarder"))?;
         decoder.join().map_err(|_| panicked("decoder"))?;
-        Ok::<_, anyhow::Error>((
+        Ok::<_, RecordError>((
             ev_reader.join().map_err(|_| panicked("event reader"))?,
             fr_reader.join().map_err(|_| panicked("frame reader"))?,
         ))

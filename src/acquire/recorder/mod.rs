@@ -2,8 +2,8 @@
 //! (`docs/format.md`), with back-pressure accounting, live counters and trigger sync.
 //!
 //! - [`record`] (`pipeline`): the threads and queues; returns a [`RecordReport`].
-//! - [`DeviceSpec`] (`devices`): which devices to open (mock replays, the EVK4 over USB or
-//!   on an emulated camera).
+//! - the devices it records come from [`crate::acquire::devices`] (mock replays, the EVK4
+//!   over USB or on an emulated camera, a rig description's cameras).
 //! - [`replay_sequence`] (`replay`): plays a sequence through the mock devices and counts it.
 //! - [`sequence_info`] (`info`): what a sequence holds, for `evshutter info`.
 //! - [`stream_live`] (`live`): the same readers and decoder without writers, feeding a
@@ -46,7 +46,7 @@
 pub(crate) mod context;
 mod counters;
 mod decode;
-mod devices;
+mod error;
 mod exposures;
 mod info;
 mod live;
@@ -65,9 +65,7 @@ mod writers;
 
 pub use context::RecordConfig;
 pub use counters::{CounterSnapshot, QueueSnapshot};
-pub use devices::{
-    chunks_beside, manifest_for, open_stream, pacing_for_speed, DeviceSpec, Devices,
-};
+pub use error::RecordError;
 pub use exposures::{
     strobe_sync_config, ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport,
 };

@@ -15,7 +15,6 @@ use std::sync::atomic::Ordering::Relaxed;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context as _, Result};
 use evshutter_rig::device::{EventCamera, FrameCamera, FrameStats};
 use evshutter_rig::events::StreamSummary;
 use evshutter_rig::sequence::{update_exposures, LossRecord, Manifest, SequenceWriter};
@@ -23,6 +22,7 @@ use evshutter_rig::sequence::{update_exposures, LossRecord, Manifest, SequenceWr
 use super::context::{RecordConfig, Shared};
 use super::counters::QueueStats;
 use super::decode::{decode, decoder_for};
+use super::error::RecordError;
 use super::exposures::sync_exposures;
 use super::losses::{loss, DISCONNECT, STALL, WRITE_FAILED};
 use super::progress::Progress;
@@ -48,12 +48,16 @@ pub fn record<E: EventCamera, F: FrameCamera>(
     manifest: &Manifest,
     out: &Path,
     config: &RecordConfig,
-) -> Result<Recording<E, F>> {
+) -> Result<Recording<E, F>, RecordError> {
     let decoder = decoder_for(events.info())?;
     let keep_bytes = config.store_camera_bytes
         && events.info().format == evshutter_rig::formats::EventFormat::Evt3;
-    let writer = SequenceWriter::create(out, manifest, config.writer)
-        .with_context(|| format!("creating the sequence {}", out.display()))?;
+    let writer = SequenceWriter::create(out, manifest, config.writer).map_err(|source| {
+        RecordError::Create {
+            out: out.to_path_buf(),
+            source: Box::new(source),
+        }
+    })?;
     let (events_w, frames_w) = writer.into_parts();
     let event_name = events.info().name.clone();
     let frame_name = frames.as_ref().map(|f| f.info().name.clone());
@@ -98,8 +102,8 @@ pub fn record<E: EventCamera, F: FrameCamera>(
             progress.update(ctx.counters.snapshot(), &queues);
         }
         progress.finish();
-        let panicked = |what: &str| anyhow!("the {what} thread panicked");
-        Ok::<_, anyhow::Error>((
+        let panicked = |thread: &'static str| RecordError::Panicked { thread };
+        Ok::<_, RecordError>((
             ev_reader.join().map_err(|_| panicked("event reader"))?,
             fr_reader.join().map_err(|_| panicked("frame reader"))?,
             decoder.join().map_err(|_| panicked("decoder"))?,

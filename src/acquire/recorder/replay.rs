@@ -5,7 +5,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context as _, Result};
 use evshutter_mock::{MockRig, ReplayOptions};
 use evshutter_rig::device::{Acquisition, DeviceError, EventStream, FrameCamera};
 use evshutter_rig::events::{EventBuffer, StreamSummary};
@@ -14,6 +13,7 @@ use evshutter_rig::sequence::FrameRecord;
 use serde::Serialize;
 
 use super::counters::{Counters, QueueStats};
+use super::error::RecordError;
 use super::exposures::{sync_exposures, TriggerSyncReport};
 use super::progress::Progress;
 use super::report::{write_channels_and_time, write_sync};
@@ -50,9 +50,11 @@ pub fn replay_sequence(
     dir: &Path,
     options: &ReplayOptions,
     progress: bool,
-) -> Result<ReplayReport> {
-    let rig = MockRig::from_sequence(dir, options)
-        .with_context(|| format!("replaying {}", dir.display()))?;
+) -> Result<ReplayReport, RecordError> {
+    let rig = MockRig::from_sequence(dir, options).map_err(|source| RecordError::Replay {
+        dir: dir.to_path_buf(),
+        source: Box::new(source),
+    })?;
     let manifest = rig.reader.manifest().clone();
     let counters = Counters::default();
     let mut stream = EventStream::new(rig.events, TimePolicy::Monotonic)?;
@@ -75,9 +77,12 @@ pub fn replay_sequence(
         display.finish();
         (ev.join(), fr.join())
     });
-    let (summary, triggers, ev_end, stats, ev_offset) =
-        ev.map_err(|_| anyhow::anyhow!("the event replay thread panicked"))?;
-    let fr = fr.map_err(|_| anyhow::anyhow!("the frame replay thread panicked"))?;
+    let (summary, triggers, ev_end, stats, ev_offset) = ev.map_err(|_| RecordError::Panicked {
+        thread: "event replay",
+    })?;
+    let fr = fr.map_err(|_| RecordError::Panicked {
+        thread: "frame replay",
+    })?;
     let (records, frames_lost, fr_end) = match fr {
         Some((r, lost, end)) => (r, lost, Some(end)),
         None => (Vec::new(), 0, None),

@@ -13,7 +13,7 @@ mod section;
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use evshutter_rig::device::{FrameTrigger, PixelFormat, StrobeSettings};
 use evshutter_rig::pixels::CameraFormat;
@@ -40,6 +40,9 @@ pub struct RigDescription {
     /// comes from scene activity, `evshutter calibrate`).
     pub trigger: Option<TriggerWiring>,
     pub output: OutputOptions,
+    /// The file the description was read from (the `origin` of [`RigDescription::parse`]):
+    /// errors about its devices and settings name it.
+    pub path: PathBuf,
 }
 
 /// Which event camera, and what to set on it.
@@ -202,7 +205,7 @@ impl RigDescription {
                     path: origin.to_path_buf(),
                     message: e.to_string().trim_end().to_string(),
                 })?;
-        parse::rig(&table).map_err(|problems| RigFileError::Invalid {
+        parse::rig(&table, origin).map_err(|problems| RigFileError::Invalid {
             path: origin.to_path_buf(),
             problems,
         })

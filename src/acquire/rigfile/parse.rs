@@ -1,6 +1,7 @@
 //! Building a [`RigDescription`] from its TOML table, section by section, then the checks that
 //! span sections.
 use std::collections::BTreeMap;
+use std::path::Path;
 
 use evshutter_rig::device::{FrameTrigger, PixelFormat, StrobeSettings, StrobeSource};
 use evshutter_rig::pixels::CameraFormat;
@@ -13,7 +14,7 @@ use super::{
     Shutter, TriggerWiring, EVENT_DRIVERS, IMX636_BIASES, TRIGGER_ACTIVATIONS,
 };
 
-pub(super) fn rig(table: &Table) -> Result<RigDescription, Vec<Problem>> {
+pub(super) fn rig(table: &Table, origin: &Path) -> Result<RigDescription, Vec<Problem>> {
     let mut top = Section::new("", Some(table));
     let mut problems = Vec::new();
 
@@ -65,6 +66,7 @@ pub(super) fn rig(table: &Table) -> Result<RigDescription, Vec<Problem>> {
             frame_camera,
             trigger,
             output,
+            path: origin.to_path_buf(),
         }),
         _ => Err(problems),
     }

@@ -5,10 +5,13 @@
 //! Refusals name the file, field and value: a sequence without rolling-shutter frames, an
 //! integrity failure (unless salvaging), a window with more events than memory allows, a frame
 //! that cannot be read (unless skipping; skipped frames are listed in `skipped_frames.csv`).
+mod error;
+
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+pub use error::{BoxError, FrameError, SequenceCorrectionError};
 
+use crate::acquire::errors::chain;
 use crate::acquire::sequence_setup;
 use crate::correct::{
     frame_transfer, Correction, CorrectionInput, Corrector, EventModel, Method, Options,
@@ -41,19 +44,16 @@ pub enum RefTimes {
 
 impl RefTimes {
     /// Checks a video's count against what it can mean before anything is read or allocated.
-    pub fn check(self, readout_us: i64) -> Result<()> {
+    pub fn check(self, readout_us: i64) -> Result<(), SequenceCorrectionError> {
         match self {
             RefTimes::At(_) => Ok(()),
-            RefTimes::Video(0) => {
-                bail!("--video 0: a video needs at least one image (1 gives the middle row's time)")
+            RefTimes::Video(0) => Err(SequenceCorrectionError::EmptyVideo),
+            RefTimes::Video(images) if images > MAX_VIDEO_FRAMES => {
+                Err(SequenceCorrectionError::VideoTooLong { images })
             }
-            RefTimes::Video(n) if n > MAX_VIDEO_FRAMES => bail!(
-                "--video {n}: at most {MAX_VIDEO_FRAMES} images per frame (each is a full image on disk)"
-            ),
-            RefTimes::Video(n) if n as i64 > readout_us + 1 => bail!(
-                "--video {n}: the readout is {readout_us} µs, so at most {} distinct t_ref (one per µs)",
-                readout_us + 1
-            ),
+            RefTimes::Video(images) if images as i64 > readout_us + 1 => {
+                Err(SequenceCorrectionError::VideoTooDense { images, readout_us })
+            }
             RefTimes::Video(_) => Ok(()),
         }
     }
@@ -112,51 +112,47 @@ pub struct SequenceOutcome {
 /// Corrects every RS frame of the sequence at `dir` into the folder `out` (created; images
 /// `FRAMEID_K.png` after `frames.csv`'s frame_id and the t_ref's number). `corrector`'s
 /// options apply, except that a noise-free simulated sequence gets no event denoising under
-/// `Denoise::Auto`. `on_image(path, correction)` runs after each image is written.
+/// `Denoise::Auto`. `on_image(path, correction)` runs after each image is written; its error
+/// stops the correction and is returned as [`SequenceCorrectionError::OnImage`].
 pub fn correct_sequence(
     dir: &Path,
     out: &Path,
     job: &SequenceJob,
     corrector: &mut Corrector,
-    mut on_image: impl FnMut(&Path, &Correction) -> Result<()>,
-) -> Result<SequenceOutcome> {
+    mut on_image: impl FnMut(&Path, &Correction) -> Result<(), BoxError>,
+) -> Result<SequenceOutcome, SequenceCorrectionError> {
     let reader = SequenceReader::open(dir)?;
     let manifest = reader.manifest().clone();
     let toml = dir.join("sequence.toml");
     let Some(fs) = manifest.frame_sensor.clone() else {
-        bail!(
-            "{}: this sequence has no frame camera (no [frame_sensor]): correct needs its RS frames",
-            toml.display()
-        );
+        return Err(SequenceCorrectionError::NoFrameSensor { manifest: toml });
     };
     if fs.shutter.as_deref() != Some("rolling") {
-        bail!(
-            "{}: frame_sensor.shutter is {:?}, not \"rolling\": nothing to correct",
-            toml.display(),
-            fs.shutter
-        );
+        return Err(SequenceCorrectionError::NotRolling {
+            manifest: toml,
+            shutter: fs.shutter,
+        });
     }
-    let readout = fs
-        .readout_us
-        .with_context(|| format!("{}: frame_sensor.readout_us is missing", toml.display()))?;
+    let Some(readout) = fs.readout_us else {
+        return Err(SequenceCorrectionError::NoReadout { manifest: toml });
+    };
     job.refs.check(readout)?;
     let pixels = fs.width as u64 * fs.height as u64;
     if pixels > MAX_IMAGE_PIXELS {
-        bail!(
-            "{}: frame_sensor {}x{} is {pixels} pixels; correct handles at most {MAX_IMAGE_PIXELS}",
-            toml.display(),
-            fs.width,
-            fs.height
-        );
+        return Err(SequenceCorrectionError::TooLarge {
+            manifest: toml,
+            width: fs.width,
+            height: fs.height,
+            pixels,
+        });
     }
     let problems = reader.integrity_problems()?;
     if !problems.is_empty() {
         if !job.salvage {
-            bail!(
-                "{} fails its integrity checks (rerun with --salvage to correct it anyway):\n  {}",
-                dir.display(),
-                problems.join("\n  ")
-            );
+            return Err(SequenceCorrectionError::Integrity {
+                dir: dir.to_path_buf(),
+                problems,
+            });
         }
         for p in &problems {
             tracing::warn!("--salvage: {p}");
@@ -175,18 +171,20 @@ pub fn correct_sequence(
     }
     let mut skipped = dropped_frames(&reader, dir, job.skip_bad_frames)?;
     if reader.frames().is_empty() {
-        bail!(
-            "{}: no usable frame (frames.csv lists {} rows): nothing to correct",
-            dir.join("frames.csv").display(),
-            skipped.len()
-        );
+        return Err(SequenceCorrectionError::NoUsableFrame {
+            frames_csv: dir.join("frames.csv"),
+            rows: skipped.len(),
+        });
     }
     let sim = if job.blurry {
         Some(SimSequence::open(dir)?)
     } else {
         None
     };
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|source| SequenceCorrectionError::CreateDir {
+        path: out.to_path_buf(),
+        source,
+    })?;
     let align =
         sequence_setup::sequence_alignment(dir, &manifest, fs.width as usize, fs.height as usize)?;
     let mut outcome = SequenceOutcome::default();
@@ -199,18 +197,22 @@ pub fn correct_sequence(
         let (image, timing) = match loaded {
             Ok(x) => x,
             Err(e) if job.skip_bad_frames => {
-                tracing::warn!("skipping frame {id}: {e:#}");
+                let reason = chain(&e);
+                tracing::warn!("skipping frame {id}: {reason}");
                 skipped.push(SkippedFrame {
                     frame_id: id,
                     file: record.file.clone(),
-                    reason: format!("{e:#}"),
+                    reason,
                 });
                 continue;
             }
-            Err(e) => bail!(
-                "frame {id} ({}): {e:#} (--skip-bad-frames skips such frames)",
-                record.file
-            ),
+            Err(source) => {
+                return Err(SequenceCorrectionError::BadFrame {
+                    frame_id: id,
+                    file: record.file.clone(),
+                    source: Box::new(source),
+                })
+            }
         };
         let refs = job.refs.times(&timing);
         let (s0, s1) = timing.span_us();
@@ -221,18 +223,21 @@ pub fn correct_sequence(
             .max(timing.last_row_mid_us())
             .max(*refs.iter().max().unwrap_or(&s1));
         if let Some(n) = events_at_most(&reader, lo, hi + 1).filter(|&n| n > MAX_WINDOW_EVENTS) {
-            bail!(
-                "frame {id}: its window {lo} .. {hi} µs holds up to {n} events (index); correct reads at most {MAX_WINDOW_EVENTS} per frame"
-            );
+            return Err(SequenceCorrectionError::TooManyEvents {
+                frame_id: id,
+                lo,
+                hi,
+                events: n,
+            });
         }
         let mut events = EventBuffer::new();
         let read = reader.read_window(lo, hi + 1, &mut events, &mut Vec::new())?;
         if read.decode.time_regressions > 0 && reader.recovery().complete && !job.salvage {
-            bail!(
-                "{}: time runs backwards {} times in frame {id}'s window: the stream is corrupt (--salvage to go on)",
-                reader.events_path().display(),
-                read.decode.time_regressions
-            );
+            return Err(SequenceCorrectionError::TimeRegressions {
+                events: reader.events_path(),
+                count: read.decode.time_regressions,
+                frame_id: id,
+            });
         }
         let input = CorrectionInput {
             rs: &image,
@@ -243,12 +248,17 @@ pub fn correct_sequence(
             log_eps,
             alignment: &align,
         };
-        corrector.sweep_each(job.method, &input, &refs, |k, c| -> Result<()> {
-            let path = out.join(format!("{id:06}_{k:03}.png"));
-            save::save(&path, &c.image, transfer)?;
-            outcome.written += 1;
-            on_image(&path, &c)
-        })?;
+        corrector.sweep_each(
+            job.method,
+            &input,
+            &refs,
+            |k, c| -> Result<(), SequenceCorrectionError> {
+                let path = out.join(format!("{id:06}_{k:03}.png"));
+                save::save(&path, &c.image, transfer)?;
+                outcome.written += 1;
+                on_image(&path, &c).map_err(SequenceCorrectionError::OnImage)
+            },
+        )?;
         outcome.corrected += 1;
     }
     if !skipped.is_empty() {
@@ -262,8 +272,12 @@ pub fn correct_sequence(
                 s.reason.replace('"', "'")
             ));
         }
-        save::write_whole(&list, text.as_bytes())
-            .with_context(|| format!("writing {}", list.display()))?;
+        save::write_whole(&list, text.as_bytes()).map_err(|source| {
+            SequenceCorrectionError::WriteList {
+                path: list.clone(),
+                source,
+            }
+        })?;
         outcome.skipped_list = Some(list);
     }
     outcome.skipped = skipped;
@@ -272,7 +286,11 @@ pub fn correct_sequence(
 
 /// Frames the reader dropped (file missing or not whole) or rows missing from `frames.csv`:
 /// an error naming them, or with `skip` the list to report.
-fn dropped_frames(reader: &SequenceReader, dir: &Path, skip: bool) -> Result<Vec<SkippedFrame>> {
+fn dropped_frames(
+    reader: &SequenceReader,
+    dir: &Path,
+    skip: bool,
+) -> Result<Vec<SkippedFrame>, SequenceCorrectionError> {
     let mut dropped = Vec::new();
     for issue in &reader.recovery().issues {
         match issue {
@@ -290,21 +308,23 @@ fn dropped_frames(reader: &SequenceReader, dir: &Path, skip: bool) -> Result<Vec
                 file: "frames.csv",
                 expected,
                 found,
-            } if reader.recovery().complete => bail!(
-                "{}: {found} rows, but the complete sequence.toml records {expected} frames",
-                dir.join("frames.csv").display()
-            ),
+            } if reader.recovery().complete => {
+                return Err(SequenceCorrectionError::RowsMissing {
+                    frames_csv: dir.join("frames.csv"),
+                    found: *found,
+                    expected: *expected,
+                })
+            }
             _ => {}
         }
     }
     if let Some(first) = dropped.first().filter(|_| !skip) {
-        bail!(
-            "{}: frame {}: {} ({} bad frames; --skip-bad-frames skips them)",
-            dir.display(),
-            first.frame_id,
-            first.reason,
-            dropped.len()
-        );
+        return Err(SequenceCorrectionError::DroppedFrame {
+            dir: dir.to_path_buf(),
+            frame_id: first.frame_id,
+            reason: first.reason.clone(),
+            count: dropped.len(),
+        });
     }
     for s in &dropped {
         tracing::warn!("skipping frame {}: {}", s.frame_id, s.reason);
@@ -312,12 +332,17 @@ fn dropped_frames(reader: &SequenceReader, dir: &Path, skip: bool) -> Result<Vec
     Ok(dropped)
 }
 
-fn blurry_frame(s: &SimSequence, record: &FrameRecord) -> Result<(FloatImage, RowTiming)> {
+fn blurry_frame(
+    s: &SimSequence,
+    record: &FrameRecord,
+) -> Result<(FloatImage, RowTiming), FrameError> {
     let pos = s
         .frames()
         .iter()
         .position(|f| f.frame_id == record.frame_id)
-        .with_context(|| format!("sim/: no blurry image of frame {}", record.frame_id))?;
+        .ok_or(FrameError::NoBlurry {
+            frame_id: record.frame_id,
+        })?;
     Ok((s.read_blurry(pos)?, s.frames()[pos].blurry))
 }
 
@@ -329,11 +354,9 @@ fn sequence_frame(
     height: u32,
     readout: i64,
     manifest: &Manifest,
-) -> Result<(FloatImage, RowTiming)> {
-    let w = record
-        .exposure
-        .context("no exposure window on the event clock")?;
-    let img = io::from_rig_image(&reader.read_frame(i)?, transfer).map_err(anyhow::Error::msg)?;
+) -> Result<(FloatImage, RowTiming), FrameError> {
+    let w = record.exposure.ok_or(FrameError::NoWindow)?;
+    let img = io::from_rig_image(&reader.read_frame(i)?, transfer)?;
     let t = sequence_setup::frame_timing(
         &w,
         height,
