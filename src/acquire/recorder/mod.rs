@@ -9,6 +9,7 @@
 //! - [`stream_live`] (`live`): the same readers and decoder without writers, feeding a
 //!   [`Tap`] (the preview without `--record`); [`RecordConfig::tap`] taps a recording.
 //! - [`bench`]: recorder throughput against the disk, and window-read latency.
+//! - [`RecordError`] (`error`): why one of these could not start or finish.
 //!
 //! Nothing acknowledged is lost: every count in [`Written`] is durable on disk when `record`
 //! returns, and everything a device or writer lost is a [`evshutter_rig::sequence::LossRecord`]

@@ -5,6 +5,8 @@
 //! Refusals name the file, field and value: a sequence without rolling-shutter frames, an
 //! integrity failure (unless salvaging), a window with more events than memory allows, a frame
 //! that cannot be read (unless skipping; skipped frames are listed in `skipped_frames.csv`).
+//! They are [`SequenceCorrectionError`]s (`error`); what one frame failed on is a
+//! [`FrameError`].
 mod error;
 
 use std::path::{Path, PathBuf};
