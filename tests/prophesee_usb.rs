@@ -8,7 +8,8 @@ use crate::common;
 use std::path::Path;
 use std::process::Command;
 
-use evshutter::acquire::recorder::{loss_kinds, DeviceSpec, RecordConfig, RecordReport};
+use evshutter::acquire::devices::DeviceSpec;
+use evshutter::acquire::recorder::{loss_kinds, RecordConfig, RecordReport};
 use evshutter::mock::prophesee::{EmulatedConfig, EmulatedPacing, UsbFaults};
 use evshutter::rig::device::{EventSettings, TransferSettings};
 use evshutter::rig::events::{EventBuffer, StreamSummary};

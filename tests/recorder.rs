@@ -8,8 +8,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use evshutter::acquire::devices::DeviceSpec;
 use evshutter::acquire::recorder::{
-    loss_kinds, record, sequence_info, DeviceSpec, RecordConfig, Recording,
+    loss_kinds, record, sequence_info, RecordConfig, Recording,
 };
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};

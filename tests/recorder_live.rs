@@ -6,7 +6,8 @@ use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use evshutter::acquire::recorder::{DeviceSpec, RecordConfig};
+use evshutter::acquire::devices::DeviceSpec;
+use evshutter::acquire::recorder::RecordConfig;
 use evshutter::mock::{EventFaults, Pacing};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::{Durability, SequenceReader, WriterOptions};

@@ -5,7 +5,8 @@ use std::path::Path;
 mod rig;
 pub use rig::*;
 
-use evshutter::acquire::recorder::{record, DeviceSpec, RecordConfig, RecordReport, Recording};
+use evshutter::acquire::devices::DeviceSpec;
+use evshutter::acquire::recorder::{record, RecordConfig, RecordReport, Recording};
 use evshutter::rig::device::{EventCamera, FrameCamera};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::sequence::SequenceReader;
@@ -130,10 +131,11 @@ pub type SpecRecording = Recording<Box<dyn EventCamera>, Box<dyn FrameCamera>>;
 /// Opens the devices `spec` names and records them into `out` with `config`.
 pub fn record_spec(spec: DeviceSpec, out: &Path, config: &RecordConfig) -> SpecRecording {
     let devices = spec.open().unwrap();
+    let manifest = devices.manifest();
     record(
         devices.events,
         devices.frames,
-        &devices.manifest,
+        &manifest,
         out,
         config,
     )
