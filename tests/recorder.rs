@@ -9,9 +9,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use evshutter::acquire::devices::DeviceSpec;
-use evshutter::acquire::recorder::{
-    loss_kinds, record, sequence_info, RecordConfig, Recording,
-};
+use evshutter::acquire::recorder::{loss_kinds, record, sequence_info, RecordConfig, Recording};
 use evshutter::mock::{EventFaults, FrameFaults, MockRig, Pacing, ReplayOptions};
 use evshutter::rig::device::{Image, ImageLayout, PixelFormat};
 use evshutter::rig::events::{EventBuffer, StreamSummary, TriggerEvent};

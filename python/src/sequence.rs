@@ -115,7 +115,7 @@ impl Sequence {
     /// (contrast, log_eps) the sequence records (a simulated one's [simulation] table).
     fn event_model(&self) -> PyResult<(f32, f32)> {
         let (c, eps) = sequence_setup::event_model(None, None, Some(self.reader.manifest()))
-            .map_err(|e| errors::chain("sequence", e.into()))?;
+            .map_err(|e| errors::chain("sequence", e))?;
         if c.pos != c.neg {
             return Err(errors::value(
                 "sequence",
@@ -161,6 +161,6 @@ impl Sequence {
             )
         })?;
         sequence_setup::frame_timing(&w, fs.height, readout, WindowMeaning::of_sequence(m))
-            .map_err(|e| errors::chain("i", e.into()))
+            .map_err(|e| errors::chain("i", e))
     }
 }

@@ -132,14 +132,7 @@ pub type SpecRecording = Recording<Box<dyn EventCamera>, Box<dyn FrameCamera>>;
 pub fn record_spec(spec: DeviceSpec, out: &Path, config: &RecordConfig) -> SpecRecording {
     let devices = spec.open().unwrap();
     let manifest = devices.manifest();
-    record(
-        devices.events,
-        devices.frames,
-        &manifest,
-        out,
-        config,
-    )
-    .unwrap()
+    record(devices.events, devices.frames, &manifest, out, config).unwrap()
 }
 
 /// Checks what every recording must satisfy, faults or not: the sequence opens, it holds
