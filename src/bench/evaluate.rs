@@ -26,8 +26,12 @@ use crate::timing::RowTiming;
 #[derive(Debug, thiserror::Error)]
 pub enum EvaluateError {
     /// `[simulation]` of the manifest does not describe the event sensor (contrast, ε).
-    #[error("the sequence's event model")]
-    Model(#[source] CorrectError),
+    #[error("{}: the event model of its [simulation] table", path.display())]
+    Model {
+        path: std::path::PathBuf,
+        #[source]
+        source: CorrectError,
+    },
     /// The corrector refused its options.
     #[error("the correction options")]
     Options(#[source] CorrectError),
@@ -138,7 +142,12 @@ pub fn evaluate(
     mut keep: impl FnMut(EvalImages<'_>),
 ) -> Result<Vec<EvalRow>, EvaluateError> {
     let manifest = seq.sequence().manifest();
-    let model = EventModel::from_simulation(&manifest.simulation).map_err(EvaluateError::Model)?;
+    let model = EventModel::from_simulation(&manifest.simulation).map_err(|source| {
+        EvaluateError::Model {
+            path: seq.dir().to_path_buf(),
+            source,
+        }
+    })?;
     let transfer = seq.transfer();
     let mut corrector = Corrector::new(Options {
         denoise: options.denoise.for_stream(model.noise_free),

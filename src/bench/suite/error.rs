@@ -39,8 +39,12 @@ pub enum SuiteError {
     #[error(transparent)]
     Alignment(#[from] AlignmentError),
     /// `[simulation]` of a benchmark sequence does not describe its event sensor.
-    #[error("the sequence's event model")]
-    Model(#[source] CorrectError),
+    #[error("{}: the event model of its [simulation] table", path.display())]
+    Model {
+        path: PathBuf,
+        #[source]
+        source: CorrectError,
+    },
     #[error("correcting with {setting}")]
     Correct {
         setting: String,

@@ -337,7 +337,12 @@ impl Loaded {
                 w,
                 h,
             )?,
-            model: EventModel::from_simulation(&manifest.simulation).map_err(SuiteError::Model)?,
+            model: EventModel::from_simulation(&manifest.simulation).map_err(|source| {
+                SuiteError::Model {
+                    path: seq.dir().to_path_buf(),
+                    source,
+                }
+            })?,
             transfer: seq.transfer(),
         })
     }
