@@ -8,7 +8,7 @@ use evshutter_rig::sequence::SequenceReader;
 use serde::Serialize;
 
 use super::error::RecordError;
-use super::report::{write_channels_and_time, LossReport};
+use super::report::{write_channels_and_time, write_losses, LossReport};
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FramesInfo {
@@ -260,20 +260,7 @@ impl SequenceInfo {
                 }
             }
         }
-        if self.losses.is_empty() {
-            let _ = writeln!(s, "losses      none");
-        }
-        for l in &self.losses {
-            let _ = writeln!(
-                s,
-                "loss        {}/{} ×{}{}: {}",
-                l.source,
-                l.kind,
-                l.count,
-                l.t_us.map_or(String::new(), |t| format!(" at {t} µs")),
-                l.detail
-            );
-        }
+        write_losses(&mut s, &self.losses);
         s
     }
 }

@@ -203,20 +203,7 @@ impl RecordReport {
                 q.name, q.high_water, q.capacity, q.full, q.blocked_ms
             );
         }
-        if self.losses.is_empty() {
-            let _ = writeln!(s, "losses      none");
-        }
-        for l in &self.losses {
-            let _ = writeln!(
-                s,
-                "loss        {}/{} ×{}{}: {}",
-                l.source,
-                l.kind,
-                l.count,
-                l.t_us.map_or(String::new(), |t| format!(" at {t} µs")),
-                l.detail
-            );
-        }
+        write_losses(&mut s, &self.losses);
         if self.events_discarded + self.frames_discarded > 0 {
             let _ = writeln!(
                 s,
@@ -271,6 +258,24 @@ pub(crate) fn write_sync(s: &mut String, sync: &TriggerSyncReport) {
             s,
             "periodic    channel {}: {} rising edges, period {:.3} µs, {} missing, {} duplicates, {} off grid; residuals rms {:.3} µs, max {:.3} µs",
             p.channel, p.edges, p.period_us, p.missing, p.duplicates, p.off_grid, p.rms_residual_us, p.max_abs_residual_us
+        );
+    }
+}
+
+/// The `losses` lines of a report or a sequence's description: `none`, or one line per loss.
+pub(crate) fn write_losses(s: &mut String, losses: &[LossReport]) {
+    if losses.is_empty() {
+        let _ = writeln!(s, "losses      none");
+    }
+    for l in losses {
+        let _ = writeln!(
+            s,
+            "loss        {}/{} ×{}{}: {}",
+            l.source,
+            l.kind,
+            l.count,
+            l.t_us.map_or(String::new(), |t| format!(" at {t} µs")),
+            l.detail
         );
     }
 }
