@@ -614,10 +614,7 @@ impl Estimator {
             else {
                 continue;
             };
-            let (wx, wy) = (spline(u), spline(v));
-            let sx: f32 = wx.iter().map(|w| w * w).sum();
-            let sy: f32 = wy.iter().map(|w| w * w).sum();
-            self_term += (sx * sy) as f64;
+            self_term += (spline_energy(u) * spline_energy(v)) as f64;
             self.cells.push(base as u32);
         }
         // Read back and clear the cells voted into; per event, three independent row sums in
@@ -628,10 +625,9 @@ impl Estimator {
         for &base in &self.cells {
             let base = base as usize;
             let mut rows = [0f32; 3];
-            for (r, acc) in rows.iter_mut().enumerate() {
-                let cells = &mut self.grid[base + r * f.gw..base + r * f.gw + 3];
+            for (acc, cells) in rows.iter_mut().zip(rows3(&mut self.grid, base, f.gw)) {
                 *acc = cells[0] * cells[0] + cells[1] * cells[1] + cells[2] * cells[2];
-                cells.fill(0.0);
+                *cells = [0.0; 3];
             }
             sum += (rows[0] + rows[1] + rows[2]) as f64;
         }
@@ -676,16 +672,19 @@ impl Estimator {
             let base = vote.base as usize;
             let (wx, wy) = (spline(vote.u), spline(vote.v));
             let (dx, dy) = (spline_derivative(vote.u), spline_derivative(vote.v));
+            // Separably: per row r, A_r = Σ_c e_rc·wx_c and B_r = Σ_c e_rc·dx_c with
+            // e = H − w; then S_i = Σ_r wy_r·A_r, ∂x = Σ_r wy_r·B_r, ∂y = Σ_r dy_r·A_r.
             let (mut s, mut gx, mut gy) = (0f32, 0f32, 0f32);
-            for r in 0..3 {
-                let row = &self.grid[base + r * f.gw..base + r * f.gw + 3];
+            for (r, row) in rows3(&mut self.grid, base, f.gw).into_iter().enumerate() {
+                let (mut a, mut bx) = (0f32, 0f32);
                 for c in 0..3 {
-                    let w = wx[c] * wy[r];
-                    let e = row[c] - w;
-                    s += e * w;
-                    gx += e * dx[c] * wy[r];
-                    gy += e * wx[c] * dy[r];
+                    let e = row[c] - wx[c] * wy[r];
+                    a += e * wx[c];
+                    bx += e * dx[c];
                 }
+                s += wy[r] * a;
+                gx += wy[r] * bx;
+                gy += dy[r] * a;
             }
             let b = phi(self.t[vote.event as usize]);
             score += s as f64;
@@ -695,9 +694,8 @@ impl Estimator {
             grad[3] += (gy * b[1]) as f64;
         }
         for vote in &self.votes {
-            let base = vote.base as usize;
-            for r in 0..3 {
-                self.grid[base + r * f.gw..base + r * f.gw + 3].fill(0.0);
+            for row in rows3(&mut self.grid, vote.base as usize, f.gw) {
+                *row = [0.0; 3];
             }
         }
         // x' = x − d: ∂x'/∂p = −φ, in cells ×inv.
@@ -860,20 +858,46 @@ fn vote(grid: &mut [f32], f: Frame, x: f32, y: f32, d: [f32; 2]) -> Option<(usiz
     if !(gx >= 0.5 && gy >= 0.5) {
         return None;
     }
-    let (cx, cy) = ((gx + 0.5) as usize as f32, (gy + 0.5) as usize as f32);
-    if !((cx as usize) + 1 < f.gw && (cy as usize) + 1 < f.gh) {
+    // Through i32: a saturating f32 → i32 conversion is two instructions, f32 → usize a
+    // branchy sequence (x86-64 has no unsigned conversion); a huge gx saturates and fails the
+    // bound below.
+    let (ix, iy) = ((gx + 0.5) as i32 as usize, (gy + 0.5) as i32 as usize);
+    if !(ix + 1 < f.gw && iy + 1 < f.gh) {
         return None;
     }
-    let (u, v) = (gx - cx, gy - cy);
+    let (u, v) = (gx - ix as f32, gy - iy as f32);
     let (wx, wy) = (spline(u), spline(v));
-    let base = (cy as usize - 1) * f.gw + cx as usize - 1;
-    for (r, wyr) in wy.iter().enumerate() {
-        let row = &mut grid[base + r * f.gw..base + r * f.gw + 3];
+    let base = (iy - 1) * f.gw + ix - 1;
+    for (row, wyr) in rows3(grid, base, f.gw).into_iter().zip(wy) {
         for (g, wxc) in row.iter_mut().zip(wx) {
             *g += wxc * wyr;
         }
     }
     Some((base, u, v))
+}
+
+/// The three 3-cell rows of a vote's block at `base` (one bounds check for the block instead of
+/// one per row).
+#[inline(always)]
+fn rows3(grid: &mut [f32], base: usize, gw: usize) -> [&mut [f32; 3]; 3] {
+    let block = &mut grid[base..base + 2 * gw + 3];
+    let (r0, rest) = block.split_at_mut(gw);
+    let (r1, r2) = rest.split_at_mut(gw);
+    [first3(r0), first3(r1), first3(r2)]
+}
+
+#[inline(always)]
+fn first3(row: &mut [f32]) -> &mut [f32; 3] {
+    (&mut row[..3])
+        .try_into()
+        .expect("a row of the block holds 3 cells")
+}
+
+/// `Σ w²` of [`spline`]'s three weights, in closed form: `19/32 − ¾u² + 3/2·u⁴`.
+#[inline(always)]
+fn spline_energy(u: f32) -> f32 {
+    let u2 = u * u;
+    19.0 / 32.0 + u2 * (1.5 * u2 - 0.75)
 }
 
 /// Derivatives of [`spline`]'s weights with respect to `u`.
@@ -987,6 +1011,15 @@ mod tests {
             .trajectory;
         let (a, b) = (c.at(2.0), truth.at(2.0));
         assert!((a[0] - b[0]).abs() > 0.5, "{c:?}");
+    }
+
+    #[test]
+    fn spline_energy_is_the_sum_of_squared_weights() {
+        for i in 0..=20 {
+            let u = -0.5 + i as f32 / 20.0;
+            let direct: f32 = spline(u).iter().map(|w| w * w).sum();
+            assert!((spline_energy(u) - direct).abs() < 1e-6, "u {u}");
+        }
     }
 
     #[test]

@@ -152,49 +152,21 @@ pub(crate) fn correct(
     let supports = supports(&tiling, clock, t_ref, model == Model::Constant);
     let lo = supports.iter().map(|s| s.lo).min().unwrap_or(t_ref);
     let hi = supports.iter().map(|s| s.hi).max().unwrap_or(t_ref);
-    let half = (tiling.size / 2) as f32;
-    let size = tiling.size as f32;
-    let (mut ks, mut x, mut y, mut tau) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut kept, mut flipped) = (0, 0);
-    let pass = frame.for_each_mapped(lo, hi, |e| {
-        match Side::of(e.t, e.row_mid, t_ref) {
-            Some(Side::After) => kept += 1,
-            Some(Side::Before) => {
-                kept += 1;
-                flipped += 1;
-            }
-            None => {}
-        }
-        // The (at most 2×2) tiles whose support holds the event and whose window its time.
-        let tx0 = ((e.x - half).max(0.0) / size) as usize;
-        let ty0 = ((e.y - half).max(0.0) / size) as usize;
-        let tx1 = (((e.x + half).max(0.0) / size) as usize).min(tiling.cols - 1);
-        let ty1 = (((e.y + half).max(0.0) / size) as usize).min(tiling.rows - 1);
-        for ty in ty0..=ty1 {
-            for tx in tx0..=tx1 {
-                let k = ty * tiling.cols + tx;
-                let sp = &supports[k];
-                if e.x >= sp.x0
-                    && e.x < sp.x1
-                    && e.y >= sp.y0
-                    && e.y < sp.y1
-                    && e.t >= sp.lo
-                    && e.t < sp.hi
-                {
-                    ks.push(k as u32);
-                    x.push(e.x);
-                    y.push(e.y);
-                    tau.push((e.t - t_ref) as f32 / 1000.0);
-                }
-            }
-        }
-    });
-    stats.events_in_span = pass.in_span;
-    stats.events_outside_frame = pass.outside_frame;
+    // The pass over the events, on two threads: each gathers one half of the time span, and
+    // the halves are joined in time order (the order `Buckets` keeps within a tile).
+    let mid = lo + (hi - lo) / 2;
+    let (first, second) = rayon::join(
+        || gather(frame, &tiling, &supports, t_ref, lo, mid),
+        || gather(frame, &tiling, &supports, t_ref, mid, hi),
+    );
+    let gathered = first.then(second);
+    stats.events_in_span = gathered.in_span;
+    stats.events_outside_frame = gathered.outside_frame;
     if model == Model::Quadratic {
-        stats.events_fnf = kept;
-        stats.events_flipped = flipped;
+        stats.events_fnf = gathered.kept;
+        stats.events_flipped = gathered.flipped;
     }
+    let Gathered { ks, x, y, tau, .. } = gathered;
     let buckets = Buckets::of(tiling.count(), ks, x, y, tau);
     let warm = warm.filter(|p| {
         (p.method, p.width, p.height, p.tile) == (method, w, h, tiling.size)
@@ -478,6 +450,86 @@ fn from_anchors(
     ))
 }
 
+/// What one pass over a time span of the events gathered: per (tile, event) entry the tile,
+/// position and time since t_ref (ms), and the pass's counts.
+#[derive(Default)]
+struct Gathered {
+    ks: Vec<u32>,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    tau: Vec<f32>,
+    /// Events inside the FnF window of their row, and of those the ones before t_ref.
+    kept: usize,
+    flipped: usize,
+    in_span: usize,
+    outside_frame: usize,
+}
+
+impl Gathered {
+    /// This span followed by `later`'s.
+    fn then(mut self, later: Gathered) -> Gathered {
+        self.ks.extend(later.ks);
+        self.x.extend(later.x);
+        self.y.extend(later.y);
+        self.tau.extend(later.tau);
+        self.kept += later.kept;
+        self.flipped += later.flipped;
+        self.in_span += later.in_span;
+        self.outside_frame += later.outside_frame;
+        self
+    }
+}
+
+/// The events of `[lo, hi)` for every tile whose support holds them (at most 2×2 tiles:
+/// supports overlap by half a tile).
+fn gather(
+    frame: &FnfFrame<'_>,
+    tiling: &Tiling,
+    supports: &[Support],
+    t_ref: i64,
+    lo: i64,
+    hi: i64,
+) -> Gathered {
+    let half = (tiling.size / 2) as f32;
+    let size = tiling.size as f32;
+    let mut g = Gathered::default();
+    let pass = frame.for_each_mapped(lo, hi, |e| {
+        match Side::of(e.t, e.row_mid, t_ref) {
+            Some(Side::After) => g.kept += 1,
+            Some(Side::Before) => {
+                g.kept += 1;
+                g.flipped += 1;
+            }
+            None => {}
+        }
+        let tx0 = ((e.x - half).max(0.0) / size) as usize;
+        let ty0 = ((e.y - half).max(0.0) / size) as usize;
+        let tx1 = (((e.x + half).max(0.0) / size) as usize).min(tiling.cols - 1);
+        let ty1 = (((e.y + half).max(0.0) / size) as usize).min(tiling.rows - 1);
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                let k = ty * tiling.cols + tx;
+                let sp = &supports[k];
+                if e.x >= sp.x0
+                    && e.x < sp.x1
+                    && e.y >= sp.y0
+                    && e.y < sp.y1
+                    && e.t >= sp.lo
+                    && e.t < sp.hi
+                {
+                    g.ks.push(k as u32);
+                    g.x.push(e.x);
+                    g.y.push(e.y);
+                    g.tau.push((e.t - t_ref) as f32 / 1000.0);
+                }
+            }
+        }
+    });
+    g.in_span = pass.in_span;
+    g.outside_frame = pass.outside_frame;
+    g
+}
+
 /// `integrate` for the pixels warping cannot fill.
 struct Fallback<'a> {
     ws: &'a Workspace,
@@ -535,8 +587,10 @@ fn backward_warp(
                         }
                     }
                     _ => {
-                        for (c, slot) in pixel.iter_mut().enumerate() {
-                            let v = rs.sample_bilinear(q.0, q.1, c);
+                        let mut sample = [0f32; 4];
+                        let sample = &mut sample[..ch.min(4)];
+                        rs.sample_bilinear_pixel(q.0, q.1, sample);
+                        for (slot, &v) in pixel.iter_mut().zip(sample.iter()) {
                             differs |= v != *slot;
                             *slot = v;
                         }

@@ -200,22 +200,60 @@ impl FloatImage {
     /// coordinates clamped to the image (border replication).
     #[inline]
     pub fn sample_bilinear(&self, x: f32, y: f32, c: usize) -> f32 {
+        let s = self.bilinear_at(x, y);
+        let at = |i: usize| self.data[i + c];
+        let top = at(s.i00) + (at(s.i10) - at(s.i00)) * s.fx;
+        let bottom = at(s.i01) + (at(s.i11) - at(s.i01)) * s.fx;
+        top + (bottom - top) * s.fy
+    }
+
+    /// [`Self::sample_bilinear`] of every channel into `out` (one weight computation for all
+    /// channels).
+    #[inline]
+    pub fn sample_bilinear_pixel(&self, x: f32, y: f32, out: &mut [f32]) {
+        let s = self.bilinear_at(x, y);
+        for (c, slot) in out.iter_mut().enumerate().take(self.channels) {
+            let at = |i: usize| self.data[i + c];
+            let top = at(s.i00) + (at(s.i10) - at(s.i00)) * s.fx;
+            let bottom = at(s.i01) + (at(s.i11) - at(s.i01)) * s.fx;
+            *slot = top + (bottom - top) * s.fy;
+        }
+    }
+
+    /// The four neighbours' sample offsets and the weights of a bilinear sample.
+    #[inline(always)]
+    fn bilinear_at(&self, x: f32, y: f32) -> Bilinear {
         let xm = (self.width - 1) as f32;
         let ym = (self.height - 1) as f32;
         let x = x.clamp(0.0, xm);
         let y = y.clamp(0.0, ym);
-        let x0 = x.floor() as usize;
-        let y0 = y.floor() as usize;
+        // Clamped to ≥ 0 (or NaN, which converts to 0 as `floor` would): truncation is the
+        // floor, without the libm call `floor` is on baseline x86-64.
+        let x0 = x as usize;
+        let y0 = y as usize;
         let x1 = (x0 + 1).min(self.width - 1);
         let y1 = (y0 + 1).min(self.height - 1);
-        let fx = x - x0 as f32;
-        let fy = y - y0 as f32;
         let ch = self.channels;
-        let at = |xx: usize, yy: usize| self.data[(yy * self.width + xx) * ch + c];
-        let top = at(x0, y0) + (at(x1, y0) - at(x0, y0)) * fx;
-        let bottom = at(x0, y1) + (at(x1, y1) - at(x0, y1)) * fx;
-        top + (bottom - top) * fy
+        let idx = |xx: usize, yy: usize| (yy * self.width + xx) * ch;
+        Bilinear {
+            i00: idx(x0, y0),
+            i10: idx(x1, y0),
+            i01: idx(x0, y1),
+            i11: idx(x1, y1),
+            fx: x - x0 as f32,
+            fy: y - y0 as f32,
+        }
     }
+}
+
+/// Where a bilinear sample reads (offsets of the first channel) and its weights.
+struct Bilinear {
+    i00: usize,
+    i10: usize,
+    i01: usize,
+    i11: usize,
+    fx: f32,
+    fy: f32,
 }
 
 #[cfg(test)]
