@@ -30,14 +30,9 @@ pub enum DemoError {
     /// `OUT/sequence` holds something the demo did not write: it is not removed.
     #[error("{} exists and is not a simulated sequence: choose another --out", path.display())]
     NotASimulation { path: PathBuf },
-    #[error("{action} {}", path.display())]
-    Io {
-        /// `creating`, `removing` or `writing`.
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// An operation on a named file or folder (`creating`, `reading`, `writing`, `removing`, …).
+    #[error(transparent)]
+    Io(#[from] crate::file_io::FileIoError),
     #[error("simulating the demo sequence")]
     Simulate(#[source] SimSequenceError),
     /// The caller's `simulated` callback failed (e.g. its output went away: the error stays
@@ -58,12 +53,8 @@ pub enum DemoError {
 
 impl DemoError {
     fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> Self {
-        let path = path.to_path_buf();
-        move |source| DemoError::Io {
-            action,
-            path,
-            source,
-        }
+        let at = crate::file_io::FileIoError::at(action, path);
+        move |source| DemoError::Io(at(source))
     }
 }
 

@@ -10,7 +10,7 @@
 //! 1. Foundation, used everywhere: [`image`] (float images in linear light, transfer
 //!    functions, image files), [`timing`] (rolling-shutter row timing on the event clock),
 //!    [`synthetic`] (deterministic synthetic event streams), [`cpu_time`] (CPU-time clocks for
-//!    benchmarks on shared machines), [`figure`] (plots and figures drawn with plotters in an
+//!    benchmarks on shared machines), [`file_io`] (the error of an operation on a named file), [`figure`] (plots and figures drawn with plotters in an
 //!    embedded font).
 //! 2. [`sim`]: the RS-ERGB simulator — exact scene renderer (GS, RS, blur), simulated
 //!    sequences, RS from real GS frames by adaptive flow interpolation, the event simulator
@@ -69,6 +69,7 @@
 // Foundation.
 pub mod cpu_time;
 pub mod figure;
+pub mod file_io;
 pub mod image;
 pub mod synthetic;
 pub mod timing;

@@ -32,14 +32,9 @@ pub enum BenchDecodeError {
     /// Detecting or reading an event file (the error names it).
     #[error(transparent)]
     File(#[from] FormatError),
-    #[error("{action} {}", path.display())]
-    Io {
-        /// `reading` or `writing`.
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// An operation on a named file or folder (`creating`, `reading`, `writing`, `removing`, …).
+    #[error(transparent)]
+    Io(#[from] crate::file_io::FileIoError),
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -170,11 +165,7 @@ pub fn bench_read_file(
         std::hint::black_box((events, triggers));
     }
     let bytes = std::fs::metadata(path)
-        .map_err(|source| BenchDecodeError::Io {
-            action: "reading",
-            path: path.to_path_buf(),
-            source,
-        })?
+        .map_err(crate::file_io::FileIoError::at("reading", path))?
         .len() as usize;
     Ok(DecodeBench::of(
         format!("{} (read_all, fresh buffers)", path.display()),
@@ -194,11 +185,7 @@ pub fn bench_file(
     chunk: Option<usize>,
 ) -> Result<DecodeBench, BenchDecodeError> {
     let detected = detect(path, options.format, options.geometry)?;
-    let bytes = std::fs::read(path).map_err(|source| BenchDecodeError::Io {
-        action: "reading",
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(crate::file_io::FileIoError::at("reading", path))?;
     let skip = detected.header.as_ref().map_or(0, |h| h.len);
     // The stream in its own buffer, as a reader holds it after skipping the header.
     let stream = bytes[skip..].to_vec();
@@ -292,11 +279,8 @@ fn save_raw(
 ) -> Result<(), BenchDecodeError> {
     let mut file = RawHeader::for_stream(format, geometry, None).to_bytes();
     file.extend_from_slice(stream);
-    std::fs::write(path, file).map_err(|source| BenchDecodeError::Io {
-        action: "writing",
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, file).map_err(crate::file_io::FileIoError::at("writing", path))?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -24,14 +24,9 @@ const EVK4: Geometry = Geometry::new(1280, 720);
 /// Why the recorder benchmark stopped; each variant names the file or folder.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchRecordError {
-    #[error("{action} {}", path.display())]
-    Io {
-        /// `creating`, `writing`, `syncing` or `removing`.
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// An operation on a named file or folder (`creating`, `reading`, `writing`, `removing`, …).
+    #[error(transparent)]
+    Io(#[from] crate::file_io::FileIoError),
     /// Writing a generated sequence or reading a window back (the error names the file).
     #[error(transparent)]
     Sequence(#[from] FormatError),
@@ -52,12 +47,8 @@ pub enum BenchRecordError {
 }
 
 fn io_error(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> BenchRecordError {
-    let path = path.to_path_buf();
-    move |source| BenchRecordError::Io {
-        action,
-        path,
-        source,
-    }
+    let at = crate::file_io::FileIoError::at(action, path);
+    move |source| BenchRecordError::Io(at(source))
 }
 
 /// What to measure.

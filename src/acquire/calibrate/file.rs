@@ -47,13 +47,9 @@ const FORMAT: &str = "evshutter-calibration";
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationFileError {
     /// Reading, writing or renaming failed.
-    #[error("{action} {}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// An operation on a named file or folder (`creating`, `reading`, `writing`, `removing`, …).
+    #[error(transparent)]
+    Io(#[from] crate::file_io::FileIoError),
     /// Not TOML, or keys of the wrong type.
     #[error("{}: not a calibration file", path.display())]
     Parse {
@@ -176,11 +172,8 @@ impl CalibrationFile {
 
     /// Reads and checks a file.
     pub fn load(path: &Path) -> Result<Self, CalibrationFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
-            action: "reading",
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(crate::file_io::FileIoError::at("reading", path))?;
         let file: CalibrationFile =
             toml::from_str(&text).map_err(|source| CalibrationFileError::Parse {
                 path: path.to_path_buf(),
@@ -193,14 +186,7 @@ impl CalibrationFile {
     /// Writes the file (temporary file, then rename, so a crash never leaves half a file).
     pub fn save(&self, path: &Path) -> Result<(), CalibrationFileError> {
         self.validate().map_err(|e| e.in_file(path))?;
-        let io = |action, path: &Path| {
-            let path = path.to_path_buf();
-            move |source| CalibrationFileError::Io {
-                action,
-                path,
-                source,
-            }
-        };
+        let io = crate::file_io::FileIoError::at;
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(io("creating", dir))?;
         }

@@ -61,14 +61,9 @@ pub enum SuiteError {
     Plot(#[source] FigureError),
     #[error("the summary as JSON")]
     Json(#[source] serde_json::Error),
-    #[error("{action} {}", path.display())]
-    Io {
-        /// `creating`, `removing` or `writing`.
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// An operation on a named file or folder (`creating`, `reading`, `writing`, `removing`, …).
+    #[error(transparent)]
+    Io(#[from] crate::file_io::FileIoError),
     /// Writing the plot (the error names the file).
     #[error(transparent)]
     Image(#[from] crate::image::io::ImageIoError),

@@ -259,11 +259,8 @@ pub fn run(
             progress(done, total, &format!("simulating {what}"));
             let dir = work.join(format!("{}-{}", scene.name, events.name()));
             if dir.exists() {
-                std::fs::remove_dir_all(&dir).map_err(|source| SuiteError::Io {
-                    action: "removing",
-                    path: dir.clone(),
-                    source,
-                })?;
+                std::fs::remove_dir_all(&dir)
+                    .map_err(crate::file_io::FileIoError::at("removing", &dir))?;
             }
             let seq = simulate(&built, &scene.name, &events.recording(config.seed), &dir)?;
             done += 1;

@@ -16,11 +16,7 @@ pub struct BenchFolder {
 impl BenchFolder {
     /// Creates `dir` (and its parents) if it is not there.
     pub fn create(dir: &Path) -> Result<Self, SuiteError> {
-        std::fs::create_dir_all(dir).map_err(|source| SuiteError::Io {
-            action: "creating",
-            path: dir.to_path_buf(),
-            source,
-        })?;
+        std::fs::create_dir_all(dir).map_err(crate::file_io::FileIoError::at("creating", dir))?;
         Ok(Self {
             dir: dir.to_path_buf(),
         })
@@ -57,11 +53,8 @@ impl BenchFolder {
 }
 
 fn write(path: &Path, text: String) -> Result<(), SuiteError> {
-    std::fs::write(path, text).map_err(|source| SuiteError::Io {
-        action: "writing",
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, text).map_err(crate::file_io::FileIoError::at("writing", path))?;
+    Ok(())
 }
 
 #[cfg(test)]
