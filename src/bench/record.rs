@@ -5,8 +5,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use evshutter_mock::{MockRig, ReplayOptions};
-use evshutter_rig::device::DeviceError;
+use evshutter_mock::ReplayOptions;
 use evshutter_rig::events::EventBuffer;
 use evshutter_rig::formats::FormatError;
 use evshutter_rig::sequence::{
@@ -30,12 +29,8 @@ pub enum BenchRecordError {
     /// Writing a generated sequence or reading a window back (the error names the file).
     #[error(transparent)]
     Sequence(#[from] FormatError),
-    #[error("replaying {}", path.display())]
-    Replay {
-        path: PathBuf,
-        #[source]
-        source: DeviceError,
-    },
+    #[error(transparent)]
+    Replay(#[from] crate::acquire::devices::ReplayOpenError),
     /// The recorder itself failed (its own error, whatever type the acquire layer gives it).
     #[error("recording {} into {}", from.display(), into.display())]
     Record {
@@ -167,12 +162,7 @@ pub fn bench_record(o: &BenchRecordOptions) -> Result<BenchRecordReport, BenchRe
         packet_bytes: 128 << 10,
         ..ReplayOptions::default()
     };
-    let replay = || {
-        MockRig::from_sequence(&src, &options).map_err(|source| BenchRecordError::Replay {
-            path: src.clone(),
-            source,
-        })
-    };
+    let replay = || crate::acquire::devices::mock_rig(&src, &options);
     let failed = |into: &Path| {
         let (from, into) = (src.clone(), into.to_path_buf());
         move |e| BenchRecordError::Record {

@@ -5,17 +5,25 @@ use clap::Args;
 use evshutter::bench::correct::{CorrectBenchConfig, SkipSpeedup};
 use evshutter::correct::Method;
 
+/// The synthetic scene of `bench-correct` and `bench-preview`: camera resolution, and the events
+/// of one frame.
 #[derive(Args)]
-pub struct BenchCorrectArgs {
+pub struct SyntheticSceneArgs {
     /// Frame width.
     #[arg(long, default_value_t = 970)]
-    width: usize,
+    pub width: usize,
     /// Frame height.
     #[arg(long, default_value_t = 625)]
-    height: usize,
-    /// Events of the dense scene (thinned evenly to this count).
+    pub height: usize,
+    /// Events of one frame of the dense scene (thinned evenly to this count).
     #[arg(long, default_value_t = 300_000)]
-    events: usize,
+    pub events: usize,
+}
+
+#[derive(Args)]
+pub struct BenchCorrectArgs {
+    #[command(flatten)]
+    scene: SyntheticSceneArgs,
     /// Timed runs of integrate/edi/none (warp and linear get a fifth, at least 2).
     #[arg(long, default_value_t = 20)]
     repeats: usize,
@@ -37,9 +45,9 @@ pub struct BenchCorrectArgs {
 /// ([`evshutter::bench::correct::run`]) and prints the table.
 pub fn run(args: BenchCorrectArgs) -> Result<()> {
     let config = CorrectBenchConfig {
-        width: args.width,
-        height: args.height,
-        events: args.events,
+        width: args.scene.width,
+        height: args.scene.height,
+        events: args.scene.events,
         repeats: args.repeats,
         methods: if args.methods.is_empty() {
             Method::ALL.to_vec()
@@ -50,8 +58,8 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
     };
     eprintln!(
         "timing synthetic scenes {}x{} (rayon threads: {}) …",
-        args.width,
-        args.height,
+        args.scene.width,
+        args.scene.height,
         rayon::current_num_threads()
     );
     let report = evshutter::bench::correct::run(&config)?;

@@ -11,13 +11,8 @@ pub struct BenchPreviewArgs {
     /// Methods, comma-separated (auto too).
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
-    #[arg(long, default_value_t = 970)]
-    width: usize,
-    #[arg(long, default_value_t = 625)]
-    height: usize,
-    /// Events per frame.
-    #[arg(long, default_value_t = 300_000)]
-    events: usize,
+    #[command(flatten)]
+    scene: super::bench_correct::SyntheticSceneArgs,
     /// Frames offered per second (real time).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -44,11 +39,11 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
     if !(a.fps.is_finite() && a.fps > 0.0 && a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--fps and --seconds must be positive");
     }
-    evshutter::bench::correct::check_scene_size(a.width, a.height)?;
-    if a.events == 0 || a.workers == 0 || a.queue == 0 {
+    evshutter::bench::correct::check_scene_size(a.scene.width, a.scene.height)?;
+    if a.scene.events == 0 || a.workers == 0 || a.queue == 0 {
         anyhow::bail!(
             "--events {}, --workers {}, --queue {}: each must be at least 1",
-            a.events,
+            a.scene.events,
             a.workers,
             a.queue
         );
@@ -68,9 +63,9 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
             .collect::<Result<_>>()?
     };
     let config = BenchConfig {
-        width: a.width,
-        height: a.height,
-        events: a.events,
+        width: a.scene.width,
+        height: a.scene.height,
+        events: a.scene.events,
         fps: a.fps,
         seconds: a.seconds,
         workers: a.workers,
@@ -85,9 +80,9 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
     if !a.json {
         outln!(
             "{}x{}, {} events/frame, offered {} frames/s for {} s, {} workers, queue {}",
-            a.width,
-            a.height,
-            a.events,
+            a.scene.width,
+            a.scene.height,
+            a.scene.events,
             a.fps,
             a.seconds,
             a.workers,

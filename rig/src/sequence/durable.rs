@@ -127,7 +127,7 @@ pub(crate) fn sync_dir(dir: &Path, durability: Durability) -> Result<(), FormatE
 }
 
 /// Writes a whole new file and makes it durable (frame files: written once, never appended).
-pub(crate) fn write_new_file(
+pub fn write_new_file(
     path: &Path,
     bytes: &[u8],
     durability: Durability,

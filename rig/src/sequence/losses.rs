@@ -13,8 +13,8 @@ pub const LOSS_COLUMNS: [&str; 7] = [
     "host_ns", "t_us", "source", "kind", "count", "bytes", "detail",
 ];
 
-/// One reported loss.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+/// One reported loss (serialised as is in `record`'s JSON report).
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct LossRecord {
     /// Host time of the report, ns.
     pub host_ns: Option<i64>,

@@ -40,7 +40,7 @@ mod verify;
 mod writer;
 mod writer_options;
 
-pub use durable::{write_atomic, Durability};
+pub use durable::{write_atomic, write_new_file, Durability};
 pub use edit::{update_exposures, update_manifest};
 pub use events_writer::{EventCounts, EventsWriter, LiveChunk};
 pub use frames::{FrameMeta, FrameRecord, FRAMES_DIR, FRAME_COLUMNS};

@@ -234,6 +234,20 @@ pub fn calibrate_sequence(
 }
 
 /// The frames to examine: at most `max_views`, evenly spread.
+/// Frame `i` of `seq` as linear-light luminance; errors name the frame file.
+fn frame_luminance(
+    seq: &SequenceReader,
+    i: usize,
+    transfer: Transfer,
+) -> Result<crate::image::FloatImage, CalibrateError> {
+    let image = seq.read_frame(i)?;
+    let luma = from_rig_image(&image, transfer).map_err(|source| CalibrateError::Frame {
+        file: seq.frames()[i].file.clone(),
+        source,
+    })?;
+    Ok(luma.luminance())
+}
+
 fn chosen_frames(n: usize, max_views: usize) -> Vec<usize> {
     let k = max_views.clamp(1, n);
     (0..k).map(|i| i * n / k).collect()
@@ -259,13 +273,7 @@ fn examine_views(
     let mut views = Vec::new();
     for i in chosen_frames(seq.frames().len(), options.max_views) {
         let record = &seq.frames()[i];
-        let image = seq.read_frame(i)?;
-        let luma = from_rig_image(&image, transfer)
-            .map_err(|source| CalibrateError::Frame {
-                file: record.file.clone(),
-                source,
-            })?
-            .luminance();
+        let luma = frame_luminance(seq, i, transfer)?;
         // Detect in the encoded domain, where a board's contrast looks as a person sees it.
         let encoded: Vec<f32> = luma
             .data()
@@ -423,13 +431,7 @@ fn activity_time(
     let mut changes = Vec::with_capacity(frames.len() - 1);
     let mut prev: Option<(i64, Vec<f32>)> = None;
     for (i, record) in frames.iter().enumerate() {
-        let image = seq.read_frame(i)?;
-        let luma = from_rig_image(&image, transfer)
-            .map_err(|source| CalibrateError::Frame {
-                file: record.file.clone(),
-                source,
-            })?
-            .luminance();
+        let luma = frame_luminance(seq, i, transfer)?;
         let log: Vec<f32> = luma
             .data()
             .iter()

@@ -8,17 +8,22 @@ use evshutter_rig::formats::FormatError;
 
 use crate::acquire::errors::Origin;
 
+/// A recorded sequence the mock devices cannot replay (missing, not a sequence, broken).
+#[derive(Debug, thiserror::Error)]
+#[error("replaying {}", dir.display())]
+pub struct ReplayOpenError {
+    pub dir: PathBuf,
+    #[source]
+    pub source: Box<DeviceError>,
+}
+
 /// A device that could not be named or opened; errors about a rig description's cameras name
 /// its file and key.
 #[derive(Debug, thiserror::Error)]
 pub enum DevicesError {
     /// A recorded sequence cannot be replayed (missing, not a sequence, broken).
-    #[error("replaying {}", dir.display())]
-    Replay {
-        dir: PathBuf,
-        #[source]
-        source: Box<DeviceError>,
-    },
+    #[error(transparent)]
+    Replay(#[from] ReplayOpenError),
     /// A raw stream or its packet list cannot be read (the error names the file).
     #[error(transparent)]
     Stream(#[from] FormatError),

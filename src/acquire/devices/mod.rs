@@ -27,8 +27,8 @@ use evshutter_rig::Geometry;
 
 use crate::acquire::rigfile::RigDescription;
 
-pub use error::DevicesError;
-pub use replays::{chunks_beside, open_stream};
+pub use error::{DevicesError, ReplayOpenError};
+pub use replays::{chunks_beside, mock_rig, open_stream};
 pub use rig_cameras::{evk4_options, open_event_camera, open_frame_camera};
 
 /// The devices to record from.

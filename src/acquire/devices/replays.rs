@@ -8,14 +8,20 @@ use evshutter_mock::{ChunkedStream, MockEventCamera, MockRig, Pacing, ReplayCloc
 use evshutter_rig::device::{FrameCamera, TriggerChannel};
 use evshutter_rig::Geometry;
 
-use super::{Devices, DevicesError};
+use super::{Devices, DevicesError, ReplayOpenError};
+
+/// The mock rig replaying the sequence at `dir` (for `record --mock`, `replay`, `preview
+/// --mock` and the recorder benchmark).
+pub fn mock_rig(dir: &Path, replay: &ReplayOptions) -> Result<MockRig, ReplayOpenError> {
+    MockRig::from_sequence(dir, replay).map_err(|source| ReplayOpenError {
+        dir: dir.to_path_buf(),
+        source: Box::new(source),
+    })
+}
 
 /// The mock event and frame cameras replaying the sequence at `dir`.
 pub(super) fn open_sequence(dir: &Path, replay: &ReplayOptions) -> Result<Devices, DevicesError> {
-    let rig = MockRig::from_sequence(dir, replay).map_err(|source| DevicesError::Replay {
-        dir: dir.to_path_buf(),
-        source: Box::new(source),
-    })?;
+    let rig = mock_rig(dir, replay)?;
     Ok(Devices {
         events: Box::new(rig.events),
         frames: rig.frames.map(|f| Box::new(f) as Box<dyn FrameCamera>),

@@ -28,12 +28,8 @@ pub enum RecordError {
         source: Box<FormatError>,
     },
     /// A sequence to replay could not be opened by the mock devices.
-    #[error("replaying {}", dir.display())]
-    Replay {
-        dir: PathBuf,
-        #[source]
-        source: Box<DeviceError>,
-    },
+    #[error(transparent)]
+    Replay(#[from] crate::acquire::devices::ReplayOpenError),
     /// A device refused to start (the error names it).
     #[error(transparent)]
     Device(#[from] DeviceError),

@@ -8,7 +8,7 @@ use evshutter_rig::sequence::SequenceReader;
 use serde::Serialize;
 
 use super::error::RecordError;
-use super::report::{write_channels_and_time, write_losses, LossReport};
+use super::report::{write_channels_and_time, write_losses};
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FramesInfo {
@@ -50,7 +50,7 @@ pub struct SequenceInfo {
     /// Rising and falling edges per channel.
     pub triggers_by_channel: BTreeMap<u8, (u64, u64)>,
     pub frames: Option<FramesInfo>,
-    pub losses: Vec<LossReport>,
+    pub losses: Vec<evshutter_rig::sequence::LossRecord>,
     pub digests: Option<evshutter_rig::sequence::Digests>,
 }
 
@@ -136,7 +136,7 @@ pub fn sequence_info(dir: &Path) -> Result<SequenceInfo, RecordError> {
         triggers: r.triggers().len(),
         triggers_by_channel: by_channel,
         frames,
-        losses: r.losses().iter().map(LossReport::from).collect(),
+        losses: r.losses().to_vec(),
         digests,
     })
 }

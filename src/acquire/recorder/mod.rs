@@ -75,7 +75,7 @@ pub use live::{stream_live, LiveReport};
 pub use pipeline::{record, Recording};
 pub use readers::DeviceEnd;
 pub use replay::{replay_sequence, ReplayReport};
-pub use report::{EventDeviceReport, FrameDeviceReport, LossReport, RecordReport, Written};
+pub use report::{EventDeviceReport, FrameDeviceReport, RecordReport, Written};
 pub use tap::{tap, Tap, TapDrops, TapMsg};
 
 /// Loss kinds the recorder writes to `losses.csv`.

@@ -28,7 +28,7 @@ use super::losses::{loss, DISCONNECT, STALL, WRITE_FAILED};
 use super::progress::Progress;
 use super::queue::queue;
 use super::readers::{read_events, read_frames, DeviceEnd};
-use super::report::{EventDeviceReport, FrameDeviceReport, LossReport, RecordReport, Written};
+use super::report::{EventDeviceReport, FrameDeviceReport, RecordReport, Written};
 use super::synchroniser::synchronise;
 use super::writers::{encode_frames, write_events, write_frames};
 
@@ -222,7 +222,7 @@ pub fn record<E: EventCamera, F: FrameCamera>(
             .map(|(n, e)| FrameDeviceReport::new(n, e, &fr_stats)),
         counters: ctx.counters.snapshot(),
         queues: queues.iter().map(|q| q.snapshot()).collect(),
-        losses: losses.iter().map(LossReport::from).collect(),
+        losses: losses.to_vec(),
         events_discarded: ev_out.events_discarded,
         frames_discarded: fr_out.frames_discarded,
         frames_after_stop: sync_counts.frames_after_stop,

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use evshutter_mock::{MockRig, ReplayOptions};
+use evshutter_mock::ReplayOptions;
 use evshutter_rig::device::{Acquisition, DeviceError, EventStream, FrameCamera};
 use evshutter_rig::events::{EventBuffer, StreamSummary};
 use evshutter_rig::formats::TimePolicy;
@@ -51,10 +51,7 @@ pub fn replay_sequence(
     options: &ReplayOptions,
     progress: bool,
 ) -> Result<ReplayReport, RecordError> {
-    let rig = MockRig::from_sequence(dir, options).map_err(|source| RecordError::Replay {
-        dir: dir.to_path_buf(),
-        source: Box::new(source),
-    })?;
+    let rig = crate::acquire::devices::mock_rig(dir, options)?;
     let manifest = rig.reader.manifest().clone();
     let counters = Counters::default();
     let mut stream = EventStream::new(rig.events, TimePolicy::Monotonic)?;

@@ -80,32 +80,6 @@ impl FrameDeviceReport {
     }
 }
 
-/// One loss, as stored in `losses.csv`.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-pub struct LossReport {
-    pub host_ns: Option<i64>,
-    pub t_us: Option<i64>,
-    pub source: String,
-    pub kind: String,
-    pub count: u64,
-    pub bytes: Option<u64>,
-    pub detail: String,
-}
-
-impl From<&LossRecord> for LossReport {
-    fn from(l: &LossRecord) -> Self {
-        Self {
-            host_ns: l.host_ns,
-            t_us: l.t_us,
-            source: l.source.clone(),
-            kind: l.kind.clone(),
-            count: l.count,
-            bytes: l.bytes,
-            detail: l.detail.clone(),
-        }
-    }
-}
-
 /// The report of one recording.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RecordReport {
@@ -122,7 +96,7 @@ pub struct RecordReport {
     pub frame_device: Option<FrameDeviceReport>,
     pub counters: CounterSnapshot,
     pub queues: Vec<QueueSnapshot>,
-    pub losses: Vec<LossReport>,
+    pub losses: Vec<LossRecord>,
     /// Items received but not stored because a writer had failed (never acknowledged).
     pub events_discarded: u64,
     pub frames_discarded: u64,
@@ -263,7 +237,7 @@ pub(crate) fn write_sync(s: &mut String, sync: &TriggerSyncReport) {
 }
 
 /// The `losses` lines of a report or a sequence's description: `none`, or one line per loss.
-pub(crate) fn write_losses(s: &mut String, losses: &[LossReport]) {
+pub(crate) fn write_losses(s: &mut String, losses: &[LossRecord]) {
     if losses.is_empty() {
         let _ = writeln!(s, "losses      none");
     }

@@ -81,20 +81,25 @@ impl SimulationInfo {
         }
     }
 
-    /// The `[simulation]` table.
-    pub fn to_table(&self) -> Table {
-        let mut t = Table::new();
-        t.insert("generator".into(), Value::String(self.generator.clone()));
-        t.insert("scene".into(), Value::String(self.scene.clone()));
-        t.insert("seed".into(), Value::Integer(self.seed as i64));
-        for (k, v) in [
+    /// The event model's real-valued keys of `[simulation]` with their values.
+    fn float_keys(&self) -> [(&'static str, f64); 6] {
+        [
             ("contrast_pos", self.contrast_pos),
             ("contrast_neg", self.contrast_neg),
             ("threshold_sigma", self.threshold_sigma),
             ("shot_noise_hz", self.shot_noise_hz),
             ("leak_hz", self.leak_hz),
             ("log_eps", self.log_eps),
-        ] {
+        ]
+    }
+
+    /// The `[simulation]` table.
+    pub fn to_table(&self) -> Table {
+        let mut t = Table::new();
+        t.insert("generator".into(), Value::String(self.generator.clone()));
+        t.insert("scene".into(), Value::String(self.scene.clone()));
+        t.insert("seed".into(), Value::Integer(self.seed as i64));
+        for (k, v) in self.float_keys() {
             t.insert(k.into(), Value::Float(v));
         }
         t.insert("refractory_us".into(), Value::Integer(self.refractory_us));
@@ -144,14 +149,7 @@ impl SimulationInfo {
                 "must be ≤ 2^63 − 1 (TOML integers are signed)",
             );
         }
-        for (k, v) in [
-            ("contrast_pos", self.contrast_pos),
-            ("contrast_neg", self.contrast_neg),
-            ("threshold_sigma", self.threshold_sigma),
-            ("shot_noise_hz", self.shot_noise_hz),
-            ("leak_hz", self.leak_hz),
-            ("log_eps", self.log_eps),
-        ] {
+        for (k, v) in self.float_keys() {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(k, &v, "must be a finite number ≥ 0");
             }

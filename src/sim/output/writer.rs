@@ -259,7 +259,7 @@ impl SimSequenceWriter {
         for (k, (t_ref, img)) in frame.gt.iter().enumerate() {
             let file = format!("{GT_DIR}/{ordinal:06}_{k:02}.{ext}");
             let bytes = self.encode(img, &file)?;
-            write_new(&self.dir.join(&file), &bytes, durability)?;
+            evshutter_rig::sequence::write_new_file(&self.dir.join(&file), &bytes, durability)?;
             let row = format!("{ordinal},{t_ref},{file},{}\n", bytes.len());
             append(&mut self.gt_csv, &self.dir.join(GT_FILE), &row, durability)?;
         }
@@ -267,7 +267,7 @@ impl SimSequenceWriter {
         // Blurry.
         let file = format!("{BLURRY_DIR}/{ordinal:06}.{ext}");
         let bytes = self.encode(&frame.blurry, &file)?;
-        write_new(&self.dir.join(&file), &bytes, durability)?;
+        evshutter_rig::sequence::write_new_file(&self.dir.join(&file), &bytes, durability)?;
         sync_dir(&self.dir.join(BLURRY_DIR), durability)?;
         let row = format!(
             "{},{blurry_start},{},measured,{},,{file},{}\n",
@@ -361,19 +361,6 @@ fn create_table(
 fn append(f: &mut File, path: &Path, row: &str, durability: Durability) -> Result<(), FormatError> {
     f.write_all(row.as_bytes())
         .map_err(|e| FormatError::io(path, e))?;
-    if durability == Durability::Fsync {
-        f.sync_data().map_err(|e| FormatError::io(path, e))?;
-    }
-    Ok(())
-}
-
-fn write_new(path: &Path, bytes: &[u8], durability: Durability) -> Result<(), FormatError> {
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-        .map_err(|e| FormatError::io(path, e))?;
-    f.write_all(bytes).map_err(|e| FormatError::io(path, e))?;
     if durability == Durability::Fsync {
         f.sync_data().map_err(|e| FormatError::io(path, e))?;
     }
