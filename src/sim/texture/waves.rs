@@ -33,44 +33,39 @@ pub fn sinc(x: f64) -> f64 {
     }
 }
 
+impl Wave {
+    /// The wave's response to the box filter of footprint `fp`.
+    #[inline(always)]
+    fn attenuation(&self, fp: &Footprint) -> f64 {
+        let (fu, fv) = self.freq;
+        sinc(fu * fp.dudx + fv * fp.dvdx) * sinc(fu * fp.dudy + fv * fp.dvdy)
+    }
+}
+
 impl Waves {
     /// The value averaged over the pixel square mapped by `fp` (exact for an affine mapping:
     /// a wave's box average is the wave times one sinc per footprint side).
     #[inline]
     pub fn sample<const C: usize>(&self, u: f64, v: f64, fp: &Footprint) -> [f32; C] {
-        let mut acc = [0.0f64; C];
-        for w in &self.waves {
-            let (fu, fv) = w.freq;
-            let atten = sinc(fu * fp.dudx + fv * fp.dvdx) * sinc(fu * fp.dudy + fv * fp.dvdy);
-            let wave = atten * (2.0 * PI * (fu * u + fv * v) + w.phase).cos();
-            let a = channels::<C>(w.amplitude);
-            for c in 0..C {
-                acc[c] += a[c] as f64 * wave;
-            }
-        }
-        let mut out = channels::<C>(self.offset);
-        for c in 0..C {
-            out[c] += acc[c] as f32;
-        }
-        out
+        self.sum(u, v, self.waves.iter().map(|w| w.attenuation(fp)))
     }
 
     /// Each wave's box-filter response to footprint `fp`.
     pub fn attenuations(&self, fp: &Footprint) -> Vec<f64> {
-        self.waves
-            .iter()
-            .map(|w| {
-                let (fu, fv) = w.freq;
-                sinc(fu * fp.dudx + fv * fp.dvdx) * sinc(fu * fp.dudy + fv * fp.dvdy)
-            })
-            .collect()
+        self.waves.iter().map(|w| w.attenuation(fp)).collect()
     }
 
     /// [`Waves::sample`] with the attenuations of [`Waves::attenuations`].
     #[inline]
     pub fn sample_attenuated<const C: usize>(&self, u: f64, v: f64, atten: &[f64]) -> [f32; C] {
+        self.sum(u, v, atten.iter().copied())
+    }
+
+    /// `offset + Σ attenuation · wave` at (u, v), one attenuation per wave.
+    #[inline(always)]
+    fn sum<const C: usize>(&self, u: f64, v: f64, atten: impl Iterator<Item = f64>) -> [f32; C] {
         let mut acc = [0.0f64; C];
-        for (w, &att) in self.waves.iter().zip(atten) {
+        for (w, att) in self.waves.iter().zip(atten) {
             let (fu, fv) = w.freq;
             let wave = att * (2.0 * PI * (fu * u + fv * v) + w.phase).cos();
             let a = channels::<C>(w.amplitude);
