@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use evshutter::bench::suite::{
-    benchmark_scenes, run as run_bench, select_scenes, settings_for, summarise, table, BenchConfig,
-    BenchFolder, Events,
+    benchmark_scenes, run as run_bench, scene_table, select_scenes, settings_for, summarise, table,
+    BenchConfig, BenchFolder, Events,
 };
 use evshutter::correct::{Denoise, Method};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -122,25 +122,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     out!("{}", table(&summary));
     if a.per_scene {
         outln!();
-        for r in &rows {
-            outln!(
-                "{:<14} {:<6} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>10.2} {:>9}",
-                r.scene,
-                r.events.name(),
-                r.setting.input.name(),
-                r.setting.method.name(),
-                r.label,
-                r.psnr_db,
-                r.ssim,
-                r.gain_db,
-                r.runtime_ms,
-                if matches!(r.setting.method, Method::Warp | Method::Linear) {
-                    format!("{}/{} fb", r.tiles_fallback, r.tiles)
-                } else {
-                    String::new()
-                }
-            );
-        }
+        out!("{}", scene_table(&rows));
     }
     folder.write(&rows, &summary)?;
     outln!(

@@ -486,18 +486,63 @@ pub fn table(summary: &[BenchSummary]) -> String {
     for r in summary {
         let _ = writeln!(
             s,
-            "{:<7} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>11.2}",
-            r.events.name(),
-            r.setting.input.name(),
-            r.setting.method.name(),
-            r.label,
-            r.psnr_db,
-            r.ssim,
-            r.gain_db,
-            r.runtime_ms
+            "{}",
+            columns(
+                r.events,
+                &r.setting,
+                &r.label,
+                [r.psnr_db, r.ssim, r.gain_db, r.runtime_ms]
+            )
         );
     }
     s
+}
+
+/// Every scene's rows as a text table: the scene, the columns of [`table`], and for the
+/// warping methods the tiles whose warp the events contradicted (`fb`) of all tiles.
+pub fn scene_table(rows: &[BenchRow]) -> String {
+    let mut s = String::new();
+    for r in rows {
+        let fallback = if matches!(r.setting.method, Method::Warp | Method::Linear) {
+            format!("{}/{} fb", r.tiles_fallback, r.tiles)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            s,
+            "{:<14} {} {:>9}",
+            r.scene,
+            columns(
+                r.events,
+                &r.setting,
+                &r.label,
+                [r.psnr_db, r.ssim, r.gain_db, r.runtime_ms]
+            ),
+            fallback
+        );
+    }
+    s
+}
+
+/// The columns a summary line and a scene's line share: events, input, method, setting, then
+/// PSNR dB, SSIM, gain dB and run time ms.
+fn columns(
+    events: Events,
+    setting: &Setting,
+    label: &str,
+    [psnr, ssim, gain, ms]: [f64; 4],
+) -> String {
+    format!(
+        "{:<7} {:<7} {:<10} {:<16} {:>8.2} {:>7.4} {:>+8.2} {:>11.2}",
+        events.name(),
+        setting.input.name(),
+        setting.method.name(),
+        label,
+        psnr,
+        ssim,
+        gain,
+        ms
+    )
 }
 
 /// Every row as CSV (one line per scene, events and setting).
