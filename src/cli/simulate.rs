@@ -307,17 +307,12 @@ fn run_scene(
         );
     }
     outln!(
-        "{}: {} frames {}×{} (sharp RS, blurry RS {} µs, GS at {} t_ref), {} events on {}×{}, in {:.1} s",
+        "{}: {} frames {}×{} {}",
         out.display(),
         report.frames,
         scene.width,
         scene.height,
-        a.exposure_us,
-        a.t_ref.len(),
-        report.events,
-        report.manifest.event_sensor.width,
-        report.manifest.event_sensor.height,
-        report.elapsed.as_secs_f64()
+        written(a, report.events, &report.manifest, report.elapsed)
     );
     outln!(
         "  event simulation: {} latent renders ({:.1} s), simulator {:.1} s; frames {:.1} s",
@@ -327,6 +322,25 @@ fn run_scene(
         report.frame_time.as_secs_f64()
     );
     Ok(())
+}
+
+/// What a simulation wrote besides its RS frames, for its summary line: the images per frame,
+/// the events and their sensor, the time it took.
+fn written(
+    a: &SimulateArgs,
+    events: impl std::fmt::Display,
+    manifest: &evshutter_rig::sequence::Manifest,
+    elapsed: std::time::Duration,
+) -> String {
+    format!(
+        "(sharp RS, blurry RS {} µs, GS at {} t_ref), {} events on {}×{}, in {:.1} s",
+        a.exposure_us,
+        a.t_ref.len(),
+        events,
+        manifest.event_sensor.width,
+        manifest.event_sensor.height,
+        elapsed.as_secs_f64()
+    )
 }
 
 fn run_frames(
@@ -383,18 +397,13 @@ fn run_frames(
     let report = report?;
     let stats = &report.stats;
     outln!(
-        "{}: {} RS frames {}×{} from {} GS frames (sharp RS, blurry RS {} µs, GS at {} t_ref), {} events on {}×{}, in {:.1} s",
+        "{}: {} RS frames {}×{} from {} GS frames {}",
         out.display(),
         report.frames,
         seq.width(),
         seq.height(),
         seq.len(),
-        a.exposure_us,
-        a.t_ref.len(),
-        report.events,
-        report.manifest.event_sensor.width,
-        report.manifest.event_sensor.height,
-        report.elapsed.as_secs_f64()
+        written(a, report.events, &report.manifest, report.elapsed)
     );
     outln!(
         "  interpolation {}: {} pairs, mean N {:.2}, {} interpolated frames ({} pairs hit the step cap); flow {:.1} s, synthesis {:.1} s; event simulator {:.1} s over {} latent frames",
