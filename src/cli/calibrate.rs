@@ -3,7 +3,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use evshutter::acquire::calibrate::overlay::write_overlay;
+use evshutter::acquire::calibrate::overlay::render_overlay;
 use evshutter::acquire::calibrate::{calibrate_sequence, CalibrateOptions, CALIBRATION_FILE};
 use evshutter::calibration::BoardSpec;
 use evshutter::image::io::from_rig_image;
@@ -200,15 +200,15 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
             .as_ref()
             .map(|d| d.corners.clone())
             .unwrap_or_default();
-        write_overlay(
-            &overlay,
+        let drawn = render_overlay(
             &frame,
             transfer,
             events.as_slice(),
             report.file.event_to_frame.as_ref(),
             &frame_corners,
             &event_corners,
-        )?;
+        );
+        evshutter::image::io::save_png(&overlay, &drawn, 8, Transfer::Srgb)?;
         outln!(
             "wrote {} (events over frame {})",
             overlay.display(),

@@ -2,37 +2,14 @@
 //! around it mapped into the frame (ON red, OFF blue), and the board corners found in both
 //! sensors (frame corners green, event corners mapped through the homography magenta). When the
 //! calibration is right, the event edges sit on the frame's edges and the crosses coincide.
-use std::path::Path;
-
 use evshutter_rig::events::EventSlice;
 use nalgebra::Point2;
 
 use super::file::EventToFrameCalibration;
-use crate::image::io::{save_png, ImageIoError};
 use crate::image::{FloatImage, Transfer};
 
-/// Draws the overlay and writes it as an 8-bit sRGB PNG.
-pub fn write_overlay(
-    path: &Path,
-    frame_luma: &FloatImage,
-    transfer: Transfer,
-    events: EventSlice<'_>,
-    map: Option<&EventToFrameCalibration>,
-    frame_corners: &[Point2<f64>],
-    event_corners: &[Point2<f64>],
-) -> Result<(), ImageIoError> {
-    let img = render_overlay(
-        frame_luma,
-        transfer,
-        events,
-        map,
-        frame_corners,
-        event_corners,
-    );
-    save_png(path, &img, 8, Transfer::Srgb)
-}
-
-/// The overlay as a linear RGB image (see the module doc for the colours).
+/// The overlay as a linear RGB image (see the module doc for the colours); `calibrate` writes
+/// it as an 8-bit sRGB PNG.
 pub fn render_overlay(
     frame_luma: &FloatImage,
     transfer: Transfer,
