@@ -7,6 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use crate::common;
+
 use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::correct::metrics::psnr;
 use evshutter::correct::Options;
@@ -123,41 +125,6 @@ fn files(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The bytes of a file, less the lines that hold the time of writing: `created`/`finished`
-/// in the manifest and the `% date` line of the EVT 3.0 header (the only parts allowed to
-/// differ between two runs).
-fn without_dates(path: &Path) -> Vec<u8> {
-    let bytes = std::fs::read(path).unwrap();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut rest = &bytes[..];
-    let is_raw = path.extension().is_some_and(|e| e == "raw");
-    while !rest.is_empty() {
-        let end = rest
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(rest.len(), |i| i + 1);
-        let line = &rest[..end];
-        rest = &rest[end..];
-        if is_raw && !line.starts_with(b"%") {
-            // Past the header: the binary stream, compared whole.
-            out.extend_from_slice(line);
-            out.extend_from_slice(rest);
-            break;
-        }
-        let text = String::from_utf8_lossy(line);
-        let dated = if is_raw {
-            text.starts_with("% date ")
-        } else {
-            path.file_name().is_some_and(|n| n == "sequence.toml")
-                && (text.starts_with("created ") || text.starts_with("finished "))
-        };
-        if !dated {
-            out.extend_from_slice(line);
-        }
-    }
-    out
-}
-
 #[test]
 fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
     let scene = scene();
@@ -252,7 +219,7 @@ fn simulate_from_gs_frames_matches_the_renderer_and_is_deterministic() {
     assert!(fa.iter().any(|f| f.starts_with("sim/gt")));
     for f in &fa {
         let same = if f.extension().is_some_and(|e| e == "toml" || e == "raw") {
-            without_dates(&a.join(f)) == without_dates(&b.join(f))
+            common::without_dates(&a.join(f)) == common::without_dates(&b.join(f))
         } else if f.extension().is_some_and(|e| e == "sums") {
             // Block 0's CRC covers the header and so its `% date` line (it differs when the
             // runs straddle a second); every other line must match, and each run's sums must

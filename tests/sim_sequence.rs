@@ -158,7 +158,8 @@ fn a_simulated_sequence_round_trips() {
     let w = plain.frames()[1].exposure.unwrap();
     assert_eq!((w.start, w.end), (30_000, 30_000));
 
-    // Equal inputs, equal files (all but the manifest, which carries dates).
+    // Equal inputs, equal files: all but the manifest and the `% date` line of the events'
+    // header, which carry the time of writing (they differ when the runs straddle a second).
     let again = tmp.path().join("again");
     write(&again, &frames);
     for file in [
@@ -171,8 +172,8 @@ fn a_simulated_sequence_round_trips() {
         "sim/gt/000002_01.png",
     ] {
         assert_eq!(
-            std::fs::read(dir.join(file)).unwrap(),
-            std::fs::read(again.join(file)).unwrap(),
+            common::without_dates(&dir.join(file)),
+            common::without_dates(&again.join(file)),
             "{file}"
         );
     }

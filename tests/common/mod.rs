@@ -241,3 +241,38 @@ pub fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+/// The bytes of a file, less the lines that hold the time of writing: `created`/`finished`
+/// in the manifest and the `% date` line of the EVT 3.0 header (the only parts allowed to
+/// differ between two runs).
+pub fn without_dates(path: &Path) -> Vec<u8> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut rest = &bytes[..];
+    let is_raw = path.extension().is_some_and(|e| e == "raw");
+    while !rest.is_empty() {
+        let end = rest
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(rest.len(), |i| i + 1);
+        let line = &rest[..end];
+        rest = &rest[end..];
+        if is_raw && !line.starts_with(b"%") {
+            // Past the header: the binary stream, compared whole.
+            out.extend_from_slice(line);
+            out.extend_from_slice(rest);
+            break;
+        }
+        let text = String::from_utf8_lossy(line);
+        let dated = if is_raw {
+            text.starts_with("% date ")
+        } else {
+            path.file_name().is_some_and(|n| n == "sequence.toml")
+                && (text.starts_with("created ") || text.starts_with("finished "))
+        };
+        if !dated {
+            out.extend_from_slice(line);
+        }
+    }
+    out
+}
