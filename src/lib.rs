@@ -10,8 +10,8 @@
 //! 1. Foundation, used everywhere: [`image`] (float images in linear light, transfer
 //!    functions, image files), [`timing`] (rolling-shutter row timing on the event clock),
 //!    [`synthetic`] (deterministic synthetic event streams), [`cpu_time`] (CPU-time clocks for
-//!    benchmarks on shared machines), [`file_io`] (the error of an operation on a named file), [`figure`] (plots and figures drawn with plotters in an
-//!    embedded font).
+//!    benchmarks on shared machines), [`file_io`] (the error of an operation on a named
+//!    file), [`figure`] (plots and figures drawn with plotters in an embedded font).
 //! 2. [`sim`]: the RS-ERGB simulator — exact scene renderer (GS, RS, blur), simulated
 //!    sequences, RS from real GS frames by adaptive flow interpolation, the event simulator
 //!    and dense optical flow.
