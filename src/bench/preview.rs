@@ -60,6 +60,33 @@ pub struct BenchRow {
     pub latency_max_ms: Option<f64>,
     pub correct_p50_ms: Option<f64>,
     pub jpeg_p50_ms: Option<f64>,
+    /// The same after the first [`STEADY_AFTER_S`] s of frames offered: the start-up (the
+    /// process's memory growing to its working set) left out. `None` for a shorter run.
+    pub steady: Option<Steady>,
+}
+
+/// A run's figures from [`STEADY_AFTER_S`] on.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Steady {
+    pub output_fps: f64,
+    pub skipped: u64,
+    pub latency_p50_ms: Option<f64>,
+    pub latency_p95_ms: Option<f64>,
+    pub latency_max_ms: Option<f64>,
+}
+
+/// Where a run's steady state starts, s after its first frame. On this project's VM the first
+/// ~0.7 s of a 970×625 stream with 300 k events per frame spend up to half of the CPU zeroing
+/// the fresh pages the growing event window and frame buffers touch for the first time (seen in
+/// `perf`: `init_pages_in_batches` under page faults); after that memory is reused.
+pub const STEADY_AFTER_S: f64 = 1.0;
+
+/// Counters at the start of the steady state.
+struct Mark {
+    at: Instant,
+    frames_out: u64,
+    skipped: u64,
+    latencies: u64,
 }
 
 /// Runs the pipeline with `method` for `config.seconds` of frames at `config.fps`.
@@ -117,7 +144,18 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow, Bench
     let start_us = timing.span_us().0;
     let started = Instant::now();
     let mut shifted = EventBuffer::with_capacity(scene.events.len());
+    let steady_from = (STEADY_AFTER_S * config.fps).round() as u64;
+    let mut mark = None;
     for k in 0..n {
+        if k == steady_from && k > 0 {
+            let s = lock(&hub.stats);
+            mark = Some(Mark {
+                at: Instant::now(),
+                frames_out: s.frames_out.total(),
+                skipped: s.skipped_queue + s.skipped_unsynced,
+                latencies: s.to_ready.count(),
+            });
+        }
         let due = started + Duration::from_secs_f64(k as f64 / config.fps);
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
@@ -163,13 +201,24 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow, Bench
     let s = lock(&hub.stats);
     let ready = s.to_ready.percentiles();
     let frames_out = s.frames_out.total();
+    let skipped = s.skipped_queue + s.skipped_unsynced;
+    let steady = mark.map(|m| {
+        let p = s.to_ready.percentiles_from(m.latencies);
+        Steady {
+            output_fps: (frames_out - m.frames_out) as f64 / m.at.elapsed().as_secs_f64().max(1e-9),
+            skipped: skipped - m.skipped,
+            latency_p50_ms: p.p50_ms,
+            latency_p95_ms: p.p95_ms,
+            latency_max_ms: p.max_ms,
+        }
+    });
     Ok(BenchRow {
         method: method_name(method),
         frames_offered: n,
         offered_fps: n as f64 / offered_s.max(1e-9),
         frames_out,
         output_fps: frames_out as f64 / elapsed.max(1e-9),
-        skipped: s.skipped_queue + s.skipped_unsynced,
+        skipped,
         latency_p50_ms: ready.p50_ms,
         latency_p95_ms: ready.p95_ms,
         latency_max_ms: ready.max_ms,
@@ -179,6 +228,7 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow, Bench
             .next()
             .and_then(|l| l.percentiles().p50_ms),
         jpeg_p50_ms: s.to_encoded.percentiles().p50_ms,
+        steady,
     })
 }
 

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use clap::Args;
 use evshutter::acquire::preview::MethodChoice;
-use evshutter::bench::preview::{run as bench, BenchConfig, DEFAULT_METHODS};
+use evshutter::bench::preview::{run as bench, BenchConfig, DEFAULT_METHODS, STEADY_AFTER_S};
 use evshutter::correct::{Denoise, Options};
 
 #[derive(Args)]
@@ -119,6 +119,19 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
                 f(r.correct_p50_ms),
                 f(r.jpeg_p50_ms)
             );
+            if let Some(st) = &r.steady {
+                outln!(
+                    "{:<10} {:>8} {:>8} {:>8.1} {:>8} {:>11} {:>11} {:>11}",
+                    format!("  after {STEADY_AFTER_S} s"),
+                    "",
+                    "",
+                    st.output_fps,
+                    st.skipped,
+                    f(st.latency_p50_ms),
+                    f(st.latency_p95_ms),
+                    f(st.latency_max_ms),
+                );
+            }
         }
         rows.push(r);
     }

@@ -34,7 +34,7 @@ mod window;
 mod worker;
 
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
 
 use crossbeam_channel::Receiver;
@@ -165,6 +165,9 @@ pub fn start_pipeline(
     let info = Arc::new(info);
     let queue = Arc::new(queue::DropOldest::new(options.queue));
     let auto = Arc::new(Mutex::new(auto::Auto::default()));
+    // The workers warm up (`worker::warm_up`) before the stream's first frame can reach them.
+    let workers = options.workers.max(1);
+    let (ready, warmed_up) = mpsc::channel();
     let mut threads = Vec::new();
     {
         let (info, queue, hub) = (Arc::clone(&info), Arc::clone(&queue), Arc::clone(&hub));
@@ -175,20 +178,28 @@ pub fn start_pipeline(
                 .map_err(thread)?,
         );
     }
-    for k in 0..options.workers.max(1) {
-        let (info, queue, hub, auto) = (
+    for k in 0..workers {
+        let (info, queue, hub, auto, ready) = (
             Arc::clone(&info),
             Arc::clone(&queue),
             Arc::clone(&hub),
             Arc::clone(&auto),
+            ready.clone(),
         );
         let correct = options.correct.clone();
         threads.push(
             std::thread::Builder::new()
                 .name(format!("preview-worker-{k}"))
-                .spawn(move || worker::work(&info, &correct, &queue, &hub, &auto))
+                .spawn(move || worker::work(&info, &correct, &queue, &hub, &auto, ready))
                 .map_err(thread)?,
         );
+    }
+    drop(ready);
+    // Every worker says once that it is ready (or gave up: its error is in the counters).
+    for _ in 0..workers {
+        if warmed_up.recv().is_err() {
+            break;
+        }
     }
     Ok(Pipeline { threads })
 }

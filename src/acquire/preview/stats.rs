@@ -33,7 +33,20 @@ impl Latency {
     }
 
     pub fn percentiles(&self) -> Percentiles {
-        let mut v: Vec<f64> = self.samples.iter().copied().collect();
+        self.percentiles_from(0)
+    }
+
+    /// Samples added so far (also those the window has let go).
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// [`Self::percentiles`] over the samples from the `first`-th added on (those the window
+    /// still holds): the steady state of a run after its start-up.
+    pub fn percentiles_from(&self, first: u64) -> Percentiles {
+        let held_from = self.count - self.samples.len() as u64;
+        let skip = first.saturating_sub(held_from) as usize;
+        let mut v: Vec<f64> = self.samples.iter().skip(skip).copied().collect();
         v.sort_by(f64::total_cmp);
         let at = |q: f64| -> Option<f64> {
             (!v.is_empty()).then(|| v[((v.len() - 1) as f64 * q).round() as usize])

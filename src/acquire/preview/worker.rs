@@ -2,6 +2,7 @@
 //! takes the oldest queued frame, corrects it to the page's t_ref with the page's method (or
 //! auto's choice), renders the three panels and encodes them as JPEG, then publishes them.
 use std::sync::atomic::Ordering::Relaxed;
+use std::sync::mpsc::Sender;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -14,6 +15,9 @@ use super::render::{encode_linear, event_image, for_view, frame_codes, overlay, 
 use super::settings::MethodChoice;
 use crate::correct::{CorrectionInput, CorrectionStats, Corrector, Method, Options};
 use crate::image::io::from_rig_image;
+use crate::image::FloatImage;
+use crate::timing::RowTiming;
+use evshutter_rig::events::EventBuffer;
 
 pub fn work(
     info: &StreamInfo,
@@ -21,14 +25,19 @@ pub fn work(
     queue: &DropOldest<Job>,
     hub: &Hub,
     auto: &Mutex<Auto>,
+    ready: Sender<()>,
 ) {
     let mut corrector = match Corrector::new(options.clone()) {
         Ok(c) => c,
         Err(e) => {
             lock(&hub.stats).last_error = Some(e.to_string());
+            let _ = ready.send(());
             return;
         }
     };
+    warm_up(info, &mut corrector, hub.settings().method);
+    // The receiver is gone if starting the pipeline failed after this worker started.
+    let _ = ready.send(());
     while let Some(job) = queue.pop() {
         let seq = job.seq;
         match process(info, &mut corrector, job, hub, auto) {
@@ -45,6 +54,65 @@ pub fn work(
         }
     }
 }
+
+/// Corrects and encodes one synthetic frame of the stream's size (mid grey, events spread
+/// over its rows) before the first real one: the first correction of a [`Corrector`] sizes
+/// its buffers and the first JPEG its encoder's, and without this the first real frame took
+/// several frame intervals and the frames queued behind it were skipped at every start.
+/// Nothing is published or counted.
+fn warm_up(info: &StreamInfo, corrector: &mut Corrector, choice: MethodChoice) {
+    let Some(desc) = &info.frame else { return };
+    let (Some(readout_us), Some((contrast, log_eps))) = (desc.readout_us, desc.contrast) else {
+        return;
+    };
+    let method = match choice {
+        MethodChoice::Fixed(Method::None) => return,
+        MethodChoice::Fixed(m) => m,
+        MethodChoice::Auto => super::auto::ORDER[0],
+    };
+    let started = Instant::now();
+    let exposure_us = desc.exposure_us.unwrap_or(0);
+    let (Ok(rs), Ok(timing)) = (
+        FloatImage::filled(desc.width, desc.height, 3, 0.18),
+        RowTiming::new(desc.height as u32, 0, readout_us, exposure_us),
+    ) else {
+        return;
+    };
+    let geometry = desc.alignment.event_geometry();
+    let (gw, gh) = (geometry.width.max(1), geometry.height.max(1));
+    let (start_us, end_us) = timing.span_us();
+    let n = WARM_UP_EVENTS as i64;
+    let mut events = EventBuffer::with_capacity(WARM_UP_EVENTS);
+    for i in 0..n {
+        // A lattice walk over the sensor, in time order over the frame's span.
+        let x = (i * 7919) % gw as i64;
+        let y = (i * 104_729) % gh as i64;
+        let t = start_us + (end_us - start_us) * i / n;
+        events.push(x as u16, y as u16, t, i % 2 == 0);
+    }
+    let input = CorrectionInput {
+        rs: &rs,
+        timing,
+        events: events.as_slice(),
+        t_ref_us: timing.middle_mid_us(),
+        contrast,
+        log_eps,
+        alignment: &desc.alignment,
+    };
+    match corrector.correct(method, &input) {
+        Ok(c) => {
+            let _ = encode_jpeg(&encode_linear(&c.image, desc.transfer));
+        }
+        Err(e) => tracing::debug!("preview warm-up ({method}): {e}"),
+    }
+    tracing::debug!(
+        "preview worker warmed up with {method} in {:.1} ms",
+        started.elapsed().as_secs_f64() * 1e3
+    );
+}
+
+/// Events of [`warm_up`]'s synthetic frame.
+const WARM_UP_EVENTS: usize = 100_000;
 
 /// What one frame's correction chose and did.
 struct Corrected {
