@@ -15,6 +15,7 @@ use crate::acquire::preview::assemble::{FrameDesc, StreamInfo};
 use crate::acquire::preview::hub::{lock, Hub};
 use crate::acquire::preview::live_sync::ClockSource;
 use crate::acquire::preview::settings::{MethodChoice, Settings, TRef};
+use crate::acquire::preview::Percentiles;
 use crate::acquire::preview::{start_pipeline, PreviewOptions};
 use crate::acquire::recorder::tap;
 use crate::bench::correct::dense_scene;
@@ -70,9 +71,8 @@ pub struct BenchRow {
 pub struct Steady {
     pub output_fps: f64,
     pub skipped: u64,
-    pub latency_p50_ms: Option<f64>,
-    pub latency_p95_ms: Option<f64>,
-    pub latency_max_ms: Option<f64>,
+    /// Events complete → JPEG ready.
+    pub latency: Percentiles,
 }
 
 /// Where a run's steady state starts, s after its first frame. On this project's VM the first
@@ -202,15 +202,10 @@ pub fn run(config: &BenchConfig, method: MethodChoice) -> Result<BenchRow, Bench
     let ready = s.to_ready.percentiles();
     let frames_out = s.frames_out.total();
     let skipped = s.skipped_queue + s.skipped_unsynced;
-    let steady = mark.map(|m| {
-        let p = s.to_ready.percentiles_from(m.latencies);
-        Steady {
-            output_fps: (frames_out - m.frames_out) as f64 / m.at.elapsed().as_secs_f64().max(1e-9),
-            skipped: skipped - m.skipped,
-            latency_p50_ms: p.p50_ms,
-            latency_p95_ms: p.p95_ms,
-            latency_max_ms: p.max_ms,
-        }
+    let steady = mark.map(|m| Steady {
+        output_fps: (frames_out - m.frames_out) as f64 / m.at.elapsed().as_secs_f64().max(1e-9),
+        skipped: skipped - m.skipped,
+        latency: s.to_ready.percentiles_from(m.latencies),
     });
     Ok(BenchRow {
         method: method_name(method),

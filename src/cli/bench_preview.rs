@@ -127,9 +127,9 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
                     "",
                     st.output_fps,
                     st.skipped,
-                    f(st.latency_p50_ms),
-                    f(st.latency_p95_ms),
-                    f(st.latency_max_ms),
+                    f(st.latency.p50_ms),
+                    f(st.latency.p95_ms),
+                    f(st.latency.max_ms),
                 );
             }
         }

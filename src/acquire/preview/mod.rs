@@ -47,6 +47,7 @@ pub use hub::Hub;
 pub use live_sync::ClockSource;
 pub use server::{start as start_server, Server};
 pub use settings::{MethodChoice, ParamError, Settings, TRef};
+pub use stats::Percentiles;
 
 use crate::acquire::calibrate::CalibrationFile;
 use crate::acquire::recorder::{strobe_sync_config, TapDrops, TapMsg};

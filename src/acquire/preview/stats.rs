@@ -241,4 +241,34 @@ mod tests {
         assert!((p.p95_ms.unwrap() - 95.0).abs() <= 1.0, "{p:?}");
         assert_eq!(Latency::default().percentiles().p50_ms, None);
     }
+
+    #[test]
+    fn percentiles_from_leave_out_the_start() {
+        let mut l = Latency::default();
+        // A slow start (10 samples of 500 ms), then the window's worth and more of 1..=400 ms:
+        // the first samples have left the window, `from` counts from the first ever added.
+        for _ in 0..10 {
+            l.add(Duration::from_millis(500));
+        }
+        for ms in 1..=400 {
+            l.add(Duration::from_millis(ms));
+        }
+        let all = l.percentiles();
+        assert_eq!(all.count, 410);
+        assert_eq!(all.max_ms, Some(400.0));
+        // From sample 310 on: 301..=400 ms.
+        let late = l.percentiles_from(310);
+        assert_eq!(late.max_ms, Some(400.0));
+        assert!((late.p50_ms.unwrap() - 350.0).abs() <= 1.0, "{late:?}");
+        let mut m = Latency::default();
+        for _ in 0..10 {
+            m.add(Duration::from_millis(500));
+        }
+        for _ in 0..20 {
+            m.add(Duration::from_millis(20));
+        }
+        assert_eq!(m.percentiles().max_ms, Some(500.0));
+        assert_eq!(m.percentiles_from(10).max_ms, Some(20.0));
+        assert_eq!(m.percentiles_from(30).max_ms, None);
+    }
 }
