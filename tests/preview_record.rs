@@ -117,7 +117,8 @@ fn ctrl_c_finishes_the_recording_and_a_stalled_client_stalls_nobody() {
     use std::time::{Duration, Instant};
 
     let tmp = tempfile::tempdir().unwrap();
-    let seq = common::simulate_demo(tmp.path(), "60", "160", "100", &[]);
+    // 20 frames replayed at 0.15× take 4.4 s (simulating 60 frames took 39 s of this test's 51).
+    let seq = common::simulate_demo(tmp.path(), "20", "160", "100", &[]);
     let s = seq.to_str().unwrap();
     let out = tmp.path().join("previewed");
     let mut child = Command::new(env!("CARGO_BIN_EXE_evshutter"))
@@ -126,7 +127,7 @@ fn ctrl_c_finishes_the_recording_and_a_stalled_client_stalls_nobody() {
             "--mock",
             s,
             "--speed",
-            "0.5",
+            "0.15",
             "--record",
             out.to_str().unwrap(),
             "--digests",
@@ -206,7 +207,7 @@ fn ctrl_c_finishes_the_recording_and_a_stalled_client_stalls_nobody() {
         seen.last() > seen.first(),
         "the counters did not advance: {seen:?}"
     );
-    // Ctrl-C, while frames are still coming (60 frames at half speed take 4 s).
+    // Ctrl-C, while frames are still coming (20 frames at 0.15× take 4.4 s).
     // SAFETY: signalling the child this test spawned.
     assert_eq!(
         unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
@@ -242,7 +243,7 @@ fn ctrl_c_finishes_the_recording_and_a_stalled_client_stalls_nobody() {
     let (events, frames, pixels) = contents(&out);
     let n = frames.len();
     assert!(
-        (1..60).contains(&n),
+        (1..20).contains(&n),
         "{n} frames: Ctrl-C came after the end?\n{log}"
     );
     assert_eq!(pixels.len(), n);

@@ -303,6 +303,12 @@ impl Corrector {
         &self.options
     }
 
+    /// Forgets the previous frame's motion ([`Options::warm_start`]): the next warping
+    /// correction searches every tile cold, as the first of a stream does.
+    pub fn forget_motion(&mut self) {
+        self.warm = None;
+    }
+
     /// Corrects `input.rs` to the GS image at `input.t_ref_us`.
     pub fn correct(
         &mut self,

@@ -56,10 +56,12 @@ pub fn work(
 }
 
 /// Corrects and encodes one synthetic frame of the stream's size (mid grey, events spread
-/// over its rows) before the first real one: the first correction of a [`Corrector`] sizes
-/// its buffers and the first JPEG its encoder's, and without this the first real frame took
-/// several frame intervals and the frames queued behind it were skipped at every start.
-/// Nothing is published or counted.
+/// over its rows) before the first real one. The first correction of a [`Corrector`] sizes its
+/// buffers (and `net` loads its weights), and the first JPEG sizes the encoder's. Measured at
+/// 970×625 with `integrate`, the first real frame's correction took 252 ms without this and
+/// 55 ms with it. Nothing is published or counted, and the synthetic frame's motion is
+/// forgotten. (What still slows the first second is the memory's first touch: README,
+/// *Preview*.)
 fn warm_up(info: &StreamInfo, corrector: &mut Corrector, choice: MethodChoice) {
     let Some(desc) = &info.frame else { return };
     let (Some(readout_us), Some((contrast, log_eps))) = (desc.readout_us, desc.contrast) else {
@@ -105,6 +107,8 @@ fn warm_up(info: &StreamInfo, corrector: &mut Corrector, choice: MethodChoice) {
         }
         Err(e) => tracing::debug!("preview warm-up ({method}): {e}"),
     }
+    // The synthetic frame's motion must not warm-start the first real one.
+    corrector.forget_motion();
     tracing::debug!(
         "preview worker warmed up with {method} in {:.1} ms",
         started.elapsed().as_secs_f64() * 1e3
@@ -296,4 +300,45 @@ fn correct(
         stats: Some(c.stats),
         why,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::acquire::preview::live_sync::ClockSource;
+    use crate::bench::correct::dense_scene;
+    use crate::image::Transfer;
+
+    /// The warm-up corrects a synthetic frame and forgets it: a warmed-up worker's first real
+    /// frame is corrected exactly as a fresh worker's, also with `warp`'s warm start on.
+    #[test]
+    fn warming_up_leaves_the_first_frame_unchanged() {
+        let scene = dense_scene(160, 104, 20_000);
+        let info = StreamInfo {
+            event_geometry: scene.alignment.event_geometry(),
+            frame: Some(FrameDesc {
+                width: 160,
+                height: 104,
+                readout_us: Some(scene.timing.readout_us),
+                exposure_us: Some(scene.timing.exposure_us),
+                transfer: Transfer::Srgb,
+                alignment: scene.alignment.clone(),
+                contrast: Some((scene.contrast, scene.log_eps)),
+            }),
+            clock: ClockSource::DeviceIsEvent,
+        };
+        let options = Options {
+            warm_start: true,
+            ..Options::default()
+        };
+        for method in [Method::Warp, Method::Integrate] {
+            let mut fresh = Corrector::new(options.clone()).unwrap();
+            let mut warmed = Corrector::new(options.clone()).unwrap();
+            warm_up(&info, &mut warmed, MethodChoice::Fixed(method));
+            let a = fresh.correct(method, &scene.input()).unwrap();
+            let b = warmed.correct(method, &scene.input()).unwrap();
+            assert_eq!(a.image.data(), b.image.data(), "{method}");
+            assert_eq!(a.stats.motion, b.stats.motion, "{method}");
+        }
+    }
 }
