@@ -177,7 +177,7 @@ impl Level {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn bilinear<const C: usize>(&self, u: f64, v: f64, addressing: Addressing) -> [f32; C] {
         // Level-0 texel centres at integers → this level's texel centres at integers.
         let u = (u + 0.5) * self.sx - 0.5;
@@ -206,7 +206,10 @@ impl Level {
 /// The two texel indices around coordinate `u` and the weight of the second, with `u` reduced
 /// to one period in f64 first (so coordinates far out in an hours-long pan keep sub-texel
 /// precision; non-finite coordinates land on texel 0 instead of panicking).
-#[inline]
+///
+/// `inline(always)` here and on the other per-texel helpers: at opt-level 1 (the test profile)
+/// LLVM left them out of line, and this call alone took 23 % of `tests/do_no_harm.rs`'s time.
+#[inline(always)]
 fn address(
     u: f64,
     period: f64,
@@ -234,7 +237,7 @@ fn address(
 
 /// `x.floor()` without the libm call that baseline x86-64 (no SSE4.1 `roundsd`) makes of it:
 /// a truncating conversion, corrected below zero. Half the cost of a texel fetch otherwise.
-#[inline]
+#[inline(always)]
 pub(crate) fn floor(x: f64) -> f64 {
     if x.abs() < 4.5e15 {
         let t = x as i64 as f64;
@@ -248,7 +251,7 @@ pub(crate) fn floor(x: f64) -> f64 {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn mirror(i: usize, n: usize) -> usize {
     if i < n {
         i
