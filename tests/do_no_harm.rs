@@ -15,13 +15,15 @@ use crate::common::{
     bound_by_do_no_harm as bound, harmful_frames, run_evshutter, shared_file, HARM_DB,
 };
 
-fn bench_scenes_with(events: Events) {
+/// Every `evshutter bench` scene at 320 px with both sensors (simulated in one pass: the
+/// sensors share the scene's render), every setting of `bench --quick`.
+fn bench_scenes_with(events: &[Events]) {
     let textures = shared_file("textures");
     let scenes = benchmark_scenes(textures.as_deref(), false);
     let work = tempfile::tempdir().unwrap();
     let config = BenchConfig {
         width: 320,
-        events: vec![events],
+        events: events.to_vec(),
         settings: settings(true),
         repeats: 1,
         seed: 1,
@@ -29,32 +31,38 @@ fn bench_scenes_with(events: Events) {
         net_weights: None,
     };
     let rows = run(&scenes, &config, work.path(), |_, _, _| {}).unwrap();
-    assert!(rows.len() >= 5 * 7, "{} rows", rows.len());
+    assert!(rows.len() >= 5 * 7 * events.len(), "{} rows", rows.len());
+    for e in events {
+        assert!(
+            rows.iter().filter(|r| r.events == *e).count() >= 5 * 7,
+            "{} events: too few rows",
+            e.name()
+        );
+    }
     let harmful: Vec<String> = rows
         .iter()
         .filter(|r| bound(r.setting.method) && r.gain_db < -HARM_DB)
         .map(|r| {
             format!(
-                "{} {} {}: {:+.2} dB",
-                r.scene, r.setting.method, r.label, r.gain_db
+                "{} {} events, {} {}: {:+.2} dB",
+                r.scene,
+                r.events.name(),
+                r.setting.method,
+                r.label,
+                r.gain_db
             )
         })
         .collect();
     assert!(
         harmful.is_empty(),
-        "{} events, worse than none by more than {HARM_DB} dB: {harmful:#?}",
-        events.name()
+        "worse than none by more than {HARM_DB} dB: {harmful:#?}"
     );
 }
 
+/// Noisy and clean events in one test: one render of each scene serves both sensors.
 #[test]
-fn no_method_harms_a_bench_scene_with_noisy_events() {
-    bench_scenes_with(Events::Noisy);
-}
-
-#[test]
-fn no_method_harms_a_bench_scene_with_clean_events() {
-    bench_scenes_with(Events::Clean);
+fn no_method_harms_a_bench_scene_with_noisy_or_clean_events() {
+    bench_scenes_with(&[Events::Noisy, Events::Clean]);
 }
 
 /// A photograph of blinds (repetitive slats) behind a nearer brick panel, under a hand-held

@@ -13,7 +13,7 @@ use evshutter_rig::events::{EventBuffer, Geometry, TriggerEvent};
 use evshutter_rig::sequence::{Manifest, WriterOptions};
 
 use super::events::{
-    centred_homography, resample_to_event_sensor, simulate_adaptive, AdaptiveConfig,
+    centred_homography, resample_to_event_sensor, simulate_adaptive_sensors, AdaptiveConfig,
     EventSimConfig, EventSimulator,
 };
 use super::output::{
@@ -157,10 +157,10 @@ pub struct SceneSimReport {
     pub manifest: Manifest,
 }
 
-fn info(settings: &SceneSimSettings) -> SimulationInfo {
+fn info(settings: &SceneSimSettings, events: &EventSimConfig) -> SimulationInfo {
     SimulationInfo::of_simulation(
         settings.scene_name.clone(),
-        &settings.events,
+        events,
         settings.blurry_exposure_us,
         settings
             .event_sensor
@@ -174,8 +174,26 @@ pub fn simulate_scene(
     scene: &Scene,
     settings: &SceneSimSettings,
     out: &Path,
-    mut progress: impl FnMut(usize, usize),
+    progress: impl FnMut(usize, usize),
 ) -> Result<SceneSimReport, SimSequenceError> {
+    let sensors = [(settings.events.clone(), out)];
+    let mut reports = simulate_scene_sensors(scene, settings, &sensors, progress)?;
+    Ok(reports.remove(0))
+}
+
+/// [`simulate_scene`] for several event sensors at once, one sequence each: `sensors` pairs
+/// each sensor's model (it replaces `settings.events`) with its new sequence folder. Every
+/// frame and every luminance sample is rendered once for all of them
+/// ([`simulate_adaptive_sensors`]), and each sequence is exactly what [`simulate_scene`] writes
+/// for that sensor alone — e.g. `evshutter bench`'s clean and noisy sensors for the price of
+/// one render. The sensors must share `log_eps`. One report per sensor; the render times in
+/// each are those of the shared pass.
+pub fn simulate_scene_sensors(
+    scene: &Scene,
+    settings: &SceneSimSettings,
+    sensors: &[(EventSimConfig, &Path)],
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Vec<SceneSimReport>, SimSequenceError> {
     let start = Instant::now();
     if settings.frames == 0 {
         return Err(SimSequenceError::NoFrames);
@@ -202,11 +220,18 @@ pub fn simulate_scene(
     if let Some(s) = &settings.strobe {
         s.validate()?;
     }
-    let mut options = SimSequenceOptions::new(w, h, settings.readout_us, geometry, info(settings));
-    options.frame_rate_hz = Some(settings.frame_rate_hz);
-    options.writer = settings.writer;
-    options.strobe = settings.strobe;
-    let (mut writer, mut sim) = open_outputs(out, &options, geometry, &settings.events)?;
+    let mut writers = Vec::with_capacity(sensors.len());
+    let mut sims = Vec::with_capacity(sensors.len());
+    for (events, out) in sensors {
+        let mut options =
+            SimSequenceOptions::new(w, h, settings.readout_us, geometry, info(settings, events));
+        options.frame_rate_hz = Some(settings.frame_rate_hz);
+        options.writer = settings.writer;
+        options.strobe = settings.strobe;
+        let (writer, sim) = open_outputs(out, &options, geometry, events)?;
+        writers.push(writer);
+        sims.push(sim);
+    }
     let event_grid = settings.event_sensor;
     let render_events = |t: i64| -> Result<crate::image::FloatImage, String> {
         let luma = render_luma(scene, t);
@@ -270,7 +295,8 @@ pub fn simulate_scene(
         elapsed: Duration::ZERO,
         manifest: Manifest::new(evshutter_rig::sequence::EventSensor::new(geometry), None),
     };
-    let mut events = EventBuffer::new();
+    let mut events_of_sensor = vec![0u64; sensors.len()];
+    let mut events: Vec<EventBuffer> = (0..sensors.len()).map(|_| EventBuffer::new()).collect();
     for k in 0..settings.frames {
         let t0 = settings.start_us + k as i64 * period_us;
         let mut end = span_end(k).max(t_events);
@@ -278,10 +304,10 @@ pub fn simulate_scene(
             // The last strobe edge belongs in the stream too.
             end = end.max(edges.last().map_or(end, |e| e.t + 1));
         }
-        events.clear();
+        events.iter_mut().for_each(EventBuffer::clear);
         let adaptive = illumination_bounded(scene, &settings.adaptive, t_events, end);
-        let stats = simulate_adaptive(
-            &mut sim,
+        let stats = simulate_adaptive_sensors(
+            &mut sims,
             render_events,
             t_events,
             end,
@@ -298,8 +324,11 @@ pub fn simulate_scene(
         t_events = end;
         let first_edge = next_edge;
         next_edge += edges[next_edge..].partition_point(|e| e.t < end);
-        writer.write_events(events.as_slice(), &edges[first_edge..next_edge])?;
-        report.events += events.len() as u64;
+        for ((writer, events), count) in writers.iter_mut().zip(&events).zip(&mut events_of_sensor)
+        {
+            writer.write_events(events.as_slice(), &edges[first_edge..next_edge])?;
+            *count += events.len() as u64;
+        }
         let t = Instant::now();
         let plan = FramePlan {
             frame_id: k as u64,
@@ -317,13 +346,24 @@ pub fn simulate_scene(
             settings.blurry_exposure_us,
         )?;
         report.frame_time += t.elapsed();
-        writer.write_frame(&frame)?;
+        for writer in &mut writers {
+            writer.write_frame(&frame)?;
+        }
         report.frames += 1;
         progress(k + 1, settings.frames);
     }
-    report.manifest = writer.finish()?;
     report.elapsed = start.elapsed();
-    Ok(report)
+    writers
+        .into_iter()
+        .zip(events_of_sensor)
+        .map(|(writer, events)| {
+            Ok(SceneSimReport {
+                events,
+                manifest: writer.finish()?,
+                ..report.clone()
+            })
+        })
+        .collect()
 }
 
 /// The adaptive sampler only sees its samples: an illumination that oscillates faster than its
@@ -372,6 +412,112 @@ pub(crate) fn open_outputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::output::SimSequence;
+
+    /// Two frames of the built-in `translate` scene, 64 px wide, with event digests in the manifest.
+    fn small_translate() -> (Scene, SceneSimSettings) {
+        let options = crate::sim::spec::BuildOptions {
+            width: Some(64),
+            ..Default::default()
+        };
+        let scene = crate::sim::builtin::scene("translate", &options).unwrap();
+        let settings = SceneSimSettings {
+            frames: 2,
+            frame_rate_hz: 30.0,
+            start_us: 100_000,
+            readout_us: 10_000,
+            blurry_exposure_us: 4_000,
+            t_refs: vec![RefPoint::Middle],
+            events: EventSimConfig::clean(),
+            adaptive: AdaptiveConfig::default(),
+            event_sensor: None,
+            scene_name: "translate".into(),
+            writer: WriterOptions {
+                digests: true,
+                ..WriterOptions::default()
+            },
+            strobe: None,
+        };
+        (scene, settings)
+    }
+
+    #[test]
+    fn sensors_simulated_in_one_pass_get_the_sequences_of_their_own_runs() {
+        let (scene, settings) = small_translate();
+        let dir = tempfile::tempdir().unwrap();
+        let at = |name: &str| dir.path().join(name);
+        let sensors = [
+            EventSimConfig::clean(),
+            EventSimConfig::noisy().with_seed(7),
+        ];
+        let (shared_clean, shared_noisy) = (at("shared-clean"), at("shared-noisy"));
+        let shared = simulate_scene_sensors(
+            &scene,
+            &settings,
+            &[
+                (sensors[0].clone(), shared_clean.as_path()),
+                (sensors[1].clone(), shared_noisy.as_path()),
+            ],
+            |_, _| {},
+        )
+        .unwrap();
+        let mut digests = Vec::new();
+        for (i, (events, shared_dir)) in sensors
+            .iter()
+            .zip([&shared_clean, &shared_noisy])
+            .enumerate()
+        {
+            let alone_dir = at(&format!("alone-{i}"));
+            let single = SceneSimSettings {
+                events: events.clone(),
+                ..settings.clone()
+            };
+            let alone = simulate_scene(&scene, &single, &alone_dir, |_, _| {}).unwrap();
+            assert!(alone.events > 100, "{} events", alone.events);
+            assert_eq!(shared[i].events, alone.events, "sensor {i}");
+            // The same sample times: one render served both sensors.
+            assert_eq!(
+                shared[i].samples_rendered, alone.samples_rendered,
+                "sensor {i}"
+            );
+            assert_eq!(shared[i].frames, 2);
+            let (a, b) = (
+                SimSequence::open(&alone_dir).unwrap(),
+                SimSequence::open(shared_dir).unwrap(),
+            );
+            let digest = a.sequence().manifest().status.digests.clone();
+            assert!(digest.is_some());
+            assert_eq!(digest, b.sequence().manifest().status.digests, "sensor {i}");
+            assert_eq!(a.simulation(), b.simulation(), "sensor {i}");
+            for f in 0..a.len() {
+                assert_eq!(a.read_sharp(f).unwrap(), b.read_sharp(f).unwrap());
+                assert_eq!(a.read_blurry(f).unwrap(), b.read_blurry(f).unwrap());
+                assert_eq!(a.read_gt(f, 0).unwrap(), b.read_gt(f, 0).unwrap());
+            }
+            digests.push(digest);
+        }
+        assert_ne!(digests[0], digests[1], "the two sensors' events differ");
+    }
+
+    #[test]
+    fn sensors_with_different_log_eps_are_refused_by_name() {
+        let (scene, settings) = small_translate();
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        let other = EventSimConfig {
+            log_eps: 1e-2,
+            ..EventSimConfig::clean()
+        };
+        let err = simulate_scene_sensors(
+            &scene,
+            &settings,
+            &[(EventSimConfig::clean(), a.as_path()), (other, b.as_path())],
+            |_, _| {},
+        )
+        .unwrap_err();
+        let text = format!("{err}: {:?}", std::error::Error::source(&err));
+        assert!(text.contains("log_eps"), "{text}");
+    }
 
     #[test]
     fn a_centred_event_sensor_lands_on_the_frame_centre() {

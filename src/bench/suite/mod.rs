@@ -2,8 +2,9 @@
 //! (contrast threshold as a factor of the true one, tile size, skipping on/off) on simulated
 //! benchmark scenes, with clean and noisy events.
 //!
-//! Each scene is simulated once per event sensor through the real pipeline ([`simulate`]: exact
-//! renderer, ESIM-style events, sequence files), its images and events loaded once, and then
+//! Each scene is simulated for every event sensor through the real pipeline
+//! ([`simulate_sensors`]: exact renderer, ESIM-style events, sequence files; the sensors share
+//! one render of the scene), its images and events loaded once per sensor, and then
 //! every setting corrects it: one untimed run gives the scores (and warms the [`Corrector`]'s
 //! buffers), further runs give the best time. Scores are on the sRGB-encoded images against the
 //! GS ground truth at the central row's mid-exposure, as `evshutter eval` computes them.
@@ -17,7 +18,7 @@ pub mod scenes;
 pub mod simulate;
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -26,7 +27,7 @@ pub use error::SuiteError;
 
 pub use output::BenchFolder;
 pub use scenes::{benchmark_scenes, select_scenes, BenchScene};
-pub use simulate::{simulate, Recording};
+pub use simulate::{simulate, simulate_sensors, Recording};
 
 use crate::bench::evaluate::{frame_events, InputKind};
 use crate::correct::alignment::EventToFrame;
@@ -254,17 +255,30 @@ pub fn run(
                 name: scene.name.clone(),
                 source,
             })?;
-        for &events in &config.events {
-            let what = format!("{} ({} events)", scene.name, events.name());
-            progress(done, total, &format!("simulating {what}"));
-            let dir = work.join(format!("{}-{}", scene.name, events.name()));
+        // Every event sensor of the scene in one pass: one render of the scene for all.
+        progress(done, total, &format!("simulating {}", scene.name));
+        let dirs: Vec<PathBuf> = config
+            .events
+            .iter()
+            .map(|events| work.join(format!("{}-{}", scene.name, events.name())))
+            .collect();
+        for dir in &dirs {
             if dir.exists() {
-                std::fs::remove_dir_all(&dir)
-                    .map_err(crate::file_io::FileIoError::at("removing", &dir))?;
+                std::fs::remove_dir_all(dir)
+                    .map_err(crate::file_io::FileIoError::at("removing", dir))?;
             }
-            let seq = simulate(&built, &scene.name, &events.recording(config.seed), &dir)?;
+        }
+        let recordings: Vec<Recording> = config
+            .events
+            .iter()
+            .map(|events| events.recording(config.seed))
+            .collect();
+        let dir_refs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
+        let seqs = simulate_sensors(&built, &scene.name, &recordings, &dir_refs)?;
+        for (&events, seq) in config.events.iter().zip(&seqs) {
+            let what = format!("{} ({} events)", scene.name, events.name());
             done += 1;
-            let frame = Loaded::new(&seq)?;
+            let frame = Loaded::new(seq)?;
             let mut floors: Vec<(InputKind, f64)> = Vec::new();
             for setting in &config.settings {
                 progress(

@@ -8,11 +8,11 @@ use evshutter_rig::sequence::{Durability, WriterOptions};
 use super::SuiteError;
 use crate::sim::events::{AdaptiveConfig, EventSimConfig};
 use crate::sim::output::SimSequence;
-use crate::sim::pipeline::{simulate_scene, RefPoint, SceneSimSettings};
+use crate::sim::pipeline::{simulate_scene_sensors, RefPoint, SceneSimSettings};
 use crate::sim::Scene;
 
 /// How one scene is recorded: RS timing, blurry exposure, event sensor.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Recording {
     pub frames: usize,
     pub frame_rate_hz: f64,
@@ -70,7 +70,52 @@ pub fn simulate(
     rec: &Recording,
     dir: &Path,
 ) -> Result<SimSequence, SuiteError> {
-    let settings = SceneSimSettings {
+    let mut seqs = simulate_sensors(scene, name, std::slice::from_ref(rec), &[dir])?;
+    Ok(seqs.remove(0))
+}
+
+/// [`simulate`] for several recordings of one scene (`recs[i]` into the new folder `dirs[i]`):
+/// recordings that differ only in their event sensor share one render of the scene
+/// ([`simulate_scene_sensors`]), the others are simulated one by one. Each sequence is the same
+/// as [`simulate`] gives.
+pub fn simulate_sensors(
+    scene: &Scene,
+    name: &str,
+    recs: &[Recording],
+    dirs: &[&Path],
+) -> Result<Vec<SimSequence>, SuiteError> {
+    assert_eq!(recs.len(), dirs.len(), "one folder per recording");
+    let shared = recs.iter().all(|r| {
+        let sensorless = |r: &Recording| Recording {
+            events: EventSimConfig::clean(),
+            ..r.clone()
+        };
+        sensorless(r) == sensorless(&recs[0]) && r.events.log_eps == recs[0].events.log_eps
+    });
+    let groups: Vec<Vec<usize>> = if shared {
+        vec![(0..recs.len()).collect()]
+    } else {
+        (0..recs.len()).map(|i| vec![i]).collect()
+    };
+    for group in groups {
+        let rec = &recs[group[0]];
+        let sensors: Vec<(EventSimConfig, &Path)> = group
+            .iter()
+            .map(|&i| (recs[i].events.clone(), dirs[i]))
+            .collect();
+        simulate_scene_sensors(scene, &settings(name, rec), &sensors, |_, _| {}).map_err(
+            |source| SuiteError::Simulate {
+                name: name.to_string(),
+                source,
+            },
+        )?;
+    }
+    dirs.iter().map(|dir| Ok(SimSequence::open(dir)?)).collect()
+}
+
+/// The scene simulation a recording asks for (its own event sensor in `events`).
+fn settings(name: &str, rec: &Recording) -> SceneSimSettings {
+    SceneSimSettings {
         frames: rec.frames,
         frame_rate_hz: rec.frame_rate_hz,
         start_us: rec.start_us,
@@ -89,10 +134,5 @@ pub fn simulate(
             durability: Durability::Flush,
             ..WriterOptions::default()
         },
-    };
-    simulate_scene(scene, &settings, dir, |_, _| {}).map_err(|source| SuiteError::Simulate {
-        name: name.to_string(),
-        source,
-    })?;
-    Ok(SimSequence::open(dir)?)
+    }
 }

@@ -103,7 +103,7 @@ pub struct AdaptiveStats {
 /// consecutive intervals (e.g. between the RGB camera's frames) chain seamlessly.
 pub fn simulate_adaptive<F, E>(
     sim: &mut EventSimulator,
-    mut render: F,
+    render: F,
     t0_us: i64,
     t1_us: i64,
     config: &AdaptiveConfig,
@@ -113,7 +113,37 @@ where
     F: FnMut(i64) -> Result<FloatImage, E>,
     E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
 {
+    simulate_adaptive_sensors(
+        std::slice::from_mut(sim),
+        render,
+        t0_us,
+        t1_us,
+        config,
+        std::slice::from_mut(out),
+    )
+}
+
+/// [`simulate_adaptive`] for several event sensors watching the same scene (`sims[i]` appends
+/// to `outs[i]`): each sample is rendered once and fed to every simulator. The sample times
+/// depend only on the rendered log intensities, never on a sensor's noise, thresholds or
+/// state, so each sensor's events are exactly those of its own [`simulate_adaptive`] run — at
+/// the cost of one render instead of one per sensor (the render is most of a simulation's
+/// time). The simulators must share the grid, `log_eps` and the time they stand at.
+/// [`AdaptiveStats::events`] counts the events of all sensors.
+pub fn simulate_adaptive_sensors<F, E>(
+    sims: &mut [EventSimulator],
+    mut render: F,
+    t0_us: i64,
+    t1_us: i64,
+    config: &AdaptiveConfig,
+    outs: &mut [EventBuffer],
+) -> Result<AdaptiveStats, EventSimError>
+where
+    F: FnMut(i64) -> Result<FloatImage, E>,
+    E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+{
     config.validate()?;
+    check_sensors(sims, outs.len())?;
     if t1_us < t0_us {
         return Err(EventSimError::Adaptive {
             field: "t1_us",
@@ -121,6 +151,9 @@ where
             reason: "ends before t0_us",
         });
     }
+    let (first, others) = sims
+        .split_first_mut()
+        .expect("checked: at least one sensor");
     let mut stats = AdaptiveStats {
         smallest_step_us: i64::MAX,
         ..AdaptiveStats::default()
@@ -139,13 +172,20 @@ where
             stats.sim_time += start.elapsed();
             result
         };
+    // The other sensors' copies of each accepted log frame (each simulator keeps its own and
+    // hands back its previous one, which the next copy reuses).
+    let mut copies: Vec<Vec<f32>> = vec![Vec::new(); others.len()];
     let mut spare: Vec<Vec<f32>> = Vec::new();
-    match sim.time_us() {
+    match first.time_us() {
         Some(t) if t == t0_us => {}
         None => {
             let mut log = Vec::new();
-            sample(t0_us, &mut stats, sim, &mut log)?;
-            sim.reset_log(t0_us, &mut log);
+            sample(t0_us, &mut stats, first, &mut log)?;
+            for (sim, copy) in others.iter_mut().zip(&mut copies) {
+                copy.clone_from(&log);
+                sim.reset_log(t0_us, copy);
+            }
+            first.reset_log(t0_us, &mut log);
             spare.push(log);
         }
         Some(t) => {
@@ -161,19 +201,20 @@ where
     let mut pending: Vec<(i64, Vec<f32>)> = Vec::new();
     let mut t = t0_us;
     let mut step = config.max_step_us;
-    let events_before = out.len();
+    let events_before: usize = outs.iter().map(|o| o.len()).sum();
+    let (first_out, other_outs) = outs.split_first_mut().expect("checked: one per sensor");
     while t < t1_us {
         let (tc, mut log) = match pending.pop() {
             Some(p) => p,
             None => {
                 let tc = t.saturating_add(step).min(t1_us);
                 let mut log = spare.pop().unwrap_or_default();
-                sample(tc, &mut stats, sim, &mut log)?;
+                sample(tc, &mut stats, first, &mut log)?;
                 (tc, log)
             }
         };
         let start = Instant::now();
-        let change = sim.max_log_change(&log) as f64;
+        let change = first.max_log_change(&log) as f64;
         let dt = tc - t;
         if change > config.max_log_step && dt > config.min_step_us {
             stats.sim_time += start.elapsed();
@@ -181,11 +222,19 @@ where
             let mid = t + (dt / 2).max(config.min_step_us);
             pending.push((tc, log));
             let mut mid_log = spare.pop().unwrap_or_default();
-            sample(mid, &mut stats, sim, &mut mid_log)?;
+            sample(mid, &mut stats, first, &mut mid_log)?;
             pending.push((mid, mid_log));
             continue;
         }
-        sim.advance_log(tc, &mut log, out)?;
+        for ((sim, copy), out) in others
+            .iter_mut()
+            .zip(&mut copies)
+            .zip(other_outs.iter_mut())
+        {
+            copy.clone_from(&log);
+            sim.advance_log(tc, copy, out)?;
+        }
+        first.advance_log(tc, &mut log, first_out)?;
         stats.sim_time += start.elapsed();
         spare.push(log);
         stats.steps += 1;
@@ -206,6 +255,58 @@ where
     if stats.steps == 0 {
         stats.smallest_step_us = 0;
     }
-    stats.events = (out.len() - events_before) as u64;
+    let events_after: usize = outs.iter().map(|o| o.len()).sum();
+    stats.events = (events_after - events_before) as u64;
     Ok(stats)
+}
+
+/// What [`simulate_adaptive_sensors`] needs of its simulators: at least one, one output each,
+/// and the same grid, log ε and time (so one rendered log frame serves them all).
+fn check_sensors(sims: &[EventSimulator], outputs: usize) -> Result<(), EventSimError> {
+    let bad = |field, value: String, reason| {
+        Err(EventSimError::Adaptive {
+            field,
+            value,
+            reason,
+        })
+    };
+    let Some(first) = sims.first() else {
+        return bad(
+            "sensors",
+            "0".into(),
+            "at least one event simulator is needed",
+        );
+    };
+    if outputs != sims.len() {
+        return bad(
+            "outputs",
+            format!("{outputs} for {} sensors", sims.len()),
+            "one event buffer per sensor",
+        );
+    }
+    for sim in &sims[1..] {
+        let (size, first_size) = ((sim.width(), sim.height()), (first.width(), first.height()));
+        if size != first_size {
+            return bad(
+                "sensors",
+                format!("{first_size:?} and {size:?}"),
+                "sensors simulated in one pass must share the pixel grid",
+            );
+        }
+        if sim.config().log_eps != first.config().log_eps {
+            return bad(
+                "log_eps",
+                format!("{} and {}", first.config().log_eps, sim.config().log_eps),
+                "sensors simulated in one pass must share log_eps (their sample times depend on it)",
+            );
+        }
+        if sim.time_us() != first.time_us() {
+            return bad(
+                "t0_us",
+                format!("{:?} and {:?}", first.time_us(), sim.time_us()),
+                "sensors simulated in one pass must stand at the same time",
+            );
+        }
+    }
+    Ok(())
 }

@@ -26,7 +26,7 @@ mod random;
 pub mod resample;
 pub mod simulator;
 
-pub use adaptive::{simulate_adaptive, AdaptiveConfig, AdaptiveStats};
+pub use adaptive::{simulate_adaptive, simulate_adaptive_sensors, AdaptiveConfig, AdaptiveStats};
 pub use config::{EventSimConfig, GEN4_GEOMETRY, MIN_THRESHOLD};
 pub use error::EventSimError;
 pub use log::log_intensity;
