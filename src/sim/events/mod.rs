@@ -10,7 +10,8 @@
 //! - [`config`]: [`EventSimConfig`] with the `clean` and `noisy` presets, [`GEN4_GEOMETRY`].
 //! - [`simulator`]: [`EventSimulator`], frame by frame.
 //! - [`adaptive`]: [`simulate_adaptive`], which picks the frame times itself so linear
-//!   interpolation holds under fast motion.
+//!   interpolation holds under fast motion; [`simulate_adaptive_sensors`] feeds each rendered
+//!   sample to several sensors (one render, each sensor's own events).
 //! - [`resample`]: an event sensor with its own resolution, seeing the RGB camera's image
 //!   through a homography (a misaligned beamsplitter).
 //! - [`output`]: writing the events as EVT 3.0 `.raw`.
