@@ -24,6 +24,13 @@ pub enum SuiteError {
     UnknownScene { name: String, have: Vec<String> },
     #[error("event sensor {name:?}: expected noisy or clean")]
     UnknownEvents { name: String },
+    /// [`super::simulate_sensors`] was given a folder count that does not match its recordings.
+    #[error("scene {name}: {recordings} recordings but {folders} sequence folders (one each)")]
+    FoldersPerRecording {
+        name: String,
+        recordings: usize,
+        folders: usize,
+    },
     #[error("simulating scene {name}")]
     Simulate {
         name: String,

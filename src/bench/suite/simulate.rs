@@ -84,12 +84,18 @@ pub fn simulate_sensors(
     recs: &[Recording],
     dirs: &[&Path],
 ) -> Result<Vec<SimSequence>, SuiteError> {
-    assert_eq!(recs.len(), dirs.len(), "one folder per recording");
+    if recs.len() != dirs.len() {
+        return Err(SuiteError::FoldersPerRecording {
+            name: name.to_string(),
+            recordings: recs.len(),
+            folders: dirs.len(),
+        });
+    }
+    let sensorless = |r: &Recording| Recording {
+        events: EventSimConfig::clean(),
+        ..r.clone()
+    };
     let shared = recs.iter().all(|r| {
-        let sensorless = |r: &Recording| Recording {
-            events: EventSimConfig::clean(),
-            ..r.clone()
-        };
         sensorless(r) == sensorless(&recs[0]) && r.events.log_eps == recs[0].events.log_eps
     });
     let groups: Vec<Vec<usize>> = if shared {
@@ -134,5 +140,28 @@ fn settings(name: &str, rec: &Recording) -> SceneSimSettings {
             durability: Durability::Flush,
             ..WriterOptions::default()
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_count_that_does_not_match_the_recordings_is_an_error() {
+        let options = crate::sim::spec::BuildOptions {
+            width: Some(32),
+            ..Default::default()
+        };
+        let scene = crate::sim::builtin::scene("translate", &options).unwrap();
+        let recs = [Recording::clean(0.2), Recording::noisy(0.2, 1)];
+        let dir = tempfile::tempdir().unwrap();
+        let err = simulate_sensors(&scene, "translate", &recs, &[dir.path()])
+            .err()
+            .expect("a mismatch is refused");
+        assert_eq!(
+            err.to_string(),
+            "scene translate: 2 recordings but 1 sequence folders (one each)"
+        );
     }
 }
