@@ -30,50 +30,82 @@ impl GridSlot {
     }
 }
 
-/// Whole periods from `from` to `to`, if `to` is on the grid of `from`; 0 for a repeat.
-fn steps(from: i64, to: i64, period: f64) -> Option<i64> {
-    let x = (to - from) as f64 / period;
-    let n = x.round();
-    ((x - n).abs() <= GRID_TOLERANCE).then_some(n as i64)
-}
-
 /// Grid slot of each of the sorted `times` for a grid of `period` µs.
 ///
 /// The anchor (index 0) is the first time whose next step is a whole number of periods, so a
 /// leading glitch does not push every index off the grid; times before the anchor are counted
 /// backwards from it. `period` must be > 0.
+///
+/// Two times within the tolerance of the same index (a glitch a quarter period before the real
+/// tick, or a bounce just after it) share it as the one nearer the grid, the other being a
+/// [`GridSlot::Repeat`]; and only times near the grid (within half the tolerance) become the
+/// reference the next steps are counted from. Otherwise a glitch right at the tolerance would
+/// take the next tick's index and move the grid by a quarter period, pushing every later tick
+/// off it.
 pub(crate) fn index_on_grid(times: &[i64], period: f64) -> Vec<GridSlot> {
     let mut slots = vec![GridSlot::Off; times.len()];
     if times.is_empty() {
         return slots;
     }
+    let steps = |from: i64, to: i64| {
+        let x = (to - from) as f64 / period;
+        (x.round() as i64, (x - x.round()).abs())
+    };
     let anchor = (0..times.len() - 1)
-        .find(|&j| steps(times[j], times[j + 1], period).is_some_and(|n| n >= 1))
+        .find(|&j| {
+            let (n, dev) = steps(times[j], times[j + 1]);
+            n >= 1 && dev <= GRID_TOLERANCE
+        })
         .unwrap_or(0);
     slots[anchor] = GridSlot::On(0);
-    let (mut t_ref, mut n_ref) = (times[anchor], 0i64);
-    for j in anchor + 1..times.len() {
-        slots[j] = match steps(t_ref, times[j], period) {
-            Some(0) => GridSlot::Repeat,
-            Some(n) => {
-                (t_ref, n_ref) = (times[j], n_ref + n);
-                GridSlot::On(n_ref)
-            }
-            None => GridSlot::Off,
-        };
-    }
-    let (mut t_ref, mut n_ref) = (times[anchor], 0i64);
-    for j in (0..anchor).rev() {
-        slots[j] = match steps(times[j], t_ref, period) {
-            Some(0) => GridSlot::Repeat,
-            Some(n) => {
-                (t_ref, n_ref) = (times[j], n_ref - n);
-                GridSlot::On(n_ref)
-            }
-            None => GridSlot::Off,
-        };
-    }
+    walk_from_anchor(times, &mut slots, anchor, anchor + 1..times.len(), 1, steps);
+    walk_from_anchor(times, &mut slots, anchor, (0..anchor).rev(), -1, steps);
     slots
+}
+
+/// Gives the times at `order` (moving away from the anchor in direction `sign`) their slots.
+/// `steps(from, to)` is the whole periods from `from` to `to` (time order) and the distance to
+/// that whole number, in periods.
+fn walk_from_anchor(
+    times: &[i64],
+    slots: &mut [GridSlot],
+    anchor: usize,
+    order: impl Iterator<Item = usize>,
+    sign: i64,
+    steps: impl Fn(i64, i64) -> (i64, f64),
+) {
+    let between = |from: i64, to: i64| {
+        if sign > 0 {
+            steps(from, to)
+        } else {
+            steps(to, from)
+        }
+    };
+    // The reference the steps are counted from, and the last time given an index: its slot,
+    // index, distance to the grid and the reference that distance was measured from.
+    let (mut t_ref, mut n_ref) = (times[anchor], 0i64);
+    let mut last_on = (anchor, 0i64, 0.0f64, t_ref);
+    for j in order {
+        let (n, dev) = between(t_ref, times[j]);
+        if dev > GRID_TOLERANCE {
+            continue;
+        }
+        let index = n_ref + sign * n;
+        if index == last_on.1 {
+            // Measured from the same reference as the time it competes with.
+            let (_, dev_same_ref) = between(last_on.3, times[j]);
+            if dev_same_ref >= last_on.2 {
+                slots[j] = GridSlot::Repeat;
+                continue;
+            }
+            slots[last_on.0] = GridSlot::Repeat;
+        }
+        slots[j] = GridSlot::On(index);
+        last_on = (j, index, dev, t_ref);
+        if dev <= GRID_TOLERANCE / 2.0 {
+            (t_ref, n_ref) = (times[j], index);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -86,7 +118,19 @@ mod tests {
         let times = [500, 1_000, 2_000, 2_990, 3_000, 3_400, 5_005, 6_000];
         assert_eq!(
             index_on_grid(&times, 1_000.0),
-            [Off, On(0), On(1), On(2), Repeat, Off, On(4), On(5)]
+            [Off, On(0), On(1), Repeat, On(2), Off, On(4), On(5)]
+        );
+    }
+
+    #[test]
+    fn a_glitch_at_the_tolerance_does_not_take_the_next_tick_or_move_the_grid() {
+        // A glitch exactly a quarter period before tick 2, then ticks 2, 3 and 4 (with the period
+        // not a whole number of µs, as at 150.57 fps): the glitch is a repeat of tick 2, not
+        // index 2 with every later tick a quarter period off its grid.
+        let times = [0, 6_641, 11_623, 13_283, 19_924, 26_566];
+        assert_eq!(
+            index_on_grid(&times, 6_641.5),
+            [On(0), On(1), Repeat, On(2), On(3), On(4)]
         );
     }
 

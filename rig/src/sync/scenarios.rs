@@ -30,11 +30,62 @@ fn check_faulted(rig: &RigSpec, faults: &FaultSpec) {
     assert!((m.drift_ppm() - rig.drift_ppm).abs() < 0.1, "{rig:?} {m:?}");
 }
 
+/// Whether the exposure indices alone fit two pairings equally well: when the dropped frames and
+/// the lost windows happen to line up under another shift too, nothing but a coarse offset says
+/// which pairing is right. Counted naively over every shift, independently of `alignment`.
+fn index_ambiguous(s: &Synthetic) -> bool {
+    let n = s.truth.len() as i64;
+    let has_frame: Vec<bool> = s
+        .truth
+        .iter()
+        .map(|t| t.fault != Some(Fault::Dropped))
+        .collect();
+    let has_window: Vec<bool> = s
+        .truth
+        .iter()
+        .map(|t| t.fault != Some(Fault::LostWindow))
+        .collect();
+    let count = |shift: i64| {
+        (0..n)
+            .filter(|&k| {
+                let w = k + shift;
+                (0..n).contains(&w) && has_frame[k as usize] && has_window[w as usize]
+            })
+            .count()
+    };
+    let counts: Vec<usize> = (-(n - 1)..n).map(count).collect();
+    let best = counts.iter().copied().max().unwrap_or(0);
+    counts.iter().filter(|&&c| c == best).count() > 1
+}
+
+/// Sync with the default config; where the truth is ambiguous by index, sync must say so, and
+/// then gets the coarse offset hint (good to a millisecond, as host arrival times are).
+fn run_or_hint(rig: &RigSpec, s: &Synthetic, ctx: &str) -> FrameSync {
+    let ambiguous = index_ambiguous(s);
+    match sync_frames(&s.triggers, rig.channel, &s.frames, &SyncConfig::default()) {
+        Ok(got) => {
+            assert!(
+                !ambiguous,
+                "an index-ambiguous rig was synced without a hint: {ctx}"
+            );
+            got
+        }
+        Err(SyncError::AmbiguousAlignment { .. }) if ambiguous => {
+            let mut config = SyncConfig::default();
+            let drift_at_device0 = rig.device0_us as f64 * rig.drift_ppm * 1e-6;
+            config.matching.offset_hint_us =
+                Some((rig.offset_us + drift_at_device0) as i64 + 1_000);
+            sync_frames(&s.triggers, rig.channel, &s.frames, &config).unwrap()
+        }
+        Err(e) => panic!("{e} (index-ambiguous: {ambiguous}): {ctx}"),
+    }
+}
+
 /// Checks every frame's window against the truth, and every count against the faults injected.
 fn check_windows_and_counts(rig: &RigSpec, faults: &FaultSpec) -> FrameSync {
     let s = generate(rig, faults);
-    let got = run(&s, rig.channel);
     let ctx = format!("{rig:?} {faults:?}");
+    let got = run_or_hint(rig, &s, &ctx);
 
     assert_eq!(got.frames.len(), s.frames.len(), "{ctx}");
     let e_expected = got.edges.expected_exposure_us;
@@ -197,6 +248,16 @@ fn faulted_rigs_recover_every_window_and_count_every_fault() {
             &FaultSpec::some(n as u64 + 1),
         );
     }
+}
+
+#[test]
+fn dropped_frames_lined_up_with_lost_windows_need_the_hint() {
+    // At this seed each lost window has a dropped frame three exposures before it, so shifting
+    // the pairing by three exposures matches as many frames as the true pairing.
+    let rig = RigSpec::new(30.0, 100, 0.0, 0.0);
+    let faults = FaultSpec::some(7_640_955_150_910_660_588);
+    assert!(index_ambiguous(&generate(&rig, &faults)));
+    check_faulted(&rig, &faults);
 }
 
 #[test]
