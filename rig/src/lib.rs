@@ -53,6 +53,8 @@ pub mod prophesee;
 pub mod rng;
 pub mod sequence;
 pub mod sync;
+#[cfg(test)]
+mod test_support;
 #[cfg(unix)]
 pub mod v4l2;
 

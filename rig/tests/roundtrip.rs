@@ -163,7 +163,7 @@ const CODECS: [Codec; 4] = [
 ];
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig::with_cases(crate::common::proptest_cases(48)))]
 
     #[test]
     fn encode_decode_is_identity_for_every_split(

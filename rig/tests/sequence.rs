@@ -794,7 +794,7 @@ fn stream() -> impl Strategy<Value = Vec<(i64, u16, u16, bool, bool)>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(crate::common::proptest_cases(64)))]
 
     /// After `force_resync`, decoding from that byte offset with `resume_at(time_us)` gives
     /// exactly the rest of the stream, whatever came before (wraps of the 24-bit clock too).

@@ -8,6 +8,15 @@ use evshutter_rig::device::Image;
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
 use evshutter_rig::sequence::{Durability, FrameMeta, Manifest, SequenceWriter, WriterOptions};
 
+/// The cases of a property test: `default` in a normal run, `PROPTEST_CASES` where it is set
+/// (a stress run; proptest reads that variable only for tests without a config of their own).
+pub fn proptest_cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 pub const EVT2_GEN3: &str = "events/evt2_gen3_vga_96ms.raw";
 pub const EVT3_EVK4: &str = "events/evt3_evk4_imx636_hd_10p8s.raw";
 pub const ROS_EVT3: &str = "events/ros_evt3_vga_triggers.evt3";

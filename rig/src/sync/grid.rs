@@ -81,29 +81,32 @@ fn walk_from_anchor(
             steps(to, from)
         }
     };
-    // The reference the steps are counted from, and the last time given an index: its slot,
-    // index, distance to the grid and the reference that distance was measured from.
-    let (mut t_ref, mut n_ref) = (times[anchor], 0i64);
-    let mut last_on = (anchor, 0i64, 0.0f64, t_ref);
+    // The reference the steps are counted from (time, index), and the last time given an
+    // index: its slot, index, distance to the grid and the reference it was measured from.
+    let mut reference = (times[anchor], 0i64);
+    let mut last_on = (anchor, 0i64, 0.0f64, reference);
     for j in order {
-        let (n, dev) = between(t_ref, times[j]);
+        let (n, mut dev) = between(reference.0, times[j]);
         if dev > GRID_TOLERANCE {
             continue;
         }
-        let index = n_ref + sign * n;
+        let index = reference.1 + sign * n;
         if index == last_on.1 {
-            // Measured from the same reference as the time it competes with.
-            let (_, dev_same_ref) = between(last_on.3, times[j]);
+            // Two times for one index: the one nearer the grid of the reference the first was
+            // measured from keeps it. That reference is restored (the first time may have
+            // become the reference itself).
+            let (_, dev_same_ref) = between(last_on.3 .0, times[j]);
             if dev_same_ref >= last_on.2 {
                 slots[j] = GridSlot::Repeat;
                 continue;
             }
             slots[last_on.0] = GridSlot::Repeat;
+            (reference, dev) = (last_on.3, dev_same_ref);
         }
         slots[j] = GridSlot::On(index);
-        last_on = (j, index, dev, t_ref);
+        last_on = (j, index, dev, reference);
         if dev <= GRID_TOLERANCE / 2.0 {
-            (t_ref, n_ref) = (times[j], index);
+            reference = (times[j], index);
         }
     }
 }
@@ -132,6 +135,46 @@ mod tests {
             index_on_grid(&times, 6_641.5),
             [On(0), On(1), Repeat, On(2), On(3), On(4)]
         );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(
+            crate::test_support::proptest_cases(64)
+        ))]
+
+        /// Ticks with jitter, lost ticks and glitches up to the tolerance beside present ticks:
+        /// every tick keeps its own index, and no glitch takes one.
+        #[test]
+        fn glitches_within_the_tolerance_never_take_a_ticks_index(
+            period in 1_000.0f64..10_000.0,
+            ticks in 20usize..300,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            let mut rng = crate::rng::SplitMix64::new(seed);
+            // (time, the tick's index or None for a glitch)
+            let mut times: Vec<(i64, Option<i64>)> = Vec::new();
+            for k in 0..ticks as i64 {
+                // The first two ticks are clean, so the anchor is tick 0.
+                if k >= 2 && rng.chance(0.1) {
+                    continue;
+                }
+                let t = k as f64 * period + (rng.next_f64() - 0.5) * 0.04 * period;
+                times.push((t.round() as i64, Some(k)));
+                if k >= 2 && rng.chance(0.3) {
+                    let delta = (0.15 + 0.1 * rng.next_f64()) * period;
+                    let side = if rng.chance(0.5) { -1.0 } else { 1.0 };
+                    times.push(((t + side * delta).round() as i64, None));
+                }
+            }
+            times.sort_by_key(|&(t, _)| t);
+            let slots = index_on_grid(&times.iter().map(|&(t, _)| t).collect::<Vec<_>>(), period);
+            for (&(t, truth), slot) in times.iter().zip(&slots) {
+                match truth {
+                    Some(k) => proptest::prop_assert_eq!(*slot, On(k), "tick {} at {}", k, t),
+                    None => proptest::prop_assert!(slot.index().is_none(), "glitch at {} got {:?}", t, slot),
+                }
+            }
+        }
     }
 
     #[test]

@@ -134,12 +134,15 @@ fn check_windows_and_counts(rig: &RigSpec, faults: &FaultSpec) -> FrameSync {
         if !matches!(tr.fault, Some(Fault::JitterStart(_))) {
             assert!(!fe.outlier, "{ctx} {fe:?}");
             if let Some(r) = r {
-                // Two roundings to the µs, one per clock; a filled start adds the rounding of
-                // the median exposure.
+                // Two roundings to the µs, one per clock (≤ 1 µs together), and the fitted
+                // line's own error where it is extrapolated least well, at the ends of the
+                // recording (a fit to 1000 starts with that rounding noise: about 0.03 µs
+                // standard error there, 0.114 µs seen once in 20000 rigs); a filled start
+                // adds the rounding of the median exposure.
                 let bound = if w.origin == WindowOrigin::StartFilled {
-                    2.1
+                    2.25
                 } else {
-                    1.1
+                    1.25
                 };
                 assert!(r.abs() <= bound, "{ctx} {fe:?}");
             }
@@ -413,7 +416,7 @@ fn periodic_1khz_stream_is_exact() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig::with_cases(crate::test_support::proptest_cases(24)))]
 
     /// Any rig in the spec's range, any fault placement: every window and count comes back.
     #[test]

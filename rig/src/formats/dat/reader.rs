@@ -793,7 +793,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(128))]
+        #![proptest_config(ProptestConfig::with_cases(crate::test_support::proptest_cases(128)))]
 
         /// Random bytes, bare or after a valid header, never panic; any problem is a FormatError
         /// that names the file.
