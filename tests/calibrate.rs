@@ -245,3 +245,75 @@ fn recovers_homography_and_clock_offset_from_real_board_photos() {
     report.file.save(&path).unwrap();
     assert_eq!(CalibrationFile::load(&path).unwrap(), report.file);
 }
+
+/// A strobe line that shows more exposures than the sequence has frames (the event camera
+/// recorded before the first frame arrived and after the last), perfectly regular: the edges
+/// alone fit several frame ↔ window pairings equally well. The windows the recorder stored in
+/// `frames.csv` (synced with host arrival times) settle it; a sequence without them gets the
+/// error that says so.
+#[test]
+fn stored_windows_settle_a_strobe_with_more_windows_than_frames() {
+    let g = Geometry::new(64, 48);
+    let offset = 1_234i64;
+    let (period, exposure) = (20_000i64, 2_000i64);
+    let grey = FloatImage::from_fn(64, 48, 1, |_, _, p| p[0] = 0.5).unwrap();
+    let image = to_rig_image(&grey, PixelFormat::Mono8, Transfer::Srgb);
+    let write = |seq: &std::path::Path, store_windows: bool| {
+        let mut manifest = Manifest::new(
+            EventSensor::new(g),
+            Some(FrameSensor {
+                transfer: Some("srgb".into()),
+                ..FrameSensor::new(64, 48, PixelFormat::Mono8)
+            }),
+        );
+        manifest.rig.strobe_channel = Some(3);
+        let options = WriterOptions {
+            durability: Durability::Flush,
+            ..WriterOptions::default()
+        };
+        let mut writer = SequenceWriter::create(seq, &manifest, options).unwrap();
+        // Exposures −5..25 on the line, frames 0..20 received.
+        for k in -5i64..25 {
+            let device_us = 1_000_000 + k * period;
+            let (start, end) = (device_us + offset, device_us + offset + exposure);
+            let triggers = common::pulse(3, start, end);
+            writer
+                .write_events(EventBuffer::default().as_slice(), &triggers)
+                .unwrap();
+            if (0..20).contains(&k) {
+                let meta = FrameMeta {
+                    frame_id: k as u64,
+                    device_ns: device_us * 1000,
+                    host_ns: None,
+                    exposure: store_windows.then_some(ExposureWindow {
+                        start,
+                        end,
+                        origin: WindowOrigin::Measured,
+                    }),
+                };
+                writer.write_frame(&meta, image.view()).unwrap();
+            }
+        }
+        writer.finish().unwrap();
+    };
+    let tmp = tempfile::tempdir().unwrap();
+
+    let with = tmp.path().join("with-windows");
+    write(&with, true);
+    let report = calibrate_sequence(&with, &CalibrateOptions::default()).unwrap();
+    let time = report
+        .time
+        .clone()
+        .unwrap_or_else(|| panic!("{:?}", report.time_error));
+    assert_eq!(time.method, "triggers");
+    let at_reference = time.offset_us + time.drift_ppm * 1e-6 * time.reference_us as f64;
+    assert!((at_reference - offset as f64).abs() < 1.0, "{time:?}");
+    assert_eq!(time.samples, 20);
+
+    let without = tmp.path().join("without-windows");
+    write(&without, false);
+    let report = calibrate_sequence(&without, &CalibrateOptions::default()).unwrap();
+    assert!(report.time.is_none());
+    let why = report.time_error.unwrap();
+    assert!(why.contains("alignments"), "{why}");
+}

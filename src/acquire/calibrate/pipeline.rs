@@ -17,7 +17,7 @@ use nalgebra::Point2;
 use super::event_image::count_image;
 use super::file::{CalibrationFile, EventToFrameCalibration, TimeCalibration};
 use crate::acquire::errors::chain;
-use crate::acquire::recorder::strobe_sync_config;
+use crate::acquire::recorder::{stored_offset_hint, strobe_sync_config};
 use crate::image::{io::from_rig_image, ImageSizeError, Transfer};
 
 /// Why a sequence cannot be calibrated (a step that fails on its own — the homography, the
@@ -395,11 +395,14 @@ fn time_calibration(
     if let Some(ch) = manifest.rig.strobe_channel {
         if seq.triggers().iter().any(|t| t.channel == ch) {
             let stamps: Vec<_> = frames.iter().map(|f| f.stamp()).collect();
-            let sync = sync_frames(seq.triggers(), ch, &stamps, &strobe_sync_config(manifest))
-                .map_err(|source| CalibrateError::TriggerSync {
+            let mut config = strobe_sync_config(manifest);
+            config.matching.offset_hint_us = stored_offset_hint(frames);
+            let sync = sync_frames(seq.triggers(), ch, &stamps, &config).map_err(|source| {
+                CalibrateError::TriggerSync {
                     channel: ch,
                     source,
-                })?;
+                }
+            })?;
             let model = sync.clock.model;
             let reference_us = model.device_ref_us;
             return Ok(TimeCalibration {

@@ -168,6 +168,23 @@ fn offset_hint(frames: &[FrameRecord], event_minus_host_us: Option<i64>) -> Opti
     Some(e + host_minus_device)
 }
 
+/// Event clock minus device clock, coarse, from the exposure windows a sequence already stores
+/// (`frames.csv`, synced when it was recorded, with host arrival times at hand): the median of
+/// window start − device time. Re-syncing the sequence later (`evshutter calibrate`) has no
+/// host clock relation any more, and a regular strobe with more windows than frames fits
+/// several pairings equally well; this settles it as the recording's hint did.
+pub fn stored_offset_hint(frames: &[FrameRecord]) -> Option<i64> {
+    let mut v: Vec<i64> = frames
+        .iter()
+        .filter_map(|f| f.exposure.map(|w| w.start - f.stamp().device_t))
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    Some(*v.select_nth_unstable(mid).1)
+}
+
 fn frame_report(sync: &FrameSync, channel: u8) -> FrameSyncReport {
     let s = &sync.summary;
     let c = &sync.clock;

@@ -68,7 +68,8 @@ pub use context::RecordConfig;
 pub use counters::{CounterSnapshot, QueueSnapshot};
 pub use error::RecordError;
 pub use exposures::{
-    strobe_sync_config, ClockReport, FrameSyncReport, PeriodicReport, TriggerSyncReport,
+    stored_offset_hint, strobe_sync_config, ClockReport, FrameSyncReport, PeriodicReport,
+    TriggerSyncReport,
 };
 pub use info::{sequence_info, SequenceInfo};
 pub use live::{stream_live, LiveReport};
