@@ -63,6 +63,28 @@ fn blink_events(frame: &FloatImage, g: Geometry, start: i64, out: &mut EventBuff
     }
 }
 
+/// A sequence writer for `g` events and sRGB Mono8 frames of `(width, height)`, with the frame
+/// camera's strobe wired to trigger channel 3.
+fn strobed_writer(
+    seq: &std::path::Path,
+    g: Geometry,
+    (width, height): (u32, u32),
+) -> SequenceWriter {
+    let mut manifest = Manifest::new(
+        EventSensor::new(g),
+        Some(FrameSensor {
+            transfer: Some("srgb".into()),
+            ..FrameSensor::new(width, height, PixelFormat::Mono8)
+        }),
+    );
+    manifest.rig.strobe_channel = Some(3);
+    let options = WriterOptions {
+        durability: Durability::Flush,
+        ..WriterOptions::default()
+    };
+    SequenceWriter::create(seq, &manifest, options).unwrap()
+}
+
 #[test]
 fn recovers_homography_and_clock_offset_from_real_board_photos() {
     let Some(dir) = common::shared_file("calibration/opencv_stereo_chessboard") else {
@@ -71,19 +93,7 @@ fn recovers_homography_and_clock_offset_from_real_board_photos() {
     let tmp = tempfile::tempdir().unwrap();
     let seq = tmp.path().join("seq");
     let g = Geometry::new(486, 362);
-    let mut manifest = Manifest::new(
-        EventSensor::new(g),
-        Some(FrameSensor {
-            transfer: Some("srgb".into()),
-            ..FrameSensor::new(640, 480, PixelFormat::Mono8)
-        }),
-    );
-    manifest.rig.strobe_channel = Some(3);
-    let options = WriterOptions {
-        durability: Durability::Flush,
-        ..WriterOptions::default()
-    };
-    let mut writer = SequenceWriter::create(&seq, &manifest, options).unwrap();
+    let mut writer = strobed_writer(&seq, g, (640, 480));
     // Event clock = frame clock + 1234 µs; one frame every 50 ms, 5 ms exposures.
     let offset = 1234i64;
     for (i, name) in ["left01", "left02", "left03", "left04", "left05", "left06"]
@@ -259,19 +269,7 @@ fn stored_windows_settle_a_strobe_with_more_windows_than_frames() {
     let grey = FloatImage::from_fn(64, 48, 1, |_, _, p| p[0] = 0.5).unwrap();
     let image = to_rig_image(&grey, PixelFormat::Mono8, Transfer::Srgb);
     let write = |seq: &std::path::Path, store_windows: bool| {
-        let mut manifest = Manifest::new(
-            EventSensor::new(g),
-            Some(FrameSensor {
-                transfer: Some("srgb".into()),
-                ..FrameSensor::new(64, 48, PixelFormat::Mono8)
-            }),
-        );
-        manifest.rig.strobe_channel = Some(3);
-        let options = WriterOptions {
-            durability: Durability::Flush,
-            ..WriterOptions::default()
-        };
-        let mut writer = SequenceWriter::create(seq, &manifest, options).unwrap();
+        let mut writer = strobed_writer(seq, g, (64, 48));
         // Exposures −5..25 on the line, frames 0..20 received.
         for k in -5i64..25 {
             let device_us = 1_000_000 + k * period;
