@@ -26,7 +26,7 @@ fn bench_scenes_with(events: &[Events]) {
         events: events.to_vec(),
         settings: settings(true),
         repeats: 1,
-        seed: 1,
+        seeds: vec![1],
         denoise: Denoise::OFFLINE_DEFAULT,
         net_weights: None,
     };

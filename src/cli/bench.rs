@@ -33,8 +33,11 @@ pub struct BenchArgs {
     /// Timed runs per setting (best reported; warp and linear get a fifth, at least one).
     #[arg(long, default_value_t = 10)]
     repeats: usize,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    /// Seeds of the noisy event sensor (comma-separated, e.g. `1,2,3`): each is simulated, and
+    /// means are over scenes and seeds (one seed can flatter or wrong a method by a dB or two
+    /// on a scene); clean events do not depend on it.
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    seed: Vec<u64>,
     /// Also print every scene's rows, not only the means over scenes.
     #[arg(long)]
     per_scene: bool,
@@ -69,7 +72,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         events,
         settings: settings_for(a.quick || a.defaults_only, &a.methods),
         repeats: a.repeats,
-        seed: a.seed,
+        seeds: a.seed.clone(),
         denoise: match &a.denoise {
             Some(d) => d.parse()?,
             None => Denoise::OFFLINE_DEFAULT,
@@ -115,6 +118,13 @@ pub fn run(a: BenchArgs) -> Result<()> {
             .join(", ")
     );
     outln!("event denoising: {}", config.denoise);
+    if config.events.contains(&Events::Noisy) {
+        let seeds: Vec<String> = config.seeds.iter().map(u64::to_string).collect();
+        outln!(
+            "noisy-event seeds: {} (means over scenes and seeds)",
+            seeds.join(", ")
+        );
+    }
     outln!(
         "means over scenes; gain = PSNR − that of `none` on the same input; runtime = best wall ms of one correction on {} rayon threads",
         rayon::current_num_threads()

@@ -24,6 +24,9 @@ pub enum SuiteError {
     UnknownScene { name: String, have: Vec<String> },
     #[error("event sensor {name:?}: expected noisy or clean")]
     UnknownEvents { name: String },
+    /// `seeds` is empty: the noisy sensor would have nothing to run with.
+    #[error("seeds: the list is empty (give at least one seed of the noisy sensor)")]
+    NoSeeds,
     /// [`super::simulate_sensors`] was given a folder count that does not match its recordings.
     #[error("scene {name}: {recordings} recordings but {folders} sequence folders (one each)")]
     FoldersPerRecording {

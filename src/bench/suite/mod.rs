@@ -204,7 +204,10 @@ pub struct BenchConfig {
     /// Timed runs per setting for `none`, `integrate` and `edi` (best is reported); the
     /// warping methods get a fifth of it, at least one.
     pub repeats: usize,
-    pub seed: u64,
+    /// Seeds of the noisy sensor's randomness (its threshold mismatch and noise events): each
+    /// one is a sequence of its own, and means are over scenes and seeds (one seed can flatter
+    /// or wrong a method by a dB or two on a scene). Clean events do not depend on the seed.
+    pub seeds: Vec<u64>,
     /// Event denoising for every method (see [`crate::correct::denoise`]).
     pub denoise: Denoise,
     /// Weights of `net` (default: the built-in ones).
@@ -231,6 +234,20 @@ pub struct BenchRow {
     /// `warp`/`linear`: tiles whose warp the events contradicted (they keep the RS image).
     pub tiles_fallback: usize,
     pub tiles: usize,
+    /// The noisy sensor's seed (`None`: clean events, which have none).
+    pub seed: Option<u64>,
+}
+
+/// The sensors a scene is simulated with: each of `events`, the noisy one once per seed.
+fn recordings_of(config: &BenchConfig) -> Vec<(Events, Option<u64>)> {
+    config
+        .events
+        .iter()
+        .flat_map(|&events| match events {
+            Events::Clean => vec![(events, None)],
+            Events::Noisy => config.seeds.iter().map(|&s| (events, Some(s))).collect(),
+        })
+        .collect()
 }
 
 /// Simulates every scene with every event sensor into `work` (one sequence folder each) and
@@ -241,7 +258,11 @@ pub fn run(
     work: &Path,
     mut progress: impl FnMut(usize, usize, &str),
 ) -> Result<Vec<BenchRow>, SuiteError> {
-    let total = scenes.len() * config.events.len() * (1 + config.settings.len());
+    if config.seeds.is_empty() {
+        return Err(SuiteError::NoSeeds);
+    }
+    let sensors = recordings_of(config);
+    let total = scenes.len() * sensors.len() * (1 + config.settings.len());
     let mut done = 0;
     let mut rows = Vec::new();
     for scene in scenes {
@@ -257,10 +278,14 @@ pub fn run(
             })?;
         // Every event sensor of the scene in one pass: one render of the scene for all.
         progress(done, total, &format!("simulating {}", scene.name));
-        let dirs: Vec<PathBuf> = config
-            .events
+        let dirs: Vec<PathBuf> = sensors
             .iter()
-            .map(|events| work.join(format!("{}-{}", scene.name, events.name())))
+            .map(
+                |&(events, seed)| match seed.filter(|_| config.seeds.len() > 1) {
+                    Some(seed) => work.join(format!("{}-{}-seed{seed}", scene.name, events.name())),
+                    None => work.join(format!("{}-{}", scene.name, events.name())),
+                },
+            )
             .collect();
         for dir in &dirs {
             if dir.exists() {
@@ -268,15 +293,17 @@ pub fn run(
                     .map_err(crate::file_io::FileIoError::at("removing", dir))?;
             }
         }
-        let recordings: Vec<Recording> = config
-            .events
+        let recordings: Vec<Recording> = sensors
             .iter()
-            .map(|events| events.recording(config.seed))
+            .map(|&(events, seed)| events.recording(seed.unwrap_or(0)))
             .collect();
         let dir_refs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
         let seqs = simulate_sensors(&built, &scene.name, &recordings, &dir_refs)?;
-        for (&events, seq) in config.events.iter().zip(&seqs) {
-            let what = format!("{} ({} events)", scene.name, events.name());
+        for (&(events, seed), seq) in sensors.iter().zip(&seqs) {
+            let what = match seed.filter(|_| config.seeds.len() > 1) {
+                Some(seed) => format!("{} ({} events, seed {seed})", scene.name, events.name()),
+                None => format!("{} ({} events)", scene.name, events.name()),
+            };
             done += 1;
             let frame = Loaded::new(seq)?;
             let mut floors: Vec<(InputKind, f64)> = Vec::new();
@@ -290,6 +317,7 @@ pub fn run(
                     frame.bench(setting, config.repeats, config.denoise, &config.net_weights)?;
                 row.scene = scene.name.clone();
                 row.events = events;
+                row.seed = seed;
                 if setting.method == Method::None {
                     floors.push((setting.input, row.psnr_db));
                 }
@@ -442,16 +470,18 @@ impl Loaded {
             tiles_skipped: first.stats.tiles_skipped,
             tiles_fallback: first.stats.motion.as_ref().map_or(0, |m| m.tiles_fallback),
             tiles: first.stats.tiles,
+            seed: None,
         })
     }
 }
 
-/// Means over scenes of one setting with one event sensor.
+/// Means over scenes (and the noisy sensor's seeds) of one setting with one event sensor.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchSummary {
     pub events: Events,
     pub setting: Setting,
     pub label: String,
+    /// Rows averaged: the scenes, times the seeds for the noisy sensor.
     pub scenes: usize,
     pub psnr_db: f64,
     pub ssim: f64,
@@ -513,12 +543,23 @@ pub fn table(summary: &[BenchSummary]) -> String {
 }
 
 /// Every scene's rows as a text table: the scene, the columns of [`table`], and for the
-/// warping methods the tiles whose warp the events contradicted (`fb`) of all tiles.
+/// warping methods the tiles whose warp the events contradicted (`fb`) of all tiles. Rows of
+/// several noisy-sensor seeds are one line, their means (`fb` rounded).
 pub fn scene_table(rows: &[BenchRow]) -> String {
     let mut s = String::new();
-    for r in rows {
+    let same = |a: &BenchRow, b: &BenchRow| {
+        a.scene == b.scene && a.events == b.events && a.setting == b.setting
+    };
+    for (i, r) in rows.iter().enumerate() {
+        if rows[..i].iter().any(|x| same(x, r)) {
+            continue;
+        }
+        let sel: Vec<&BenchRow> = rows[i..].iter().filter(|x| same(x, r)).collect();
+        let n = sel.len() as f64;
+        let mean = |f: fn(&BenchRow) -> f64| sel.iter().map(|x| f(x)).sum::<f64>() / n;
         let fallback = if matches!(r.setting.method, Method::Warp | Method::Linear) {
-            format!("{}/{} fb", r.tiles_fallback, r.tiles)
+            let fb = mean(|x| x.tiles_fallback as f64).round();
+            format!("{fb}/{} fb", r.tiles)
         } else {
             String::new()
         };
@@ -530,7 +571,12 @@ pub fn scene_table(rows: &[BenchRow]) -> String {
                 r.events,
                 &r.setting,
                 &r.label,
-                [r.psnr_db, r.ssim, r.gain_db, r.runtime_ms]
+                [
+                    mean(|x| x.psnr_db),
+                    mean(|x| x.ssim),
+                    mean(|x| x.gain_db),
+                    mean(|x| x.runtime_ms)
+                ]
             ),
             fallback
         );
@@ -562,13 +608,13 @@ fn columns(
 /// Every row as CSV (one line per scene, events and setting).
 pub fn csv(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,cpu_ms,tiles_skipped,tiles_fallback,tiles\n",
+        "scene,events,input,method,contrast_factor,tile,skip,search,psnr_db,ssim,gain_db,runtime_ms,cpu_ms,tiles_skipped,tiles_fallback,tiles,seed\n",
     );
     for r in rows {
         let st = &r.setting;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{:.4},{},{},{}",
+            "{},{},{},{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{:.4},{},{},{},{}",
             r.scene,
             r.events.name(),
             st.input.name(),
@@ -584,7 +630,8 @@ pub fn csv(rows: &[BenchRow]) -> String {
             r.cpu_ms,
             r.tiles_skipped,
             r.tiles_fallback,
-            r.tiles
+            r.tiles,
+            r.seed.map_or(String::new(), |s| s.to_string())
         );
     }
     s
@@ -593,6 +640,85 @@ pub fn csv(rows: &[BenchRow]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Several noisy-sensor seeds: a sequence each (the same rows as a run of that seed alone),
+    /// clean events once, summaries and the per-scene table over all seeds.
+    #[test]
+    fn several_seeds_are_simulated_each_and_averaged() {
+        let scenes = select_scenes(benchmark_scenes(None, false), &["translate".into()]).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let config = BenchConfig {
+            width: 160,
+            events: vec![Events::Noisy, Events::Clean],
+            settings: vec![
+                Setting::new(Method::None, InputKind::Sharp),
+                Setting::new(Method::Integrate, InputKind::Sharp),
+            ],
+            repeats: 1,
+            seeds: vec![1, 2],
+            denoise: Denoise::OFFLINE_DEFAULT,
+            net_weights: None,
+        };
+        let rows = run(&scenes, &config, dir.path(), |_, _, _| {}).unwrap();
+        let seeds: Vec<(Events, Option<u64>)> = rows.iter().map(|r| (r.events, r.seed)).collect();
+        use Events::{Clean, Noisy};
+        assert_eq!(
+            seeds,
+            [
+                (Noisy, Some(1)),
+                (Noisy, Some(1)),
+                (Noisy, Some(2)),
+                (Noisy, Some(2))
+            ]
+            .into_iter()
+            .chain([(Clean, None), (Clean, None)])
+            .collect::<Vec<_>>()
+        );
+        // The RS input is the same for every seed; the events, and so the correction, are not.
+        assert_eq!(rows[0].psnr_db, rows[2].psnr_db);
+        assert_ne!(rows[1].psnr_db, rows[3].psnr_db);
+        for name in [
+            "translate-noisy-seed1",
+            "translate-noisy-seed2",
+            "translate-clean",
+        ] {
+            assert!(
+                dir.path().join(name).join("sequence.toml").is_file(),
+                "{name}"
+            );
+        }
+        let alone = BenchConfig {
+            seeds: vec![2],
+            ..config.clone()
+        };
+        let rows2 = run(&scenes, &alone, &dir.path().join("alone"), |_, _, _| {}).unwrap();
+        assert_eq!(rows2[1].psnr_db, rows[3].psnr_db, "seed 2 alone");
+        assert_eq!(rows2[1].seed, Some(2));
+
+        let summary = summarise(&rows);
+        let integrate = summary
+            .iter()
+            .find(|s| s.events == Noisy && s.setting.method == Method::Integrate)
+            .unwrap();
+        assert_eq!(integrate.scenes, 2);
+        assert!((integrate.psnr_db - (rows[1].psnr_db + rows[3].psnr_db) / 2.0).abs() < 1e-9);
+        let per_scene = scene_table(&rows);
+        assert_eq!(per_scene.lines().count(), 4, "{per_scene}");
+        assert!(
+            per_scene.contains(&format!("{:.2}", integrate.psnr_db)),
+            "{per_scene}"
+        );
+        assert!(csv(&rows).lines().nth(1).unwrap().ends_with(",1"));
+
+        let none = BenchConfig {
+            seeds: Vec::new(),
+            ..config
+        };
+        assert!(matches!(
+            run(&scenes, &none, dir.path(), |_, _, _| {}),
+            Err(SuiteError::NoSeeds)
+        ));
+    }
 
     /// Do no harm on every built-in benchmark scene, with both sensors: `warp` and `linear`
     /// (fast and previous search) never more than 0.5 dB below `none`; and the fast search's
@@ -615,7 +741,7 @@ mod tests {
             events: vec![Events::Noisy, Events::Clean],
             settings,
             repeats: 1,
-            seed: 1,
+            seeds: vec![1],
             denoise: Denoise::OFFLINE_DEFAULT,
             net_weights: None,
         };

@@ -82,6 +82,7 @@ mod tests {
                 tiles_skipped: 0,
                 tiles_fallback: 0,
                 tiles: 4,
+                seed: Some(1),
             })
             .collect();
         let summary = summarise(&rows);
