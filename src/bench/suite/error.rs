@@ -27,6 +27,9 @@ pub enum SuiteError {
     /// `seeds` is empty: the noisy sensor would have nothing to run with.
     #[error("seeds: the list is empty (give at least one seed of the noisy sensor)")]
     NoSeeds,
+    /// A seed given twice: its two sequences would share one folder.
+    #[error("seed {seed} is given twice (each seed is a sequence of its own)")]
+    DuplicateSeed { seed: u64 },
     /// [`super::simulate_sensors`] was given a folder count that does not match its recordings.
     #[error("scene {name}: {recordings} recordings but {folders} sequence folders (one each)")]
     FoldersPerRecording {

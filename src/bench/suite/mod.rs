@@ -261,7 +261,15 @@ pub fn run(
     if config.seeds.is_empty() {
         return Err(SuiteError::NoSeeds);
     }
+    let repeated = (1..config.seeds.len()).find(|&i| config.seeds[..i].contains(&config.seeds[i]));
+    if let Some(i) = repeated {
+        return Err(SuiteError::DuplicateSeed {
+            seed: config.seeds[i],
+        });
+    }
     let sensors = recordings_of(config);
+    // With several seeds, each noisy sequence (folder and progress line) names its seed.
+    let shown = |seed: Option<u64>| seed.filter(|_| config.seeds.len() > 1);
     let total = scenes.len() * sensors.len() * (1 + config.settings.len());
     let mut done = 0;
     let mut rows = Vec::new();
@@ -280,12 +288,10 @@ pub fn run(
         progress(done, total, &format!("simulating {}", scene.name));
         let dirs: Vec<PathBuf> = sensors
             .iter()
-            .map(
-                |&(events, seed)| match seed.filter(|_| config.seeds.len() > 1) {
-                    Some(seed) => work.join(format!("{}-{}-seed{seed}", scene.name, events.name())),
-                    None => work.join(format!("{}-{}", scene.name, events.name())),
-                },
-            )
+            .map(|&(events, seed)| match shown(seed) {
+                Some(seed) => work.join(format!("{}-{}-seed{seed}", scene.name, events.name())),
+                None => work.join(format!("{}-{}", scene.name, events.name())),
+            })
             .collect();
         for dir in &dirs {
             if dir.exists() {
@@ -300,7 +306,7 @@ pub fn run(
         let dir_refs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
         let seqs = simulate_sensors(&built, &scene.name, &recordings, &dir_refs)?;
         for (&(events, seed), seq) in sensors.iter().zip(&seqs) {
-            let what = match seed.filter(|_| config.seeds.len() > 1) {
+            let what = match shown(seed) {
                 Some(seed) => format!("{} ({} events, seed {seed})", scene.name, events.name()),
                 None => format!("{} ({} events)", scene.name, events.name()),
             };
@@ -712,12 +718,25 @@ mod tests {
 
         let none = BenchConfig {
             seeds: Vec::new(),
-            ..config
+            ..config.clone()
         };
         assert!(matches!(
             run(&scenes, &none, dir.path(), |_, _, _| {}),
             Err(SuiteError::NoSeeds)
         ));
+        let twice = BenchConfig {
+            seeds: vec![3, 1, 3],
+            ..config
+        };
+        let err = run(&scenes, &twice, dir.path(), |_, _, _| {}).unwrap_err();
+        assert!(
+            matches!(err, SuiteError::DuplicateSeed { seed: 3 }),
+            "{err}"
+        );
+        assert_eq!(
+            err.to_string(),
+            "seed 3 is given twice (each seed is a sequence of its own)"
+        );
     }
 
     /// Do no harm on every built-in benchmark scene, with both sensors: `warp` and `linear`
