@@ -11,10 +11,10 @@
 //! - Search: constant velocity first, on a grid over `[−R, R]²` at a coarse IWE cell size,
 //!   refined coarse to fine to 1/4 px; then, for the quadratic model, a pattern search over the
 //!   displacements at two knot times (better conditioned than the polynomial coefficients),
-//!   down to 1/8 px. With [`super::Search::Fast`] the quadratic's fine levels (the near-half
-//!   line's last steps, the knots, the model-selection line) are a quasi-Newton ascent on the
-//!   objective's analytic gradient instead ([`Estimator::ascend`]): on `evshutter bench` (320 px)
-//!   `warp`'s mean gain is within 0.05 dB of the exhaustive search at 2.5× less CPU time.
+//!   down to 1/8 px. With [`super::Search::Fast`] the knots' fine levels are a quasi-Newton
+//!   ascent on the objective's analytic gradient instead ([`Estimator::ascend`]); the
+//!   quadratic's straight lines stay on the lattice (±2 steps) in a cold search and take the
+//!   ascent from a warm start ([`Plan`] says what each measured).
 //!
 //! - Significance: the result is judged against zero motion ([`Estimator::judge`], a
 //!   compound-Poisson bound on the chance difference of two scores), so that `warp` can tell
@@ -45,6 +45,11 @@ pub(crate) struct Plan {
     candidates: usize,
     /// Steps tried on each side per coarse-to-fine level of the constant velocity.
     reach: i32,
+    /// In a cold search (no warm start), the quadratic model's two straight lines (the
+    /// near-half line and the model-selection line) are refined on the lattice with
+    /// ±`cold_line_reach` steps per level, then ½ and ¼ px steps, instead of by the ascent;
+    /// `None`: as the other stages ([`Plan::ascent`], [`Plan::reach`]).
+    cold_line_reach: Option<i32>,
     /// First step of the quadratic pattern search, px.
     pattern_start: f32,
     /// Most sweeps of the pattern search per step size.
@@ -90,6 +95,7 @@ impl Plan {
                 grid_ratio: 8.0,
                 candidates: 2,
                 reach: 2,
+                cold_line_reach: None,
                 pattern_start: 2.0,
                 pattern_sweeps: 4,
                 ascent: false,
@@ -119,6 +125,19 @@ impl Plan {
             //   `oscillate` (noisy: its roll makes the motion vary across the frame); every
             //   third: −1.2 dB mean. Refining the picked trajectory by an ascent on the tile's
             //   own events gained nothing (−0.2 dB mean, clean) at 1.2× the time.
+            // - the straight lines of a cold search on the lattice with ±2 steps per level
+            //   (`cold_line_reach`) instead of the ascent: the ascent from the near-half line
+            //   stops short on the flat ridge of an accelerating pan (it starts on the slow
+            //   side and the objective barely rises towards the optimum: the bottom-row
+            //   anchors of `accelerate`, noisy seed 2, ended at 5.0–5.6 px where the lattice
+            //   found 5.25–5.5, and scored 30–36 dB against 42–45). Five noisy seeds, six
+            //   scenes, side by side with the exhaustive search: `accelerate` −1.42 → +0.01 dB
+            //   (noisy), −0.95 → −0.46 (clean); worst scene −0.46 (was −1.42); mean +0.02 →
+            //   +0.12 dB (noisy), −0.03 → +0.16 (clean); 1.5–1.6× the time of the ascent's lines
+            //   (4.6× / 4.2× faster than the exhaustive search → 3.1× / 2.9×). Either line
+            //   alone on the lattice, or ±1 steps, or one ±2 level before the ascent, did not
+            //   recover `accelerate`. A warm start keeps the ascent: it starts from the previous
+            //   frame's whole trajectory, not from the slow side.
             // Thinning the fine levels to 300 events, a 1 px first pattern step or 2 sweeps
             // each lost 1–7 dB on noisy scenes (translate, oscillate, photo); the model-choice
             // line's ascent on the thinned events saved 10 % and lost 1.8 dB on `accelerate`
@@ -129,6 +148,7 @@ impl Plan {
                 grid_ratio: 4.0,
                 candidates: 1,
                 reach: 1,
+                cold_line_reach: Some(2),
                 pattern_start: 2.0,
                 pattern_sweeps: 4,
                 ascent: true,
@@ -303,6 +323,11 @@ impl Estimator {
         // best straight line sits on a flat, rippled ridge that the gradient stalls on (the
         // `accelerate` bench scene, clean events: −3.2 dB with the ascent).
         let ascent = plan.ascent && model == Model::Quadratic;
+        // The straight lines' search: (ascent, reach).
+        let lines = match plan.cold_line_reach {
+            Some(reach) if ascent && warm.is_none() => (false, reach),
+            _ => (ascent, plan.reach),
+        };
         let range = range.max(1.0);
         let frame_at = |scale: f32| Frame::new(bounds, range, scale);
         // Stage 1: constant velocity (b = displacement at τn = 1). For the quadratic model it
@@ -364,7 +389,7 @@ impl Estimator {
         let mut best_score = f64::NEG_INFINITY;
         for start in starts {
             let (b, score) =
-                self.refine_constant(start, bounds, range, first_cell, coarse_stride, ascent);
+                self.refine_constant(start, bounds, range, first_cell, coarse_stride, lines);
             if score > best_score {
                 best_score = score;
                 best = b;
@@ -443,7 +468,7 @@ impl Estimator {
         // the whole range, refined from the near-half line, competes; the quadratic wins only
         // if it sharpens the events by a clear margin (with few events the extra freedom
         // otherwise fits chance alignments).
-        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1, ascent);
+        let (line, score_c) = self.refine_constant(best, bounds, range, FINE_CELL, 1, lines);
         self.stride = 1;
         let f = fine;
         let score_q = eval(self, f, &p);
@@ -498,10 +523,11 @@ impl Estimator {
         Estimate { trajectory, z }
     }
 
-    /// Coarse-to-fine local search of a constant velocity from `start`: ±[`Plan::reach`]
-    /// steps at cells from `first_cell` down to the finest, then ½ and ¼ px steps. Levels
-    /// coarser than the finest cell use every `coarse_stride`-th event. Returns the velocity
-    /// and its score at the finest cell.
+    /// Coarse-to-fine local search of a constant velocity from `start`: ±`reach` steps at
+    /// cells from `first_cell` down to the finest, then ½ and ¼ px steps (`ascent`: the
+    /// ascent at the finest cell instead of its lattice levels). Levels coarser than the
+    /// finest cell use every `coarse_stride`-th event. Returns the velocity and its score at
+    /// the finest cell.
     fn refine_constant(
         &mut self,
         start: [f32; 2],
@@ -509,9 +535,8 @@ impl Estimator {
         range: f32,
         first_cell: f32,
         coarse_stride: usize,
-        ascent: bool,
+        (ascent, reach): (bool, i32),
     ) -> ([f32; 2], f64) {
-        let reach = self.plan.reach;
         let mut levels = Vec::new();
         let mut s = first_cell;
         while s > FINE_CELL {
