@@ -13,8 +13,9 @@
 //!   displacements at two knot times (better conditioned than the polynomial coefficients),
 //!   down to 1/8 px. With [`super::Search::Fast`] the knots' fine levels are a quasi-Newton
 //!   ascent on the objective's analytic gradient instead ([`Estimator::ascend`]); the
-//!   quadratic's straight lines stay on the lattice (±2 steps) in a cold search and take the
-//!   ascent from a warm start ([`Plan`] says what each measured).
+//!   quadratic's straight lines stay on the lattice (±2 steps) in a cold search whose coarse
+//!   grid found motion, and take the ascent from rest or a warm start ([`Plan`] says what
+//!   each measured).
 //!
 //! - Significance: the result is judged against zero motion ([`Estimator::judge`], a
 //!   compound-Poisson bound on the chance difference of two scores), so that `warp` can tell
@@ -45,10 +46,10 @@ pub(crate) struct Plan {
     candidates: usize,
     /// Steps tried on each side per coarse-to-fine level of the constant velocity.
     reach: i32,
-    /// In a cold search (no warm start), the quadratic model's two straight lines (the
-    /// near-half line and the model-selection line) are refined on the lattice with
-    /// ±`cold_line_reach` steps per level, then ½ and ¼ px steps, instead of by the ascent;
-    /// `None`: as the other stages ([`Plan::ascent`], [`Plan::reach`]).
+    /// In a cold search (no warm start) whose coarse grid found motion, the quadratic model's
+    /// two straight lines (the near-half line and the model-selection line) are refined on
+    /// the lattice with ±`cold_line_reach` steps per level, then ½ and ¼ px steps, instead of
+    /// by the ascent; `None`: as the other stages ([`Plan::ascent`], [`Plan::reach`]).
     cold_line_reach: Option<i32>,
     /// First step of the quadratic pattern search, px.
     pattern_start: f32,
@@ -126,18 +127,21 @@ impl Plan {
             //   third: −1.2 dB mean. Refining the picked trajectory by an ascent on the tile's
             //   own events gained nothing (−0.2 dB mean, clean) at 1.2× the time.
             // - the straight lines of a cold search on the lattice with ±2 steps per level
-            //   (`cold_line_reach`) instead of the ascent: the ascent from the near-half line
+            //   (`cold_line_reach`) where the coarse grid found motion, instead of the ascent
+            //   (kept from rest: small motion has no long ridge): the ascent from the near-half line
             //   stops short on the flat ridge of an accelerating pan (it starts on the slow
             //   side and the objective barely rises towards the optimum: the bottom-row
             //   anchors of `accelerate`, noisy seed 2, ended at 5.0–5.6 px where the lattice
             //   found 5.25–5.5, and scored 30–36 dB against 42–45). Five noisy seeds, six
-            //   scenes, side by side with the exhaustive search: `accelerate` −1.42 → +0.01 dB
-            //   (noisy), −0.95 → −0.46 (clean); worst scene −0.46 (was −1.42); mean +0.02 →
-            //   +0.12 dB (noisy), −0.03 → +0.16 (clean); 1.5–1.6× the time of the ascent's lines
-            //   (4.6× / 4.2× faster than the exhaustive search → 3.1× / 2.9×). Either line
-            //   alone on the lattice, or ±1 steps, or one ±2 level before the ascent, did not
-            //   recover `accelerate`. A warm start keeps the ascent: it starts from the previous
-            //   frame's whole trajectory, not from the slow side.
+            //   scenes, side by side with the exhaustive search: `accelerate` −1.42 → −0.29 dB
+            //   (noisy), −0.95 → −0.10 (clean); worst scene −0.46 (`oscillate`, clean; was
+            //   −1.42); mean +0.02 → +0.09 dB (noisy), −0.03 → +0.14 (clean); 3.6× / 3.4×
+            //   faster than the exhaustive search (4.6× / 4.2× with the ascent's lines). The
+            //   lattice lines from rest too: 3.2× / 3.2×, `accelerate` +0.01 / −0.46 dB. Either
+            //   line alone on the lattice, ±1 steps, one ±2 level before the ascent, or the
+            //   ±2 level on the coarse levels' thinned events did not recover `accelerate`. A
+            //   warm start keeps the ascent: it starts from the previous frame's whole
+            //   trajectory, not from the slow side.
             // Thinning the fine levels to 300 events, a 1 px first pattern step or 2 sweeps
             // each lost 1–7 dB on noisy scenes (translate, oscillate, photo); the model-choice
             // line's ascent on the thinned events saved 10 % and lost 1.8 dB on `accelerate`
@@ -156,6 +160,20 @@ impl Plan {
                 anchors: Anchors::Checkerboard,
             },
         }
+    }
+}
+
+impl Plan {
+    /// The plan of a live chain of frames ([`super::Options::warm_start`]): its cold searches
+    /// (the first frame, the tiles refreshed or whose events changed) keep the ascent's
+    /// straight lines too ([`Plan::cold_line_reach`] off): a live stream is bound by latency,
+    /// and its cold searches are mostly refreshes of tiles at rest. With the lattice lines
+    /// `bench-preview --methods warp` (970×625, 300 k events) gave 3.4–3.5 against 3.8–4.1
+    /// frames/s in two alternated pairs (2026-12-25, the VM in a slow, noisy spell: a third
+    /// run of the ascent's lines gave 3.7).
+    pub(crate) fn live(mut self) -> Self {
+        self.cold_line_reach = None;
+        self
     }
 }
 
@@ -323,11 +341,6 @@ impl Estimator {
         // best straight line sits on a flat, rippled ridge that the gradient stalls on (the
         // `accelerate` bench scene, clean events: −3.2 dB with the ascent).
         let ascent = plan.ascent && model == Model::Quadratic;
-        // The straight lines' search: (ascent, reach).
-        let lines = match plan.cold_line_reach {
-            Some(reach) if ascent && warm.is_none() => (false, reach),
-            _ => (ascent, plan.reach),
-        };
         let range = range.max(1.0);
         let frame_at = |scale: f32| Frame::new(bounds, range, scale);
         // Stage 1: constant velocity (b = displacement at τn = 1). For the quadratic model it
@@ -385,6 +398,14 @@ impl Estimator {
             first_cell = scale / 2.0;
         }
         first_cell = first_cell.max(FINE_CELL);
+        // The straight lines' search, (ascent, reach): on the lattice in a cold search whose
+        // coarse grid found motion ([`Plan::cold_line_reach`]), else as the other stages.
+        let lines = match plan.cold_line_reach {
+            Some(reach) if ascent && warm.is_none() && starts.first() != Some(&[0.0, 0.0]) => {
+                (false, reach)
+            }
+            _ => (ascent, plan.reach),
+        };
         let mut best = [0f32; 2];
         let mut best_score = f64::NEG_INFINITY;
         for start in starts {

@@ -753,11 +753,24 @@ fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
             cold.psnr, cold.evaluations, warm.psnr, warm.evaluations, warm.tiles_warm
         );
         if k == 0 {
+            // Nothing to start from; a live chain's cold searches keep the ascent's straight
+            // lines (`Plan::live`), so it costs no more than a lone frame, at its accuracy.
             assert_eq!(
-                cold.evaluations, warm.evaluations,
+                warm.tiles_warm, 0,
                 "the first frame has nothing to start from"
             );
-            assert_eq!(warm.tiles_warm, 0);
+            assert!(
+                warm.evaluations <= cold.evaluations,
+                "first frame: {} vs {} evaluations",
+                warm.evaluations,
+                cold.evaluations
+            );
+            assert!(
+                warm.psnr > cold.psnr - 0.3,
+                "first frame: live {} vs lone {} dB",
+                warm.psnr,
+                cold.psnr
+            );
             continue;
         }
         assert!(warm.tiles_warm > 0, "frame {k}: no tile started warm");
@@ -825,7 +838,7 @@ fn warm_start_finds_motion_that_appears_suddenly() {
         warm_sum / n
     );
     // (Since the cold search estimates only the anchor tiles, the warm start saves less:
-    // measured 3,564 vs 5,196 evaluations.)
+    // measured 3,566 vs 5,680 evaluations; a lone frame's lines are on the lattice.)
     assert!(
         warm_ev * 4 < cold_ev * 3,
         "{warm_ev} vs {cold_ev} evaluations"

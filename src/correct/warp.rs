@@ -139,7 +139,11 @@ pub(crate) fn correct(
         Model::Quadratic
     };
     let mo = &options.motion;
-    let plan = Plan::of(mo.search);
+    let plan = if options.warm_start {
+        Plan::of(mo.search).live()
+    } else {
+        Plan::of(mo.search)
+    };
     let tiling = Tiling::new(w, h, options.tile);
     let t_ref = frame.t_ref_us();
     let clock = frame.clock();
