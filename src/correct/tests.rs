@@ -752,30 +752,17 @@ fn warm_start_needs_fewer_evaluations_at_the_same_accuracy() {
             "frame {k}: cold {:.2} dB / {} evaluations, warm {:.2} / {} ({} tiles warm)",
             cold.psnr, cold.evaluations, warm.psnr, warm.evaluations, warm.tiles_warm
         );
-        if k == 0 {
-            // Nothing to start from; a live chain's cold searches keep the ascent's straight
-            // lines (`Plan::live`), so it costs no more than a lone frame, at its accuracy.
-            assert_eq!(
-                warm.tiles_warm, 0,
-                "the first frame has nothing to start from"
-            );
-            assert!(
-                warm.evaluations <= cold.evaluations,
-                "first frame: {} vs {} evaluations",
-                warm.evaluations,
-                cold.evaluations
-            );
-            assert!(
-                warm.psnr > cold.psnr - 0.3,
-                "first frame: live {} vs lone {} dB",
-                warm.psnr,
-                cold.psnr
-            );
-            continue;
-        }
-        assert!(warm.tiles_warm > 0, "frame {k}: no tile started warm");
+        // The first frame has nothing to start from; a live chain's cold searches keep the
+        // ascent's straight lines (`Plan::live`), so it costs no more than a lone frame.
+        let first = k == 0;
+        assert_eq!(
+            warm.tiles_warm == 0,
+            first,
+            "frame {k}: {} tiles warm",
+            warm.tiles_warm
+        );
         assert!(
-            warm.evaluations < cold.evaluations,
+            warm.evaluations < cold.evaluations + usize::from(first),
             "frame {k}: {} vs {} evaluations",
             warm.evaluations,
             cold.evaluations
