@@ -128,15 +128,16 @@ impl Plan {
             //   own events gained nothing (−0.2 dB mean, clean) at 1.2× the time.
             // - the straight lines of a cold search on the lattice with ±2 steps per level
             //   (`cold_line_reach`) where the coarse grid found motion, instead of the ascent
-            //   (kept from rest: small motion has no long ridge): the ascent from the near-half line
-            //   stops short on the flat ridge of an accelerating pan (it starts on the slow
+            //   (kept from rest: small motion has no long ridge): the ascent from the near-half
+            //   line stops short on the flat ridge of an accelerating pan (it starts on the slow
             //   side and the objective barely rises towards the optimum: the bottom-row
             //   anchors of `accelerate`, noisy seed 2, ended at 5.0–5.6 px where the lattice
             //   found 5.25–5.5, and scored 30–36 dB against 42–45). Five noisy seeds, six
             //   scenes, side by side with the exhaustive search: `accelerate` −1.42 → −0.29 dB
             //   (noisy), −0.95 → −0.10 (clean); worst scene −0.46 (`oscillate`, clean; was
-            //   −1.42); mean +0.02 → +0.09 dB (noisy), −0.03 → +0.14 (clean); 3.6× / 3.4×
-            //   faster than the exhaustive search (4.6× / 4.2× with the ascent's lines). The
+            //   −1.42); mean +0.02 → +0.09 dB (noisy), −0.03 → +0.14 (clean); 3.5× / 3.0×
+            //   faster than the exhaustive search (4.6× / 4.2× with the ascent's lines, in a run
+            //   of the same day; README *Accuracy over seeds*). The
             //   lattice lines from rest too: 3.2× / 3.2×, `accelerate` +0.01 / −0.46 dB. Either
             //   line alone on the lattice, ±1 steps, one ±2 level before the ascent, or the
             //   ±2 level on the coarse levels' thinned events did not recover `accelerate`. A
@@ -161,9 +162,7 @@ impl Plan {
             },
         }
     }
-}
 
-impl Plan {
     /// The plan of a live chain of frames ([`super::Options::warm_start`]): its cold searches
     /// (the first frame, the tiles refreshed or whose events changed) keep the ascent's
     /// straight lines too ([`Plan::cold_line_reach`] off): a live stream is bound by latency,
