@@ -8,7 +8,7 @@ use std::path::Path;
 use evshutter::bench::evaluate::{default_cases, evaluate, summarise, summary_table};
 use evshutter::bench::suite::scenes::benchmark_scenes;
 use evshutter::bench::suite::{run, settings, BenchConfig, Events};
-use evshutter::correct::{Denoise, Options};
+use evshutter::correct::{Denoise, Method, Options};
 use evshutter::sim::output::SimSequence;
 
 use crate::common::{
@@ -16,7 +16,9 @@ use crate::common::{
 };
 
 /// Every `evshutter bench` scene at 320 px with both sensors (simulated in one pass: the
-/// sensors share the scene's render), every setting of `bench --quick`.
+/// sensors share the scene's render), every setting of `bench --quick` of the methods the rule
+/// binds (and `none`, which the gains are measured against): `linear`'s two searches were a
+/// fifth of this test's time and are not bound.
 fn bench_scenes_with(events: &[Events]) {
     let textures = shared_file("textures");
     let scenes = benchmark_scenes(textures.as_deref(), false);
@@ -24,13 +26,22 @@ fn bench_scenes_with(events: &[Events]) {
     let config = BenchConfig {
         width: 320,
         events: events.to_vec(),
-        settings: settings(true),
+        settings: settings(true)
+            .into_iter()
+            .filter(|s| s.method == Method::None || bound(s.method))
+            .collect(),
         repeats: 1,
         seeds: vec![1],
         denoise: Denoise::OFFLINE_DEFAULT,
         net_weights: None,
     };
     let rows = run(&scenes, &config, work.path(), |_, _, _| {}).unwrap();
+    for method in [Method::Integrate, Method::Edi, Method::Warp, Method::Net] {
+        assert!(
+            rows.iter().any(|r| r.setting.method == method),
+            "no {method} rows"
+        );
+    }
     assert!(rows.len() >= 5 * 7 * events.len(), "{} rows", rows.len());
     for e in events {
         assert!(
