@@ -17,8 +17,8 @@ use crate::common::{
 
 /// Every `evshutter bench` scene at 320 px with both sensors (simulated in one pass: the
 /// sensors share the scene's render), every setting of `bench --quick` of the methods the rule
-/// binds (and `none`, which the gains are measured against): `linear`'s two searches were a
-/// fifth of this test's time and are not bound.
+/// binds (and `none`, which the gains are measured against): `linear`'s two searches, which the
+/// rule does not bind, were a tenth of this test's time (14.7 of 135 s with the test build).
 fn bench_scenes_with(events: &[Events]) {
     let textures = shared_file("textures");
     let scenes = benchmark_scenes(textures.as_deref(), false);
