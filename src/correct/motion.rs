@@ -144,8 +144,9 @@ impl Plan {
             //   warm start keeps the ascent: it starts from the previous frame's whole
             //   trajectory, not from the slow side.
             // A 5×5 coarse grid at 16 px cells (`grid_ratio` 2) instead of 7×7 at 8 px: 4.4× /
-            // 4.0× faster than the exhaustive search instead of 3.5× / 3.0× (noisy / clean, five
-            // seeds, 2026-12-25), but `accelerate` −1.34 / −1.11 dB below it.
+            // 4.0× faster than the exhaustive search against 3.6× / 3.6× for this plan in the run
+            // just before (noisy / clean, five seeds, 2026-12-25), but `accelerate` −1.34 / −1.11
+            // dB below it.
             // Thinning the fine levels to 300 events, a 1 px first pattern step or 2 sweeps
             // each lost 1–7 dB on noisy scenes (translate, oscillate, photo); the model-choice
             // line's ascent on the thinned events saved 10 % and lost 1.8 dB on `accelerate`
