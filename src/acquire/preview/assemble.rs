@@ -1,7 +1,7 @@
 //! The assembler: the tap's events and frames → frames whose events are complete.
 //!
-//! It keeps the recent events (the tap's packets, dropped whole behind the oldest frame still
-//! waiting: [`EventWindow`]), feeds strobe edges and frame stamps to [`LiveSync`], and hands a frame to the
+//! It keeps the recent events (the tap's packets, dropped whole once no frame, waiting or still
+//! to come, needs them: [`EventWindow`], [`MAX_KEEP_US`]), feeds strobe edges and frame stamps to [`LiveSync`], and hands a frame to the
 //! correction queue once its window is known and the event stream has passed its last row's
 //! exposure end (every event of the frame has then arrived: the decoder delivers events in time
 //! order). The queue drops its oldest frame when full; drops are counted.
@@ -73,6 +73,14 @@ struct Pending {
 const MAX_WAIT: Duration = Duration::from_millis(500);
 /// Event time kept behind the newest event, µs (at least; frames' spans widen it).
 const KEEP_US: i64 = 600_000;
+/// Event time kept behind the newest event while frames lag behind it, µs at the most: the
+/// events a frame still to come may need (from the start of the last frame's window on) stay
+/// until then. A frame's source can fall behind its event stream when the two share starved
+/// cores: replaying a 970×625 sequence with 380 k events per frame while `warp` ran, frames
+/// arrived 0.6 s behind their events, and with [`KEEP_US`] alone three frames of 60 lost the
+/// start of their windows (or all of it) yet counted as complete. A frame arriving further
+/// behind than this finds the start of its events dropped and is marked incomplete.
+const MAX_KEEP_US: i64 = 2_000_000;
 /// Events-only sources: one event image per this much event time.
 const EVENT_FRAME_US: i64 = 33_333;
 
@@ -101,6 +109,8 @@ pub fn assemble(
     let mut ended = false;
     let mut seq = 0u64;
     let mut next_event_frame: Option<i64> = None;
+    // The start of the last frame's window: no later frame needs an earlier event.
+    let mut last_lo: Option<i64> = None;
     let span_us = info.frame.as_ref().map_or(EVENT_FRAME_US, |f| {
         f.readout_us.unwrap_or(0) + f.exposure_us.unwrap_or(0) + 50_000
     });
@@ -149,7 +159,15 @@ pub fn assemble(
             s.tap_dropped_events = drops.events.load(Relaxed);
             s.tap_dropped_frames = drops.frames.load(Relaxed);
         }
-        let mut oldest_needed = watermark.saturating_sub(KEEP_US.max(2 * span_us));
+        let recent = watermark.saturating_sub(KEEP_US.max(2 * span_us));
+        let mut oldest_needed = match &info.frame {
+            // Until the next frame comes, keep what it may need (none has come yet: as much
+            // as is ever kept).
+            Some(_) => recent
+                .min(last_lo.unwrap_or(i64::MIN))
+                .max(watermark.saturating_sub(MAX_KEEP_US.max(2 * span_us))),
+            None => recent,
+        };
         match &info.frame {
             None => {
                 // Events only: one event image per EVENT_FRAME_US of event time.
@@ -250,7 +268,11 @@ pub fn assemble(
                         oldest_needed = oldest_needed.min(lo);
                         break;
                     }
+                    // Events of this window already dropped: it arrived more than
+                    // MAX_KEEP_US behind them.
+                    let truncated = events.dropped_through().is_some_and(|t| t >= lo);
                     let p = pending.pop_front().expect("front exists");
+                    last_lo = Some(lo);
                     seq += 1;
                     let job = Job {
                         seq,
@@ -260,7 +282,7 @@ pub fn assemble(
                         events: events.time_range(lo, hi + 1),
                         settings: hub.settings(),
                         complete_at: Instant::now(),
-                        incomplete: !complete,
+                        incomplete: !complete || truncated,
                     };
                     if job.incomplete {
                         lock(&hub.stats).events_incomplete += 1;
@@ -303,4 +325,94 @@ fn median_interval_us(arrivals: &VecDeque<Instant>) -> u64 {
     }
     let mid = d.len() / 2;
     *d.select_nth_unstable(mid).1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::acquire::preview::settings::{MethodChoice, TRef};
+    use crate::acquire::recorder::tap;
+    use crate::correct::Method;
+    use evshutter_rig::device::{ImageLayout, PixelFormat};
+
+    const W: usize = 16;
+    const H: usize = 8;
+
+    /// An event every ms of `[0, to_us)` (10 ms packets), then a frame whose exposure starts at
+    /// `frame_us` (10 ms readout, 2 ms exposure), then the end: the frame comes `to_us −
+    /// frame_us` behind its events, as from a starved frame source. Returns the frame's job and
+    /// the frames counted incomplete.
+    fn late_frame(frame_us: i64, to_us: i64) -> (Job, u64) {
+        let geometry = Geometry::new(W as u16, H as u16);
+        let info = StreamInfo {
+            event_geometry: geometry,
+            frame: Some(FrameDesc {
+                width: W,
+                height: H,
+                readout_us: Some(10_000),
+                exposure_us: Some(2_000),
+                transfer: Transfer::Linear,
+                alignment: EventToFrame::identity(geometry, W, H).unwrap(),
+                contrast: Some((Contrast::symmetric(0.2), 1e-3)),
+            }),
+            clock: ClockSource::DeviceIsEvent,
+        };
+        let (tx, rx, drops) = tap(1024);
+        for start in (0..to_us).step_by(10_000) {
+            let mut packet = EventBuffer::new();
+            for t in (start..(start + 10_000).min(to_us)).step_by(1000) {
+                packet.push(1, 1, t, true);
+            }
+            tx.offer_events(&packet, &[]);
+        }
+        let layout = ImageLayout::new(W as u32, H as u32, PixelFormat::Mono8);
+        let image = Image::new(layout, vec![0; W * H]).unwrap();
+        let frame = FrameInfo {
+            id: 0,
+            device_ns: frame_us * 1000,
+            host_ns: 0,
+            layout,
+            lost_before: 0,
+        };
+        tx.offer_image(frame, image);
+        tx.end("done".into());
+        let settings = Settings {
+            method: MethodChoice::Fixed(Method::Integrate),
+            t_ref: TRef::Middle,
+        };
+        let hub = Hub::new(settings, H as u32, 1, serde_json::json!({}));
+        let queue = DropOldest::new(4);
+        assemble(&info, rx, &drops, &queue, &hub);
+        let job = queue.pop().expect("the frame is handed on");
+        let incomplete = lock(&hub.stats).events_incomplete;
+        (job, incomplete)
+    }
+
+    #[test]
+    fn a_frame_behind_its_events_gets_them_all() {
+        // 1.4 s behind: more than the 600 ms kept behind the newest event when frames are on
+        // time (which left this frame without a single event, counted complete).
+        let (job, incomplete) = late_frame(100_000, 1_500_000);
+        let timing = job.timing.unwrap();
+        let (s0, s1) = timing.span_us();
+        let (lo, hi) = (
+            s0.min(timing.first_row_mid_us),
+            s1.max(timing.last_row_mid_us()),
+        );
+        let expected: Vec<i64> = (0..1_500_000)
+            .step_by(1000)
+            .filter(|t| (lo..=hi).contains(t))
+            .collect();
+        assert!(expected.len() >= 12, "{lo}..={hi}");
+        assert_eq!(job.events.t, expected);
+        assert!(!job.incomplete);
+        assert_eq!(incomplete, 0);
+    }
+
+    #[test]
+    fn a_frame_further_behind_than_the_window_keeps_is_marked_incomplete() {
+        let (job, incomplete) = late_frame(100_000, 100_000 + MAX_KEEP_US + 500_000);
+        assert!(job.incomplete, "{} events", job.events.len());
+        assert_eq!(incomplete, 1);
+    }
 }

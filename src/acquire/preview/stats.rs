@@ -140,7 +140,8 @@ pub struct Stats {
     pub skipped_unsynced: u64,
     /// Frames shown as they are: no events during them.
     pub no_events: u64,
-    /// Frames corrected before all their events had arrived (a stalled event stream).
+    /// Frames corrected without all their events: the event stream stalled, or the frame came
+    /// so far behind its events that their start had been dropped.
     pub events_incomplete: u64,
     pub correction_errors: u64,
     pub last_error: Option<String>,

@@ -12,6 +12,8 @@ use evshutter_rig::events::EventBuffer;
 #[derive(Default)]
 pub struct EventWindow {
     packets: VecDeque<EventBuffer>,
+    /// The latest event time dropped: a range starting at or before it is not whole.
+    dropped_through: Option<i64>,
 }
 
 impl EventWindow {
@@ -48,13 +50,18 @@ impl EventWindow {
     /// Drops the packets whose every event is before `t` (a packet that straddles `t` stays
     /// whole: at most one packet more than needed).
     pub fn drop_before(&mut self, t: i64) {
-        while let Some(p) = self.packets.front() {
-            if p.t.last().is_some_and(|&last| last < t) {
-                self.packets.pop_front();
-            } else {
+        while let Some(&last) = self.packets.front().and_then(|p| p.t.last()) {
+            if last >= t {
                 break;
             }
+            self.packets.pop_front();
+            self.dropped_through = Some(self.dropped_through.map_or(last, |d| d.max(last)));
         }
+    }
+
+    /// The latest event time dropped so far (`None`: nothing dropped).
+    pub fn dropped_through(&self) -> Option<i64> {
+        self.dropped_through
     }
 }
 
@@ -82,11 +89,14 @@ mod tests {
         assert_eq!(w.time_range(11, 21).t, vec![11, 12, 12, 15, 20]);
         assert_eq!(w.time_range(0, 100).t.len(), 8);
         assert!(w.time_range(31, 40).is_empty());
+        assert_eq!(w.dropped_through(), None);
         w.drop_before(15);
         // [10, 11, 12] went; [12, 15, 20] straddles 15 and stays.
         assert_eq!(all(&w), vec![12, 15, 20, 21, 30]);
+        assert_eq!(w.dropped_through(), Some(12));
         w.drop_before(31);
         assert!(all(&w).is_empty());
         assert_eq!(w.first_t(), None);
+        assert_eq!(w.dropped_through(), Some(30));
     }
 }

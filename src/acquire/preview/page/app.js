@@ -55,7 +55,7 @@ function showStats(st) {
   $("c-auto").textContent = st.auto || "–";
   const notes = [];
   if (st.no_events) notes.push(`${st.no_events} frames without events shown as they are`);
-  if (st.events_incomplete) notes.push(`${st.events_incomplete} corrected before all events arrived`);
+  if (st.events_incomplete) notes.push(`${st.events_incomplete} corrected without all their events`);
   if (st.tap_dropped.frames || st.tap_dropped.batches)
     notes.push(`preview fell behind the recording: ${st.tap_dropped.frames} frames, ${st.tap_dropped.events} events not previewed (the recording has them)`);
   if (st.correction_errors) notes.push(`${st.correction_errors} errors; last: ${st.last_error}`);
