@@ -70,26 +70,28 @@ fn lut(transfer: Transfer) -> &'static [u8] {
 /// A linear-light image encoded with `transfer` to 8 bits (grey replicated to RGB).
 pub fn encode_linear(img: &FloatImage, transfer: Transfer) -> Rgb8 {
     let (w, h, c) = img.dims();
-    let t = lut(transfer);
+    let t: &[u8; LUT_SIZE] = lut(transfer)
+        .try_into()
+        .expect("the table has LUT_SIZE entries");
+    // Branch-free: `max` sends NaN to 0 (it returns the other operand), the clamp keeps the
+    // index within the table, and the conversion goes through u32 (f32 → usize is a branchy
+    // sequence on x86-64, which has no unsigned conversion). This was 8.5 ns a value with a
+    // branch per case and a bounds check, about 7 % of a live replay's CPU at 970×625.
     let code = |v: f32| -> u8 {
-        if v.is_nan() || v <= 0.0 {
-            t[0]
-        } else if v >= 1.0 {
-            t[LUT_SIZE - 1]
-        } else {
-            t[(v * (LUT_SIZE - 1) as f32 + 0.5) as usize]
-        }
+        let v = v.max(0.0).min(1.0);
+        t[(v * (LUT_SIZE - 1) as f32 + 0.5) as u32 as u16 as usize]
     };
-    let mut data = Vec::with_capacity(w * h * 3);
-    match c {
-        3 => data.extend(img.data().iter().map(|&v| code(v))),
+    let data = match c {
+        3 => img.data().iter().map(|&v| code(v)).collect(),
         _ => {
+            let mut data = Vec::with_capacity(w * h * 3);
             for px in img.data().chunks_exact(c.max(1)) {
                 let v = code(px[0]);
                 data.extend_from_slice(&[v, v, v]);
             }
+            data
         }
-    }
+    };
     Rgb8 {
         width: w,
         height: h,
@@ -134,18 +136,29 @@ fn counts(
     h: usize,
 ) -> Vec<i32> {
     let mut acc = vec![0i32; w * h];
-    for i in 0..events.len() {
-        let (x, y) = match alignment {
-            Some(a) => match a.map(events.x[i], events.y[i]) {
-                Some((fx, fy)) => (fx.round(), fy.round()),
-                None => continue,
-            },
-            None => (events.x[i] as f32, events.y[i] as f32),
-        };
-        if x < 0.0 || y < 0.0 || x >= w as f32 || y >= h as f32 {
-            continue;
+    match alignment.filter(|a| !a.is_identity()) {
+        Some(a) => {
+            for i in 0..events.len() {
+                let Some((fx, fy)) = a.map(events.x[i], events.y[i]) else {
+                    continue;
+                };
+                let (x, y) = (fx.round(), fy.round());
+                if x < 0.0 || y < 0.0 || x >= w as f32 || y >= h as f32 {
+                    continue;
+                }
+                acc[y as usize * w + x as usize] += if events.on[i] { 1 } else { -1 };
+            }
         }
-        acc[y as usize * w + x as usize] += if events.on[i] { 1 } else { -1 };
+        // Event pixel = frame pixel (an identity alignment, or an events-only source): integer
+        // positions, no mapping or rounding per event.
+        None => {
+            for ((&x, &y), &on) in events.x.iter().zip(events.y).zip(events.on) {
+                let (x, y) = (x as usize, y as usize);
+                if x < w && y < h {
+                    acc[y * w + x] += if on { 1 } else { -1 };
+                }
+            }
+        }
     }
     acc
 }
@@ -261,5 +274,38 @@ mod tests {
         assert_eq!(&img.data[3..6], &[255, 20, 20]);
         assert_eq!(&img.data[(4 + 3) * 3..(4 + 3) * 3 + 3], &[20, 60, 255]);
         assert_eq!(&img.data[0..3], &[128, 128, 128]);
+    }
+
+    #[test]
+    fn the_identity_shortcut_draws_what_the_mapping_draws() {
+        use evshutter_calibration::Homography;
+        let g = Geometry::new(6, 4);
+        let mut ev = EventBuffer::new();
+        for (x, y, on) in [
+            (0, 0, true),
+            (5, 3, false),
+            (2, 1, true),
+            (2, 1, true),
+            (9, 9, true),
+        ] {
+            ev.push(x, y, 0, on);
+        }
+        let identity = EventToFrame::identity(g, 6, 4).unwrap();
+        let one = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let mapped = EventToFrame::homography(g, 6, 4, Homography::from_row_major(one)).unwrap();
+        assert!(identity.is_identity() && !mapped.is_identity());
+        let a = counts(ev.as_slice(), Some(&identity), 6, 4);
+        assert_eq!(a, counts(ev.as_slice(), Some(&mapped), 6, 4));
+        assert_eq!(a, counts(ev.as_slice(), None, 6, 4));
+        // (9, 9) is off the frame; (2, 1) fired twice.
+        assert_eq!(
+            (
+                a[0],
+                a[6 + 2],
+                a[3 * 6 + 5],
+                a.iter().map(|n| n.abs()).sum::<i32>()
+            ),
+            (1, 2, -1, 4)
+        );
     }
 }
