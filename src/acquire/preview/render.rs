@@ -73,12 +73,12 @@ pub fn encode_linear(img: &FloatImage, transfer: Transfer) -> Rgb8 {
     let t: &[u8; LUT_SIZE] = lut(transfer)
         .try_into()
         .expect("the table has LUT_SIZE entries");
-    // Branch-free: `max` sends NaN to 0 (it returns the other operand), the clamp keeps the
-    // index within the table, and the conversion goes through u32 (f32 → usize is a branchy
+    // Branch-free (a compare and a select): NaN fails `v > 0` and goes to 0, the `min` keeps
+    // the index within the table, and the conversion goes through u32 (f32 → usize is a branchy
     // sequence on x86-64, which has no unsigned conversion). This was 8.5 ns a value with a
     // branch per case and a bounds check, about 7 % of a live replay's CPU at 970×625.
     let code = |v: f32| -> u8 {
-        let v = v.max(0.0).min(1.0);
+        let v = if v > 0.0 { v.min(1.0) } else { 0.0 };
         t[(v * (LUT_SIZE - 1) as f32 + 0.5) as u32 as u16 as usize]
     };
     let data = match c {
@@ -260,6 +260,11 @@ mod tests {
             let want = (Transfer::Srgb.from_linear(x as f32 / 255.0) * 255.0).round() as i32;
             assert!((out.data[x * 3] as i32 - want).abs() <= 1, "{x}");
         }
+        let odd = FloatImage::from_vec(4, 1, 1, vec![f32::NAN, -1.0, 2.0, f32::INFINITY]).unwrap();
+        assert_eq!(
+            encode_linear(&odd, Transfer::Srgb).data,
+            [0, 0, 0, 0, 0, 0, 255, 255, 255, 255, 255, 255]
+        );
     }
 
     #[test]
