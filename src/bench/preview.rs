@@ -237,3 +237,38 @@ fn method_name(method: MethodChoice) -> String {
 
 /// The methods a bench runs by default.
 pub const DEFAULT_METHODS: [Method; 2] = [Method::Integrate, Method::Warp];
+
+/// Best times of the two panel stages whose cost grows with the frame and its events, on the
+/// benchmark's frame: the corrected image through the 8-bit table, and the event panel.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct PanelTiming {
+    pub events: usize,
+    pub table_ms: f64,
+    pub event_panel_ms: f64,
+}
+
+/// Times [`crate::acquire::preview::render`]'s 8-bit table and event panel on the dense scene
+/// of `config` (best of `repeats`).
+pub fn time_panels(config: &BenchConfig, repeats: usize) -> PanelTiming {
+    use crate::acquire::preview::render::{encode_linear, event_image};
+    let scene = dense_scene(config.width, config.height, config.events);
+    let best = |f: &mut dyn FnMut() -> usize| {
+        (0..repeats.max(1))
+            .map(|_| {
+                let started = Instant::now();
+                std::hint::black_box(f());
+                started.elapsed().as_secs_f64() * 1e3
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (w, h) = (config.width, config.height);
+    PanelTiming {
+        events: scene.events.len(),
+        table_ms: best(&mut || encode_linear(&scene.rs, Transfer::Srgb).data.len()),
+        event_panel_ms: best(&mut || {
+            event_image(scene.events.as_slice(), Some(&scene.alignment), w, h)
+                .data
+                .len()
+        }),
+    }
+}

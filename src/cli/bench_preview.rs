@@ -1,9 +1,12 @@
 //! `evshutter bench-preview`: the preview pipeline's sustained frame rate and latency
-//! (events complete → JPEGs ready) per method on a synthetic real-time RS stream.
+//! (events complete → JPEGs ready) per method on a synthetic real-time RS stream; first, the
+//! best times of the two panel stages that grow with the frame and its events.
 use anyhow::Result;
 use clap::Args;
 use evshutter::acquire::preview::MethodChoice;
-use evshutter::bench::preview::{run as bench, BenchConfig, DEFAULT_METHODS, STEADY_AFTER_S};
+use evshutter::bench::preview::{
+    run as bench, time_panels, BenchConfig, DEFAULT_METHODS, STEADY_AFTER_S,
+};
 use evshutter::correct::{Denoise, Options};
 
 #[derive(Args)]
@@ -87,6 +90,13 @@ pub fn run(a: BenchPreviewArgs) -> Result<()> {
             a.seconds,
             a.workers,
             a.queue
+        );
+        let p = time_panels(&config, 20);
+        outln!(
+            "panels (best of 20, one thread): 8-bit table {:.2} ms, event panel {:.2} ms ({} events)",
+            p.table_ms,
+            p.event_panel_ms,
+            p.events
         );
         outln!(
             "{:<10} {:>8} {:>8} {:>8} {:>8} {:>11} {:>11} {:>11} {:>10} {:>9}",

@@ -26,7 +26,7 @@ pub(crate) mod hub;
 mod jpeg;
 pub(crate) mod live_sync;
 mod queue;
-mod render;
+pub(crate) mod render;
 mod server;
 pub(crate) mod settings;
 mod stats;
