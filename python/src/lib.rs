@@ -1,6 +1,10 @@
 //! The native part of the Python package `evshutter` (`evshutter._evshutter`); the package's
 //! `__init__.py` re-exports it. Every function checks its arguments and raises a Python
 //! exception naming the bad one; the heavy work runs without the GIL.
+//!
+//! All of it is behind the `python` feature (pyo3, numpy): the workspace's own builds
+//! (`cargo test --workspace`, clippy) compile this crate empty and need no Python.
+#![cfg(feature = "python")]
 mod arrays;
 mod correct;
 mod errors;

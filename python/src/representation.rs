@@ -2,7 +2,9 @@
 //! takes as input, computed by the same code as the correction methods use.
 use evshutter::correct::alignment::EventToFrame;
 use evshutter::correct::fnf::{FnfEvents, FnfFrame, Side};
-use evshutter::correct::representation::{voxel_grid as grid, Spatial, TimeWindow, ValueNorm, VoxelOptions};
+use evshutter::correct::representation::{
+    voxel_grid as grid, Spatial, TimeWindow, ValueNorm, VoxelOptions,
+};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

@@ -2,11 +2,11 @@
 //! events of a time window through the seek index, the event model.
 use std::path::PathBuf;
 
+use evshutter::acquire::sequence_setup::{self, WindowMeaning};
 use evshutter::correct::frame_transfer;
 use evshutter::image::io;
 use evshutter::rig::events::EventBuffer;
 use evshutter::rig::sequence::SequenceReader;
-use evshutter::acquire::sequence_setup::{self, WindowMeaning};
 use evshutter::timing::RowTiming;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};

@@ -2,10 +2,10 @@
 //! sequence folder, with `evshutter simulate`'s defaults.
 use std::path::PathBuf;
 
-use evshutter::sim::flow::FlowParams;
 use evshutter::rig::sequence::WriterOptions;
 use evshutter::sim::builtin;
 use evshutter::sim::events::{AdaptiveConfig, EventSimConfig};
+use evshutter::sim::flow::FlowParams;
 use evshutter::sim::from_frames::{simulate_frames as simulate_gs, FramesSimSettings};
 use evshutter::sim::interpolate::{FolderOptions, GsSequence, RsFrames, RsSimSettings};
 use evshutter::sim::pipeline::{simulate_scene, RefPoint, SceneSimSettings};
