@@ -5,8 +5,9 @@ use std::time::Duration;
 
 use evshutter_rig::device::{
     BufferPool, DeviceError, Frame, FrameCamera, FrameCameraInfo, FrameInfo, FrameSettings,
-    FrameStats, ImageLayout, StrobeOutput, StrobeSettings, StrobeSource,
+    FrameStats, Image, ImageLayout, StrobeOutput, StrobeSettings, StrobeSource,
 };
+use evshutter_rig::formats::FormatError;
 use evshutter_rig::rng::SplitMix64;
 use evshutter_rig::sequence::{FrameRecord, SequenceReader};
 
@@ -31,9 +32,26 @@ pub struct MockFrameCamera {
     host_origin_ns: i64,
     first_device_ns: i64,
     lost_since_delivery: u64,
+    /// The next frame, prepared while its due time has not come.
+    ahead: Option<Ahead>,
     strobe: Option<StrobeSettings>,
     stats: FrameStats,
     log: FaultLog,
+}
+
+/// A frame prepared before it is due, so that reading and decoding its file (10–24 ms for a
+/// 970×625 16-bit PNG) overlap the wait instead of delaying the delivery: replays deliver each
+/// frame at its due time, as a camera would.
+struct Ahead {
+    index: usize,
+    frame: Prepared,
+}
+
+enum Prepared {
+    /// The drop fault takes it (drawn in frame order, once per frame): it is never decoded.
+    Dropped,
+    /// Its image, or the error to report when it is due.
+    Decoded(Result<Image, FormatError>),
 }
 
 impl std::fmt::Debug for MockFrameCamera {
@@ -127,6 +145,7 @@ impl MockFrameCamera {
             due_ns,
             host_origin_ns,
             lost_since_delivery: 0,
+            ahead: None,
             strobe: Some(StrobeSettings {
                 line: "Line2".into(),
                 source: StrobeSource::ExposureActive,
@@ -235,33 +254,48 @@ impl FrameCamera for MockFrameCamera {
             if self.faults.disconnect_at_frame == Some(i as u64) {
                 return Err(self.state.disconnect(&self.info.name, &mut self.log));
             }
-            self.state.wait_until(
+            let ahead = match self.ahead.take() {
+                Some(ahead) if ahead.index == i => ahead,
+                _ => Ahead {
+                    index: i,
+                    frame: if self.drop.chance(self.faults.drop_frame) {
+                        Prepared::Dropped
+                    } else {
+                        Prepared::Decoded(self.reader.read_frame(i))
+                    },
+                },
+            };
+            if let Err(e) = self.state.wait_until(
                 &self.info.name,
                 self.due_ns[i],
                 timeout,
                 &mut self.stats.timeouts,
-            )?;
-            self.next += 1;
-            if self.drop.chance(self.faults.drop_frame) {
-                self.log.frames_dropped += 1;
-                self.stats.frames_lost += 1;
-                self.lost_since_delivery += 1;
-                continue;
+            ) {
+                // Not due yet: the next call delivers what is prepared.
+                self.ahead = Some(ahead);
+                return Err(e);
             }
+            self.next += 1;
+            let decoded = match ahead.frame {
+                Prepared::Dropped => {
+                    self.log.frames_dropped += 1;
+                    self.stats.frames_lost += 1;
+                    self.lost_since_delivery += 1;
+                    continue;
+                }
+                Prepared::Decoded(decoded) => decoded,
+            };
             let Some(mut buf) = self.pool.take() else {
                 self.log.pool_exhausted += 1;
                 self.stats.frames_lost_no_buffer += 1;
                 self.lost_since_delivery += 1;
                 continue;
             };
-            let image = self
-                .reader
-                .read_frame(i)
-                .map_err(|e| DeviceError::data(&self.info.name, e))?;
+            let image = decoded.map_err(|e| DeviceError::data(&self.info.name, e))?;
             if image.layout() != self.layout {
                 return Err(DeviceError::data(
                     &self.info.name,
-                    evshutter_rig::formats::FormatError::invalid(
+                    FormatError::invalid(
                         &self.reader.dir().join(&record.file),
                         0,
                         "image",

@@ -535,6 +535,38 @@ fn a_sequence_replays_in_real_time_on_one_clock() {
     assert!(n > 10);
 }
 
+/// A frame's file is read and decoded before the frame is due, while the camera waits, so the
+/// decode does not delay its delivery: here frame 1's file is gone by the time it is due, and
+/// the frame still arrives (read while a short `next_frame` timed out waiting for it).
+#[test]
+fn a_frame_is_read_before_it_is_due() {
+    let s = synthetic(3);
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    write_synthetic(&seq, &s);
+    let second = seq.join(&SequenceReader::open(&seq).unwrap().frames()[1].file);
+    // At speed 0.05, frame 0 is due 100 ms after the start and frame 1 300 ms.
+    let options = ReplayOptions {
+        pacing: Pacing::RealTime { speed: 0.05 },
+        ..ReplayOptions::default()
+    };
+    let mut frames = MockRig::from_sequence(&seq, &options)
+        .unwrap()
+        .frames
+        .unwrap();
+    frames.start().unwrap();
+    assert_eq!(frames.next_frame(WAIT).unwrap().info.id, 1_000);
+    let early = frames.next_frame(Duration::from_millis(1)).unwrap_err();
+    assert!(matches!(early, DeviceError::Timeout { .. }), "{early}");
+    std::fs::remove_file(&second).unwrap();
+    let f = frames.next_frame(WAIT).unwrap();
+    assert_eq!(f.info.id, 1_001);
+    assert_eq!(f.pixels.as_slice(), s.frames[1].1.bytes());
+    assert_eq!(frames.stats().timeouts, 1);
+    // Frame 2's file is read when frame 2 is asked for.
+    assert_eq!(frames.next_frame(WAIT).unwrap().info.id, 1_002);
+}
+
 #[test]
 fn dropped_frames_and_clock_drift_are_seen_by_trigger_sync() {
     let s = synthetic(120);
