@@ -1,7 +1,7 @@
 //! Mock devices end to end: the recorded ROS stream replayed at its USB packet boundaries gives
 //! the reference values; a sequence replayed and recorded again is reproduced exactly; every
 //! injected fault ends in a counted loss or a clear error downstream.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -404,6 +404,16 @@ fn write_synthetic(dir: &Path, s: &Synthetic) {
     );
 }
 
+/// `synthetic(frames)` written as the sequence `seq` in a new temporary folder (removed when
+/// the returned guard drops).
+fn synthetic_sequence(frames: usize) -> (Synthetic, tempfile::TempDir, PathBuf) {
+    let s = synthetic(frames);
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    write_synthetic(&seq, &s);
+    (s, dir, seq)
+}
+
 /// A minimal recorder: drains both mock cameras into a new sequence.
 fn record(rig: MockRig, out: &Path) -> (MockRig, u64) {
     let MockRig {
@@ -500,10 +510,7 @@ fn a_replayed_sequence_records_back_exactly() {
 
 #[test]
 fn a_sequence_replays_in_real_time_on_one_clock() {
-    let s = synthetic(10);
-    let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    write_synthetic(&seq, &s);
+    let (_, _dir, seq) = synthetic_sequence(10);
     let speed = 4.0;
     let options = ReplayOptions {
         pacing: Pacing::RealTime { speed },
@@ -540,10 +547,7 @@ fn a_sequence_replays_in_real_time_on_one_clock() {
 /// the frame still arrives (read while a short `next_frame` timed out waiting for it).
 #[test]
 fn a_frame_is_read_before_it_is_due() {
-    let s = synthetic(3);
-    let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    write_synthetic(&seq, &s);
+    let (s, _dir, seq) = synthetic_sequence(3);
     let second = seq.join(&SequenceReader::open(&seq).unwrap().frames()[1].file);
     // At speed 0.05, frame 0 is due 100 ms after the start and frame 1 300 ms.
     let options = ReplayOptions {
@@ -569,10 +573,7 @@ fn a_frame_is_read_before_it_is_due() {
 
 #[test]
 fn dropped_frames_and_clock_drift_are_seen_by_trigger_sync() {
-    let s = synthetic(120);
-    let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    write_synthetic(&seq, &s);
+    let (s, _dir, seq) = synthetic_sequence(120);
     let drift_ppm = 80.0;
     let options = ReplayOptions {
         frame_faults: FrameFaults {
@@ -634,10 +635,7 @@ fn dropped_frames_and_clock_drift_are_seen_by_trigger_sync() {
 
 #[test]
 fn frame_faults_disconnect_and_buffer_starvation() {
-    let s = synthetic(12);
-    let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    write_synthetic(&seq, &s);
+    let (_, _dir, seq) = synthetic_sequence(12);
     let options = ReplayOptions {
         frame_buffers: 2,
         frame_faults: FrameFaults {
