@@ -10,8 +10,8 @@ use serde::Serialize;
 use crate::correct::alignment::EventToFrame;
 use crate::correct::analytic_scene::{AnalyticLayer, AnalyticScene, AnalyticTexture, Disc, Motion};
 use crate::correct::{
-    Contrast, CorrectError, Correction, CorrectionInput, CorrectionStats, Corrector, Method,
-    Options,
+    Contrast, CorrectError, Correction, CorrectionInput, CorrectionStats, Corrector, Denoise,
+    Method, Options,
 };
 use crate::image::FloatImage;
 use crate::timing::RowTiming;
@@ -161,17 +161,19 @@ pub struct MethodTiming {
     pub pixels_changed: usize,
 }
 
-/// Runs `method` `repeats` times (after one warm-up) on a reused [`Corrector`]; the output of
-/// every run is compared with the first so a timing never hides a changing result. Returns
-/// the timings and the first correction.
+/// Runs `method` `repeats` times (after one warm-up) on a reused [`Corrector`] with `denoise`
+/// before it; the output of every run is compared with the first so a timing never hides a
+/// changing result. Returns the timings and the first correction.
 pub fn time_method(
     scene: &BenchScene,
     method: Method,
     skip: bool,
+    denoise: Denoise,
     repeats: usize,
 ) -> Result<(MethodTiming, Correction), CorrectError> {
     let mut corrector = Corrector::new(Options {
         skip,
+        denoise,
         ..Options::default()
     })?;
     let input = scene.input();
@@ -229,6 +231,9 @@ pub struct CorrectBenchConfig {
     pub methods: Vec<Method>,
     /// Only the dense scene (no skipping comparison on the mostly static one).
     pub dense_only: bool,
+    /// Event denoising before each method (the library's default is off; the live preview and
+    /// the offline commands run `auto`: the background-activity filter for `integrate`, `edi`).
+    pub denoise: Denoise,
 }
 
 /// How much skipping still tiles saves one method on the mostly static scene.
@@ -290,10 +295,12 @@ pub fn run(config: &CorrectBenchConfig) -> Result<CorrectBenchReport, BenchCorre
         stats: Vec::new(),
     };
     let time = |scene: &BenchScene, method, skip, repeats| {
-        time_method(scene, method, skip, repeats).map_err(|source| BenchCorrectError::Correct {
-            method,
-            scene: scene.name,
-            source,
+        time_method(scene, method, skip, config.denoise, repeats).map_err(|source| {
+            BenchCorrectError::Correct {
+                method,
+                scene: scene.name,
+                source,
+            }
         })
     };
     for &method in &config.methods {
@@ -346,6 +353,7 @@ mod tests {
             repeats: 1,
             methods: vec![Method::None, Method::Integrate],
             dense_only: false,
+            denoise: Denoise::Off,
         };
         let r = run(&config).unwrap();
         let rows: Vec<(&str, Method, bool)> = r
@@ -365,6 +373,7 @@ mod tests {
             ]
         );
         assert_eq!(r.stats.len(), 6);
+        assert!(r.stats.iter().all(|(_, s)| s.denoise.is_none()));
         assert_eq!(r.speedups.len(), 2);
         assert!(r.speedups.iter().all(|s| s.wall > 0.0));
         assert!(r.rows[0].events <= 2_000);
@@ -375,6 +384,18 @@ mod tests {
         .unwrap();
         assert_eq!(dense.rows.len(), 2);
         assert!(dense.speedups.is_empty());
+        // `--denoise` reaches the corrections it times: the filter ran before `integrate` and
+        // removed some of the evenly thinned events (isolated ones have no neighbour).
+        let filtered = run(&CorrectBenchConfig {
+            dense_only: true,
+            denoise: Denoise::baf(),
+            ..config.clone()
+        })
+        .unwrap();
+        let (_, integrate) = &filtered.stats[1];
+        let d = integrate.denoise.expect("the filter ran");
+        assert_eq!((d.dt_us, d.examined), (500, filtered.rows[1].events));
+        assert!(d.removed > 0, "{d:?}");
         assert!(matches!(
             run(&CorrectBenchConfig { width: 8, ..config }),
             Err(BenchCorrectError::Size(_))

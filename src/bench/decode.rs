@@ -4,12 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use evshutter_rig::formats::evt2::Evt2Encoder;
-use evshutter_rig::formats::evt3::Evt3Encoder;
 use evshutter_rig::formats::file::{detect, EventReader, OpenOptions};
 use evshutter_rig::formats::raw_header::RawHeader;
 use evshutter_rig::formats::{
-    stream_decoder, EncodeError, EventFormat, FormatError, StreamDecoder, TimePolicy,
+    stream_decoder, EncodeError, EventFormat, FormatError, StreamDecoder, StreamEncoder, TimePolicy,
 };
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
@@ -199,7 +197,7 @@ pub fn bench_file(
     )
 }
 
-/// A dense synthetic stream encoded as EVT 3.0 (with vectors), or EVT 2.0.
+/// A dense synthetic stream encoded in a stream format: EVT 3.0 (with vectors), 2.0 or 2.1.
 pub fn dense_stream_bytes(
     format: EventFormat,
     events: usize,
@@ -207,12 +205,10 @@ pub fn dense_stream_bytes(
     let geometry = Geometry::new(1280, 720);
     let ev = dense_stream(geometry, events, 0.85, 42);
     let mut bytes = Vec::new();
-    match format {
-        EventFormat::Evt3 => Evt3Encoder::new().encode(ev.as_slice(), &[], &mut bytes),
-        EventFormat::Evt2 => Evt2Encoder::new().encode(ev.as_slice(), &[], &mut bytes),
-        other => return Err(BenchDecodeError::NoDenseStream { format: other }),
-    }
-    .map_err(|source| BenchDecodeError::Encode { format, source })?;
+    StreamEncoder::for_format(format)
+        .ok_or(BenchDecodeError::NoDenseStream { format })?
+        .encode(ev.as_slice(), &[], &mut bytes)
+        .map_err(|source| BenchDecodeError::Encode { format, source })?;
     Ok((geometry, bytes))
 }
 

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use clap::Args;
 use evshutter::bench::correct::{CorrectBenchConfig, SkipSpeedup};
-use evshutter::correct::Method;
+use evshutter::correct::{Denoise, Method};
 
 /// The synthetic scene of `bench-correct` and `bench-preview`: camera resolution, and the events
 /// of one frame.
@@ -33,6 +33,10 @@ pub struct BenchCorrectArgs {
     /// Only the dense scene (no skipping comparison).
     #[arg(long)]
     dense_only: bool,
+    /// Event denoising before each method: off (the library's default), auto (what `preview`
+    /// and `correct` run: baf:500 for integrate and edi), baf or baf:DT_US.
+    #[arg(long, default_value = "off")]
+    denoise: Denoise,
     /// Also print each correction's statistics (events, tiles, deblur and motion decisions).
     #[arg(long)]
     stats: bool,
@@ -55,6 +59,7 @@ pub fn run(args: BenchCorrectArgs) -> Result<()> {
             args.methods.clone()
         },
         dense_only: args.dense_only,
+        denoise: args.denoise,
     };
     eprintln!(
         "timing synthetic scenes {}x{} (rayon threads: {}) …",

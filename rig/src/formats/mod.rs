@@ -17,6 +17,7 @@ pub mod raw_header;
 mod read_state;
 mod record_file;
 mod stream_decoder;
+mod stream_encoder;
 mod vector;
 
 pub use common::{
@@ -25,3 +26,4 @@ pub use common::{
 };
 pub use error::FormatError;
 pub use stream_decoder::stream_decoder;
+pub use stream_encoder::StreamEncoder;

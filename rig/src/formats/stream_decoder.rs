@@ -33,7 +33,7 @@ pub fn stream_decoder(
 mod tests {
     use super::*;
     use crate::events::{EventBuffer, TriggerEvent};
-    use crate::formats::{evt2, evt21, evt3};
+    use crate::formats::StreamEncoder;
 
     /// Each stream format's decoder reads what that format's encoder wrote, its times moved
     /// by the time base; the record formats have none.
@@ -52,16 +52,10 @@ mod tests {
             (EventFormat::Evt3, 1 << 24),
         ] {
             let mut bytes = Vec::new();
-            match format {
-                EventFormat::Evt2 => {
-                    evt2::Evt2Encoder::new().encode(events.as_slice(), &[], &mut bytes)
-                }
-                EventFormat::Evt21 { legacy } => {
-                    evt21::Evt21Encoder::new(legacy).encode(events.as_slice(), &[], &mut bytes)
-                }
-                _ => evt3::Evt3Encoder::new().encode(events.as_slice(), &[], &mut bytes),
-            }
-            .unwrap();
+            StreamEncoder::for_format(format)
+                .unwrap()
+                .encode(events.as_slice(), &[], &mut bytes)
+                .unwrap();
             let mut decoder = stream_decoder(format, g, TimePolicy::Monotonic, base).unwrap();
             let (mut got, mut triggers) = (EventBuffer::new(), Vec::<TriggerEvent>::new());
             decoder.decode(&bytes, &mut got, &mut triggers);

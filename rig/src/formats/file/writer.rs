@@ -3,14 +3,12 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use crate::events::{EventSlice, Geometry, TriggerEvent};
-use crate::formats::common::{EncodeError, EventFormat};
+use crate::formats::common::EventFormat;
 use crate::formats::csv::CsvWriter;
 use crate::formats::dat::{trigger_path_for, DatKind, DatWriter};
 use crate::formats::error::FormatError;
-use crate::formats::evt2::Evt2Encoder;
-use crate::formats::evt21::Evt21Encoder;
-use crate::formats::evt3::Evt3Encoder;
 use crate::formats::raw_header::{RawHeader, TIME_BASE_KEY};
+use crate::formats::StreamEncoder;
 
 /// Writes events and triggers in any supported format, chunk by chunk.
 ///
@@ -28,7 +26,7 @@ pub struct EventWriter {
 enum Sink {
     Raw {
         file: BufWriter<File>,
-        encoder: RawEncoder,
+        encoder: StreamEncoder,
         buf: Vec<u8>,
         /// The header, until the first time has set the stream's time base (then it is
         /// written, with the base, before the first encoded bytes).
@@ -41,35 +39,6 @@ enum Sink {
     Csv(CsvWriter),
     #[cfg(feature = "hdf5")]
     Hdf5(crate::formats::hdf5::Hdf5Writer),
-}
-
-enum RawEncoder {
-    Evt3(Evt3Encoder),
-    Evt2(Evt2Encoder),
-    Evt21(Evt21Encoder),
-}
-
-impl RawEncoder {
-    fn encode(
-        &mut self,
-        events: EventSlice<'_>,
-        triggers: &[TriggerEvent],
-        out: &mut Vec<u8>,
-    ) -> Result<(), EncodeError> {
-        match self {
-            Self::Evt3(e) => e.encode(events, triggers, out),
-            Self::Evt2(e) => e.encode(events, triggers, out),
-            Self::Evt21(e) => e.encode(events, triggers, out),
-        }
-    }
-
-    fn time_base_us(&self) -> Option<i64> {
-        match self {
-            Self::Evt3(e) => e.time_base_us(),
-            Self::Evt2(e) => e.time_base_us(),
-            Self::Evt21(e) => e.time_base_us(),
-        }
-    }
 }
 
 /// Writes `header` with the stream's time base (only where it is not 0, so most files carry no
@@ -95,42 +64,41 @@ impl EventWriter {
         geometry: Option<Geometry>,
         base_header: Option<&RawHeader>,
     ) -> Result<Self, FormatError> {
-        let sink = match format {
-            EventFormat::Dat => Sink::Dat {
-                cd: DatWriter::create(path, DatKind::Cd, geometry)?,
-                triggers: None,
-            },
-            EventFormat::Csv => Sink::Csv(CsvWriter::create(path)?),
-            #[cfg(feature = "hdf5")]
-            EventFormat::Hdf5 => {
-                Sink::Hdf5(crate::formats::hdf5::Hdf5Writer::create(path, geometry)?)
+        let sink = if let Some(encoder) = StreamEncoder::for_format(format) {
+            let geometry = geometry.ok_or_else(|| {
+                FormatError::unusable(
+                    path,
+                    "a .raw file needs the sensor geometry: pass --geometry WxH",
+                )
+            })?;
+            let header = RawHeader::for_stream(format, geometry, base_header);
+            let file = BufWriter::with_capacity(
+                1 << 20,
+                File::create(path).map_err(|e| FormatError::io(path, e))?,
+            );
+            Sink::Raw {
+                file,
+                encoder,
+                buf: Vec::new(),
+                pending_header: Some(header),
             }
-            #[cfg(not(feature = "hdf5"))]
-            EventFormat::Hdf5 => {
-                return Err(FormatError::unusable(path, super::reader::HDF5_MISSING))
-            }
-            format => {
-                let geometry = geometry.ok_or_else(|| {
-                    FormatError::unusable(
-                        path,
-                        "a .raw file needs the sensor geometry: pass --geometry WxH",
-                    )
-                })?;
-                let header = RawHeader::for_stream(format, geometry, base_header);
-                let file = BufWriter::with_capacity(
-                    1 << 20,
-                    File::create(path).map_err(|e| FormatError::io(path, e))?,
-                );
-                let encoder = match format {
-                    EventFormat::Evt2 => RawEncoder::Evt2(Evt2Encoder::new()),
-                    EventFormat::Evt21 { legacy } => RawEncoder::Evt21(Evt21Encoder::new(legacy)),
-                    _ => RawEncoder::Evt3(Evt3Encoder::new()),
-                };
-                Sink::Raw {
-                    file,
-                    encoder,
-                    buf: Vec::new(),
-                    pending_header: Some(header),
+        } else {
+            match format {
+                EventFormat::Dat => Sink::Dat {
+                    cd: DatWriter::create(path, DatKind::Cd, geometry)?,
+                    triggers: None,
+                },
+                EventFormat::Csv => Sink::Csv(CsvWriter::create(path)?),
+                #[cfg(feature = "hdf5")]
+                EventFormat::Hdf5 => {
+                    Sink::Hdf5(crate::formats::hdf5::Hdf5Writer::create(path, geometry)?)
+                }
+                #[cfg(not(feature = "hdf5"))]
+                EventFormat::Hdf5 => {
+                    return Err(FormatError::unusable(path, super::reader::HDF5_MISSING))
+                }
+                EventFormat::Evt2 | EventFormat::Evt21 { .. } | EventFormat::Evt3 => {
+                    unreachable!("{format} has a stream encoder")
                 }
             }
         };
