@@ -14,6 +14,7 @@ use evshutter::rig::formats::evt21::Evt21Decoder;
 use evshutter::rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
 use evshutter::rig::formats::file::{EventReader, EventWriter, OpenOptions};
 use evshutter::rig::formats::raw_header::RawHeader;
+use evshutter::rig::formats::StreamEncoder;
 use evshutter::rig::formats::{DecodeStats, EventFormat, FormatError, StreamDecoder, TimePolicy};
 use evshutter::rig::rng::SplitMix64;
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};

@@ -30,7 +30,7 @@ use evshutter::rig::formats::evt2::{Evt2Decoder, Evt2Encoder};
 use evshutter::rig::formats::evt21::{Evt21Decoder, Evt21Encoder};
 use evshutter::rig::formats::evt3::{Evt3Decoder, Evt3Encoder, Evt3Path};
 use evshutter::rig::formats::file::{EventReader, OpenOptions};
-use evshutter::rig::formats::{DecodeStats, StreamDecoder, TimePolicy};
+use evshutter::rig::formats::{DecodeStats, StreamDecoder, StreamEncoder, TimePolicy};
 use evshutter::rig::rng::SplitMix64;
 use evshutter::rig::{EventBuffer, Geometry, TriggerEvent};
 

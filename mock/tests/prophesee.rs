@@ -12,7 +12,7 @@ use evshutter_rig::device::{
 };
 use evshutter_rig::events::{EventBuffer, TriggerEvent};
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
-use evshutter_rig::formats::{StreamDecoder, TimePolicy};
+use evshutter_rig::formats::{StreamDecoder, StreamEncoder, TimePolicy};
 use evshutter_rig::prophesee::{CameraOptions, PropheseeCamera, Roi, Step};
 
 fn w(addr: u32, value: u32) -> Step {

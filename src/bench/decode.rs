@@ -7,7 +7,8 @@ use std::time::Instant;
 use evshutter_rig::formats::file::{detect, EventReader, OpenOptions};
 use evshutter_rig::formats::raw_header::RawHeader;
 use evshutter_rig::formats::{
-    stream_decoder, EncodeError, EventFormat, FormatError, StreamDecoder, StreamEncoder, TimePolicy,
+    stream_decoder, stream_encoder, EncodeError, EventFormat, FormatError, StreamDecoder,
+    TimePolicy,
 };
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;
@@ -205,7 +206,7 @@ pub fn dense_stream_bytes(
     let geometry = Geometry::new(1280, 720);
     let ev = dense_stream(geometry, events, 0.85, 42);
     let mut bytes = Vec::new();
-    StreamEncoder::for_format(format)
+    stream_encoder(format)
         .ok_or(BenchDecodeError::NoDenseStream { format })?
         .encode(ev.as_slice(), &[], &mut bytes)
         .map_err(|source| BenchDecodeError::Encode { format, source })?;

@@ -17,7 +17,7 @@ use evshutter_rig::device::{
 };
 use evshutter_rig::formats::evt3::Evt3Encoder;
 use evshutter_rig::formats::raw_header::RawHeader;
-use evshutter_rig::formats::{EncodeError, TimePolicy};
+use evshutter_rig::formats::{EncodeError, StreamEncoder, TimePolicy};
 use evshutter_rig::prophesee::{CameraOptions, PropheseeCamera};
 use evshutter_rig::{EventBuffer, Geometry};
 use serde::Serialize;

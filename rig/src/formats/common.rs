@@ -3,7 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::events::{EventBuffer, TriggerEvent};
+use crate::events::{EventBuffer, EventSlice, TriggerEvent};
 
 /// The event stream encodings this crate reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -187,6 +187,25 @@ pub trait StreamDecoder: Send {
     fn resync_point(&self) -> Option<ResyncPoint> {
         None
     }
+}
+
+/// A streaming encoder, the counterpart of [`StreamDecoder`]: fed time-sorted events and
+/// triggers batch after batch, it appends the format's words ([`super::stream_encoder`] gives
+/// the one of a format).
+pub trait StreamEncoder: Send {
+    /// Encodes `events` and `triggers` (each sorted by time, and after everything encoded
+    /// before), merged by time, appending the words to `out`.
+    fn encode(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+        out: &mut Vec<u8>,
+    ) -> Result<(), EncodeError>;
+
+    /// The absolute time of the stream's time 0, µs (`None` before the first time encoded): a
+    /// reader adds it to every time (header key
+    /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
+    fn time_base_us(&self) -> Option<i64>;
 }
 
 /// The state of an EVT 3.0 decoder between two calls, so a recorder can store a camera's bytes

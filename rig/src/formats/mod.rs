@@ -21,9 +21,9 @@ mod stream_encoder;
 mod vector;
 
 pub use common::{
-    DecodeStats, EncodeError, EventFormat, Restatement, ResyncPoint, StreamDecoder, TimePolicy,
-    UnknownFormat,
+    DecodeStats, EncodeError, EventFormat, Restatement, ResyncPoint, StreamDecoder, StreamEncoder,
+    TimePolicy, UnknownFormat,
 };
 pub use error::FormatError;
 pub use stream_decoder::stream_decoder;
-pub use stream_encoder::StreamEncoder;
+pub use stream_encoder::stream_encoder;

@@ -33,7 +33,7 @@ pub fn stream_decoder(
 mod tests {
     use super::*;
     use crate::events::{EventBuffer, TriggerEvent};
-    use crate::formats::StreamEncoder;
+    use crate::formats::stream_encoder;
 
     /// Each stream format's decoder reads what that format's encoder wrote, its times moved
     /// by the time base; the record formats have none.
@@ -52,7 +52,7 @@ mod tests {
             (EventFormat::Evt3, 1 << 24),
         ] {
             let mut bytes = Vec::new();
-            StreamEncoder::for_format(format)
+            stream_encoder(format)
                 .unwrap()
                 .encode(events.as_slice(), &[], &mut bytes)
                 .unwrap();

@@ -1,6 +1,6 @@
 use super::word;
 use crate::events::{EventSlice, TriggerEvent};
-use crate::formats::common::{check_fits, EncodeError};
+use crate::formats::common::{check_fits, EncodeError, StreamEncoder};
 
 /// Tracks which TIME_HIGH an EVT 2.x reader holds and emits the TIME_HIGH words that move it to a
 /// new time. Shared by the EVT 2.0 and EVT 2.1 encoders.
@@ -93,15 +93,17 @@ impl Evt2Encoder {
     pub fn new() -> Self {
         Self::default()
     }
+}
 
+impl StreamEncoder for Evt2Encoder {
     /// The absolute time of the stream's time 0: the multiple of 2³⁴ µs at or below the first
     /// time encoded (`None` before it). A reader adds it to every time (header key
     /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
-    pub fn time_base_us(&self) -> Option<i64> {
+    fn time_base_us(&self) -> Option<i64> {
         self.time.time_base_us()
     }
 
-    pub fn encode(
+    fn encode(
         &mut self,
         events: EventSlice<'_>,
         triggers: &[TriggerEvent],

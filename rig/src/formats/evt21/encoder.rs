@@ -1,6 +1,6 @@
 use super::to_bytes;
 use crate::events::{EventSlice, TriggerEvent};
-use crate::formats::common::{check_fits, EncodeError};
+use crate::formats::common::{check_fits, EncodeError, StreamEncoder};
 use crate::formats::evt2::{word, Evt2TimeEncoder};
 
 /// Streaming EVT 2.1 encoder. Consecutive events with the same time, row and polarity and
@@ -19,15 +19,17 @@ impl Evt21Encoder {
             ..Self::default()
         }
     }
+}
 
+impl StreamEncoder for Evt21Encoder {
     /// The absolute time of the stream's time 0: the multiple of 2³⁴ µs at or below the first
     /// time encoded (`None` before it). A reader adds it to every time (header key
     /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
-    pub fn time_base_us(&self) -> Option<i64> {
+    fn time_base_us(&self) -> Option<i64> {
         self.time.time_base_us()
     }
 
-    pub fn encode(
+    fn encode(
         &mut self,
         events: EventSlice<'_>,
         triggers: &[TriggerEvent],

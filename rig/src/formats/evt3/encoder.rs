@@ -1,6 +1,6 @@
 use super::{word, TIME_LOOP_US};
 use crate::events::{EventSlice, TriggerEvent};
-use crate::formats::common::{check_fits, EncodeError};
+use crate::formats::common::{check_fits, EncodeError, StreamEncoder};
 
 /// Largest forward TIME_HIGH step the encoder takes in one word. Any decoder (OpenEB's wrap rule,
 /// neuromorphic-drivers' "forward jump < 2048" rule) follows steps this small.
@@ -76,54 +76,10 @@ impl Evt3Encoder {
         self.resync = true;
     }
 
-    /// The absolute time of the stream's time 0, µs: the multiple of 2²⁴ µs at or below the
-    /// first time encoded (`None` before it). A reader adds it to every time (header key
-    /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
-    pub fn time_base_us(&self) -> Option<i64> {
-        self.time_base
-    }
-
     /// The time the decoder holds after everything encoded so far, µs (`None` before the first
     /// event or trigger).
     pub fn time_us(&self) -> Option<i64> {
         self.started.then_some(self.t)
-    }
-
-    /// Encodes events and triggers, merged by time (a trigger goes before CD events of the same
-    /// time), appending to `out`.
-    pub fn encode(
-        &mut self,
-        events: EventSlice<'_>,
-        triggers: &[TriggerEvent],
-        out: &mut Vec<u8>,
-    ) -> Result<(), EncodeError> {
-        // A sparse stream takes up to three words (TIME_LOW, EVT_ADDR_Y, EVT_ADDR_X) per event.
-        out.reserve(events.len() * 6 + triggers.len() * 6 + 64);
-        let mut k = 0;
-        let mut i = 0;
-        let n = events.len();
-        while i < n || k < triggers.len() {
-            if k < triggers.len() && (i == n || triggers[k].t <= events.t[i]) {
-                let trig = triggers[k];
-                check_fits(
-                    k as u64,
-                    "trigger channel",
-                    trig.channel as u64,
-                    15,
-                    "EVT 3.0",
-                )?;
-                self.set_time(trig.t, k as u64, out)?;
-                push(
-                    out,
-                    word::EXT_TRIGGER << 12 | (trig.channel as u16) << 8 | trig.rising as u16,
-                );
-                k += 1;
-                continue;
-            }
-            i = self.encode_run(events, i, out)?;
-        }
-        self.events_written += n as u64;
-        Ok(())
     }
 
     /// Encodes the event at `i` and, if a vector pays off, the run that follows it. Returns the
@@ -281,6 +237,52 @@ impl Evt3Encoder {
     fn emit_low(&mut self, t: i64, out: &mut Vec<u8>) {
         push(out, word::TIME_LOW << 12 | (t & 0xFFF) as u16);
         self.t = t;
+    }
+}
+
+impl StreamEncoder for Evt3Encoder {
+    /// The absolute time of the stream's time 0, µs: the multiple of 2²⁴ µs at or below the
+    /// first time encoded (`None` before it). A reader adds it to every time (header key
+    /// [`TIME_BASE_KEY`](crate::formats::raw_header::TIME_BASE_KEY)).
+    fn time_base_us(&self) -> Option<i64> {
+        self.time_base
+    }
+
+    /// Encodes events and triggers, merged by time (a trigger goes before CD events of the same
+    /// time), appending to `out`.
+    fn encode(
+        &mut self,
+        events: EventSlice<'_>,
+        triggers: &[TriggerEvent],
+        out: &mut Vec<u8>,
+    ) -> Result<(), EncodeError> {
+        // A sparse stream takes up to three words (TIME_LOW, EVT_ADDR_Y, EVT_ADDR_X) per event.
+        out.reserve(events.len() * 6 + triggers.len() * 6 + 64);
+        let mut k = 0;
+        let mut i = 0;
+        let n = events.len();
+        while i < n || k < triggers.len() {
+            if k < triggers.len() && (i == n || triggers[k].t <= events.t[i]) {
+                let trig = triggers[k];
+                check_fits(
+                    k as u64,
+                    "trigger channel",
+                    trig.channel as u64,
+                    15,
+                    "EVT 3.0",
+                )?;
+                self.set_time(trig.t, k as u64, out)?;
+                push(
+                    out,
+                    word::EXT_TRIGGER << 12 | (trig.channel as u16) << 8 | trig.rising as u16,
+                );
+                k += 1;
+                continue;
+            }
+            i = self.encode_run(events, i, out)?;
+        }
+        self.events_written += n as u64;
+        Ok(())
     }
 }
 

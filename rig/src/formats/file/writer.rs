@@ -8,7 +8,7 @@ use crate::formats::csv::CsvWriter;
 use crate::formats::dat::{trigger_path_for, DatKind, DatWriter};
 use crate::formats::error::FormatError;
 use crate::formats::raw_header::{RawHeader, TIME_BASE_KEY};
-use crate::formats::StreamEncoder;
+use crate::formats::{stream_encoder, StreamEncoder};
 
 /// Writes events and triggers in any supported format, chunk by chunk.
 ///
@@ -26,7 +26,7 @@ pub struct EventWriter {
 enum Sink {
     Raw {
         file: BufWriter<File>,
-        encoder: StreamEncoder,
+        encoder: Box<dyn StreamEncoder>,
         buf: Vec<u8>,
         /// The header, until the first time has set the stream's time base (then it is
         /// written, with the base, before the first encoded bytes).
@@ -64,7 +64,7 @@ impl EventWriter {
         geometry: Option<Geometry>,
         base_header: Option<&RawHeader>,
     ) -> Result<Self, FormatError> {
-        let sink = if let Some(encoder) = StreamEncoder::for_format(format) {
+        let sink = if let Some(encoder) = stream_encoder(format) {
             let geometry = geometry.ok_or_else(|| {
                 FormatError::unusable(
                     path,
