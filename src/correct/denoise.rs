@@ -45,9 +45,10 @@ impl Denoise {
     /// The window of a bare `baf`.
     pub const DEFAULT_DT_US: i64 = 500;
 
-    /// The default of [`super::Options::denoise`]: off, so the library's methods (and the live
-    /// path) cost what the methods cost. On 970×625 with 300 k events the filter adds about
-    /// 7 ms to `integrate`'s 3.6 ms (`bench-correct`), more than a live frame can spare.
+    /// The default of [`super::Options::denoise`]: off, so the library's methods cost what the
+    /// methods cost. On 970×625 with 300 k events the filter adds about 7 ms to `integrate`'s
+    /// 3.6 ms (`bench-correct --denoise auto`). `evshutter preview`, like the offline
+    /// commands, asks for [`Denoise::Auto`] unless told otherwise.
     pub const DEFAULT: Denoise = Denoise::Off;
 
     /// The default of the offline commands (`correct`, `eval`, `bench`, `demo`), chosen by
