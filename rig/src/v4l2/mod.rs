@@ -2,7 +2,7 @@
 //!
 //! Three rooms, as for every device here:
 //! - the transport, a [`BufferSource`]: buffers with the driver's metadata (sequence number,
-//!   timestamp and its flags). The live one is [`V4l2Device`] (feature `v4l`: an MMAP queue
+//!   timestamp and its flags). The live one is `V4l2Device` (feature `v4l`: an MMAP queue
 //!   through the `v4l` crate, whose build needs libclang); [`RecordedBuffers`] replays recorded
 //!   buffers, which is how the format conversion and timestamp paths are tested on machines
 //!   without `/dev/video*`;
