@@ -12,6 +12,7 @@ use evshutter::mock::ChunkedStream;
 use evshutter::rig::aravis::{fake, interfaces};
 use evshutter::rig::events::{EventBuffer, TriggerEvent};
 use evshutter::rig::formats::evt3::Evt3Encoder;
+use evshutter::rig::formats::StreamEncoder;
 
 const SECONDS: i64 = 4;
 
