@@ -3,8 +3,7 @@
 use evshutter_rig::formats::evt2::{Evt2Decoder, Evt2Encoder};
 use evshutter_rig::formats::evt21::{Evt21Decoder, Evt21Encoder};
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
-use evshutter_rig::formats::StreamEncoder;
-use evshutter_rig::formats::{StreamDecoder, TimePolicy};
+use evshutter_rig::formats::{StreamDecoder, StreamEncoder, TimePolicy};
 use evshutter_rig::{EventBuffer, Geometry, TriggerEvent};
 use proptest::prelude::*;
 

@@ -8,8 +8,7 @@ use evshutter_rig::device::{Image, ImageLayout, PixelFormat};
 use evshutter_rig::events::{EventBuffer, Geometry, StreamSummary, TriggerEvent};
 use evshutter_rig::formats::evt3::{Evt3Decoder, Evt3Encoder};
 use evshutter_rig::formats::file::{EventReader, OpenOptions};
-use evshutter_rig::formats::StreamEncoder;
-use evshutter_rig::formats::{StreamDecoder, TimePolicy};
+use evshutter_rig::formats::{StreamDecoder, StreamEncoder, TimePolicy};
 use evshutter_rig::rng::SplitMix64;
 use evshutter_rig::sequence::{
     Durability, EventSensor, FrameMeta, FrameSensor, LossRecord, Manifest, RecoveryIssue,

@@ -9,8 +9,7 @@ use super::{LossRecord, EVENTS_FILE, INDEX_FILE, TRIGGERS_FILE};
 use crate::events::{EventSlice, Geometry, StreamSummary, TriggerEvent};
 use crate::formats::evt3::{Evt3Encoder, MAX_GAP_US};
 use crate::formats::raw_header::{RawHeader, TIME_BASE_KEY};
-use crate::formats::StreamEncoder;
-use crate::formats::{EventFormat, FormatError, Restatement, ResyncPoint};
+use crate::formats::{EventFormat, FormatError, Restatement, ResyncPoint, StreamEncoder};
 
 /// Times at or beyond this cannot come from a sensor (146 000 years of µs), and refusing them
 /// keeps every sum and difference of times in range.

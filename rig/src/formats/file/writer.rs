@@ -64,41 +64,40 @@ impl EventWriter {
         geometry: Option<Geometry>,
         base_header: Option<&RawHeader>,
     ) -> Result<Self, FormatError> {
-        let sink = if let Some(encoder) = stream_encoder(format) {
-            let geometry = geometry.ok_or_else(|| {
-                FormatError::unusable(
-                    path,
-                    "a .raw file needs the sensor geometry: pass --geometry WxH",
-                )
-            })?;
-            let header = RawHeader::for_stream(format, geometry, base_header);
-            let file = BufWriter::with_capacity(
-                1 << 20,
-                File::create(path).map_err(|e| FormatError::io(path, e))?,
-            );
-            Sink::Raw {
-                file,
-                encoder,
-                buf: Vec::new(),
-                pending_header: Some(header),
+        let sink = match format {
+            EventFormat::Dat => Sink::Dat {
+                cd: DatWriter::create(path, DatKind::Cd, geometry)?,
+                triggers: None,
+            },
+            EventFormat::Csv => Sink::Csv(CsvWriter::create(path)?),
+            #[cfg(feature = "hdf5")]
+            EventFormat::Hdf5 => {
+                Sink::Hdf5(crate::formats::hdf5::Hdf5Writer::create(path, geometry)?)
             }
-        } else {
-            match format {
-                EventFormat::Dat => Sink::Dat {
-                    cd: DatWriter::create(path, DatKind::Cd, geometry)?,
-                    triggers: None,
-                },
-                EventFormat::Csv => Sink::Csv(CsvWriter::create(path)?),
-                #[cfg(feature = "hdf5")]
-                EventFormat::Hdf5 => {
-                    Sink::Hdf5(crate::formats::hdf5::Hdf5Writer::create(path, geometry)?)
-                }
-                #[cfg(not(feature = "hdf5"))]
-                EventFormat::Hdf5 => {
-                    return Err(FormatError::unusable(path, super::reader::HDF5_MISSING))
-                }
-                EventFormat::Evt2 | EventFormat::Evt21 { .. } | EventFormat::Evt3 => {
-                    unreachable!("{format} has a stream encoder")
+            #[cfg(not(feature = "hdf5"))]
+            EventFormat::Hdf5 => {
+                return Err(FormatError::unusable(path, super::reader::HDF5_MISSING))
+            }
+            EventFormat::Evt2 | EventFormat::Evt21 { .. } | EventFormat::Evt3 => {
+                let encoder = stream_encoder(format).ok_or_else(|| {
+                    FormatError::unusable(path, format!("no stream encoder for {format}"))
+                })?;
+                let geometry = geometry.ok_or_else(|| {
+                    FormatError::unusable(
+                        path,
+                        "a .raw file needs the sensor geometry: pass --geometry WxH",
+                    )
+                })?;
+                let header = RawHeader::for_stream(format, geometry, base_header);
+                let file = BufWriter::with_capacity(
+                    1 << 20,
+                    File::create(path).map_err(|e| FormatError::io(path, e))?,
+                );
+                Sink::Raw {
+                    file,
+                    encoder,
+                    buf: Vec::new(),
+                    pending_header: Some(header),
                 }
             }
         };
